@@ -1,0 +1,103 @@
+"""The ``cbpp`` command line (SPEC section 6).
+
+Exit status 0 on any result (``infeasible`` and ``error`` results included), 2 on bad input with
+one line on stderr naming the problem, and nothing written at ``--out`` in that case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import __version__
+from .errors import InputError
+from .evaluate import as_path, evaluate
+from .instance import atomic_write_text, load_instance, read_json
+from .registry import get, methods, solve
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line and exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise InputError("usage", message)
+
+
+def _param(text: str) -> tuple[str, str]:
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"--param takes KEY=VALUE, got {text!r}")
+    return key.strip(), value.strip()
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="cbpp", description="Constrained coverage-based path planning (cbpp-opt).")
+    p.add_argument("--version", action="version", version=f"cbpp-opt {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("solve", help="solve one instance with one method; prints the result JSON")
+    s.add_argument("instance", help="instance JSON file (SPEC section 4)")
+    s.add_argument("--method", required=True, help="method name (see 'cbpp methods')")
+    s.add_argument("--seed", type=int, default=None)
+    s.add_argument("--time-limit", type=float, default=None, metavar="S")
+    s.add_argument("--param", type=_param, action="append", default=[], metavar="KEY=VALUE")
+    s.add_argument("--out", default=None, metavar="RESULT.json")
+
+    e = sub.add_parser("evaluate", help="score a path: coverage, length, smoothness, feasible")
+    e.add_argument("instance")
+    e.add_argument("path", help="JSON list of [x, y] points")
+
+    m = sub.add_parser("methods", help="list the methods and what each solves")
+    m.add_argument("--json", action="store_true", help="machine-readable output")
+    return p
+
+
+def _cmd_solve(args) -> int:
+    instance = load_instance(args.instance)
+    get(args.method)
+    params = dict(args.param)
+    result = solve(instance, args.method, seed=args.seed, time_limit=args.time_limit, params=params)
+    text = result.to_json()
+    if args.out:
+        atomic_write_text(args.out, text + "\n")
+    print(text)
+    return 0
+
+
+def _cmd_evaluate(args) -> int:
+    instance = load_instance(args.instance)
+    pts = as_path(read_json(args.path, "path"))
+    print(json.dumps(evaluate(instance, pts).to_dict()))
+    return 0
+
+
+def _cmd_methods(args) -> int:
+    rows = [{"name": m.name, "problem": m.problem if m.problem == "any-angle"
+             else f"lattice {'/'.join(map(str, m.moves))}", "exact": m.exact, "summary": m.summary}
+            for m in methods()]
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    width = max(len(r["name"]) for r in rows)
+    for r in rows:
+        kind = f"{r['problem']}, {'exact' if r['exact'] else 'heuristic'}"
+        print(f"{r['name']:<{width}}  {kind:<24}  {r['summary']}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = _parser().parse_args(argv)
+        return {"solve": _cmd_solve, "evaluate": _cmd_evaluate,
+                "methods": _cmd_methods}[args.command](args)
+    except InputError as exc:
+        print(f"cbpp: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cbpp: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,323 @@
+"""The one evaluator: length, smoothness, coverage and feasibility of a path (SPEC section 2).
+
+Every figure the toolkit reports comes from here (paper eq. 3-7, 11):
+
+- ``f_l``: sum of segment lengths (eq. 4-5).
+- ``f_s = pi - min_i theta_i`` (eq. 7): the largest turning angle between consecutive non-zero
+  segments; 0 for a path with no junction or a straight one.
+- ``f_c = sum W * H`` (eq. 3) with ``H`` the exact fraction of each cell swept by the ``fov`` x ``fov``
+  square along the path: the union over segments of the convex hull of the squares at its two ends
+  (that hull is the Minkowski sum of the segment and the square).
+
+Two exact computations of ``H`` share one entry point:
+
+- *lattice* (integer points, every segment along an axis or a diagonal): an axis step covers whole
+  cells; a diagonal step from ``c`` by ``(sx, sy)`` covers the two ``fov`` blocks plus one half of the
+  cells ``c + (sx(m+1), -sy m)`` and ``c + (-sx m, sy(m+1))``, the half on the path's side of the cell
+  diagonal parallel to the step. A cell is cut by its two diagonals into four quarter triangles
+  (top, right, bottom, left); every half is two of them, so a 4-bit mask per cell makes unions exact.
+  This kernel is pure numpy and batched over a whole population (:func:`lattice_batch`).
+- *geometric* (any real points): the hexagons are built and unioned with shapely (GEOS) and clipped
+  against each cell; exact up to floating-point rounding (about 1e-12 per cell).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Sequence
+
+import numpy as np
+import shapely
+
+from .errors import InputError
+from .instance import TOL, Instance
+
+# quarter-triangle bits of a cell
+Q_TOP, Q_RIGHT, Q_BOTTOM, Q_LEFT = 1, 2, 4, 8
+_POPCOUNT4 = np.array([bin(i).count("1") for i in range(16)], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """The evaluator's verdict on one path."""
+
+    coverage: float
+    length: float
+    smoothness: float
+    feasible: bool
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# --- path handling --------------------------------------------------------------------------------
+
+def as_path(value: Any, field: str = "path") -> np.ndarray:
+    """Validate a path given as a sequence of ``[x, y]`` points; returns a float (n, 2) array."""
+    if isinstance(value, np.ndarray):
+        arr = value.astype(np.float64, copy=False)
+    else:
+        if not isinstance(value, (list, tuple)) or len(value) == 0:
+            raise InputError(field, "must be a non-empty list of [x, y] points")
+        for i, p in enumerate(value):
+            if (not isinstance(p, (list, tuple)) or len(p) != 2
+                    or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in p)):
+                raise InputError(f"{field}[{i}]", f"must be a pair of numbers [x, y], got {p!r}")
+        arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
+        raise InputError(field, f"must have shape (n, 2), got {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+    if bad.size:
+        raise InputError(f"{field}[{bad[0]}]", "coordinates must be finite")
+    return arr
+
+
+def drop_repeats(pts: np.ndarray) -> np.ndarray:
+    """Drop repeated consecutive points (SPEC section 2)."""
+    keep = np.ones(len(pts), dtype=bool)
+    keep[1:] = np.any(pts[1:] != pts[:-1], axis=1)
+    return pts[keep]
+
+
+def _turns(steps: np.ndarray) -> np.ndarray:
+    """Turning angle (pi - theta) at every junction of a batch of step arrays (P, K, 2).
+
+    Zero steps (padding, repeats) are skipped: a step turns against the last non-zero step before
+    it. Returns (P, K) with 0 where there is no junction.
+    """
+    nz = np.any(steps != 0, axis=2)
+    k = np.arange(steps.shape[1])
+    last = np.maximum.accumulate(np.where(nz, k, -1), axis=1)
+    prev = np.concatenate([np.full((steps.shape[0], 1), -1), last[:, :-1]], axis=1)
+    has = nz & (prev >= 0)
+    a = np.take_along_axis(steps, np.maximum(prev, 0)[..., None], axis=1)
+    cross = a[..., 0] * steps[..., 1] - a[..., 1] * steps[..., 0]
+    dot = np.sum(a * steps, axis=2)
+    return np.where(has, np.arctan2(np.abs(cross), dot), 0.0)
+
+
+def path_length(pts: np.ndarray) -> float:
+    """``f_l`` (paper eq. 4-5)."""
+    return float(np.sum(np.hypot(*np.diff(pts, axis=0).T))) if len(pts) > 1 else 0.0
+
+
+def path_smoothness(pts: np.ndarray) -> float:
+    """``f_s = pi - min theta_i`` (paper eq. 7)."""
+    if len(pts) < 3:
+        return 0.0
+    return float(_turns(np.diff(pts, axis=0)[None])[0].max())
+
+
+# --- coverage: the lattice kernel ------------------------------------------------------------------
+
+def lattice_points(pts: np.ndarray) -> np.ndarray | None:
+    """Unit-step integer points equivalent to ``pts``, or None if ``pts`` is not a lattice path.
+
+    A segment between integer points along an axis or a diagonal sweeps the same area as its unit
+    steps (the Minkowski sum distributes over the union of sub-segments), so it is split into them.
+    """
+    if not np.all(pts == np.round(pts)):
+        return None
+    p = pts.astype(np.int64)
+    d = np.diff(p, axis=0)
+    ax, ay = np.abs(d[:, 0]), np.abs(d[:, 1])
+    if not np.all((ax == 0) | (ay == 0) | (ax == ay)):
+        return None
+    n = np.maximum(ax, ay)
+    if np.all(n <= 1):
+        return p
+    unit = np.sign(d)
+    seg = np.repeat(np.arange(len(d)), n)
+    offs = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + 1
+    return np.concatenate([p[:1], p[seg] + unit[seg] * offs[:, None]])
+
+
+def _dilate(a: np.ndarray, m: int, axis: int) -> np.ndarray:
+    """Boolean dilation of ``a`` by ``m`` cells both ways along ``axis`` (sliding-window sum > 0)."""
+    if m == 0:
+        return a
+    c = np.cumsum(a, axis=axis, dtype=np.int32)
+    pad = [(0, 0)] * a.ndim
+    pad[axis] = (m + 1, m)
+    c = np.pad(c, pad, mode="edge")
+    c = np.moveaxis(c, axis, -1)
+    # zero the leading pad (edge mode copied the first sum there)
+    c[..., : m + 1] = 0
+    n = a.shape[axis]
+    win = c[..., 2 * m + 1: 2 * m + 1 + n] - c[..., :n]
+    return np.moveaxis(win > 0, -1, axis)
+
+
+def lattice_swept(points: np.ndarray, width: int, height: int, fov: int) -> np.ndarray:
+    """Exact ``H`` for a batch of unit-step lattice paths, points (P, N, 2) int -> (P, height, width).
+
+    Paths of different lengths are padded by repeating their last point (a zero step sweeps
+    nothing new). Moves must be 4- or 8-neighbour steps or zero.
+    """
+    P, N, _ = points.shape
+    m = (fov - 1) // 2
+    lo = np.minimum(points.min(axis=(0, 1)), 0) - (m + 1)
+    hi = np.maximum(points.max(axis=(0, 1)), [width - 1, height - 1]) + (m + 1)
+    cw, ch = hi - lo + 1
+    px, py = points[..., 0] - lo[0], points[..., 1] - lo[1]
+    pid = np.broadcast_to(np.arange(P)[:, None], (P, N))
+    centres = np.zeros((P, ch, cw), dtype=bool)
+    centres[pid, py, px] = True
+    full = _dilate(_dilate(centres, m, 1), m, 2)
+
+    d = np.diff(points, axis=1)
+    diag = (d[..., 0] != 0) & (d[..., 1] != 0)
+    if diag.any():
+        p_i = pid[:, :-1][diag]
+        x0, y0 = px[:, :-1][diag], py[:, :-1][diag]
+        sx, sy = d[..., 0][diag], d[..., 1][diag]
+        quarters = np.zeros((P, ch, cw), dtype=np.uint8)
+        # cell beside the step's end, on the start's row side, and its mirror (see module docstring)
+        c1x, c1y = x0 + sx * (m + 1), y0 - sy * m
+        b1 = np.where(sy > 0, Q_TOP, Q_BOTTOM) | np.where(sx > 0, Q_LEFT, Q_RIGHT)
+        c2x, c2y = x0 - sx * m, y0 + sy * (m + 1)
+        b2 = np.where(sy > 0, Q_BOTTOM, Q_TOP) | np.where(sx > 0, Q_RIGHT, Q_LEFT)
+        cx, cy = np.concatenate([c1x, c2x]), np.concatenate([c1y, c2y])
+        bits, pp = np.concatenate([b1, b2]).astype(np.uint8), np.concatenate([p_i, p_i])
+        for bit in (Q_TOP, Q_RIGHT, Q_BOTTOM, Q_LEFT):
+            sel = (bits & bit) != 0
+            quarters[pp[sel], cy[sel], cx[sel]] |= bit
+        h = np.where(full, 1.0, _POPCOUNT4[quarters] / 4.0)
+    else:
+        h = full.astype(np.float64)
+    y0, x0 = -lo[1], -lo[0]
+    return h[:, y0: y0 + height, x0: x0 + width]
+
+
+# --- coverage: the geometric computation ------------------------------------------------------------
+
+_CELLS: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _cell_boxes(width: int, height: int) -> np.ndarray:
+    key = (width, height)
+    if key not in _CELLS:
+        ys, xs = np.mgrid[0:height, 0:width]
+        _CELLS[key] = shapely.box(xs - 0.5, ys - 0.5, xs + 0.5, ys + 0.5)
+    return _CELLS[key]
+
+
+def swept_region(pts: np.ndarray, fov: int) -> shapely.Geometry:
+    """The area swept by the ``fov`` square along the polyline ``pts`` (a shapely geometry)."""
+    h = fov / 2.0
+    corners = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
+    if len(pts) == 1:
+        return shapely.Polygon(pts[0] + corners)
+    ends = np.concatenate([pts[:-1, None, :] + corners, pts[1:, None, :] + corners], axis=1)
+    hulls = shapely.convex_hull(shapely.multipoints(ends))
+    return shapely.union_all(hulls)
+
+
+def geometric_swept(pts: np.ndarray, width: int, height: int, fov: int) -> np.ndarray:
+    """Exact ``H`` (height, width) of one any-angle path by polygon clipping."""
+    region = swept_region(pts, fov)
+    h = np.zeros((height, width))
+    x0, y0, x1, y1 = region.bounds
+    i0, i1 = max(0, math.floor(x0 + 0.5)), min(width - 1, math.ceil(x1 - 0.5))
+    j0, j1 = max(0, math.floor(y0 + 0.5)), min(height - 1, math.ceil(y1 - 0.5))
+    if i0 > i1 or j0 > j1:
+        return h
+    cells = _cell_boxes(width, height)[j0: j1 + 1, i0: i1 + 1]
+    shapely.prepare(region)
+    inside = shapely.contains(region, cells)
+    sub = np.where(inside, 1.0, 0.0)
+    edge = ~inside & shapely.intersects(region, cells)
+    sub[edge] = shapely.area(shapely.intersection(region, cells[edge]))
+    h[j0: j1 + 1, i0: i1 + 1] = np.minimum(sub, 1.0)
+    return h
+
+
+# --- the entry points --------------------------------------------------------------------------------
+
+def swept_fraction(instance: Instance, path: Any, kernel: str = "auto") -> np.ndarray:
+    """``H`` of every cell, shape (height, width). ``kernel``: ``auto``, ``lattice`` or ``geometric``."""
+    pts = drop_repeats(as_path(path))
+    lat = lattice_points(pts) if kernel in ("auto", "lattice") else None
+    if lat is not None:
+        return lattice_swept(lat[None], instance.width, instance.height, instance.fov)[0]
+    if kernel == "lattice":
+        raise ValueError("not a lattice path: the lattice kernel needs axis or diagonal integer steps")
+    return geometric_swept(pts, instance.width, instance.height, instance.fov)
+
+
+def is_feasible(instance: Instance, pts: np.ndarray, length: float, smoothness: float) -> bool:
+    w, h = instance.width, instance.height
+    inside = bool(np.all((pts[:, 0] >= -TOL) & (pts[:, 0] <= w - 1 + TOL)
+                         & (pts[:, 1] >= -TOL) & (pts[:, 1] <= h - 1 + TOL)))
+    ends = (np.all(np.abs(pts[0] - instance.start) <= TOL)
+            and np.all(np.abs(pts[-1] - instance.goal) <= TOL))
+    return bool(inside and ends and length <= instance.eps_length + TOL
+                and smoothness <= instance.eps_smoothness + TOL)
+
+
+def evaluate(instance: Instance, path: Any, kernel: str = "auto") -> Metrics:
+    """Score one path (SPEC section 2). ``path``: a sequence of ``[x, y]`` points."""
+    pts = drop_repeats(as_path(path))
+    length, smooth = path_length(pts), path_smoothness(pts)
+    H = swept_fraction(instance, pts, kernel)
+    coverage = float(np.sum(instance.weights * H))
+    return Metrics(coverage, length, smooth, is_feasible(instance, pts, length, smooth))
+
+
+@dataclass(frozen=True)
+class BatchMetrics:
+    """Figures of a whole population, one entry per path."""
+
+    coverage: np.ndarray
+    length: np.ndarray
+    smoothness: np.ndarray
+    feasible: np.ndarray
+
+
+def pad_paths(paths: Sequence[np.ndarray]) -> np.ndarray:
+    """Stack paths of different lengths into (P, N, 2), repeating each one's last point."""
+    n = max(len(p) for p in paths)
+    out = np.empty((len(paths), n, 2), dtype=np.asarray(paths[0]).dtype)
+    for i, p in enumerate(paths):
+        out[i, : len(p)] = p
+        out[i, len(p):] = p[-1]
+    return out
+
+
+def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
+    """Score a population of unit-step lattice paths at once, points (P, N, 2) int (padded).
+
+    Pure numpy: no Python loop over paths or cells.
+    """
+    points = np.asarray(points, dtype=np.int64)
+    H = lattice_swept(points, instance.width, instance.height, instance.fov)
+    coverage = np.einsum("pyx,yx->p", H, instance.weights)
+    steps = np.diff(points, axis=1).astype(np.float64)
+    length = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=1)
+    smooth = _turns(steps).max(axis=1) if steps.shape[1] else np.zeros(len(points))
+    w, h = instance.width, instance.height
+    inside = np.all((points[..., 0] >= 0) & (points[..., 0] < w)
+                    & (points[..., 1] >= 0) & (points[..., 1] < h), axis=1)
+    ends = (np.all(points[:, 0] == instance.start, axis=1)
+            & np.all(points[:, -1] == instance.goal, axis=1))
+    feasible = (inside & ends & (length <= instance.eps_length + TOL)
+                & (smooth <= instance.eps_smoothness + TOL))
+    return BatchMetrics(coverage, length, smooth, feasible)
+
+
+def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
+    """Score any population: lattice paths go through :func:`lattice_batch` together, the rest
+    through the geometric computation one path at a time (cells vectorised within a path)."""
+    cleaned = [drop_repeats(as_path(p)) for p in paths]
+    lat = [lattice_points(p) for p in cleaned]
+    out = np.zeros((4, len(cleaned)))
+    li = [i for i, p in enumerate(lat) if p is not None]
+    if li:
+        bm = lattice_batch(instance, pad_paths([lat[i] for i in li]))
+        out[:, li] = [bm.coverage, bm.length, bm.smoothness, bm.feasible]
+    for i, p in enumerate(lat):
+        if p is None:
+            m = evaluate(instance, cleaned[i], kernel="geometric")
+            out[:, i] = [m.coverage, m.length, m.smoothness, m.feasible]
+    return BatchMetrics(out[0], out[1], out[2], out[3].astype(bool))

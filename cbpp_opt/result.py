@@ -1,0 +1,117 @@
+"""The one result type (SPEC section 5), as JSON and as a CSV row.
+
+A :class:`Result` is only ever built by :func:`make_result`, which re-scores the path with the
+evaluator: ``coverage``, ``length``, ``smoothness`` and ``feasible`` never come from a method.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .evaluate import drop_repeats, evaluate
+from .instance import Instance
+
+STATUSES = ("optimal", "feasible", "time_limit", "infeasible", "error")
+
+#: column order of the CSV row (SPEC section 5 fields, then ``message``)
+CSV_FIELDS = ("instance", "method", "status", "path", "coverage", "length", "smoothness",
+              "feasible", "bound", "gap", "runtime_s", "seed", "rise", "params", "message")
+
+
+@dataclass(frozen=True)
+class Result:
+    instance: str
+    method: str
+    status: str
+    path: list[list[float]] | None
+    coverage: float | None
+    length: float | None
+    smoothness: float | None
+    feasible: bool
+    bound: float | None
+    gap: float | None
+    runtime_s: float
+    seed: int | None
+    rise: float | None
+    params: dict
+    message: str | None = None
+    history: list[dict] | None = field(default=None, compare=False)
+
+    def to_dict(self, with_history: bool = True) -> dict:
+        d = {k: getattr(self, k) for k in CSV_FIELDS}
+        if with_history and self.history is not None:
+            d["history"] = self.history
+        return d
+
+    def to_json(self, with_history: bool = True) -> str:
+        return json.dumps(_jsonable(self.to_dict(with_history)), allow_nan=False)
+
+    def csv_row(self) -> dict[str, Any]:
+        """One CSV row: ``path`` and ``params`` as compact JSON, ``None`` as an empty cell."""
+        row = {}
+        for k in CSV_FIELDS:
+            v = getattr(self, k)
+            if k in ("path", "params"):
+                v = None if v is None else json.dumps(_jsonable(v), separators=(",", ":"))
+            row[k] = "" if v is None else v
+        return row
+
+    def to_csv(self, header: bool = True) -> str:
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
+        if header:
+            writer.writeheader()
+        writer.writerow(self.csv_row())
+        return buf.getvalue()
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _jsonable(v.tolist())
+    if isinstance(v, np.integer):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def _plain_point(p) -> list:
+    return [int(c) if float(c).is_integer() else float(c) for c in p]
+
+
+def make_result(instance: Instance, method: str, status: str, path: Any, *,
+                bound: float | None = None, runtime_s: float = 0.0, seed: int | None = None,
+                rise: float | None = None, params: dict | None = None, message: str | None = None,
+                history: list[dict] | None = None) -> Result:
+    """Build a :class:`Result`, re-scoring ``path`` with the evaluator (SPEC section 5)."""
+    if status not in STATUSES:
+        raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
+    if path is not None and len(path) > 0:
+        pts = drop_repeats(np.asarray(path, dtype=np.float64))
+        metrics = evaluate(instance, pts)
+        plain = [_plain_point(p) for p in pts]
+        coverage, length, smooth, feasible = (metrics.coverage, metrics.length,
+                                              metrics.smoothness, metrics.feasible)
+    else:
+        plain, coverage, length, smooth, feasible = None, None, None, None, False
+    gap = None
+    if bound is not None and coverage is not None:
+        gap = (bound - coverage) / bound if bound > 0 else 0.0
+    return Result(instance=instance.name, method=method, status=status, path=plain,
+                  coverage=coverage, length=length, smoothness=smooth, feasible=feasible,
+                  bound=bound, gap=gap, runtime_s=float(runtime_s), seed=seed, rise=rise,
+                  params=dict(params or {}), message=message, history=history)
