@@ -1,0 +1,194 @@
+"""The evaluator against hand-computed cases, an independent exact computation and properties."""
+
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from cbpp_opt.evaluate import (evaluate, evaluate_batch, lattice_batch, lattice_points, pad_paths,
+                               path_smoothness, swept_fraction)
+from helpers import make_instance
+from reference_geometry import reference_H
+
+KING = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]
+
+
+# --- hand-computed cases -----------------------------------------------------------------------
+
+def test_single_diagonal_move_covers_two_extra_half_cells():
+    inst = make_instance(5, 5, start=(2, 2), goal=(3, 3), fov=1, moves=8)
+    H = swept_fraction(inst, [[2, 2], [3, 3]])
+    assert H[2, 2] == 1 and H[3, 3] == 1
+    assert H[2, 3] == 0.5 and H[3, 2] == 0.5  # cells (3, 2) and (2, 3): H[y][x]
+    assert H.sum() == 3.0
+    assert evaluate(inst, [[2, 2], [3, 3]]).coverage == 3.0
+
+
+def test_diagonal_move_fov3_two_blocks_plus_two_halves():
+    inst = make_instance(7, 7, start=(2, 2), goal=(3, 3), fov=3, moves=8)
+    H = swept_fraction(inst, [[2, 2], [3, 3]])
+    assert H.sum() == pytest.approx(14 + 1.0)  # 9 + 9 - 4 overlapping cells, plus two halves
+    assert H[1, 4] == 0.5 and H[4, 1] == 0.5  # cells (4, 1) and (1, 4)
+
+
+def test_half_cells_unite_by_quarters():
+    # fov 1, cell (1, 0): (0,0)->(1,1) sweeps its upper-left half, (1,1)->(2,0) its upper-right
+    # half (together three quarters), (1,-1)->(0,0) its lower-left half (now all of it)
+    inst = make_instance(3, 3, start=(0, 0), goal=(2, 0), fov=1, moves=8)
+    assert swept_fraction(inst, [[0, 0], [1, 1]])[0, 1] == 0.5
+    assert swept_fraction(inst, [[0, 0], [1, 1], [2, 0]])[0, 1] == 0.75
+    assert swept_fraction(inst, [[1, -1], [0, 0], [1, 1], [2, 0]])[0, 1] == 1.0
+    for path in ([[0, 0], [1, 1], [2, 0]], [[1, -1], [0, 0], [1, 1], [2, 0]]):
+        ref = np.array(reference_H(path, 3, 3, 1), dtype=float)
+        assert np.array_equal(swept_fraction(inst, path), ref)
+        assert np.abs(swept_fraction(inst, path, kernel="geometric") - ref).max() <= 1e-12
+
+
+def test_axis_path_fov1_and_fov3():
+    inst = make_instance(5, 5, fov=1, start=(0, 0), goal=(4, 0))
+    assert evaluate(inst, [[0, 0], [4, 0]]).coverage == 5.0
+    inst3 = make_instance(5, 5, fov=3, start=(0, 0), goal=(4, 0))
+    assert evaluate(inst3, [[0, 0], [4, 0]]).coverage == 10.0  # rows 0 and 1 (row -1 is outside)
+
+
+def test_length_and_smoothness():
+    inst = make_instance(5, 5, start=(0, 0), goal=(2, 2), eps_length=4, eps_smoothness=math.pi / 2)
+    m = evaluate(inst, [[0, 0], [1, 0], [2, 0], [2, 1], [2, 2]])
+    assert m.length == 4.0 and m.smoothness == pytest.approx(math.pi / 2) and m.feasible
+    assert path_smoothness(np.array([[0, 0], [1, 0], [2, 0]], float)) == 0.0
+    assert path_smoothness(np.array([[0, 0], [1, 0], [0, 0]], float)) == pytest.approx(math.pi)
+    assert path_smoothness(np.array([[0, 0], [1, 0], [1, 0], [2, 1]], float)) == pytest.approx(math.pi / 4)
+
+
+def test_feasibility_each_condition():
+    inst = make_instance(5, 5, start=(0, 0), goal=(2, 0), eps_length=3, eps_smoothness=math.pi / 2)
+    assert evaluate(inst, [[0, 0], [2, 0]]).feasible
+    assert not evaluate(inst, [[0, 0], [1, 0]]).feasible  # does not reach G
+    assert not evaluate(inst, [[1, 0], [2, 0]]).feasible  # does not start at S
+    assert not evaluate(inst, [[0, 0], [0, -1], [2, -1], [2, 0]]).feasible  # leaves the area
+    assert not evaluate(inst, [[0, 0], [0, 2], [2, 2], [2, 0]]).feasible  # too long
+    assert not evaluate(inst, [[0, 0], [1, 0], [1, 1], [2, 0]]).feasible  # turn of 3pi/4
+    assert evaluate(inst, [[0, 0], [1, 0], [1, 1], [1, 0], [2, 0]]).feasible is False  # reversal
+    assert evaluate(inst, [[0, 0]]).coverage == 4.0  # S alone: its 3x3 square, clipped
+
+
+def test_out_of_area_cells_do_not_count():
+    inst = make_instance(3, 3, fov=3, start=(0, 0), goal=(0, 0))
+    assert evaluate(inst, [[0, 0]]).coverage == 4.0
+    assert evaluate(inst, [[1, 1]]).coverage == 9.0
+
+
+# --- against the independent exact computation ------------------------------------------------------
+
+rational = st.fractions(min_value=0, max_value=6, max_denominator=8)
+points = st.tuples(rational, rational)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(points, min_size=1, max_size=5), st.sampled_from([1, 3]))
+def test_any_angle_matches_exact_reference(path, fov):
+    inst = make_instance(7, 7, fov=fov, start=(0, 0), goal=(6, 6), moves=8)
+    ours = swept_fraction(inst, [[float(x), float(y)] for x, y in path], kernel="geometric")
+    ref = np.array(reference_H(path, 7, 7, fov), dtype=float)
+    assert np.abs(ours - ref).max() <= 1e-9
+
+
+@pytest.mark.parametrize("path", [
+    [[0, 0], [6, 3]], [[0.5, 0.25], [3.75, 5.5], [6, 0]], [[1, 1], [1.5, 4], [5, 4.5], [5, 1], [1, 1]],
+    [[3, 3], [3, 3]], [[0, 6], [6, 0], [0, 0], [6, 6]],
+])
+def test_cli_evaluate_agrees_with_reference_to_1e6(path, tmp_path):
+    import json
+    import subprocess
+    import sys
+    inst = make_instance(7, 7, pattern="squarel", fov=3, start=(0, 0), goal=(6, 6), moves=8)
+    ip, pp = tmp_path / "i.json", tmp_path / "p.json"
+    ip.write_text(json.dumps(inst.to_dict()))
+    pp.write_text(json.dumps(path))
+    out = subprocess.run([sys.executable, "-m", "cbpp_opt.cli", "evaluate", str(ip), str(pp)],
+                         capture_output=True, text=True, check=True)
+    got = json.loads(out.stdout)["coverage"]
+    ref = np.array(reference_H([[Fraction(x), Fraction(y)] for x, y in path], 7, 7, 3), dtype=float)
+    assert got == pytest.approx(float((inst.weights * ref).sum()), abs=1e-6)
+
+
+# --- properties --------------------------------------------------------------------------------
+
+def walk(start, steps, king):
+    pts = [start]
+    for s in steps:
+        d = (KING if king else KING[:4])[s]
+        pts.append((pts[-1][0] + d[0], pts[-1][1] + d[1]))
+    return pts
+
+
+walks4 = st.lists(st.integers(0, 3), max_size=25)
+walks8 = st.lists(st.integers(0, 7), max_size=25)
+
+
+@settings(max_examples=60, deadline=None)
+@given(walks4, st.sampled_from([1, 3, 5]), st.sampled_from(["squarel", "back_and_forth"]))
+def test_lattice_kernel_equals_geometric_on_4_moves(steps, fov, kind):
+    inst = make_instance(8, 8, pattern=kind, fov=fov, start=(3, 3), goal=(4, 4))
+    p = walk((3, 3), steps, king=False)
+    a = swept_fraction(inst, p, kernel="lattice")
+    b = swept_fraction(inst, p, kernel="geometric")
+    assert np.abs(a - b).max() <= 1e-9
+    assert set(np.unique(a)) <= {0.0, 1.0}  # H is 0 or 1 on a 4-lattice
+
+
+@settings(max_examples=60, deadline=None)
+@given(walks8, st.sampled_from([1, 3, 5]))
+def test_lattice_kernel_equals_geometric_on_8_moves(steps, fov):
+    inst = make_instance(8, 8, pattern="squarel", fov=fov, start=(3, 3), goal=(4, 4), moves=8)
+    p = walk((3, 3), steps, king=True)
+    a = swept_fraction(inst, p, kernel="lattice")
+    b = swept_fraction(inst, p, kernel="geometric")
+    assert np.abs(a - b).max() <= 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1, 8), st.floats(-1, 8)), min_size=1, max_size=8),
+       st.tuples(st.floats(-1, 8), st.floats(-1, 8)), st.sampled_from([1, 3]))
+def test_coverage_bounded_and_monotone_under_extension(path, extra, fov):
+    inst = make_instance(7, 7, pattern="back_and_forth", fov=fov, moves=8)
+    c0 = evaluate(inst, path).coverage
+    c1 = evaluate(inst, path + [extra]).coverage
+    assert -1e-12 <= c0 <= inst.weights.sum() + 1e-9
+    assert c1 >= c0 - 1e-9
+    assert c1 <= inst.weights.sum() + 1e-9
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(walks8, min_size=1, max_size=6))
+def test_batch_equals_single(walk_steps):
+    inst = make_instance(8, 8, pattern="squarel", start=(3, 3), goal=(3, 3), moves=8,
+                         eps_length=12, eps_smoothness=math.pi / 2)
+    paths = [np.array(walk((3, 3), s, king=True)) for s in walk_steps]
+    bm = lattice_batch(inst, pad_paths(paths))
+    eb = evaluate_batch(inst, paths)
+    for i, p in enumerate(paths):
+        m = evaluate(inst, p)
+        assert bm.coverage[i] == pytest.approx(m.coverage, abs=1e-9)
+        assert bm.length[i] == pytest.approx(m.length, abs=1e-9)
+        assert bm.smoothness[i] == pytest.approx(m.smoothness, abs=1e-9)
+        assert bool(bm.feasible[i]) == m.feasible
+        assert eb.coverage[i] == pytest.approx(m.coverage, abs=1e-9)
+
+
+def test_long_straight_segments_take_the_lattice_kernel():
+    p = np.array([[0, 0], [3, 0], [5, 2], [5, 5]], float)
+    lat = lattice_points(p)
+    assert lat is not None and len(lat) == 9  # 3 + 2 + 3 unit steps
+    assert lattice_points(np.array([[0, 0], [2, 1]], float)) is None
+    assert lattice_points(np.array([[0, 0], [0.5, 0]], float)) is None
+
+
+def test_mixed_batch_routes_both_kernels():
+    inst = make_instance(7, 7, fov=3, moves=8)
+    paths = [[[0, 0], [6, 6]], [[0, 0], [2, 5], [6, 6]], [[0, 0], [0.5, 0.5], [6, 6]]]
+    bm = evaluate_batch(inst, paths)
+    for i, p in enumerate(paths):
+        assert bm.coverage[i] == pytest.approx(evaluate(inst, p).coverage, abs=1e-9)

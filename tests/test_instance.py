@@ -1,0 +1,126 @@
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cbpp_opt.errors import InputError
+from cbpp_opt.instance import instance_from_dict, load_instance, save_instance
+
+GOOD = {"name": "t", "weights": [[1.0, 0.5, 0.0], [0.2, 0.3, 0.4]], "start": [0, 0], "goal": [2, 1],
+        "fov": 3, "eps_length": 5.0, "eps_smoothness": math.pi / 2, "moves": 4}
+
+
+def bad(**changes):
+    d = copy.deepcopy(GOOD)
+    for k, v in changes.items():
+        if v is KeyError:
+            d.pop(k)
+        else:
+            d[k] = v
+    return d
+
+
+def test_good_instance_and_defaults():
+    inst = instance_from_dict(GOOD)
+    assert (inst.width, inst.height) == (3, 2)
+    assert inst.weights[1, 2] == 0.4  # weights[y][x]
+    d = dict(GOOD)
+    d.pop("fov"), d.pop("moves")
+    inst = instance_from_dict(d)
+    assert inst.fov == 3 and inst.moves == 4
+
+
+@pytest.mark.parametrize("data,field", [
+    (bad(extra=1), "extra"),
+    (bad(fov=2), "fov"),
+    (bad(fov=0), "fov"),
+    (bad(fov=1.5), "fov"),
+    (bad(moves=6), "moves"),
+    (bad(start=[3, 0]), "start"),
+    (bad(goal=[0, -1]), "goal"),
+    (bad(start=[0.5, 0]), "start[0]"),
+    (bad(start=[0]), "start"),
+    (bad(weights=[[1.0, 1.2, 0.0], [0, 0, 0]]), "weights[0][1]"),
+    (bad(weights=[[1.0, -0.1, 0.0], [0, 0, 0]]), "weights[0][1]"),
+    (bad(weights=[[1.0, float("nan"), 0.0], [0, 0, 0]]), "weights[0][1]"),
+    (bad(weights=[[1.0, "x", 0.0], [0, 0, 0]]), "weights[0][1]"),
+    (bad(weights=[[1.0, 1.0], [0, 0, 0]]), "weights[1]"),
+    (bad(weights=[]), "weights"),
+    (bad(weights=KeyError), "weights"),
+    (bad(pattern={"kind": "back_and_forth", "width": 3, "height": 2}), "weights"),
+    (bad(eps_length=2.9), "eps_length"),
+    (bad(eps_length=float("inf")), "eps_length"),
+    (bad(eps_length=KeyError), "eps_length"),
+    (bad(eps_smoothness=-0.1), "eps_smoothness"),
+    (bad(eps_smoothness=4.0), "eps_smoothness"),
+    (bad(name=""), "name"),
+    (bad(eps_length=True), "eps_length"),
+])
+def test_rejections_name_the_field(data, field):
+    with pytest.raises(InputError) as e:
+        instance_from_dict(data)
+    assert e.value.field == field
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("pattern,field", [
+    ({"kind": "spiral", "width": 5, "height": 5}, "pattern.kind"),
+    ({"kind": "squarel", "width": 0, "height": 5}, "pattern.width"),
+    ({"kind": "squarel", "height": 5}, "pattern.width"),
+    ({"kind": "squarel", "width": 5, "height": 5, "t_c": 0}, "pattern.t_c"),
+    ({"kind": "squarel", "width": 5, "height": 5, "fov": 3}, "pattern.fov"),
+    ("squarel", "pattern"),
+])
+def test_pattern_rejections(pattern, field):
+    d = bad(weights=KeyError, pattern=pattern, goal=[1, 1], eps_length=10)
+    with pytest.raises(InputError) as e:
+        instance_from_dict(d)
+    assert e.value.field == field
+
+
+def test_budget_uses_octile_distance_on_8_moves():
+    d = bad(weights=[[1.0] * 5] * 5, start=[0, 0], goal=[4, 4], moves=8, eps_length=4 * math.sqrt(2))
+    assert instance_from_dict(d).d_min == pytest.approx(4 * math.sqrt(2))
+    with pytest.raises(InputError):
+        instance_from_dict(dict(d, eps_length=5.6))
+    with pytest.raises(InputError):
+        instance_from_dict(dict(d, moves=4))  # Manhattan 8 > 5.66
+
+
+def test_round_trip(tmp_path):
+    for d in (GOOD, bad(weights=KeyError, pattern={"kind": "squarel", "width": 6, "height": 4, "t_c": 5},
+                        goal=[5, 3], eps_length=9)):
+        inst = instance_from_dict(d)
+        save_instance(inst, tmp_path / "x.json")
+        back = load_instance(tmp_path / "x.json")
+        assert np.array_equal(back.weights, inst.weights)
+        assert back.to_dict() == inst.to_dict()
+
+
+def test_load_errors(tmp_path):
+    p = tmp_path / "broken.json"
+    p.write_text("{not json")
+    with pytest.raises(InputError) as e:
+        load_instance(p)
+    assert e.value.field == "instance"
+    with pytest.raises(InputError):
+        load_instance(tmp_path / "missing.json")
+    p.write_text(json.dumps([1, 2]))
+    with pytest.raises(InputError):
+        load_instance(p)
+
+
+def test_name_defaults_to_file_stem(tmp_path):
+    d = dict(GOOD)
+    d.pop("name")
+    p = tmp_path / "my-case.json"
+    p.write_text(json.dumps(d))
+    assert load_instance(p).name == "my-case"
+
+
+def test_weights_are_read_only():
+    inst = instance_from_dict(GOOD)
+    with pytest.raises(ValueError):
+        inst.weights[0, 0] = 0.0

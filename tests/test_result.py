@@ -1,0 +1,49 @@
+import csv
+import io
+import json
+import math
+
+import pytest
+
+from cbpp_opt.result import CSV_FIELDS, make_result
+from helpers import make_instance
+
+
+def test_figures_come_from_the_evaluator():
+    inst = make_instance(5, 5, fov=1, start=(0, 0), goal=(2, 0), eps_length=2)
+    r = make_result(inst, "x", "optimal", [[0, 0], [1, 0], [1, 0], [2, 0]], bound=4.0)
+    assert r.coverage == 3.0 and r.length == 2.0 and r.smoothness == 0.0 and r.feasible
+    assert r.path == [[0, 0], [1, 0], [2, 0]]  # repeats dropped
+    assert r.gap == pytest.approx(0.25)
+
+
+def test_no_path():
+    inst = make_instance(5, 5)
+    r = make_result(inst, "x", "infeasible", None)
+    assert r.path is None and r.coverage is None and r.feasible is False and r.gap is None
+
+
+def test_bad_status_rejected():
+    with pytest.raises(ValueError):
+        make_result(make_instance(3, 3), "x", "great", None)
+
+
+def test_json_and_csv_carry_every_spec_field():
+    inst = make_instance(5, 5, fov=1, start=(0, 0), goal=(1, 0))
+    r = make_result(inst, "m", "feasible", [[0, 0], [1, 0]], seed=3, rise=1.0,
+                    params={"time_limit": 2.0, "c": 0.5}, history=[{"gen": 1}])
+    d = json.loads(r.to_json())
+    spec = {"instance", "method", "status", "path", "coverage", "length", "smoothness", "feasible",
+            "bound", "gap", "runtime_s", "seed", "rise", "params"}
+    assert spec <= set(d) and d["history"] == [{"gen": 1}]
+    rows = list(csv.DictReader(io.StringIO(r.to_csv())))
+    assert len(rows) == 1 and tuple(rows[0]) == CSV_FIELDS
+    assert json.loads(rows[0]["path"]) == [[0, 0], [1, 0]]
+    assert json.loads(rows[0]["params"]) == {"time_limit": 2.0, "c": 0.5}
+    assert rows[0]["bound"] == "" and float(rows[0]["coverage"]) == 2.0
+
+
+def test_json_has_no_nan():
+    inst = make_instance(5, 5)
+    r = make_result(inst, "m", "feasible", [[0, 0]], params={"x": math.inf})
+    assert json.loads(r.to_json())["params"]["x"] is None

@@ -1,0 +1,50 @@
+import math
+
+import pytest
+
+from cbpp_opt.registry import solve
+from helpers import make_instance
+
+
+def test_shortest_is_shortest_and_feasible():
+    inst = make_instance(6, 6, pattern="squarel", start=(0, 0), goal=(5, 3), eps_length=8,
+                         eps_smoothness=math.pi / 2)
+    r = solve(inst, "shortest")
+    assert r.status == "feasible" and r.feasible and r.length == 8.0
+
+
+def test_shortest_on_8_moves_uses_diagonals():
+    inst = make_instance(6, 6, start=(0, 0), goal=(5, 3), moves=8, eps_length=3 * math.sqrt(2) + 2,
+                         eps_smoothness=math.pi / 4)
+    r = solve(inst, "shortest")
+    assert r.feasible and r.length == pytest.approx(3 * math.sqrt(2) + 2)
+
+
+def test_smoothness_forces_a_longer_walk():
+    # 8 moves, no turns at all: S=(0,0) to G=(2,1) has no straight walk -> infeasible
+    inst = make_instance(4, 4, start=(0, 0), goal=(2, 1), moves=8, eps_length=20, eps_smoothness=0.0)
+    assert solve(inst, "shortest").status == "infeasible"
+    # 4 moves, only 90-degree turns allowed, no reversal: still Manhattan length
+    inst = make_instance(4, 4, start=(0, 0), goal=(2, 1), moves=4, eps_length=3, eps_smoothness=math.pi / 2)
+    assert solve(inst, "shortest").length == 3
+
+
+def test_budget_checked_against_the_smooth_walk():
+    # 8 moves, eps_s = pi/4: (0,0)->(1,2) takes a diagonal then a straight step, 1 + sqrt2
+    inst = make_instance(4, 4, start=(0, 0), goal=(1, 2), moves=8, eps_length=1 + math.sqrt(2),
+                         eps_smoothness=math.pi / 4)
+    r = solve(inst, "shortest")
+    assert r.status == "feasible" and r.length == pytest.approx(1 + math.sqrt(2))
+    # 4 moves, no turn allowed, S and G not on one line: no walk at all
+    inst = make_instance(4, 4, start=(0, 0), goal=(3, 1), moves=4, eps_length=4, eps_smoothness=0.0)
+    assert solve(inst, "shortest").status == "infeasible"
+    # 4 moves, 90-degree turns allowed but no reversal: a detour is needed to end heading back
+    # ...which never costs length here, since the Manhattan walk needs no reversal
+    inst = make_instance(4, 4, start=(0, 0), goal=(3, 1), moves=4, eps_length=4, eps_smoothness=math.pi / 2)
+    assert solve(inst, "shortest").length == 4
+
+
+def test_start_equals_goal():
+    inst = make_instance(3, 3, start=(1, 1), goal=(1, 1), eps_length=0)
+    r = solve(inst, "shortest")
+    assert r.feasible and r.length == 0 and r.coverage == 9.0
