@@ -19,19 +19,23 @@ from cbpp_opt.evaluate import evaluate_batch, lattice_batch
 from cbpp_opt.lattice import DIRECTIONS
 
 
-def random_lattice(rng, n_paths, n_moves, moves):
+def random_lattice(rng, n_paths, n_moves, moves, size=11):
+    """Random walks from the centre that stay inside the area (a step outward is reflected),
+    as a GA population does: its chromosomes are repaired to stay inside."""
     dirs = DIRECTIONS[:: 8 // moves]
-    steps = dirs[rng.integers(len(dirs), size=(n_paths, n_moves))]
-    start = np.array([5, 5])
-    return np.concatenate([np.broadcast_to(start, (n_paths, 1, 2)), start + np.cumsum(steps, axis=1)], axis=1)
+    pts = np.empty((n_paths, n_moves + 1, 2), dtype=np.int64)
+    pts[:, 0] = size // 2
+    for k in range(n_moves):
+        step = dirs[rng.integers(len(dirs), size=n_paths)]
+        nxt = pts[:, k] + step
+        out = (nxt < 0) | (nxt > size - 1)
+        pts[:, k + 1] = np.where(out, pts[:, k] - step, nxt)
+    return pts
 
 
 def random_any_angle(rng, n_paths, n_moves):
-    # 30 segments of random heading and length about 1, clipped into the area
-    ang = rng.uniform(0, 2 * np.pi, size=(n_paths, n_moves))
-    steps = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
-    pts = np.concatenate([np.full((n_paths, 1, 2), 5.0), 5.0 + np.cumsum(steps, axis=1)], axis=1)
-    return list(np.clip(pts, 0, 10))
+    """30 segments between random real points of the area."""
+    return list(rng.uniform(0, 10, size=(n_paths, n_moves + 1, 2)))
 
 
 def timed(fn, repeats):

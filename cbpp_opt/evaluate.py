@@ -134,17 +134,23 @@ def lattice_points(pts: np.ndarray) -> np.ndarray | None:
 
 
 def _dilate(a: np.ndarray, m: int, axis: int) -> np.ndarray:
-    """Boolean dilation of ``a`` by ``m`` cells both ways along ``axis`` (sliding-window sum > 0)."""
+    """Boolean dilation of ``a`` by ``m`` cells both ways along ``axis``."""
     if m == 0:
         return a
-    c = np.cumsum(a, axis=axis, dtype=np.int32)
-    pad = [(0, 0)] * a.ndim
-    pad[axis] = (m + 1, m)
-    c = np.pad(c, pad, mode="edge")
-    c = np.moveaxis(c, axis, -1)
-    # zero the leading pad (edge mode copied the first sum there)
-    c[..., : m + 1] = 0
+    out = a.copy()
     n = a.shape[axis]
+    if m <= 4:  # a few shifted ORs beat a running sum for the usual small fields of view
+        for k in range(1, min(m, n - 1) + 1):
+            lo = [slice(None)] * a.ndim
+            hi = [slice(None)] * a.ndim
+            lo[axis], hi[axis] = slice(0, n - k), slice(k, n)
+            out[tuple(lo)] |= a[tuple(hi)]
+            out[tuple(hi)] |= a[tuple(lo)]
+        return out
+    c = np.cumsum(a, axis=axis, dtype=np.int32)
+    c = np.moveaxis(np.pad(c, [(0, 0)] * axis + [(m + 1, m)] + [(0, 0)] * (a.ndim - axis - 1),
+                           mode="edge"), axis, -1)
+    c[..., : m + 1] = 0  # the leading pad holds no sum
     win = c[..., 2 * m + 1: 2 * m + 1 + n] - c[..., :n]
     return np.moveaxis(win > 0, -1, axis)
 
@@ -153,17 +159,18 @@ def lattice_swept(points: np.ndarray, width: int, height: int, fov: int) -> np.n
     """Exact ``H`` for a batch of unit-step lattice paths, points (P, N, 2) int -> (P, height, width).
 
     Paths of different lengths are padded by repeating their last point (a zero step sweeps
-    nothing new). Moves must be 4- or 8-neighbour steps or zero.
+    nothing new). Moves must be 4- or 8-neighbour steps or zero. The work is done on the grid
+    plus a margin of ``m + 1`` cells: a centre or half cell beyond it cannot reach the grid.
     """
     P, N, _ = points.shape
     m = (fov - 1) // 2
-    lo = np.minimum(points.min(axis=(0, 1)), 0) - (m + 1)
-    hi = np.maximum(points.max(axis=(0, 1)), [width - 1, height - 1]) + (m + 1)
-    cw, ch = hi - lo + 1
-    px, py = points[..., 0] - lo[0], points[..., 1] - lo[1]
+    pad = m + 1
+    cw, ch = width + 2 * pad, height + 2 * pad
+    px, py = points[..., 0] + pad, points[..., 1] + pad
     pid = np.broadcast_to(np.arange(P)[:, None], (P, N))
+    ok = (px >= 0) & (px < cw) & (py >= 0) & (py < ch)
     centres = np.zeros((P, ch, cw), dtype=bool)
-    centres[pid, py, px] = True
+    centres[pid[ok], py[ok], px[ok]] = True
     full = _dilate(_dilate(centres, m, 1), m, 2)
 
     d = np.diff(points, axis=1)
@@ -172,22 +179,23 @@ def lattice_swept(points: np.ndarray, width: int, height: int, fov: int) -> np.n
         p_i = pid[:, :-1][diag]
         x0, y0 = px[:, :-1][diag], py[:, :-1][diag]
         sx, sy = d[..., 0][diag], d[..., 1][diag]
-        quarters = np.zeros((P, ch, cw), dtype=np.uint8)
-        # cell beside the step's end, on the start's row side, and its mirror (see module docstring)
+        # the two half cells of each diagonal step and their quarter bits (see module docstring)
         c1x, c1y = x0 + sx * (m + 1), y0 - sy * m
         b1 = np.where(sy > 0, Q_TOP, Q_BOTTOM) | np.where(sx > 0, Q_LEFT, Q_RIGHT)
         c2x, c2y = x0 - sx * m, y0 + sy * (m + 1)
         b2 = np.where(sy > 0, Q_BOTTOM, Q_TOP) | np.where(sx > 0, Q_RIGHT, Q_LEFT)
         cx, cy = np.concatenate([c1x, c2x]), np.concatenate([c1y, c2y])
         bits, pp = np.concatenate([b1, b2]).astype(np.uint8), np.concatenate([p_i, p_i])
+        inside = (cx >= 0) & (cx < cw) & (cy >= 0) & (cy < ch)
+        cx, cy, bits, pp = cx[inside], cy[inside], bits[inside], pp[inside]
+        quarters = np.zeros((P, ch, cw), dtype=np.uint8)
         for bit in (Q_TOP, Q_RIGHT, Q_BOTTOM, Q_LEFT):
             sel = (bits & bit) != 0
             quarters[pp[sel], cy[sel], cx[sel]] |= bit
         h = np.where(full, 1.0, _POPCOUNT4[quarters] / 4.0)
     else:
         h = full.astype(np.float64)
-    y0, x0 = -lo[1], -lo[0]
-    return h[:, y0: y0 + height, x0: x0 + width]
+    return h[:, pad: pad + height, pad: pad + width]
 
 
 # --- coverage: the geometric computation ------------------------------------------------------------
