@@ -48,6 +48,19 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("instance")
     e.add_argument("path", help="JSON list of [x, y] points")
 
+    c = sub.add_parser("compare", help="run a study: every method on every instance, CSV + report")
+    c.add_argument("--instances", nargs="+", default=None, metavar="FILE_OR_DIR",
+                   help="instance files or folders (default: data/paper)")
+    c.add_argument("--methods", default=None, help="comma-separated method names (default: all)")
+    c.add_argument("--seeds", type=int, default=None, help="seeds per stochastic method (default 5)")
+    c.add_argument("--time-limit", type=float, default=None, metavar="S", help="per run")
+    c.add_argument("--out", default=None, metavar="DIR", help="default: reports/latest")
+    c.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    c.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask distributed scheduler, e.g. tcp://HOST:8786")
+    c.add_argument("--config", default=None, metavar="FILE", help="study description (TOML)")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     m = sub.add_parser("methods", help="list the methods and what each solves")
     m.add_argument("--json", action="store_true", help="machine-readable output")
     return p
@@ -72,6 +85,27 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _cmd_compare(args) -> int:
+    from .compare import load_study, make_study, run_study
+    from .report import write_report
+
+    overrides = {"instances": args.instances, "seeds": args.seeds, "time_limit": args.time_limit,
+                 "out": args.out,
+                 "methods": None if args.methods is None else
+                 [m.strip() for m in args.methods.split(",") if m.strip()]}
+    if args.jobs is not None and args.jobs < 1:
+        raise InputError("jobs", f"must be at least 1, got {args.jobs}")
+    if args.config:
+        study = load_study(args.config, **overrides)
+    else:
+        study = make_study({k: v for k, v in overrides.items() if v is not None})
+    csv_path = run_study(study, jobs=args.jobs, scheduler=args.scheduler,
+                         progress=not args.no_progress)
+    report = write_report(csv_path.parent)
+    print(f"results: {csv_path}\nreport:  {report}")
+    return 0
+
+
 def _cmd_methods(args) -> int:
     rows = [{"name": m.name, "problem": m.problem if m.problem == "any-angle"
              else f"lattice {'/'.join(map(str, m.moves))}", "exact": m.exact, "summary": m.summary}
@@ -89,7 +123,7 @@ def _cmd_methods(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        return {"solve": _cmd_solve, "evaluate": _cmd_evaluate,
+        return {"solve": _cmd_solve, "evaluate": _cmd_evaluate, "compare": _cmd_compare,
                 "methods": _cmd_methods}[args.command](args)
     except InputError as exc:
         print(f"cbpp: error: {exc}", file=sys.stderr)

@@ -63,6 +63,7 @@ class MethodSpec:
     exact: bool
     summary: str
     default_time_limit: float = 60.0
+    stochastic: bool = False  # uses the rng: a study runs it once per seed
 
     def load(self):
         return importlib.import_module(f"cbpp_opt.methods.{self.module}")

@@ -1,0 +1,159 @@
+"""The comparison report: pandas tables, Welch t-tests and the Pareto front, as ``report.md``.
+
+Every number comes from ``results.csv``, whose figures the evaluator computed from each path.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from .compare import read_histories, read_results
+
+SUMMARY_COLS = ["coverage", "gap", "length", "smoothness", "runtime_s", "rise"]
+
+
+def method_summary(df: pd.DataFrame) -> pd.DataFrame:
+    """Per method: mean/std/min of coverage and gap, means of the rest, feasibility rate."""
+    g = df.groupby("method", sort=True)
+    out = pd.DataFrame({
+        "runs": g.size(),
+        "coverage_mean": g["coverage"].mean(), "coverage_std": g["coverage"].std(),
+        "coverage_min": g["coverage"].min(),
+        "gap_mean": g["gap"].mean(), "gap_std": g["gap"].std(), "gap_min": g["gap"].min(),
+        "length_mean": g["length"].mean(), "smoothness_mean": g["smoothness"].mean(),
+        "feasible_rate": g["feasible"].mean(), "runtime_s_mean": g["runtime_s"].mean(),
+        "rise_mean": g["rise"].mean(),
+        "errors": g["status"].apply(lambda s: int((s == "error").sum())),
+    })
+    return out
+
+
+def instance_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Mean coverage (and gap, where an optimum is known) per instance variant and method."""
+    d = df.assign(variant=df["instance"] + _variant_suffix(df))
+    cov = d.pivot_table(index="variant", columns="method", values="coverage", aggfunc="mean")
+    opt = d.groupby("variant")["optimum"].max().rename("optimum")
+    return pd.concat([opt, cov], axis=1)
+
+
+def gap_table(df: pd.DataFrame) -> pd.DataFrame:
+    d = df.assign(variant=df["instance"] + _variant_suffix(df))
+    d = d[d["gap"].notna()]
+    if d.empty:
+        return pd.DataFrame()
+    t = d.pivot_table(index="variant", columns="method", values="gap", aggfunc="mean")
+    kind = d.groupby("variant")["gap_kind"].first().rename("gap_kind")
+    return pd.concat([kind, t], axis=1)
+
+
+def _variant_suffix(df: pd.DataFrame) -> pd.Series:
+    s = pd.Series("", index=df.index)
+    if df["n_l"].notna().any():
+        s = s + df["n_l"].map(lambda v: "" if pd.isna(v) else f" N_l={v:g}")
+    if df["eps_s_sweep"].notna().any():
+        s = s + df["eps_s_sweep"].map(lambda v: "" if pd.isna(v) else f" eps_s={v:.3f}")
+    return s
+
+
+def t_tests(df: pd.DataFrame, metrics=("coverage", "rise")) -> pd.DataFrame:
+    """Welch t-tests (scipy.stats) over seeds between every two methods on each instance variant.
+
+    Two stochastic methods: Welch's two-sample test. A stochastic method against a deterministic
+    one (one value, as Dijkstra in the paper's Table III): the one-sample test of the seeds
+    against that value. Rows where either side has fewer than two distinct runs are left out.
+    """
+    d = df[df["coverage"].notna()].assign(variant=df["instance"] + _variant_suffix(df))
+    rows = []
+    for variant, g in d.groupby("variant"):
+        by = {m: x for m, x in g.groupby("method")}
+        for a, b in itertools.combinations(sorted(by), 2):
+            xa, xb = by[a], by[b]
+            if len(xa) < 2 and len(xb) < 2:
+                continue
+            row = {"variant": variant, "a": a, "b": b, "n_a": len(xa), "n_b": len(xb)}
+            for m in metrics:
+                va, vb = xa[m].dropna().to_numpy(), xb[m].dropna().to_numpy()
+                row[f"{m}_mean_a"], row[f"{m}_mean_b"] = _mean(va), _mean(vb)
+                row[f"p_{m}"] = _welch(va, vb)
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _mean(v: np.ndarray) -> float:
+    return float(v.mean()) if len(v) else math.nan
+
+
+def _welch(va: np.ndarray, vb: np.ndarray) -> float:
+    if len(va) >= 2 and len(vb) >= 2:
+        if np.ptp(va) == 0 and np.ptp(vb) == 0:
+            return 1.0 if va[0] == vb[0] else 0.0
+        return float(stats.ttest_ind(va, vb, equal_var=False).pvalue)
+    one, many = (va, vb) if len(va) == 1 else (vb, va)
+    if len(one) == 1 and len(many) >= 2:
+        if np.ptp(many) == 0:
+            return 1.0 if many[0] == one[0] else 0.0
+        return float(stats.ttest_1samp(many, one[0]).pvalue)
+    return math.nan
+
+
+def pareto_front(df: pd.DataFrame) -> pd.DataFrame:
+    """The exact epsilon-constraint front: proven optimum against eps_l, per eps_s and instance."""
+    ex = df[(df["phase"] == 0) & (df["status"] == "optimal")]
+    if ex.empty:
+        return pd.DataFrame()
+    return (ex[["instance", "eps_smoothness", "eps_length", "coverage"]]
+            .sort_values(["instance", "eps_smoothness", "eps_length"]).reset_index(drop=True))
+
+
+def _md(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
+    if df is None or df.empty:
+        return "_(none)_\n"
+    return df.to_markdown(floatfmt=floatfmt) + "\n"
+
+
+def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
+                 plots: bool = True) -> Path:
+    """Write ``report.md`` (and the PNG plots) for the results in ``out``."""
+    out = Path(out)
+    df = read_results(out / "results.csv")
+    lines = [f"# {title}\n", notes + "\n" if notes else "",
+             f"{len(df)} runs: {df['instance'].nunique()} instances, methods "
+             f"{', '.join(sorted(df['method'].unique()))}. Every figure is the evaluator's, "
+             "recomputed from the path (SPEC section 2). `gap = (optimum - coverage) / optimum` "
+             "against the proven optimum of the same **lattice** problem (`gap_kind = proven`), or "
+             "against the exact solver's bound where it stopped early (`gap_kind = bound`, an upper "
+             "bound on the true gap). Any-angle methods (`nbe`, `apf`) solve a larger problem, so "
+             "their gap can be negative; it is never clipped.\n",
+             "## Per method\n", _md(method_summary(df)),
+             "## Mean coverage per instance\n", _md(instance_table(df)),
+             "## Mean gap per instance\n", _md(gap_table(df)),
+             "## Welch t-tests over seeds\n",
+             "p-values of `scipy.stats.ttest_ind(equal_var=False)` between two stochastic methods, "
+             "or `ttest_1samp` of one method's seeds against a deterministic method's single "
+             "value.\n",
+             _md(t_tests(df)),
+             "## Exact epsilon-constraint Pareto front (lattice problem)\n",
+             _md(pareto_front(df))]
+    errors = df[df["status"] == "error"]
+    if not errors.empty:
+        lines += ["## Errors\n", _md(errors[["instance", "method", "seed", "message"]])]
+    if plots:
+        from .plots import write_plots
+
+        pngs = write_plots(df, read_histories(out), out)
+        if pngs:
+            lines.append("## Plots\n")
+            lines += [f"![{p.stem}]({p.name})\n" for p in pngs]
+    path = out / "report.md"
+    path.write_text("\n".join(x for x in lines if x), encoding="utf-8")
+    return path
+
+
+__all__ = ["method_summary", "instance_table", "gap_table", "t_tests", "pareto_front",
+           "write_report"]
