@@ -99,9 +99,20 @@ def _cmd_compare(args) -> int:
         study = load_study(args.config, **overrides)
     else:
         study = make_study({k: v for k, v in overrides.items() if v is not None})
-    csv_path = run_study(study, jobs=args.jobs, scheduler=args.scheduler,
-                         progress=not args.no_progress)
-    report = write_report(csv_path.parent)
+    if study.protocol == "paper":
+        from .compare import read_results
+        from .protocol import protocol_options, protocol_sections, run_paper_protocol
+
+        csv_path, notes = run_paper_protocol(study, protocol_options(study.paper), jobs=args.jobs,
+                                             scheduler=args.scheduler,
+                                             progress=not args.no_progress)
+        extra = protocol_sections(read_results(csv_path), notes)
+        report = write_report(csv_path.parent, title="cbpp compare: the paper's protocol",
+                              extra=extra)
+    else:
+        csv_path = run_study(study, jobs=args.jobs, scheduler=args.scheduler,
+                             progress=not args.no_progress)
+        report = write_report(csv_path.parent)
     print(f"results: {csv_path}\nreport:  {report}")
     return 0
 

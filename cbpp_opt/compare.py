@@ -67,6 +67,8 @@ class Study:
     exact_max_cells: int = 144  # instance variants larger than this get no exact run
     exact_time_limit: float = 120.0
     out: str = "reports/latest"
+    protocol: str = "plain"  # "plain": every method on every variant; "paper": section 7's stages
+    paper: dict[str, Any] = field(default_factory=dict)  # options of the paper protocol
 
 
 def load_study(path: str | os.PathLike, **overrides: Any) -> Study:
@@ -78,8 +80,17 @@ def load_study(path: str | os.PathLike, **overrides: Any) -> Study:
         raise InputError("config", f"cannot read {str(p)!r}: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError("config", f"{str(p)!r} is not valid TOML: {exc}") from None
-    data.update({k: v for k, v in overrides.items() if v is not None})
-    return make_study(data, base=p.parent)
+    study = make_study(data, base=p.parent)
+    given = {k: v for k, v in overrides.items() if v is not None}
+    return _override(study, given)
+
+
+def _override(study: Study, given: dict) -> Study:
+    """Command-line values win over the file's (they are relative to the working directory)."""
+    if not given:
+        return study
+    merged = make_study(given)
+    return dataclasses.replace(study, **{k: getattr(merged, k) for k in given})
 
 
 def make_study(data: dict, base: Path | None = None) -> Study:
@@ -92,12 +103,16 @@ def make_study(data: dict, base: Path | None = None) -> Study:
         if key in d:
             v = d[key]
             d[key] = tuple(v) if isinstance(v, (list, tuple)) else (v,)
-    if base is not None and "instances" in data:
-        d["instances"] = tuple(str(base / x) if not Path(x).is_absolute() and not Path(x).exists()
-                               else x for x in d["instances"])
+    if base is not None:  # paths in a study file are relative to the file
+        if "instances" in data:
+            d["instances"] = tuple(os.path.normpath(base / x) for x in d["instances"])
+        if "out" in data:
+            d["out"] = os.path.normpath(base / d["out"])
     if "params" in d and not isinstance(d["params"], dict):
         raise InputError("config.params", "must be a table of method -> {param = value or [values]}")
     study = Study(**d)
+    if study.protocol not in ("plain", "paper"):
+        raise InputError("config.protocol", f"must be 'plain' or 'paper', got {study.protocol!r}")
     if study.seeds < 1:
         raise InputError("seeds", f"must be at least 1, got {study.seeds}")
     for m in study.methods:
@@ -311,7 +326,7 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
     """Run (or resume) a study; returns the path of its results.csv."""
     out = Path(study.out)
     results = ResultsFile(out)
-    runs = expand(study) if runs is None else runs
+    runs = expand(study) if runs is None else list({r.key: r for r in runs}.values())
     _save_instances(out, runs)
     todo = [r for r in runs if r.key not in results.done]
     jobs = jobs or os.cpu_count() or 1

@@ -118,7 +118,7 @@ def _md(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
 
 
 def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
-                 plots: bool = True) -> Path:
+                 plots: bool = True, extra: str = "") -> Path:
     """Write ``report.md`` (and the PNG plots) for the results in ``out``."""
     out = Path(out)
     df = read_results(out / "results.csv")
@@ -139,7 +139,7 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              "value.\n",
              _md(t_tests(df)),
              "## Exact epsilon-constraint Pareto front (lattice problem)\n",
-             _md(pareto_front(df))]
+             _md(pareto_front(df)), extra]
     errors = df[df["status"] == "error"]
     if not errors.empty:
         lines += ["## Errors\n", _md(errors[["instance", "method", "seed", "message"]])]

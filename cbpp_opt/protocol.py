@@ -1,0 +1,245 @@
+"""The paper's experiment protocol (section 7) as a staged study: ``cbpp compare --config`` a TOML
+file with ``protocol = "paper"`` (``studies/paper.toml``).
+
+1. **On-line methods first.** APF for every coverage parameter ``C`` (Fig. 17) and Dijkstra on
+   each base instance; the exact solver proves the base optimum.
+2. **Their costs become the GAs' budgets.** For every APF and Dijkstra path, an instance variant
+   ``NAME@METHOD`` with ``eps_l = f_l`` and ``eps_s = f_s`` of that path; ABE and NBE run on it
+   over seeds (Table III compares them with Dijkstra there). A variant whose ``f_l`` is below the
+   lattice ``d_min`` (APF flies diagonals) admits no lattice path and is skipped, and said so.
+3. **Sweeps** (Fig. 15-16): ABE over ``N_l`` x ``eps_s``, NBE over ``N_l`` (Table I's variable
+   parameters), ``eps_l = (1 + N_l) d_min``.
+4. **Equal costs** (Table II, Fig. 19): at each ``N_l`` point with ``eps_s = pi/2``, NBE runs with
+   ``eps_l`` and ``eps_s`` set to the largest ``f_l`` and ``f_s`` of ABE's feasible runs there
+   ("first we get ABE results and then set eps_l and eps_s in NBE"), so that every ABE run fits
+   NBE's budget; ABE and NBE are then compared by Welch t-tests over seeds.
+
+Stages read the previous stages' rows from ``results.csv``, so the protocol resumes like any study.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from scipy import stats
+
+from .compare import (Run, Study, _run_key, instance_files, read_results, run_study,
+                      variant_key)
+from .errors import InputError
+from .instance import TOL, Instance, load_instance
+
+
+@dataclass(frozen=True)
+class PaperProtocol:
+    """Options of the paper protocol (keys of the ``[paper]`` table of the study file)."""
+
+    apf_C: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 0.95)
+    n_l: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0)
+    eps_s: tuple[float, ...] = (math.pi / 4, math.pi / 2, math.pi)
+    ga_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def protocol_options(data: dict) -> PaperProtocol:
+    allowed = {"apf_C", "n_l", "eps_s", "ga_params"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise InputError(f"config.paper.{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    d = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    return PaperProtocol(**d)
+
+
+def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, params=None,
+              seeds: bool = True) -> list[Run]:
+    from .registry import get
+
+    vkey = variant_key(inst)
+    out = []
+    for m in methods:
+        spec = get(m)
+        if spec.problem == "lattice" and inst.moves not in spec.moves:
+            continue
+        p = dict((params or {}).get(m, {}))
+        for seed in (range(study.seeds) if spec.stochastic and seeds else [None]):
+            out.append(Run(_run_key(vkey, m, seed, p, study.time_limit), 1, vkey, inst.to_dict(), m,
+                           seed, p, study.time_limit, tag.get("n_l"), tag.get("eps_s"),
+                           {k: v for k, v in tag.items() if k not in ("n_l", "eps_s")}))
+    return out
+
+
+def _exact_run(inst: Instance, study: Study) -> list[Run]:
+    from .compare import exact_method
+    from .registry import get
+
+    ex = exact_method(study)
+    if not ex or inst.width * inst.height > study.exact_max_cells or inst.moves not in get(ex).moves:
+        return []
+    vkey = variant_key(inst)
+    return [Run(_run_key(vkey, ex, None, {}, study.exact_time_limit), 0, vkey, inst.to_dict(), ex,
+                None, {}, study.exact_time_limit, None, None, {})]
+
+
+def _cost_variant(base: Instance, row: pd.Series, tag: str) -> Instance | None:
+    f_l, f_s = float(row["length"]), float(row["smoothness"])
+    if f_l < base.d_min - TOL:
+        return None
+    return base.with_(name=f"{base.name}@{tag}", eps_length=f_l + 1e-9,
+                      eps_smoothness=min(math.pi, f_s + 1e-9))
+
+
+def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = None,
+                       scheduler: str | None = None, progress: bool = True) -> tuple[Path, list[str]]:
+    """Run (or resume) the protocol; returns results.csv and notes on skipped variants."""
+    bases = [load_instance(p) for p in instance_files(study.instances)]
+    ga = [m for m in ("abe", "nbe") if m in _names()]
+    notes: list[str] = []
+    ga_params = dict(study.params)
+    ga_params.update(opts.ga_params)
+
+    def go(runs: list[Run]) -> pd.DataFrame:
+        path = run_study(study, jobs=jobs, scheduler=scheduler, progress=progress, runs=runs)
+        return read_results(path)
+
+    # stage 1: on-line methods, exact base optimum
+    runs: list[Run] = []
+    for b in bases:
+        runs += _exact_run(b, study)
+        for c in opts.apf_C:
+            runs += _runs_for(b, ["apf"], study, {"stage": 1, "C": c}, {"apf": {"C": c}})
+        runs += _runs_for(b, ["dijkstra", "shortest"], study, {"stage": 1})
+    df = go(runs)
+
+    # stage 2: GAs at the on-line methods' costs
+    runs = []
+    for b in bases:
+        online = df[(df["instance"] == b.name) & df["method"].isin(["apf", "dijkstra"])
+                    & df["path"].notna()]
+        for _, row in online.iterrows():
+            sweep = json.loads(row["sweep"]) if isinstance(row["sweep"], str) else {}
+            tag = row["method"] + (f"-C{sweep['C']:g}" if "C" in sweep else "")
+            v = _cost_variant(b, row, tag)
+            if v is None:
+                notes.append(f"{b.name}@{tag}: f_l = {row['length']:.3f} is below the lattice "
+                             f"d_min = {b.d_min:g}; no lattice path fits, the GAs were not run there.")
+                continue
+            if row["method"] == "dijkstra":
+                runs += _exact_run(v, study)
+            runs += _runs_for(v, ga, study, {"stage": 2, "costs_of": tag}, ga_params)
+    df = go(runs)
+
+    # stage 3: sweeps of N_l (both GAs) and eps_s (ABE)
+    runs = []
+    for b in bases:
+        for n_l in opts.n_l:
+            for eps_s in opts.eps_s:
+                v = b.with_(name=f"{b.name}@sweep", eps_length=(1 + n_l) * b.d_min,
+                            eps_smoothness=eps_s)
+                ms = [m for m in ga if m == "abe" or abs(eps_s - math.pi / 2) < 1e-9]
+                runs += _runs_for(v, ms, study, {"stage": 3, "n_l": n_l, "eps_s": eps_s}, ga_params)
+    df = go(runs)
+
+    # stage 4: NBE at ABE's costs
+    runs = []
+    if {"abe", "nbe"} <= set(ga):
+        for b in bases:
+            for n_l in opts.n_l:
+                a = df[(df["instance"] == f"{b.name}@sweep") & (df["method"] == "abe")
+                       & (df["n_l"].round(9) == round(n_l, 9))
+                       & ((df["eps_s_sweep"] - math.pi / 2).abs() < 1e-9) & df["feasible"]]
+                if a.empty:
+                    notes.append(f"{b.name} N_l={n_l:g}: no feasible ABE run, no equal-cost NBE run.")
+                    continue
+                v = b.with_(name=f"{b.name}@abe-cost", eps_length=float(a["length"].max()) + 1e-9,
+                            eps_smoothness=min(math.pi, float(a["smoothness"].max()) + 1e-9))
+                runs += _runs_for(v, ["nbe"], study, {"stage": 4, "n_l": n_l}, ga_params)
+    go(runs)
+    return Path(study.out) / "results.csv", notes
+
+
+def _names() -> set[str]:
+    from .registry import methods
+
+    return {m.name for m in methods()}
+
+
+def _stage(df: pd.DataFrame) -> pd.Series:
+    return df["sweep"].fillna("{}").map(lambda s: json.loads(s).get("stage"))
+
+
+def equal_cost_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Table II: ABE (sweep, eps_s = pi/2) against NBE at ABE's costs, per instance and N_l."""
+    st = _stage(df)
+    rows = []
+    abe = df[(st == 3) & (df["method"] == "abe") & ((df["eps_s_sweep"] - math.pi / 2).abs() < 1e-9)]
+    nbe = df[(st == 4) & (df["method"] == "nbe")]
+    for (inst, n_l), a in abe.groupby([abe["instance"].str.replace("@sweep", ""), "n_l"]):
+        n = nbe[(nbe["instance"] == f"{inst}@abe-cost") & (nbe["n_l"].round(9) == round(n_l, 9))]
+        if n.empty:
+            continue
+        rows.append({"instance": inst, "N_l": n_l,
+                     "abe_f_c": a["coverage"].mean(), "nbe_f_c": n["coverage"].mean(),
+                     "abe_f_R": a["rise"].mean(), "nbe_f_R": n["rise"].mean(),
+                     "abe_f_l": a["length"].mean(), "nbe_f_l": n["length"].mean(),
+                     "abe_f_s": a["smoothness"].mean(), "nbe_f_s": n["smoothness"].mean(),
+                     "p_f_c": _p(a["coverage"], n["coverage"]), "p_f_R": _p(a["rise"], n["rise"])})
+    return pd.DataFrame(rows)
+
+
+def dijkstra_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Table III: Dijkstra, and ABE / NBE at Dijkstra's costs, with one-sample t-tests."""
+    rows = []
+    for inst, d in df[(df["method"] == "dijkstra") & (_stage(df) == 1)].groupby("instance"):
+        dv = d.iloc[0]
+        rows.append({"instance": inst, "method": "dijkstra", "f_c": dv["coverage"],
+                     "f_R": dv["rise"], "gap": dv["gap"], "p_f_c": None, "p_f_R": None})
+        for m in ("abe", "nbe"):
+            g = df[(df["instance"] == f"{inst}@dijkstra") & (df["method"] == m)]
+            if g.empty:
+                continue
+            rows.append({"instance": inst, "method": m, "f_c": g["coverage"].mean(),
+                         "f_R": g["rise"].mean(), "gap": g["gap"].mean(),
+                         "p_f_c": _p1(g["coverage"], dv["coverage"]), "p_f_R": _p1(g["rise"], dv["rise"])})
+    return pd.DataFrame(rows)
+
+
+def _p(a: pd.Series, b: pd.Series) -> float:
+    a, b = a.dropna(), b.dropna()
+    if len(a) < 2 or len(b) < 2:
+        return math.nan
+    if a.nunique() == 1 and b.nunique() == 1:
+        return 1.0 if a.iloc[0] == b.iloc[0] else 0.0
+    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+
+
+def _p1(a: pd.Series, value: float) -> float:
+    a = a.dropna()
+    if len(a) < 2:
+        return math.nan
+    if a.nunique() == 1:
+        return 1.0 if a.iloc[0] == value else 0.0
+    return float(stats.ttest_1samp(a, value).pvalue)
+
+
+def protocol_sections(df: pd.DataFrame, notes: list[str]) -> str:
+    parts = ["## Paper protocol: ABE and NBE at equal costs (Table II)\n",
+             "NBE's `eps_l`, `eps_s` are the largest `f_l`, `f_s` of ABE's feasible runs at that "
+             "point; p-values of Welch's t-test over seeds.\n",
+             _md(equal_cost_table(df)),
+             "## Paper protocol: Dijkstra against ABE and NBE at Dijkstra's costs (Table III)\n",
+             "p-values of the one-sample t-test of the GA's seeds against Dijkstra's single value.\n",
+             _md(dijkstra_table(df))]
+    if notes:
+        parts += ["## Skipped\n", "\n".join(f"- {n}" for n in notes) + "\n"]
+    return "\n".join(parts)
+
+
+def _md(d: pd.DataFrame) -> str:
+    return d.to_markdown(index=False, floatfmt=".4g") + "\n" if not d.empty else "_(none)_\n"
+
+
+__all__ = ["PaperProtocol", "protocol_options", "run_paper_protocol", "equal_cost_table",
+           "dijkstra_table", "protocol_sections"]
