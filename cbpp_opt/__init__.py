@@ -14,11 +14,11 @@ heuristics, every figure scored by one evaluator.
 from .errors import CbppError, InputError, SolverError
 from .evaluate import Metrics, evaluate, evaluate_batch, lattice_batch, swept_fraction
 from .instance import Instance, eps_length_for, instance_from_dict, load_instance, save_instance
-from .registry import methods, solve
+from .registry import methods as list_methods, solve  # cbpp_opt.methods is the subpackage
 from .result import Result
 
 __version__ = "0.1.0"
 
 __all__ = ["CbppError", "InputError", "SolverError", "Instance", "Metrics", "Result", "evaluate",
            "evaluate_batch", "lattice_batch", "swept_fraction", "eps_length_for",
-           "instance_from_dict", "load_instance", "save_instance", "methods", "solve"]
+           "instance_from_dict", "load_instance", "save_instance", "list_methods", "solve"]

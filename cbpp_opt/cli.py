@@ -7,7 +7,9 @@ one line on stderr naming the problem, and nothing written at ``--out`` in that 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 
 from . import __version__
@@ -66,11 +68,32 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+@contextlib.contextmanager
+def _stdout_to_stderr():
+    """Send what solvers print on file descriptor 1 (HiGHS's banner, C-level logs) to stderr, so
+    that stdout carries only the command's own output."""
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no real file descriptor 1 (embedded use): nothing to redirect
+        yield
+        return
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _cmd_solve(args) -> int:
     instance = load_instance(args.instance)
     get(args.method)
     params = dict(args.param)
-    result = solve(instance, args.method, seed=args.seed, time_limit=args.time_limit, params=params)
+    with _stdout_to_stderr():
+        result = solve(instance, args.method, seed=args.seed, time_limit=args.time_limit,
+                       params=params)
     text = result.to_json()
     if args.out:
         atomic_write_text(args.out, text + "\n")
@@ -86,8 +109,7 @@ def _cmd_evaluate(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .compare import load_study, make_study, run_study
-    from .report import write_report
+    from .compare import load_study, make_study
 
     overrides = {"instances": args.instances, "seeds": args.seeds, "time_limit": args.time_limit,
                  "out": args.out,
@@ -99,6 +121,16 @@ def _cmd_compare(args) -> int:
         study = load_study(args.config, **overrides)
     else:
         study = make_study({k: v for k, v in overrides.items() if v is not None})
+    with _stdout_to_stderr():
+        csv_path, report = _run_compare(study, args)
+    print(f"results: {csv_path}\nreport:  {report}")
+    return 0
+
+
+def _run_compare(study, args):
+    from .compare import run_study
+    from .report import write_report
+
     if study.protocol == "paper":
         from .compare import read_results
         from .protocol import protocol_options, protocol_sections, run_paper_protocol
@@ -113,8 +145,7 @@ def _cmd_compare(args) -> int:
         csv_path = run_study(study, jobs=args.jobs, scheduler=args.scheduler,
                              progress=not args.no_progress)
         report = write_report(csv_path.parent)
-    print(f"results: {csv_path}\nreport:  {report}")
-    return 0
+    return csv_path, report
 
 
 def _cmd_methods(args) -> int:

@@ -17,13 +17,13 @@ Two exact computations of ``H`` share one entry point:
   diagonal parallel to the step. A cell is cut by its two diagonals into four quarter triangles
   (top, right, bottom, left); every half is two of them, so a 4-bit mask per cell makes unions exact.
   This kernel is pure numpy and batched over a whole population (:func:`lattice_batch`).
-- *geometric* (any real points): the hexagons are built and unioned with shapely (GEOS) and clipped
-  against each cell; exact up to floating-point rounding (about 1e-12 per cell).
+- *geometric* (any real points): the hexagons are built and unioned with shapely (GEOS); the area
+  of the union inside every cell follows from its boundary by Green's theorem (:func:`cell_areas`,
+  batched over a population); exact up to floating-point rounding (about 1e-12 per cell).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import Any, Sequence
 
@@ -200,17 +200,6 @@ def lattice_swept(points: np.ndarray, width: int, height: int, fov: int) -> np.n
 
 # --- coverage: the geometric computation ------------------------------------------------------------
 
-_CELLS: dict[tuple[int, int], np.ndarray] = {}
-
-
-def _cell_boxes(width: int, height: int) -> np.ndarray:
-    key = (width, height)
-    if key not in _CELLS:
-        ys, xs = np.mgrid[0:height, 0:width]
-        _CELLS[key] = shapely.box(xs - 0.5, ys - 0.5, xs + 0.5, ys + 0.5)
-    return _CELLS[key]
-
-
 def swept_region(pts: np.ndarray, fov: int) -> shapely.Geometry:
     """The area swept by the ``fov`` square along the polyline ``pts`` (a shapely geometry)."""
     h = fov / 2.0
@@ -222,23 +211,66 @@ def swept_region(pts: np.ndarray, fov: int) -> shapely.Geometry:
     return shapely.union_all(hulls)
 
 
+def cell_areas(regions: Sequence[shapely.Geometry], width: int, height: int) -> np.ndarray:
+    """Area of each region inside each cell, (P, height, width), by Green's theorem.
+
+    With coordinates shifted by 1/2 (cell ``(x, y)`` is ``[x, x+1] x [y, y+1]``), the area of a
+    polygon inside a cell is the sum, over its boundary pieces in that cell's row, of
+    ``dy * (the part of [x, x+1] right of the piece)``, signed by the ring's orientation (holes
+    subtract). Every edge is split at the integer lines so that each piece lies in one cell; a piece
+    of column ``c`` adds ``dy (c + 1 - x_mid)`` to its cell (exact, the piece is straight) and ``dy``
+    to every cell right of it (one running sum). Exact up to floating-point rounding.
+    """
+    P = len(regions)
+    H = np.zeros((P, height, width + 1))
+    polys, pidx = shapely.get_parts(np.asarray(regions, dtype=object), return_index=True)
+    if len(polys) == 0:
+        return H[..., :width]
+    rings, ridx = shapely.get_rings(polys, return_index=True)
+    first = np.concatenate([[0], np.cumsum(shapely.get_num_interior_rings(polys) + 1)[:-1]])
+    exterior = np.zeros(len(rings), dtype=bool)
+    exterior[first] = True
+    xy, cidx = shapely.get_coordinates(rings, return_index=True)
+    xy = xy + 0.5
+    same = cidx[1:] == cidx[:-1]  # consecutive coordinates of one ring form an edge
+    e_ring = cidx[:-1][same]
+    x0, y0, x1, y1 = xy[:-1, 0][same], xy[:-1, 1][same], xy[1:, 0][same], xy[1:, 1][same]
+    area2 = np.bincount(e_ring, weights=x0 * y1 - x1 * y0, minlength=len(rings))
+    e_sign = (np.where(exterior, -1.0, 1.0) * np.sign(area2))[e_ring]
+    e_path = pidx[ridx[e_ring]]
+    # split every edge at the integer x and y lines strictly inside it
+    ts, owners = [np.zeros(len(x0)), np.ones(len(x0))], [np.arange(len(x0))] * 2
+    for a0, a1 in ((x0, x1), (y0, y1)):
+        k0 = np.floor(np.minimum(a0, a1)) + 1
+        n = np.maximum(np.ceil(np.maximum(a0, a1)) - k0, 0).astype(np.int64)
+        if n.sum():
+            own = np.repeat(np.arange(len(x0)), n)
+            k = k0[own] + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
+            ts.append((k - a0[own]) / (a1[own] - a0[own]))
+            owners.append(own)
+    t, own = np.concatenate(ts), np.concatenate(owners)
+    order = np.lexsort((t, own))
+    t, own = t[order], own[order]
+    ok = own[1:] == own[:-1]
+    e, ta, tb = own[:-1][ok], t[:-1][ok], t[1:][ok]
+    dx, dy_e = x1[e] - x0[e], y1[e] - y0[e]
+    xm = x0[e] + 0.5 * (ta + tb) * dx
+    ym = y0[e] + 0.5 * (ta + tb) * dy_e
+    dy = (tb - ta) * dy_e * e_sign[e]
+    row, col = np.floor(ym).astype(np.int64), np.floor(xm).astype(np.int64)
+    keep = (row >= 0) & (row < height) & (col < width) & (dy != 0)
+    row, col, dy, xm, p = row[keep], col[keep], dy[keep], xm[keep], e_path[e][keep]
+    inside = col >= 0
+    np.add.at(H, (p[inside], row[inside], col[inside]), dy[inside] * (col[inside] + 1 - xm[inside]))
+    right = np.zeros_like(H)
+    np.add.at(right, (p, row, np.clip(col + 1, 0, width)), dy)
+    H += np.cumsum(right, axis=2)
+    return np.clip(H[..., :width], 0.0, 1.0)
+
+
 def geometric_swept(pts: np.ndarray, width: int, height: int, fov: int) -> np.ndarray:
-    """Exact ``H`` (height, width) of one any-angle path by polygon clipping."""
-    region = swept_region(pts, fov)
-    h = np.zeros((height, width))
-    x0, y0, x1, y1 = region.bounds
-    i0, i1 = max(0, math.floor(x0 + 0.5)), min(width - 1, math.ceil(x1 - 0.5))
-    j0, j1 = max(0, math.floor(y0 + 0.5)), min(height - 1, math.ceil(y1 - 0.5))
-    if i0 > i1 or j0 > j1:
-        return h
-    cells = _cell_boxes(width, height)[j0: j1 + 1, i0: i1 + 1]
-    shapely.prepare(region)
-    inside = shapely.contains(region, cells)
-    sub = np.where(inside, 1.0, 0.0)
-    edge = ~inside & shapely.intersects(region, cells)
-    sub[edge] = shapely.area(shapely.intersection(region, cells[edge]))
-    h[j0: j1 + 1, i0: i1 + 1] = np.minimum(sub, 1.0)
-    return h
+    """Exact ``H`` (height, width) of one any-angle path."""
+    return cell_areas([swept_region(pts, fov)], width, height)[0]
 
 
 # --- the entry points --------------------------------------------------------------------------------
@@ -315,8 +347,8 @@ def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
 
 
 def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
-    """Score any population: lattice paths go through :func:`lattice_batch` together, the rest
-    through the geometric computation one path at a time (cells vectorised within a path)."""
+    """Score any population: lattice paths together through :func:`lattice_batch`, the others
+    through one :func:`cell_areas` call over their swept regions."""
     cleaned = [drop_repeats(as_path(p)) for p in paths]
     lat = [lattice_points(p) for p in cleaned]
     out = np.zeros((4, len(cleaned)))
@@ -324,8 +356,12 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     if li:
         bm = lattice_batch(instance, pad_paths([lat[i] for i in li]))
         out[:, li] = [bm.coverage, bm.length, bm.smoothness, bm.feasible]
-    for i, p in enumerate(lat):
-        if p is None:
-            m = evaluate(instance, cleaned[i], kernel="geometric")
-            out[:, i] = [m.coverage, m.length, m.smoothness, m.feasible]
+    gi = [i for i, p in enumerate(lat) if p is None]
+    if gi:
+        regions = [swept_region(cleaned[i], instance.fov) for i in gi]
+        H = cell_areas(regions, instance.width, instance.height)
+        out[0, gi] = np.einsum("pyx,yx->p", H, instance.weights)
+        for i in gi:
+            length, smooth = path_length(cleaned[i]), path_smoothness(cleaned[i])
+            out[1:, i] = [length, smooth, is_feasible(instance, cleaned[i], length, smooth)]
     return BatchMetrics(out[0], out[1], out[2], out[3].astype(bool))

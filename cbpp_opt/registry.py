@@ -88,6 +88,20 @@ def get(name: str) -> MethodSpec:
 
 register(MethodSpec("shortest", "shortest", "lattice", (4, 8), False,
                     "a shortest eps_s-smooth lattice walk S-G (Dijkstra on cell x heading); the baseline"))
+register(MethodSpec("abe", "abe", "lattice", (4,), False,
+                    "action-based-encoding GA with Adaptive Pursuit (paper section 3)",
+                    stochastic=True))
+register(MethodSpec("nbe", "nbe", "any-angle", (4, 8), False,
+                    "node-based-encoding GA with Adaptive Pursuit, straight segments (paper section 4)",
+                    stochastic=True))
+register(MethodSpec("apf", "apf", "any-angle", (4, 8), False,
+                    "modified artificial potential field, priority-weight + toward-goal forces (paper section 5)"))
+register(MethodSpec("dijkstra", "dijkstra", "lattice", (4,), False,
+                    "Dijkstra on the grid with coverage edge weights K - W^dir (paper section 6)"))
+register(MethodSpec("milp", "milp", "lattice", (4, 8), True,
+                    "exact time-expanded MILP (cvxpy, HiGHS by default): proven optimum, bound and gap"))
+register(MethodSpec("milp-casadi", "milp_casadi", "lattice", (4, 8), True,
+                    "exact state-graph MILP with subtour cuts (casadi Opti, highs/cbc); cross-check of milp"))
 
 
 # --- parameters ---------------------------------------------------------------------------------

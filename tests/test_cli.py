@@ -7,6 +7,7 @@ import sys
 
 import pytest
 
+from cbpp_opt import list_methods
 from cbpp_opt.cli import main
 from helpers import ROOT
 
@@ -114,3 +115,22 @@ def test_installed_entry_point():
     assert json.loads(done.stdout)["seed"] == 1
     bad = subprocess.run([exe, "solve", str(INST), "--method", "nope"], capture_output=True, text=True)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and len(bad.stderr.splitlines()) == 1
+
+
+SMALL = ROOT / "data" / "suite" / "suite-bf-5x5-m4-s90-nl0.5.json"
+FAST = {"abe": ["--param", "pop=6", "--param", "g_max=3"], "nbe": ["--param", "pop=6", "--param", "g_max=3"]}
+
+
+@pytest.mark.parametrize("method", [m.name for m in list_methods()])
+def test_every_method_prints_exactly_one_json_line(method):
+    """Solvers that print from C (HiGHS's banner) must not reach stdout."""
+    exe = shutil.which("cbpp") or str(__import__("pathlib").Path(sys.executable).with_name("cbpp"))
+    done = subprocess.run([exe, "solve", str(SMALL), "--method", method, "--seed", "0",
+                           "--time-limit", "60", *FAST.get(method, [])],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert len(lines) == 1
+    r = json.loads(lines[0])
+    assert r["method"] == method and r["status"] in ("optimal", "feasible", "error")
+    assert r["path"] is not None

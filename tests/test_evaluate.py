@@ -178,6 +178,28 @@ def test_batch_equals_single(walk_steps):
         assert eb.coverage[i] == pytest.approx(m.coverage, abs=1e-9)
 
 
+@settings(max_examples=40, deadline=None)
+@given(w=st.integers(2, 9), h=st.integers(2, 9), fov=st.sampled_from([1, 3, 5]), k=st.integers(0, 6),
+       seed=st.integers(0, 10**6))
+def test_geometric_batch_equals_single_paths(w, h, fov, k, seed):
+    inst = make_instance(w, h, fov=fov, start=(0, 0), goal=(w - 1, h - 1), moves=8)
+    rng = np.random.default_rng(seed)
+    paths = [np.vstack([rng.integers(0, [w, h]), rng.uniform(0, [w - 1, h - 1], size=(k, 2)),
+                        rng.integers(0, [w, h])]) for _ in range(3)]
+    bm = evaluate_batch(inst, paths)
+    for p, c in zip(paths, bm.coverage):
+        assert c == pytest.approx(evaluate(inst, p, kernel="geometric").coverage, abs=1e-9)
+
+
+def test_swept_region_with_a_hole():
+    # a loop around the centre with fov 1 leaves cell (3, 3) unseen: the union has a hole
+    loop = [[0.5, 0.5], [5.5, 0.5], [5.5, 5.5], [0.5, 5.5], [0.5, 0.5]]
+    inst = make_instance(7, 7, fov=1, moves=8)
+    ours = swept_fraction(inst, loop, kernel="geometric")
+    ref = np.array(reference_H([[Fraction(x), Fraction(y)] for x, y in loop], 7, 7, 1), dtype=float)
+    assert ours[3, 3] == 0.0 and np.abs(ours - ref).max() <= 1e-9
+
+
 def test_long_straight_segments_take_the_lattice_kernel():
     p = np.array([[0, 0], [3, 0], [5, 2], [5, 5]], float)
     lat = lattice_points(p)

@@ -1,0 +1,318 @@
+"""``abe``: the action-based-encoding genetic algorithm (paper section 3, Table I), 4-lattice.
+
+A chromosome is a string of actions R, U, L, D (stored as ``int8`` codes 0, 1, 2, 3, so that the
+opposite of ``a`` is ``(a + 2) % 4``). It is an *organised path* (section 3.1): ``#R - #L = x_g - x_s``
+and ``#U - #D = y_g - y_s``, so the walk from S always ends at G; besides, every cell it visits lies in
+the area. Every operator returns organised paths that stay inside the area: a candidate that would
+leave it is rejected and the operator tries again, at most ``max_tries`` times, then returns the
+parent unchanged. Fitness is eq. 12 on the evaluator's figures (:func:`lattice_batch`, one batch per
+generation); selection, Adaptive Pursuit (eq. 14-15) and the rise ``f_R`` (eq. 13) are in
+:mod:`cbpp_opt.methods.ga`.
+
+Initial population (section 3.1, "random organised paths"): the net moves to G plus ``k`` random
+opposite pairs, ``k`` uniform in ``0 .. floor((eps_l - d_min) / 2)`` (the pairs the length budget
+allows; ``init_pairs_max`` caps it), each pair U/D or R/L with probability 1/2. The paper does not
+say how the actions are ordered; here they are drawn one by one from the multiset, avoiding an
+immediate reversal (which breaks any ``eps_s < pi``) whenever another action remains. A draw that
+leaves the area is retried ``max_tries`` times, then replaced by a random shortest walk (a shuffle of
+the net moves, which never leaves the S-G bounding box).
+
+The seven operators (section 3.2, Fig. 5), each a pure function ``op(ctx, parents, rng)``:
+
+- ``reversion``: reverse the actions between two random positions (inclusive).
+- ``inversion``: exchange two random, different actions.
+- ``crossover``: two parents that visit a common cell (other than both at S or both at G) exchange
+  the parts after it, at a random such intersection; two children. Parents with no intersection are
+  returned unchanged.
+- ``add_ud`` / ``add_rl``: insert a U and a D (an R and an L) at two random positions.
+- ``improvement``: ``improvement_tries`` random pair insertions (U/D or R/L at random); the offspring
+  is the best of them if it beats the parent, else the parent.
+- ``deletion``: ``improvement_tries`` random removals of one U and one D (or R and L); the offspring
+  is the best of them if it beats the parent, else the parent ("deletes a pair ... to increase the
+  fitness").
+
+Status rule (shared by every heuristic, see :mod:`cbpp_opt.methods.ga`): the best feasible path
+ever evaluated, status ``feasible`` (``time_limit`` if the limit stopped the run); without one, the
+best path with status ``time_limit`` if the limit stopped the run, else ``error`` and the message
+"no feasible path found".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..evaluate import lattice_batch
+from ..instance import Instance
+from ..registry import Deadline, MethodOutput
+from . import ga
+
+R, U, L, D = 0, 1, 2, 3
+STEPS = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.int64)
+CSTEPS = np.array([1, 1j, -1, -1j])
+PAD = 4  #: padding code of a batch: the zero step
+STEPS_PAD = np.vstack([STEPS, [[0, 0]]])
+LETTERS = "RULD"
+
+
+@dataclass(frozen=True)
+class Params(ga.GAParams):
+    """ABE parameters: the shared GA ones (paper Table I defaults) and ABE's own."""
+
+    max_tries: int = 20  #: retries of an operator whose candidate leaves the area
+    init_pairs_max: int = -1  #: cap on initial opposite pairs; -1 means what eps_l allows
+
+    positive = ga.GAParams.positive + ("max_tries",)
+
+
+@dataclass(frozen=True)
+class Context:
+    """The read-only problem data the operators need."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    width: int
+    height: int
+    max_tries: int
+    tries: int
+
+    @classmethod
+    def of(cls, instance: Instance, params: Params) -> "Context":
+        return cls(np.array(instance.start, dtype=np.int64), np.array(instance.goal, dtype=np.int64),
+                   instance.width, instance.height, params.max_tries, params.improvement_tries)
+
+
+# --- chromosome helpers ------------------------------------------------------------------------------
+
+def positions(ctx: Context, chrom: np.ndarray) -> np.ndarray:
+    """The visited cells, S first, (len + 1, 2)."""
+    pts = np.empty((len(chrom) + 1, 2), dtype=np.int64)
+    pts[0] = ctx.start
+    if len(chrom):
+        pts[1:] = ctx.start + np.cumsum(STEPS[chrom], axis=0)
+    return pts
+
+
+def inside(ctx: Context, chrom: np.ndarray) -> bool:
+    if len(chrom) == 0:
+        return True
+    z = np.cumsum(CSTEPS[chrom])  # complex x + iy: one cumulative sum for both coordinates
+    x, y = z.real, z.imag
+    sx, sy = int(ctx.start[0]), int(ctx.start[1])
+    return bool(x.min() >= -sx and x.max() < ctx.width - sx
+                and y.min() >= -sy and y.max() < ctx.height - sy)
+
+
+def is_organised(ctx: Context, chrom: np.ndarray) -> bool:
+    """Net moves reach G (the paper's organised path) and the walk stays inside the area."""
+    c = np.bincount(np.asarray(chrom, dtype=np.int64), minlength=4)
+    net = np.array([c[R] - c[L], c[U] - c[D]])
+    return bool(np.array_equal(net, ctx.goal - ctx.start)) and inside(ctx, chrom)
+
+
+def from_letters(text: str) -> np.ndarray:
+    return np.array([LETTERS.index(ch) for ch in text], dtype=np.int8)
+
+
+def to_letters(chrom: np.ndarray) -> str:
+    return "".join(LETTERS[a] for a in chrom)
+
+
+def _retry(ctx: Context, parent: np.ndarray, make) -> np.ndarray:
+    """``make()`` until it gives a chromosome inside the area, at most ``max_tries`` times."""
+    for _ in range(ctx.max_tries):
+        child = make()
+        if child is not None and inside(ctx, child):
+            return child
+    return parent
+
+
+# --- initial population ------------------------------------------------------------------------------
+
+def net_moves(ctx: Context) -> list[int]:
+    dx, dy = (ctx.goal - ctx.start).tolist()
+    return [R if dx > 0 else L] * abs(dx) + [U if dy > 0 else D] * abs(dy)
+
+
+def random_organised(ctx: Context, n_pairs: int, rng: np.random.Generator) -> np.ndarray:
+    """Net moves plus ``n_pairs`` random opposite pairs, ordered avoiding immediate reversals."""
+    counts = np.bincount(np.array(net_moves(ctx), dtype=np.int64), minlength=4)
+    for _ in range(n_pairs):
+        a = R if rng.random() < 0.5 else U
+        counts[a] += 1
+        counts[a + 2] += 1
+    out, last = [], -1
+    for _ in range(int(counts.sum())):
+        allowed = counts.copy()
+        if last >= 0 and allowed.sum() > allowed[(last + 2) % 4]:
+            allowed[(last + 2) % 4] = 0
+        a = int(rng.choice(4, p=allowed / allowed.sum()))
+        counts[a] -= 1
+        out.append(a)
+        last = a
+    return np.array(out, dtype=np.int8)
+
+
+def initial_population(ctx: Context, instance: Instance, params: Params,
+                       rng: np.random.Generator) -> list[np.ndarray]:
+    d_min = int(abs(ctx.goal - ctx.start).sum())
+    spare = instance.eps_length - d_min
+    k_max = (instance.width + instance.height) if not math.isfinite(spare) else int(spare // 2)
+    if params.init_pairs_max >= 0:
+        k_max = min(k_max, params.init_pairs_max)
+    pop = []
+    for _ in range(params.pop):
+        k = int(rng.integers(0, k_max + 1))
+        chrom = None
+        for _ in range(params.max_tries):
+            c = random_organised(ctx, k, rng)
+            if inside(ctx, c):
+                chrom = c
+                break
+        if chrom is None:
+            chrom = rng.permutation(np.array(net_moves(ctx), dtype=np.int8))
+        pop.append(chrom)
+    return pop
+
+
+# --- the seven operators (section 3.2) ---------------------------------------------------------------
+
+def reversion(ctx: Context, parents, rng):
+    (a,) = parents
+    if len(a) < 2:
+        return [[a]]
+
+    def make():
+        i, j = sorted(rng.choice(len(a), size=2, replace=False))
+        c = a.copy()
+        c[i: j + 1] = a[i: j + 1][::-1]
+        return c
+    return [[_retry(ctx, a, make)]]
+
+
+def inversion(ctx: Context, parents, rng):
+    (a,) = parents
+    if len(a) < 2 or np.all(a == a[0]):
+        return [[a]]
+
+    def make():
+        i, j = rng.choice(len(a), size=2, replace=False)
+        if a[i] == a[j]:
+            return None
+        c = a.copy()
+        c[i], c[j] = a[j], a[i]
+        return c
+    return [[_retry(ctx, a, make)]]
+
+
+def crossover(ctx: Context, parents, rng):
+    a, b = parents
+    pa, pb = positions(ctx, a), positions(ctx, b)
+    ca = pa[:, 0] + ctx.width * pa[:, 1]
+    cb = pb[:, 0] + ctx.width * pb[:, 1]
+    i, j = np.nonzero(ca[:, None] == cb[None, :])
+    ok = ~(((i == 0) & (j == 0)) | ((i == len(a)) & (j == len(b))))
+    i, j = i[ok], j[ok]
+    if i.size == 0:
+        return [[a], [b]]
+    k = int(rng.integers(i.size))
+    i, j = int(i[k]), int(j[k])
+    return [[np.concatenate([a[:i], b[j:]])], [np.concatenate([b[:j], a[i:]])]]
+
+
+def _insert_pair(ctx: Context, a: np.ndarray, first: int, rng) -> np.ndarray | None:
+    def make():
+        i, j = sorted(rng.integers(0, len(a) + 1, size=2).tolist())
+        x, y = (first, first + 2) if rng.random() < 0.5 else (first + 2, first)
+        return np.concatenate((a[:i], [x], a[i:j], [y], a[j:])).astype(np.int8)
+    c = _retry(ctx, None, make)
+    return c
+
+
+def add_ud(ctx: Context, parents, rng):
+    (a,) = parents
+    c = _insert_pair(ctx, a, U, rng)
+    return [[a if c is None else c]]
+
+
+def add_rl(ctx: Context, parents, rng):
+    (a,) = parents
+    c = _insert_pair(ctx, a, R, rng)
+    return [[a if c is None else c]]
+
+
+def improvement(ctx: Context, parents, rng):
+    (a,) = parents
+    cands = []
+    for _ in range(ctx.tries):
+        c = _insert_pair(ctx, a, R if rng.random() < 0.5 else U, rng)
+        if c is not None:
+            cands.append(c)
+    return [cands + [a]]
+
+
+def deletion(ctx: Context, parents, rng):
+    (a,) = parents
+    cnt = np.bincount(a.astype(np.int64), minlength=4)
+    axes = [x for x in (R, U) if cnt[x] and cnt[x + 2]]
+    if not axes:
+        return [[a]]
+    cands = []
+    for _ in range(ctx.tries):
+        def make():
+            x = axes[int(rng.integers(len(axes)))]
+            i = rng.choice(np.flatnonzero(a == x))
+            j = rng.choice(np.flatnonzero(a == x + 2))
+            return np.delete(a, [i, j])
+        c = _retry(ctx, None, make)
+        if c is not None:
+            cands.append(c)
+    return [cands + [a]]
+
+
+OPERATORS = ga.registry(
+    ga.Operator("reversion", reversion),
+    ga.Operator("inversion", inversion),
+    ga.Operator("crossover", crossover, arity=2),
+    ga.Operator("add_ud", add_ud),
+    ga.Operator("add_rl", add_rl),
+    ga.Operator("improvement", improvement),
+    ga.Operator("deletion", deletion),
+)
+
+
+# --- the problem as the GA sees it -------------------------------------------------------------------
+
+class ABEProblem:
+    def __init__(self, instance: Instance, ctx: Context, params: Params):
+        self.instance, self.ctx, self.params = instance, ctx, params
+
+    def key(self, chrom) -> bytes:
+        return np.asarray(chrom, dtype=np.int8).tobytes()
+
+    def score(self, chroms):
+        n = max(len(c) for c in chroms)
+        codes = np.full((len(chroms), n + 1), PAD, dtype=np.int64)
+        for i, c in enumerate(chroms):
+            codes[i, 1: len(c) + 1] = c
+        pts = self.ctx.start + np.cumsum(STEPS_PAD[codes], axis=1)  # padded by the last point
+        bm = lattice_batch(self.instance, pts)
+        inst, p = self.instance, self.params
+        f = ga.penalised_fitness(bm.coverage, bm.length, bm.smoothness, inst.eps_length,
+                                 inst.eps_smoothness, p.C_l, p.C_s)
+        return f, bm.coverage, bm.feasible
+
+    def path(self, chrom) -> list:
+        return positions(self.ctx, chrom).tolist()
+
+
+def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
+    if tuple(instance.start) == tuple(instance.goal) and instance.eps_length < 2:
+        return MethodOutput("feasible", [list(instance.start)], rise=1.0)
+    ctx = Context.of(instance, params)
+    problem = ABEProblem(instance, ctx, params)
+    init = initial_population(ctx, instance, params, rng)
+    out = ga.evolve(problem, ctx, init, OPERATORS, params, rng, deadline)
+    return ga.to_output(problem, out)

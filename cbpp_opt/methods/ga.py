@@ -1,0 +1,279 @@
+"""The genetic-algorithm machinery shared by ``abe`` and ``nbe`` (paper sections 3.3-3.4, 4).
+
+What is here, and the equations it implements:
+
+- :func:`penalised_fitness`, eq. 12: ``F = f_c`` for a feasible path, else
+  ``F = f_c - C_l (f_l - eps_l) - C_s (f_s - eps_s)``. Each penalty term is clipped at zero
+  (``max(0, f - eps)``): read literally, eq. 12 would *reward* the slack of the constraint that an
+  infeasible path does meet, so a path violating only one constraint could outscore feasible ones.
+- :class:`AdaptivePursuit`, eq. 14-15 (Thierens' Adaptive Pursuit): reward estimates
+  ``q_i <- (1 - alpha) q_i + alpha r_i`` and pursuit of the winner
+  ``s_i* <- s_i* + beta (1 - (K-1) p_min - s_i*)``, ``s_i <- s_i + beta (p_min - s_i)``. The update is
+  once per generation (paper 3.4); ``r_i`` is the mean credit of operator ``i``'s applications in
+  that generation, and operators not applied in a generation keep their estimate. The credit of one
+  application is "offspring fitness minus parent fitness" (paper 3.4); with two parents the parent
+  fitness is the better of the two.
+- :func:`rise`, eq. 13: ``f_R = (1/g_max) sum_g F(g) / F(g_max)`` with ``F(g)`` the best penalised
+  fitness of generation ``g`` (elitist, so non-decreasing) over the generations actually run
+  (``g = 1 ..`` the last; the initial population, generation 0, is logged but not counted). When
+  ``F(g_max) <= 0`` the ratio means nothing and ``f_R`` is NaN (``null`` in the result JSON).
+- :func:`evolve`, the generation loop. The paper says only that fitter individuals reproduce more
+  often, so this module decides: each generation makes ``n_offspring`` (default ``pop``) operator
+  applications; each picks its operator by Adaptive Pursuit and its parent(s) by tournament of size
+  ``tournament``; survivors are the best ``pop`` *distinct* chromosomes of parents plus offspring
+  (a (mu + lambda) elitist truncation; duplicates are dropped first, and only reused if fewer than
+  ``pop`` distinct ones exist). Every loop is bounded by ``g_max`` and the deadline.
+
+Operators are small pure functions ``op(ctx, parents, rng) -> list[group]`` registered by name in a
+dict (DEAP-like); ``ctx`` is the method's read-only problem context. A *group* is a non-empty list of
+candidate chromosomes of which the fittest becomes the offspring: a plain operator returns
+``[[child]]`` (or ``[[c1], [c2]]``), an "improvement"-type operator returns its trial candidates
+together with the parent, so that its offspring is better than the parent or the parent itself.
+The whole generation's candidates are scored in one batch (``problem.score``).
+
+Status rule shared by every heuristic of the project (written also in each method's docstring):
+the best *feasible* path ever evaluated is returned with status ``feasible`` (``time_limit`` when the
+time limit stopped the run before ``g_max``). When no feasible path was found, the best path is still
+returned so users see it, with status ``time_limit`` if the limit stopped the run, else ``error`` and
+the message "no feasible path found" (the evaluator then shows ``feasible: false``); ``infeasible`` is
+never used, because a heuristic proves nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol, Sequence
+
+import numpy as np
+
+from ..registry import Deadline, MethodOutput
+
+NO_FEASIBLE = "no feasible path found"
+
+
+@dataclass(frozen=True)
+class GAParams:
+    """The parameters ABE and NBE share; defaults are the paper's fixed parameters (Table I)."""
+
+    pop: int = 50  #: n_pop
+    g_max: int = 100  #: g_max
+    p_min: float = 0.05  #: p_min of Adaptive Pursuit
+    alpha: float = 0.9  #: adaptation rate alpha (eq. 14)
+    beta: float = 0.9  #: learning rate beta (eq. 15)
+    C_l: float = 1000.0  #: length penalty factor (eq. 12)
+    C_s: float = 1000.0  #: smoothness penalty factor (eq. 12)
+    n_offspring: int = 0  #: operator applications per generation; 0 means ``pop``
+    tournament: int = 2  #: tournament size of parent selection
+    improvement_tries: int = 4  #: candidates tried by improvement (ABE: and deletion)
+
+    #: integer fields that must be at least 1 (a subclass extends the tuple)
+    positive = ("pop", "g_max", "tournament", "improvement_tries")
+
+    def __post_init__(self):
+        for name in self.positive:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.n_offspring < 0:
+            raise ValueError(f"n_offspring must be >= 0, got {self.n_offspring}")
+
+
+# --- eq. 12 and 13 ---------------------------------------------------------------------------------
+
+def penalised_fitness(coverage, length, smoothness, eps_l: float, eps_s: float,
+                      C_l: float, C_s: float) -> np.ndarray:
+    """Eq. 12: coverage minus ``C_l``/``C_s`` times each constraint's violation (clipped at 0)."""
+    coverage = np.asarray(coverage, dtype=np.float64)
+    over_l = np.maximum(np.asarray(length, dtype=np.float64) - eps_l, 0.0)
+    over_s = np.maximum(np.asarray(smoothness, dtype=np.float64) - eps_s, 0.0)
+    # the evaluator's 1e-9 tolerance: a path it calls feasible must score its coverage exactly
+    over_l = np.where(over_l <= 1e-9, 0.0, over_l)
+    over_s = np.where(over_s <= 1e-9, 0.0, over_s)
+    return coverage - C_l * over_l - C_s * over_s
+
+
+def rise(best_per_generation: Sequence[float]) -> float:
+    """Eq. 13 over the generations run; NaN when there is none or the last best is not positive."""
+    f = np.asarray(best_per_generation, dtype=np.float64)
+    if f.size == 0 or not f[-1] > 0:
+        return math.nan
+    return float(np.mean(f / f[-1]))
+
+
+# --- eq. 14-15 ---------------------------------------------------------------------------------------
+
+class AdaptivePursuit:
+    """Adaptive Pursuit operator selection (eq. 14-15) over ``K`` named operators."""
+
+    def __init__(self, names: Sequence[str], p_min: float, alpha: float, beta: float):
+        k = len(names)
+        if k < 1:
+            raise ValueError("Adaptive Pursuit needs at least one operator")
+        if not (0 <= p_min and (k == 1 or p_min < 1.0 / k)):
+            raise ValueError(f"p_min must lie in [0, 1/K) = [0, {1.0 / k:.4g}), got {p_min}")
+        if not (0 < alpha <= 1 and 0 < beta <= 1):
+            raise ValueError(f"alpha and beta must lie in (0, 1], got {alpha}, {beta}")
+        self.names = list(names)
+        self.p_min, self.alpha, self.beta = float(p_min), float(alpha), float(beta)
+        self.q = np.zeros(k)  # reward estimates q_i
+        self.s = np.full(k, 1.0 / k)  # selection probabilities s_i
+
+    def select(self, rng: np.random.Generator) -> int:
+        i = int(np.searchsorted(np.cumsum(self.s), rng.random() * self.s.sum(), side="right"))
+        return min(i, len(self.s) - 1)
+
+    def update(self, rewards: dict[int, float]) -> None:
+        """One step: ``rewards`` maps the operators applied this generation to their reward r_i."""
+        for i, r in rewards.items():
+            self.q[i] = (1.0 - self.alpha) * self.q[i] + self.alpha * float(r)  # eq. 14
+        k = len(self.s)
+        winner = int(np.argmax(self.q))  # first maximum on ties: deterministic
+        p_max = 1.0 - (k - 1) * self.p_min
+        target = np.full(k, self.p_min)
+        target[winner] = p_max
+        self.s = self.s + self.beta * (target - self.s)  # eq. 15
+        self.s = self.s / self.s.sum()  # rounding only: eq. 15 preserves the sum exactly
+
+    def probabilities(self) -> dict[str, float]:
+        return {n: float(p) for n, p in zip(self.names, self.s)}
+
+
+# --- the generation loop -----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Operator:
+    """A genetic operator registered by name: ``fn(ctx, parents, rng) -> list of groups``."""
+
+    name: str
+    fn: Callable[[Any, list, np.random.Generator], list[list]]
+    arity: int = 1
+
+
+def registry(*ops: Operator) -> dict[str, Operator]:
+    return {op.name: op for op in ops}
+
+
+class Problem(Protocol):
+    """What :func:`evolve` needs to know about an encoding."""
+
+    def key(self, chrom) -> bytes: ...
+    def score(self, chroms: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    def path(self, chrom) -> list: ...
+
+
+@dataclass
+class Outcome:
+    best: Any  # the best chromosome by penalised fitness
+    best_fitness: float
+    best_feasible: Any | None  # the best feasible chromosome ever evaluated
+    history: list[dict] = field(default_factory=list)
+    rise: float = math.nan
+    stopped_by_limit: bool = False
+    generations: int = 0
+
+
+def _tournament(fit: np.ndarray, k: int, size: int, rng: np.random.Generator) -> list[int]:
+    picks = rng.integers(0, len(fit), size=(k, size))
+    return [int(row[np.argmax(fit[row])]) for row in picks]
+
+
+def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator], params: Any,
+           rng: np.random.Generator, deadline: Deadline) -> Outcome:
+    """Run the GA. ``params`` needs ``pop, g_max, p_min, alpha, beta, tournament, n_offspring``."""
+    ops = list(operators.values())
+    ap = AdaptivePursuit([o.name for o in ops], params.p_min, params.alpha, params.beta)
+    cache: dict[bytes, tuple[float, float, bool]] = {}
+    best_feas: list = [None, -math.inf]  # chromosome, fitness (= coverage)
+    nevals = [0]
+
+    def score(chroms: list) -> np.ndarray:
+        keys = [problem.key(c) for c in chroms]
+        todo, seen = [], set()
+        for c, k in zip(chroms, keys):
+            if k not in cache and k not in seen:
+                seen.add(k)
+                todo.append((k, c))
+        if todo:
+            f, cov, feas = problem.score([c for _, c in todo])
+            nevals[0] += len(todo)
+            for (k, c), fi, ci, ok in zip(todo, f, cov, feas):
+                cache[k] = (float(fi), float(ci), bool(ok))
+                if ok and fi > best_feas[1]:
+                    best_feas[0], best_feas[1] = c, float(fi)
+        return np.array([cache[k][0] for k in keys])
+
+    pop = list(init)
+    fit = score(pop)
+    history: list[dict] = []
+    best_curve: list[float] = []
+
+    def record(gen: int) -> None:
+        keys = [problem.key(c) for c in pop]
+        b = int(np.argmax(fit))
+        history.append({"gen": gen, "nevals": nevals[0], "best_fitness": float(fit[b]),
+                        "best_coverage": cache[keys[b]][1],
+                        "best_feasible_coverage": (None if best_feas[0] is None else best_feas[1]),
+                        "feasible_share": float(np.mean([cache[k][2] for k in keys])),
+                        "probabilities": ap.probabilities()})
+
+    record(0)
+    stopped = False
+    n_off = params.n_offspring if params.n_offspring else params.pop
+    gen = 0
+    for gen in range(1, params.g_max + 1):
+        if deadline.expired():
+            stopped, gen = True, gen - 1
+            break
+        groups, meta = [], []
+        for _ in range(n_off):
+            i = ap.select(rng)
+            op = ops[i]
+            idx = _tournament(fit, op.arity, params.tournament, rng)
+            parent_f = max(fit[j] for j in idx)
+            for grp in op.fn(ctx, [pop[j] for j in idx], rng):
+                groups.append(grp)
+                meta.append((i, parent_f))
+        flat = [c for grp in groups for c in grp]
+        flat_f = score(flat)
+        offspring, off_f, credits = [], [], {}
+        pos = 0
+        for grp, (i, parent_f) in zip(groups, meta):
+            gf = flat_f[pos: pos + len(grp)]
+            b = int(np.argmax(gf))
+            pos += len(grp)
+            offspring.append(grp[b])
+            off_f.append(gf[b])
+            credits.setdefault(i, []).append(gf[b] - parent_f)
+        ap.update({i: float(np.mean(c)) for i, c in credits.items()})
+        pop, fit = _survivors(problem, pop + offspring, np.concatenate([fit, off_f]), params.pop)
+        best_curve.append(float(fit.max()))
+        record(gen)
+    b = int(np.argmax(fit))
+    return Outcome(best=pop[b], best_fitness=float(fit[b]), best_feasible=best_feas[0],
+                   history=history, rise=rise(best_curve), stopped_by_limit=stopped,
+                   generations=gen)
+
+
+def _survivors(problem: Problem, chroms: list, fit: np.ndarray, n: int):
+    order = np.argsort(-fit, kind="stable")
+    seen, first, rest = set(), [], []
+    for j in order:
+        k = problem.key(chroms[j])
+        (rest if k in seen else first).append(int(j))
+        seen.add(k)
+    keep = (first + rest)[:n]
+    return [chroms[j] for j in keep], fit[keep]
+
+
+def to_output(problem: Problem, out: Outcome) -> MethodOutput:
+    """The shared status rule (module docstring) applied to a GA outcome."""
+    if out.best_feasible is not None:
+        return MethodOutput("time_limit" if out.stopped_by_limit else "feasible",
+                            problem.path(out.best_feasible), rise=out.rise, history=out.history,
+                            message=None if not out.stopped_by_limit else
+                            f"stopped by the time limit after {out.generations} generations")
+    if out.stopped_by_limit:
+        return MethodOutput("time_limit", problem.path(out.best), rise=out.rise,
+                            history=out.history, message=f"{NO_FEASIBLE} before the time limit")
+    return MethodOutput("error", problem.path(out.best), rise=out.rise, history=out.history,
+                        message=NO_FEASIBLE)

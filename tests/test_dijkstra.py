@@ -1,0 +1,49 @@
+import math
+
+import numpy as np
+import pytest
+
+from cbpp_opt.errors import InputError
+from cbpp_opt.methods import dijkstra
+from cbpp_opt.registry import solve
+from helpers import make_instance
+
+
+def test_hand_computed_3x3():
+    # fov 1 (m = 0): W^dir is the weight of the cell entered, K = 2, edge weight 2 - W(target).
+    # weights[y][x]; cells of weight 1: (0,1), (1,1), (1,2).
+    weights = [[0, 0, 0], [1, 1, 0], [0, 1, 0]]
+    inst = make_instance(3, 3, weights=weights, start=(0, 0), goal=(2, 2), fov=1, eps_length=4,
+                         eps_smoothness=math.pi / 2)
+    # URUR costs 8 - 3 = 5; UURR, RUUR, URRU 6; RURU 7; RRUU 8; longer ones >= 12 - 3 = 9
+    r = solve(inst, "dijkstra")
+    assert r.path == [[0, 0], [0, 1], [1, 1], [1, 2], [2, 2]]
+    assert r.status == "feasible" and r.rise == 1.0 and r.coverage == 3.0
+
+
+def test_direction_weights_eq23_fov3():
+    rng = np.random.default_rng(0)
+    w = rng.random((4, 5))
+    inst = make_instance(5, 4, weights=w.tolist(), fov=3, goal=(4, 3))
+    wd = dijkstra.direction_weights(inst)
+
+    def W(x, y):
+        return w[y, x] if 0 <= x < 5 and 0 <= y < 4 else 0.0
+    for y in range(4):
+        for x in range(5):
+            assert wd["R"][y, x] == pytest.approx(sum(W(x + 2, y + i) for i in (-1, 0, 1)))
+            assert wd["L"][y, x] == pytest.approx(sum(W(x - 2, y + i) for i in (-1, 0, 1)))
+            assert wd["U"][y, x] == pytest.approx(sum(W(x + i, y + 2) for i in (-1, 0, 1)))
+            assert wd["D"][y, x] == pytest.approx(sum(W(x + i, y - 2) for i in (-1, 0, 1)))
+    g = dijkstra.coverage_graph(inst, 4.0)
+    assert g[(1, 1)][(2, 1)]["weight"] == pytest.approx(4.0 - wd["R"][1, 1])
+    assert g.number_of_edges() == 2 * (4 * 4 + 5 * 3)
+
+
+def test_infeasible_dijkstra_path_is_reported_honestly_and_K_checked():
+    inst = make_instance(5, 5, pattern="squarel", start=(0, 0), goal=(4, 4), eps_length=8, eps_smoothness=0.0)
+    r = solve(inst, "dijkstra")
+    assert r.status == "error" and r.path is not None and not r.feasible
+    with pytest.raises(InputError):
+        solve(inst, "dijkstra", params={"K": 2.0})
+    assert solve(inst, "dijkstra").path == r.path

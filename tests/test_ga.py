@@ -1,0 +1,49 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from cbpp_opt.methods import ga
+
+
+@settings(max_examples=60, deadline=None)
+@given(k=st.integers(1, 9), p_frac=st.floats(0.0, 0.99), alpha=st.floats(0.01, 1.0),
+       beta=st.floats(0.01, 1.0), seed=st.integers(0, 2**32 - 1), steps=st.integers(1, 30))
+def test_adaptive_pursuit_stays_a_distribution_above_p_min(k, p_frac, alpha, beta, seed, steps):
+    p_min = p_frac / k
+    ap = ga.AdaptivePursuit([f"op{i}" for i in range(k)], p_min, alpha, beta)
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        applied = rng.choice(k, size=rng.integers(1, k + 1), replace=False)
+        ap.update({int(i): float(rng.normal(scale=100)) for i in applied})
+        assert ap.s.sum() == pytest.approx(1.0, abs=1e-12)
+        assert np.all(ap.s >= p_min - 1e-12)
+        assert 0 <= ap.select(rng) < k
+
+
+def test_adaptive_pursuit_converges_on_the_winner():
+    ap = ga.AdaptivePursuit(["a", "b", "c"], 0.05, 0.9, 0.9)
+    for _ in range(20):
+        ap.update({0: 0.0, 1: 5.0, 2: -1.0})
+    assert ap.s[1] == pytest.approx(1 - 2 * 0.05) and ap.s[0] == pytest.approx(0.05)
+
+
+def test_adaptive_pursuit_rejects_bad_p_min():
+    with pytest.raises(ValueError):
+        ga.AdaptivePursuit(["a", "b"], 0.5, 0.9, 0.9)
+
+
+def test_penalised_fitness_eq12():
+    f = ga.penalised_fitness([10.0, 10.0, 10.0], [20.0, 21.0, 19.0], [1.0, 1.0, 2.0],
+                             eps_l=20.0, eps_s=1.5, C_l=1000.0, C_s=1000.0)
+    assert f[0] == 10.0  # feasible: coverage
+    assert f[1] == pytest.approx(10.0 - 1000.0)  # length over by 1, smoothness slack not rewarded
+    assert f[2] == pytest.approx(10.0 - 500.0)
+
+
+def test_rise_eq13():
+    assert ga.rise([1.0, 2.0, 4.0, 4.0]) == pytest.approx((0.25 + 0.5 + 1 + 1) / 4)
+    assert ga.rise([5.0] * 7) == 1.0
+    assert math.isnan(ga.rise([-3.0, -1.0]))
+    assert math.isnan(ga.rise([]))

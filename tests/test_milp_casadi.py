@@ -1,0 +1,44 @@
+"""The casadi model (``milp-casadi``, a different formulation) confirms the cvxpy optimum."""
+
+import math
+
+import casadi
+import pytest
+
+from cbpp_opt.registry import solve
+
+from exact_cases import CASES, case_id, make_case
+from helpers import make_instance
+
+pytestmark = pytest.mark.skipif(not casadi.has_conic("highs"), reason="casadi highs plugin missing")
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_id)
+def test_casadi_agrees_with_cvxpy(case):
+    inst = make_case(case)
+    a = solve(inst, "milp", time_limit=60)
+    b = solve(inst, "milp-casadi", time_limit=60)
+    assert a.status == b.status == "optimal", b.message
+    assert b.feasible
+    assert b.coverage == pytest.approx(a.coverage, abs=1e-6)
+    assert b.bound == pytest.approx(b.coverage, abs=1e-6)
+
+
+@pytest.mark.skipif(not casadi.has_conic("cbc"), reason="casadi cbc plugin missing")
+def test_cbc_plugin_agrees():
+    inst = make_case(CASES[3])
+    a = solve(inst, "milp-casadi", params={"plugin": "highs"})
+    b = solve(inst, "milp-casadi", params={"plugin": "cbc"})
+    assert a.coverage == pytest.approx(b.coverage, abs=1e-6)
+
+
+def test_casadi_infeasible():
+    inst = make_instance(5, 5, start=(0, 0), goal=(4, 4), eps_smoothness=math.pi / 4, moves=4,
+                         eps_length=16.0)
+    assert solve(inst, "milp-casadi").status == "infeasible"
+
+
+def test_casadi_tiny_time_limit():
+    inst = make_case(CASES[5])
+    r = solve(inst, "milp-casadi", time_limit=1e-4)
+    assert r.status in ("time_limit", "optimal")

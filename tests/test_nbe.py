@@ -1,0 +1,61 @@
+import math
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from cbpp_opt.methods import nbe
+from cbpp_opt.registry import solve
+from helpers import make_instance
+
+problems = st.tuples(st.integers(2, 9), st.integers(2, 9)).flatmap(
+    lambda wh: st.tuples(st.just(wh[0]), st.just(wh[1]),
+                         st.tuples(st.integers(0, wh[0] - 1), st.integers(0, wh[1] - 1)),
+                         st.tuples(st.integers(0, wh[0] - 1), st.integers(0, wh[1] - 1))))
+
+
+@settings(max_examples=40, deadline=None)
+@given(problem=problems, name=st.sampled_from(sorted(nbe.OPERATORS)), seed=st.integers(0, 10**6))
+def test_every_operator_keeps_chromosomes_valid(problem, name, seed):
+    w, h, s, g = problem
+    inst = make_instance(w, h, pattern="back_and_forth", start=s, goal=g, eps_length=2.0 * (w + h),
+                         eps_smoothness=math.pi / 2)
+    params = nbe.Params(pop=6, radius=2)
+    ctx = nbe.Context.of(inst, params)
+    rng = np.random.default_rng(seed)
+    pop = nbe.initial_population(ctx, inst, params, rng)
+    assert all(nbe.is_valid(ctx, c) for c in pop)
+    op = nbe.OPERATORS[name]
+    for _ in range(6):
+        parents = [pop[int(rng.integers(len(pop)))] for _ in range(op.arity)]
+        groups = op.fn(ctx, parents, rng)
+        assert groups and all(groups)
+        for grp in groups:
+            for child in grp:
+                assert nbe.is_valid(ctx, child), (name, child.tolist())
+        pop.append(groups[0][0])
+
+
+def test_operators_do_what_their_docstring_says():
+    inst = make_instance(7, 7, eps_length=30)
+    ctx = nbe.Context.of(inst, nbe.Params())
+    rng = np.random.default_rng(1)
+    a = np.array([[0, 0], [4, 0], [4, 4], [6, 6]])
+    (c,), = nbe.repair_line(ctx, [a], rng)  # sharpest junction: (4, 0) -> midpoint of (0,0),(4,4)
+    assert c.tolist() == [[0, 0], [2, 2], [4, 4], [6, 6]]
+    (c,), = nbe.smooth(ctx, [a], rng)
+    assert c.tolist() == [[0, 0], [2, 0], [4, 2], [4, 4], [6, 6]]
+    (c,), = nbe.deletion(ctx, [a], rng)
+    assert len(c) == 3 and c[0].tolist() == [0, 0] and c[-1].tolist() == [6, 6]
+    (c,), = nbe.swap(ctx, [a], rng)
+    assert c.tolist() == [[0, 0], [4, 4], [4, 0], [6, 6]]
+    grp, = nbe.improvement(ctx, [a], rng)
+    assert grp[-1] is a and all(len(x) in (4, 5) for x in grp[:-1])
+
+
+def test_nbe_feasible_and_deterministic():
+    inst = make_instance(6, 6, pattern="squarel", eps_length=10, eps_smoothness=math.pi / 2)
+    p = {"pop": 8, "g_max": 4}
+    r1, r2 = solve(inst, "nbe", seed=5, params=p), solve(inst, "nbe", seed=5, params=p)
+    assert r1.path == r2.path and r1.coverage == r2.coverage
+    assert r1.status == "feasible" and r1.feasible and len(r1.history) == 5
+    assert r1.rise is not None and 0 < r1.rise <= 1 + 1e-12
