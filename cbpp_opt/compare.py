@@ -197,8 +197,9 @@ def exact_method(study: Study) -> str | None:
 
 def expand(study: Study) -> list[Run]:
     """Every run of the study, exact solves first."""
-    names = list(study.methods) or [m.name for m in registered_methods()]
     exact = exact_method(study)
+    # default: every heuristic, and of the exact methods only the one that proves the optima
+    names = list(study.methods) or [m.name for m in registered_methods() if not m.exact]
     runs: list[Run] = []
     seen: set[str] = set()
     for path in instance_files(study.instances):

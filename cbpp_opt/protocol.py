@@ -26,12 +26,12 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from scipy import stats
 
 from .compare import (Run, Study, _run_key, instance_files, read_results, run_study,
                       variant_key)
 from .errors import InputError
 from .instance import TOL, Instance, load_instance
+from .report import welch_p
 
 
 @dataclass(frozen=True)
@@ -185,7 +185,8 @@ def equal_cost_table(df: pd.DataFrame) -> pd.DataFrame:
                      "abe_f_R": a["rise"].mean(), "nbe_f_R": n["rise"].mean(),
                      "abe_f_l": a["length"].mean(), "nbe_f_l": n["length"].mean(),
                      "abe_f_s": a["smoothness"].mean(), "nbe_f_s": n["smoothness"].mean(),
-                     "p_f_c": _p(a["coverage"], n["coverage"]), "p_f_R": _p(a["rise"], n["rise"])})
+                     "p_f_c": welch_p(a["coverage"], n["coverage"]),
+                     "p_f_R": welch_p(a["rise"], n["rise"])})
     return pd.DataFrame(rows)
 
 
@@ -202,26 +203,9 @@ def dijkstra_table(df: pd.DataFrame) -> pd.DataFrame:
                 continue
             rows.append({"instance": inst, "method": m, "f_c": g["coverage"].mean(),
                          "f_R": g["rise"].mean(), "gap": g["gap"].mean(),
-                         "p_f_c": _p1(g["coverage"], dv["coverage"]), "p_f_R": _p1(g["rise"], dv["rise"])})
+                         "p_f_c": welch_p(g["coverage"], [dv["coverage"]]),
+                         "p_f_R": welch_p(g["rise"], [dv["rise"]])})
     return pd.DataFrame(rows)
-
-
-def _p(a: pd.Series, b: pd.Series) -> float:
-    a, b = a.dropna(), b.dropna()
-    if len(a) < 2 or len(b) < 2:
-        return math.nan
-    if a.nunique() == 1 and b.nunique() == 1:
-        return 1.0 if a.iloc[0] == b.iloc[0] else 0.0
-    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
-
-
-def _p1(a: pd.Series, value: float) -> float:
-    a = a.dropna()
-    if len(a) < 2:
-        return math.nan
-    if a.nunique() == 1:
-        return 1.0 if a.iloc[0] == value else 0.0
-    return float(stats.ttest_1samp(a, value).pvalue)
 
 
 def protocol_sections(df: pd.DataFrame, notes: list[str]) -> str:

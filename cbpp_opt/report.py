@@ -80,7 +80,7 @@ def t_tests(df: pd.DataFrame, metrics=("coverage", "rise")) -> pd.DataFrame:
             for m in metrics:
                 va, vb = xa[m].dropna().to_numpy(), xb[m].dropna().to_numpy()
                 row[f"{m}_mean_a"], row[f"{m}_mean_b"] = _mean(va), _mean(vb)
-                row[f"p_{m}"] = _welch(va, vb)
+                row[f"p_{m}"] = welch_p(va, vb)
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -89,17 +89,25 @@ def _mean(v: np.ndarray) -> float:
     return float(v.mean()) if len(v) else math.nan
 
 
-def _welch(va: np.ndarray, vb: np.ndarray) -> float:
-    if len(va) >= 2 and len(vb) >= 2:
-        if np.ptp(va) == 0 and np.ptp(vb) == 0:
-            return 1.0 if va[0] == vb[0] else 0.0
+def welch_p(va, vb) -> float:
+    """p-value comparing two samples over seeds: Welch's t-test when both have two or more values,
+    the one-sample t-test against the single value when one side has one (a deterministic
+    method). Samples equal to within rounding count as constant: p is 1 if both sides agree, else 0.
+    """
+    va, vb = np.asarray(va, dtype=float), np.asarray(vb, dtype=float)
+    va, vb = va[~np.isnan(va)], vb[~np.isnan(vb)]
+    if min(len(va), len(vb)) == 0 or max(len(va), len(vb)) < 2:
+        return math.nan
+    scale = max(1.0, np.abs(np.concatenate([va, vb])).max())
+    const = lambda v: np.ptp(v) <= 1e-9 * scale  # noqa: E731
+    if const(va) and const(vb):
+        return 1.0 if abs(va.mean() - vb.mean()) <= 1e-9 * scale else 0.0
+    if not const(va) and not const(vb) and len(va) >= 2 and len(vb) >= 2:
         return float(stats.ttest_ind(va, vb, equal_var=False).pvalue)
-    one, many = (va, vb) if len(va) == 1 else (vb, va)
-    if len(one) == 1 and len(many) >= 2:
-        if np.ptp(many) == 0:
-            return 1.0 if many[0] == one[0] else 0.0
-        return float(stats.ttest_1samp(many, one[0]).pvalue)
-    return math.nan
+    # one side constant (or a single value): Welch's statistic and degrees of freedom reduce to
+    # the one-sample test of the other side against that value
+    fixed, many = (va, vb) if const(va) else (vb, va)
+    return float(stats.ttest_1samp(many, fixed.mean()).pvalue)
 
 
 def pareto_front(df: pd.DataFrame) -> pd.DataFrame:
@@ -155,5 +163,5 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
     return path
 
 
-__all__ = ["method_summary", "instance_table", "gap_table", "t_tests", "pareto_front",
+__all__ = ["method_summary", "instance_table", "gap_table", "t_tests", "welch_p", "pareto_front",
            "write_report"]

@@ -114,3 +114,69 @@ def test_execute_records_instance_size(instances):
             None, None, {})
     row = execute(r)
     assert row["cells"] == 36 and row["status"] == "feasible" and row["d_min"] == 10
+
+
+def test_gap_column_against_exhaustively_proven_optima(tmp_path):
+    """Every heuristic row's gap is (optimum - coverage) / optimum for the optimum that an
+    independent enumeration of all walks proves (tests/exhaustive.py)."""
+    from exact_cases import CASES, make_case
+    from exhaustive import best_walk
+
+    d = tmp_path / "inst"
+    picked = [CASES[0], CASES[9]]  # a 4-move and an 8-move 5x5 case
+    for i, case in enumerate(picked):
+        save_instance(make_case(case, name=f"c{i}"), d / f"c{i}.json")
+    s = make_study({"instances": [str(d)], "methods": ["shortest", "apf", "abe"], "seeds": 2,
+                    "exact": "milp", "out": str(tmp_path / "o"),
+                    "params": {"abe": {"pop": 8, "g_max": 5}}})
+    df = read_results(run_study(s, jobs=1, progress=False))
+    for i, case in enumerate(picked):
+        ref, _ = best_walk(make_case(case))
+        rows = df[df["instance"] == f"c{i}"]
+        assert set(rows["method"]) >= {"milp", "shortest", "apf"}
+        assert rows["optimum"].dropna().unique() == pytest.approx([ref], abs=1e-6)
+        assert (rows["gap_kind"] == "proven").all()
+        for _, r in rows.iterrows():
+            assert r["gap"] == pytest.approx((ref - r["coverage"]) / ref, abs=1e-9)
+        lattice = rows[rows["method"].isin(["shortest", "abe", "milp"])]
+        assert (lattice["gap"] >= -1e-9).all()  # nothing on the lattice beats the lattice optimum
+
+
+def test_paper_protocol_small(tmp_path):
+    """The staged protocol on one small instance: budgets taken from APF and Dijkstra, sweeps,
+    NBE at ABE's costs, and the Table II / III sections of the report."""
+    from cbpp_opt.protocol import (dijkstra_table, equal_cost_table, protocol_options,
+                                   protocol_sections, run_paper_protocol)
+
+    d = tmp_path / "inst"
+    save_instance(make_instance(6, 6, pattern="back_and_forth", name="p", eps_length=14,
+                                eps_smoothness=math.pi / 2), d / "p.json")
+    s = make_study({"instances": [str(d)], "seeds": 2, "exact": "milp", "out": str(tmp_path / "o"),
+                    "protocol": "paper", "params": {"abe": {"pop": 6, "g_max": 4},
+                                                    "nbe": {"pop": 6, "g_max": 4}}})
+    opts = protocol_options({"apf_C": [0.0, 0.5], "n_l": [0.4], "eps_s": [math.pi / 2]})
+    path, notes = run_paper_protocol(s, opts, jobs=1, progress=False)
+    df = read_results(path)
+    names = set(df["instance"])
+    assert {"p", "p@dijkstra", "p@sweep", "p@abe-cost"} <= names
+    dj = df[(df["instance"] == "p") & (df["method"] == "dijkstra")].iloc[0]
+    at = df[(df["instance"] == "p@dijkstra") & (df["method"] == "abe")]
+    assert len(at) == 2 and (at["eps_length"] - dj["length"]).abs().max() < 1e-6
+    assert len(equal_cost_table(df)) == 1 and set(dijkstra_table(df)["method"]) == {"dijkstra", "abe", "nbe"}
+    assert "Table II" in protocol_sections(df, notes)
+    n_rows = len(df)
+    run_paper_protocol(s, opts, jobs=1, progress=False)  # resumes: nothing new
+    assert len(read_results(path)) == n_rows
+
+
+def test_welch_p_cases():
+    from scipy import stats
+
+    from cbpp_opt.report import welch_p
+
+    a, b = [1.0, 2.0, 3.5], [2.0, 4.0, 4.5, 6.0]
+    assert welch_p(a, b) == pytest.approx(stats.ttest_ind(a, b, equal_var=False).pvalue)
+    assert welch_p(a, [2.0]) == pytest.approx(stats.ttest_1samp(a, 2.0).pvalue)
+    assert welch_p(a, [2.0, 2.0]) == pytest.approx(stats.ttest_1samp(a, 2.0).pvalue)
+    assert welch_p([1.0, 1.0], [1.0]) == 1.0 and welch_p([1.0, 1.0], [2.0, 2.0]) == 0.0
+    assert math.isnan(welch_p([1.0], [2.0]))
