@@ -17,8 +17,10 @@ negative; it is never clipped):
 
 - ``optimum``: the proven optimum of the instance variant's lattice problem, when the exact solver
   proved it; ``gap = (optimum - coverage) / optimum`` and ``gap_kind = "proven"``.
-- Otherwise, where the exact solver stopped with a bound, ``gap = (bound - coverage) / bound`` (an
-  upper bound on the true gap) and ``gap_kind = "bound"``; else both are empty.
+- Otherwise, where the exact solver stopped with a bound, or the variant is larger than
+  ``exact_max_cells`` and the ``bound`` method gave one (:mod:`cbpp_opt.bounds`),
+  ``gap = (bound - coverage) / bound`` (for a lattice method an upper bound on its true gap) and
+  ``gap_kind = "bound"``; else both are empty.
 - ``method_gap`` keeps SPEC section 5's ``gap`` of the row itself (exact solvers: bound vs incumbent).
 """
 
@@ -66,6 +68,7 @@ class Study:
     exact: str | None = "auto"  # method that proves optima; "auto": milp if registered, None: off
     exact_max_cells: int = 144  # instance variants larger than this get no exact run
     exact_time_limit: float = 120.0
+    bounds: bool = True  # variants beyond exact_max_cells get a `bound` run, so every row has a gap
     out: str = "reports/latest"
     protocol: str = "plain"  # "plain": every method on every variant; "paper": section 7's stages
     paper: dict[str, Any] = field(default_factory=dict)  # options of the paper protocol
@@ -198,8 +201,8 @@ def exact_method(study: Study) -> str | None:
 def expand(study: Study) -> list[Run]:
     """Every run of the study, exact solves first."""
     exact = exact_method(study)
-    # default: every heuristic, and of the exact methods only the one that proves the optima
-    names = list(study.methods) or [m.name for m in registered_methods() if not m.exact]
+    # default: every method meant for studies (the exact one runs in phase 0 anyway)
+    names = list(study.methods) or [m.name for m in registered_methods() if m.in_default_study]
     runs: list[Run] = []
     seen: set[str] = set()
     for path in instance_files(study.instances):
@@ -207,17 +210,20 @@ def expand(study: Study) -> list[Run]:
         for inst, n_l, eps_s in _variants(base, study):
             vkey = variant_key(inst)
             idict = inst.to_dict()
+            prover = None
             if exact and inst.width * inst.height <= study.exact_max_cells:
-                spec = get(exact)
-                if inst.moves in spec.moves:
-                    key = _run_key(vkey, exact, None, {}, study.exact_time_limit)
-                    if key not in seen:
-                        seen.add(key)
-                        runs.append(Run(key, 0, vkey, idict, exact, None, {},
-                                        study.exact_time_limit, n_l, eps_s, {}))
+                prover = exact
+            elif study.bounds and exact:
+                prover = "bound"
+            if prover and inst.moves in get(prover).moves:
+                key = _run_key(vkey, prover, None, {}, study.exact_time_limit)
+                if key not in seen:
+                    seen.add(key)
+                    runs.append(Run(key, 0, vkey, idict, prover, None, {},
+                                    study.exact_time_limit, n_l, eps_s, {}))
             for name in names:
                 spec = get(name)
-                if name == exact or (spec.problem == "lattice" and inst.moves not in spec.moves):
+                if name in (exact, "bound") or (spec.problem == "lattice" and inst.moves not in spec.moves):
                     continue
                 seeds = list(range(study.seeds)) if spec.stochastic else [None]
                 for params, swept in _param_grid(study.params.get(name, {})):

@@ -69,7 +69,7 @@ def best_paths(df: pd.DataFrame, out: Path) -> list[Path]:
 
 def pareto(df: pd.DataFrame, out: Path) -> list[Path]:
     """Exact front (coverage vs eps_l, one curve per eps_s) with each heuristic's (f_l, f_c) points."""
-    ex = df[(df["phase"] == 0) & (df["status"] == "optimal")]
+    ex = df[(df["phase"] == 0) & df["status"].isin(["optimal", "time_limit"])]
     pngs = []
     for name, g in ex.groupby("instance"):
         if g["eps_length"].nunique() < 2:
@@ -77,13 +77,18 @@ def pareto(df: pd.DataFrame, out: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(5.5, 4))
         for eps_s, c in g.groupby("eps_smoothness"):
             c = c.sort_values("eps_length")
-            ax.plot(c["eps_length"], c["coverage"], "-o", ms=3, label=f"exact, eps_s={eps_s:.2f}")
+            line, = ax.plot(c["eps_length"], c["coverage"], "-o", ms=3,
+                            label=f"exact, eps_s={eps_s:.2f}")
+            open_ = c[c["status"] == "time_limit"]
+            if not open_.empty:  # unproven points: incumbent up to the bound
+                ax.vlines(open_["eps_length"], open_["coverage"], open_["bound"],
+                          color=line.get_color(), lw=3, alpha=0.4)
         h = df[(df["instance"] == name) & (df["phase"] == 1) & df["feasible"]]
         for m, hm in h.groupby("method"):
             ax.plot(hm["length"], hm["coverage"], ".", alpha=0.6, label=m)
         ax.set_xlabel("length f_l (exact: budget eps_l)")
         ax.set_ylabel("coverage f_c")
-        ax.set_title(f"{name}: epsilon-constraint front", fontsize=9)
+        ax.set_title(f"{name}: epsilon-constraint front (bars: incumbent to bound)", fontsize=9)
         ax.legend(fontsize=7)
         fig.tight_layout()
         p = out / f"pareto_{_slug(name)}.png"

@@ -8,7 +8,8 @@ file with ``protocol = "paper"`` (``studies/paper.toml``).
    over seeds (Table III compares them with Dijkstra there). A variant whose ``f_l`` is below the
    lattice ``d_min`` (APF flies diagonals) admits no lattice path and is skipped, and said so.
 3. **Sweeps** (Fig. 15-16): ABE over ``N_l`` x ``eps_s``, NBE over ``N_l`` (Table I's variable
-   parameters), ``eps_l = (1 + N_l) d_min``.
+   parameters), ``eps_l = (1 + N_l) d_min``; the exact solver on every point gives the
+   epsilon-constraint Pareto front and the GAs' gaps there.
 4. **Equal costs** (Table II, Fig. 19): at each ``N_l`` point with ``eps_s = pi/2``, NBE runs with
    ``eps_l`` and ``eps_s`` set to the largest ``f_l`` and ``f_s`` of ABE's feasible runs there
    ("first we get ABE results and then set eps_l and eps_s in NBE"), so that every ABE run fits
@@ -138,6 +139,7 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
             for eps_s in opts.eps_s:
                 v = b.with_(name=f"{b.name}@sweep", eps_length=(1 + n_l) * b.d_min,
                             eps_smoothness=eps_s)
+                runs += _exact_run(v, study)  # the exact front, and the GAs' gaps on it
                 ms = [m for m in ga if m == "abe" or abs(eps_s - math.pi / 2) < 1e-9]
                 runs += _runs_for(v, ms, study, {"stage": 3, "n_l": n_l, "eps_s": eps_s}, ga_params)
     df = go(runs)

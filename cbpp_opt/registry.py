@@ -64,6 +64,7 @@ class MethodSpec:
     summary: str
     default_time_limit: float = 60.0
     stochastic: bool = False  # uses the rng: a study runs it once per seed
+    in_default_study: bool = True  # False: cbpp compare runs it only when named
 
     def load(self):
         return importlib.import_module(f"cbpp_opt.methods.{self.module}")
@@ -101,7 +102,15 @@ register(MethodSpec("dijkstra", "dijkstra", "lattice", (4,), False,
 register(MethodSpec("milp", "milp", "lattice", (4, 8), True,
                     "exact time-expanded MILP (cvxpy, HiGHS by default): proven optimum, bound and gap"))
 register(MethodSpec("milp-casadi", "milp_casadi", "lattice", (4, 8), True,
-                    "exact state-graph MILP with subtour cuts (casadi Opti, highs/cbc); cross-check of milp"))
+                    "exact state-graph MILP with subtour cuts (casadi Opti, highs/cbc); cross-check of milp",
+                    in_default_study=False))
+register(MethodSpec("bound", "bound", "lattice", (4, 8), False,
+                    "proven upper bound for any size (entering-line walk relaxation), shortest walk as incumbent",
+                    in_default_study=False))
+register(MethodSpec("refine", "refine", "any-angle", (4, 8), False,
+                    "continuous refinement of a base method's path (param base=nbe): IPOPT on a smooth "
+                    "coverage surrogate under the exact length and smoothness constraints",
+                    default_time_limit=60.0, stochastic=True))
 
 
 # --- parameters ---------------------------------------------------------------------------------

@@ -111,12 +111,16 @@ def welch_p(va, vb) -> float:
 
 
 def pareto_front(df: pd.DataFrame) -> pd.DataFrame:
-    """The exact epsilon-constraint front: proven optimum against eps_l, per eps_s and instance."""
-    ex = df[(df["phase"] == 0) & (df["status"] == "optimal")]
+    """The exact epsilon-constraint front: coverage against eps_l, per eps_s and instance.
+
+    ``optimum`` where the exact solver proved it; where its time limit stopped it, the incumbent's
+    coverage and the proven ``bound`` bracket the front point.
+    """
+    ex = df[(df["phase"] == 0) & df["status"].isin(["optimal", "time_limit"])]
     if ex.empty:
         return pd.DataFrame()
-    return (ex[["instance", "eps_smoothness", "eps_length", "coverage"]]
-            .sort_values(["instance", "eps_smoothness", "eps_length"]).reset_index(drop=True))
+    out = ex[["instance", "eps_smoothness", "eps_length", "status", "coverage", "bound"]]
+    return out.sort_values(["instance", "eps_smoothness", "eps_length"]).reset_index(drop=True)
 
 
 def _md(df: pd.DataFrame, floatfmt: str = ".4g") -> str:

@@ -118,7 +118,8 @@ def test_installed_entry_point():
 
 
 SMALL = ROOT / "data" / "suite" / "suite-bf-5x5-m4-s90-nl0.5.json"
-FAST = {"abe": ["--param", "pop=6", "--param", "g_max=3"], "nbe": ["--param", "pop=6", "--param", "g_max=3"]}
+FAST = {"abe": ["--param", "pop=6", "--param", "g_max=3"], "nbe": ["--param", "pop=6", "--param", "g_max=3"],
+        "refine": ["--param", "base_params=pop=6,g_max=3", "--param", "rounds=1"]}
 
 
 @pytest.mark.parametrize("method", [m.name for m in list_methods()])

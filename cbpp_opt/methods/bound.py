@@ -1,0 +1,32 @@
+"""``bound``: a proven upper bound on the lattice optimum for instances too large to solve exactly.
+
+The bound is :func:`cbpp_opt.bounds.upper_bound` (the entering-line walk relaxation and the
+distinct-cell bound, ``formulations/bounds.md``); the incumbent is the ``shortest`` baseline walk,
+so the result's ``gap`` is the room the bound leaves above it. ``cbpp compare`` runs it on every
+instance variant larger than its exact-solver limit, and measures every heuristic against it
+(``gap_kind = bound``). Status ``feasible`` (a feasible walk, the optimum not proven), or
+``infeasible`` when no smooth walk fits the budget (proven by ``shortest``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..bounds import upper_bound
+from ..instance import Instance
+from ..registry import Deadline, MethodOutput
+from . import shortest
+
+
+@dataclass(frozen=True)
+class Params:
+    """No parameters: the bound is determined by the instance."""
+
+
+def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
+    base = shortest.run(instance, shortest.Params(), rng, deadline)
+    if base.status == "infeasible":
+        return base
+    b = upper_bound(instance)
+    return MethodOutput("feasible", base.path, bound=b.value,
+                        message=f"walk bound {b.walk:.6g}, distinct-cell bound {b.cells:.6g}")

@@ -1,0 +1,340 @@
+"""``refine``: continuous refinement of another method's path (casadi Opti + IPOPT), any-angle.
+
+The base method (``base``, any registered method but ``refine``) runs first through
+:func:`cbpp_opt.registry.solve` with the same seed and a share of the time limit. Its waypoints
+become the continuous variables ``X`` of a nonlinear program; the model is written out in
+``formulations/nlp_refine.md`` (names there match the code here):
+
+- start: the base path loses repeated points and the interior points where it goes straight on
+  (:func:`simplify`; lattice paths shrink most); then up to ``extra_waypoints`` midpoints are
+  inserted, each on the then longest segment while it is longer than ``split_length``
+  (:func:`add_waypoints`), so that long straight runs can bend. Neither changes the geometry.
+- objective: a smooth surrogate of the coverage ``f_c = sum W H`` (paper eq. 3). ``H`` is the area
+  of each cell inside the union of the fov squares centred on the path; the surrogate replaces the
+  area by the mean over ``quad x quad`` quadrature points ``q`` of the cell, the union by a noisy-or
+  ``1 - prod_k (1 - B(q - p_k))`` over samples ``p_k`` taken along the segments (``samples`` per
+  unit length, fixed fractions of each segment, so they are linear in ``X``), and the square's
+  indicator ``B`` by the product of four logistic steps of sharpness ``beta``. As ``beta``,
+  ``samples`` and ``quad`` grow it tends to ``f_c`` (:func:`surrogate_coverage` is the numpy twin
+  of the casadi expression).
+- constraints, exact or conservative: S and G fixed; every point in ``[0, w-1] x [0, h-1]``;
+  ``sum_i sqrt(|d_i|^2 + DELTA) <= eps_l - LENGTH_MARGIN`` (eq. 4-5); at every junction
+  ``u.v >= cos(eps_s - ANGLE_MARGIN) |u|_delta |v|_delta`` (eq. 7; left out when ``eps_s >= pi``);
+  ``|d_i|^2 >= l_min^2`` against degenerate segments.
+- continuation: each start is solved for ``beta = sharpness * 2^j``, ``j < rounds``, each stage
+  warm-started from the last with the samples re-spaced on the new segment lengths; IPOPT uses the
+  L-BFGS Hessian (an exact one costs about 10x more per iteration on 11x11). Starts: the base path,
+  then ``starts - 1`` copies with Gaussian noise (``jitter``, from the solve's rng) on the interior
+  points.
+
+Every stage's point is clipped into the area and scored by the exact evaluator; a point that
+breaks a constraint (IPOPT stopped early) is pulled back towards the last feasible one by
+bisection (:func:`pull_back`). The best feasible point is returned only if it beats the base
+coverage (or the base path is infeasible); otherwise the base path comes back unchanged and the
+message says why. Status ``feasible``, ``time_limit`` when the limit stopped the base or IPOPT;
+rise 1; no bound; ``history`` holds one record per IPOPT stage. A base without a path passes its
+status through.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..evaluate import as_path, drop_repeats, evaluate, is_feasible, path_length, path_smoothness
+from ..instance import Instance
+from ..registry import Deadline, MethodOutput
+
+LENGTH_MARGIN = 1e-6  # cells, kept off eps_l so IPOPT's tolerance cannot break the exact check
+ANGLE_MARGIN = 1e-6  # radians, likewise for eps_s
+DELTA = 1e-10  # |u|_delta = sqrt(u.u + DELTA): differentiable at u = 0
+
+
+@dataclass(frozen=True)
+class Params:
+    """Refinement parameters (none are the paper's: section 4's NBE is the usual base)."""
+
+    base: str = "nbe"  #: the method whose path is refined
+    base_params: str = ""  #: its parameters, "KEY=VALUE,KEY=VALUE"
+    base_share: float = 0.5  #: share of the time limit the base may use
+    samples: float = 2.0  #: samples per unit length along the path
+    quad: int = 2  #: quadrature points per cell side
+    sharpness: float = 4.0  #: beta of the first stage (1 / cells)
+    rounds: int = 3  #: continuation stages, beta doubling each time
+    max_iter: int = 150  #: IPOPT iterations per stage
+    extra_waypoints: int = 4  #: most midpoints inserted on the longest segments
+    split_length: float = 2.0  #: only segments longer than this get a midpoint (cells)
+    min_segment: float = 0.25  #: l_min, shortest segment allowed (cells)
+    starts: int = 1  #: the base path plus starts - 1 perturbed copies
+    jitter: float = 0.5  #: std dev of the perturbation of interior points (cells)
+
+    def __post_init__(self):
+        for name in ("samples", "sharpness", "min_segment", "split_length"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("quad", "rounds", "max_iter", "starts"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if self.extra_waypoints < 0:
+            raise ValueError(f"extra_waypoints must be >= 0, got {self.extra_waypoints}")
+        if not 0 < self.base_share < 1:
+            raise ValueError(f"base_share must lie in (0, 1), got {self.base_share}")
+        if self.jitter < 0:
+            raise ValueError(f"jitter must be >= 0, got {self.jitter}")
+
+
+def parse_base_params(text: str) -> dict[str, str]:
+    out = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        if "=" not in item:
+            raise InputError("param.base_params", f"expected KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+# --- the starting waypoints ------------------------------------------------------------------------
+
+def simplify(pts: np.ndarray) -> np.ndarray:
+    """Drop repeated points and interior points where the path goes straight on (same swept area)."""
+    pts = drop_repeats(np.asarray(pts, dtype=np.float64))
+    if len(pts) < 3:
+        return pts
+    keep = [0]
+    for i in range(1, len(pts) - 1):
+        u, v = pts[i] - pts[keep[-1]], pts[i + 1] - pts[i]
+        if abs(u[0] * v[1] - u[1] * v[0]) > 1e-12 or u @ v < 0:
+            keep.append(i)
+    keep.append(len(pts) - 1)
+    return pts[keep]
+
+
+def add_waypoints(pts: np.ndarray, k: int, split_length: float) -> np.ndarray:
+    """Insert up to ``k`` midpoints, each on the then longest segment while it is longer than
+    ``split_length``."""
+    pts = np.asarray(pts, dtype=np.float64)
+    for _ in range(k):
+        if len(pts) < 2:
+            break
+        d = np.hypot(*np.diff(pts, axis=0).T)
+        i = int(np.argmax(d))
+        if d[i] <= split_length:
+            break
+        pts = np.insert(pts, i + 1, (pts[i] + pts[i + 1]) / 2.0, axis=0)
+    return pts
+
+
+def pull_back(instance: Instance, anchor: np.ndarray, x: np.ndarray, steps: int = 30):
+    """Largest ``lam`` found by bisection with ``anchor + lam (x - anchor)`` feasible (exact
+    length and smoothness; the area is convex, so the points stay in it); ``anchor`` is feasible.
+    Used when IPOPT stops (iterations, time) at a point that breaks a constraint."""
+    lo, hi = 0.0, 1.0
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        y = anchor + mid * (x - anchor)
+        if is_feasible(instance, y, path_length(y), path_smoothness(y)):
+            lo = mid
+        else:
+            hi = mid
+    return anchor + lo * (x - anchor)
+
+
+# --- the surrogate ---------------------------------------------------------------------------------
+
+def sample_matrix(pts: np.ndarray, samples: float) -> np.ndarray:
+    """``M`` (K, n): row k interpolates sample ``p_k`` between two waypoints, ``P = M X``.
+
+    Segment i gets ``max(1, ceil(samples * |d_i|))`` equal pieces; all its piece ends are samples,
+    and each shared waypoint is taken once.
+    """
+    n = len(pts)
+    rows = [np.eye(n)[0]]
+    for i in range(n - 1):
+        L = float(np.hypot(*(pts[i + 1] - pts[i])))
+        m = max(1, math.ceil(samples * L - 1e-9))
+        for j in range(1, m + 1):
+            t = j / m
+            r = np.zeros(n)
+            r[i], r[i + 1] = 1.0 - t, t
+            rows.append(r)
+    return np.array(rows)
+
+
+def quadrature(instance: Instance, quad: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cells that can matter (W > 0, within reach of a path of length eps_l) and their points.
+
+    Returns ``cells`` (C,) flat indices, ``Wq`` (C*quad^2,) the cell weight over quad^2 per point,
+    and ``Q`` (C*quad^2, 2) the points.
+    """
+    h, w = instance.height, instance.width
+    ys, xs = np.mgrid[0:h, 0:w]
+    c = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float64)
+    W = instance.weights.ravel()
+    reach = instance.fov / 2.0 * math.sqrt(2) + math.sqrt(0.5) + 1e-9
+    s, g = np.asarray(instance.start, float), np.asarray(instance.goal, float)
+    ell = np.hypot(*(c - s).T) + np.hypot(*(c - g).T)
+    cells = np.flatnonzero((W > 0) & (ell <= instance.eps_length + 2 * reach))
+    off = (np.arange(quad) + 0.5) / quad - 0.5
+    ox, oy = np.meshgrid(off, off)
+    o = np.stack([ox.ravel(), oy.ravel()], axis=1)
+    Q = (c[cells][:, None, :] + o[None]).reshape(-1, 2)
+    Wq = np.repeat(W[cells] / len(o), len(o))
+    return cells, Wq, Q
+
+
+def _sig(z):
+    return 0.5 * (1.0 + np.tanh(0.5 * z))
+
+
+def surrogate_coverage(instance: Instance, pts, samples: float, quad: int, beta: float) -> float:
+    """The surrogate objective in numpy (the casadi model builds the same expression)."""
+    pts = np.asarray(pts, dtype=np.float64)
+    _, Wq, Q = quadrature(instance, quad)
+    P = sample_matrix(pts, samples) @ pts
+    r = instance.fov / 2.0
+    dx = Q[:, :1] - P[None, :, 0]
+    dy = Q[:, 1:] - P[None, :, 1]
+    B = _sig(beta * (r - dx)) * _sig(beta * (r + dx)) * _sig(beta * (r - dy)) * _sig(beta * (r + dy))
+    U = 1.0 - np.exp(np.sum(np.log1p(-B * (1 - 1e-12)), axis=1))
+    return float(Wq @ U)
+
+
+# --- the NLP ---------------------------------------------------------------------------------------
+
+def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float,
+                 seconds: float) -> tuple[np.ndarray, str, int]:
+    """One IPOPT solve from ``x0``; returns (point, IPOPT return status, iterations)."""
+    import casadi as ca
+
+    n = len(x0)
+    _, Wq, Q = quadrature(instance, params.quad)
+    M = sample_matrix(x0, params.samples)
+    r = instance.fov / 2.0
+    l_min = min(params.min_segment, 0.999 * float(np.min(np.hypot(*np.diff(x0, axis=0).T))))
+
+    opti = ca.Opti()
+    X = opti.variable(n, 2)
+    opti.subject_to(X[0, :] == ca.DM(x0[:1]))
+    opti.subject_to(X[n - 1, :] == ca.DM(x0[-1:]))
+    if n > 2:
+        opti.subject_to(opti.bounded(0, X[1:n - 1, 0], instance.width - 1))
+        opti.subject_to(opti.bounded(0, X[1:n - 1, 1], instance.height - 1))
+    D = X[1:, :] - X[:-1, :]
+    sq = D[:, 0] ** 2 + D[:, 1] ** 2
+    norm = ca.sqrt(sq + DELTA)
+    opti.subject_to(ca.sum1(norm) <= instance.eps_length - LENGTH_MARGIN)
+    opti.subject_to(sq >= l_min ** 2)
+    if n > 2 and instance.eps_smoothness < math.pi - ANGLE_MARGIN:
+        u, v = D[:-1, :], D[1:, :]
+        dot = u[:, 0] * v[:, 0] + u[:, 1] * v[:, 1]
+        c = math.cos(max(instance.eps_smoothness - ANGLE_MARGIN, 0.0))
+        opti.subject_to(dot - c * norm[:-1] * norm[1:] >= 0)
+
+    P = ca.mtimes(ca.DM(M), X)  # (K, 2) samples, linear in X
+    K = M.shape[0]
+    oneK = ca.DM.ones(1, K)
+    dx = ca.mtimes(ca.DM(Q[:, :1]), oneK) - ca.mtimes(ca.DM.ones(len(Q), 1), P[:, 0].T)
+    dy = ca.mtimes(ca.DM(Q[:, 1:]), oneK) - ca.mtimes(ca.DM.ones(len(Q), 1), P[:, 1].T)
+
+    def sig(z):
+        return 0.5 * (1.0 + ca.tanh(0.5 * z))
+
+    B = sig(beta * (r - dx)) * sig(beta * (r + dx)) * sig(beta * (r - dy)) * sig(beta * (r + dy))
+    U = 1.0 - ca.exp(ca.sum2(ca.log1p(-B * (1 - 1e-12))))
+    opti.minimize(-ca.mtimes(ca.DM(Wq[None, :]), U))
+    opti.set_initial(X, x0)
+    opti.solver("ipopt", {"print_time": False, "error_on_fail": False},
+                {"print_level": 0, "sb": "yes", "max_iter": params.max_iter,
+                 "max_wall_time": max(float(seconds), 1e-3), "tol": 1e-6,
+                 "constr_viol_tol": 1e-9, "hessian_approximation": "limited-memory"})
+    try:
+        sol = opti.solve_limited()
+        x = np.asarray(sol.value(X), dtype=np.float64).reshape(n, 2)
+    except RuntimeError:
+        x = np.asarray(opti.debug.value(X), dtype=np.float64).reshape(n, 2)
+    stats = opti.stats()
+    x[:, 0] = np.clip(x[:, 0], 0, instance.width - 1)
+    x[:, 1] = np.clip(x[:, 1], 0, instance.height - 1)
+    x[0], x[-1] = x0[0], x0[-1]
+    return x, str(stats.get("return_status", "")), int(stats.get("iter_count", 0))
+
+
+def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
+    from ..registry import get, solve
+
+    if params.base == "refine":
+        raise InputError("param.base", "the base must be another method than refine")
+    try:
+        get(params.base)
+    except InputError as exc:
+        raise InputError("param.base", exc.message) from None
+    base_params = parse_base_params(params.base_params)
+    share = params.base_share * deadline.remaining() if deadline.seconds is not None else None
+    try:
+        base = solve(instance, params.base, seed=_seed(rng), time_limit=share, params=base_params)
+    except InputError as exc:  # name the refine parameter that caused it
+        field = "param.base" if exc.field == "moves" else "param.base_params"
+        raise InputError(field, f"{exc.field}: {exc.message}") from None
+    if base.path is None:
+        return MethodOutput(base.status, None, message=f"base {params.base}: {base.message or base.status}")
+    base_pts = as_path(base.path)
+    base_m = evaluate(instance, base_pts)
+    limited = base.status == "time_limit"
+
+    x_start = add_waypoints(simplify(base_pts), params.extra_waypoints, params.split_length)
+    best, best_cov = None, -math.inf
+    history = []
+    for s in range(params.starts):
+        if deadline.expired():
+            limited = True
+            break
+        x = x_start.copy()
+        if s > 0 and len(x) > 2:
+            x[1:-1] += rng.normal(0.0, params.jitter, size=(len(x) - 2, 2))
+            x[1:-1, 0] = np.clip(x[1:-1, 0], 0, instance.width - 1)
+            x[1:-1, 1] = np.clip(x[1:-1, 1], 0, instance.height - 1)
+        if len(x) < 2 or np.min(np.hypot(*np.diff(x, axis=0).T)) <= 0:
+            continue
+        anchor = x if is_feasible(instance, x, path_length(x), path_smoothness(x)) else None
+        for j in range(params.rounds):
+            if deadline.expired():
+                limited = True
+                break
+            beta = params.sharpness * 2.0 ** j
+            x, ipopt_status, iters = _solve_stage(instance, x, params, beta, deadline.remaining())
+            limited |= "Wall" in ipopt_status or "CPU" in ipopt_status
+            m = evaluate(instance, x.tolist())
+            pulled = False
+            if not m.feasible and anchor is not None:
+                x, pulled = pull_back(instance, anchor, x), True
+                m = evaluate(instance, x.tolist())
+            if m.feasible:
+                anchor = x
+                if m.coverage > best_cov:
+                    best, best_cov = x.tolist(), m.coverage
+            history.append({"start": s, "stage": j, "beta": beta, "ipopt": ipopt_status,
+                            "iterations": iters, "coverage": m.coverage, "feasible": m.feasible,
+                            "pulled_back": pulled, "elapsed_s": deadline.elapsed()})
+    stages = len(history)
+    status = "time_limit" if limited else "feasible"
+    if not base_m.feasible and best is None:
+        return MethodOutput(base.status, base.path,
+                            message=f"base {params.base} path infeasible and refinement found no feasible path")
+    if best is not None and (not base_m.feasible or best_cov > base_m.coverage + 1e-9):
+        gain = best_cov - base_m.coverage
+        return MethodOutput(status, best, rise=1.0, history=history,
+                            message=f"refined {params.base} path: coverage {base_m.coverage:.6g} -> "
+                                    f"{best_cov:.6g} ({gain:+.6g}) in {stages} IPOPT stages")
+    why = ("no stage ran before the time limit" if stages == 0 else
+           "no refined path was feasible" if best is None else
+           f"no refined path beat the base coverage {base_m.coverage:.6g} (best {best_cov:.6g})")
+    return MethodOutput(status, base.path, rise=1.0, history=history, message=f"base {params.base} path kept: {why}")
+
+
+def _seed(rng: np.random.Generator) -> int | None:
+    """The seed the solve's rng was made from, so the base runs exactly as it would alone."""
+    entropy = getattr(rng.bit_generator.seed_seq, "entropy", None)
+    return entropy if isinstance(entropy, int) else int(rng.integers(2**31))

@@ -1,0 +1,114 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cbpp_opt.cli import main
+from cbpp_opt.errors import InputError
+from cbpp_opt.evaluate import evaluate
+from cbpp_opt.methods import refine
+from cbpp_opt.registry import solve
+from helpers import ROOT, make_instance
+
+FAST = {"rounds": 2, "max_iter": 60}
+SMALL_GA = "pop=8,g_max=4"
+
+
+def side_instance(eps_smoothness=math.pi / 2):
+    """A 9x6 grid whose weight sits in the top rows, S and G on the bottom row, spare budget."""
+    weights = [[0.05] * 9 for _ in range(3)] + [[1.0] * 9 for _ in range(3)]
+    return make_instance(9, 6, weights=weights, start=(0, 0), goal=(8, 0), eps_length=14.0,
+                         eps_smoothness=eps_smoothness)
+
+
+def test_simplify_and_add_waypoints_keep_the_path():
+    pts = np.array([[0, 0], [1, 0], [2, 0], [2, 1], [2, 2], [3, 3]], dtype=float)
+    s = refine.simplify(pts)
+    assert s.tolist() == [[0, 0], [2, 0], [2, 2], [3, 3]]
+    a = refine.add_waypoints(s, 3, split_length=1.5)
+    assert a.tolist() == [[0, 0], [1, 0], [2, 0], [2, 1], [2, 2], [3, 3]]  # 1.41 < 1.5: not split
+    inst = make_instance(5, 5)
+    for p in (s, a):
+        assert evaluate(inst, p.tolist()) == evaluate(inst, pts.tolist())
+
+
+def test_surrogate_tends_to_the_exact_coverage():
+    inst = make_instance(9, 9, pattern="squarel", eps_length=30.0)
+    path = [[0, 0], [3.3, 1.2], [5.0, 6.5], [8, 8]]
+    exact = evaluate(inst, path).coverage
+    rough = refine.surrogate_coverage(inst, path, samples=2, quad=2, beta=4)
+    fine = refine.surrogate_coverage(inst, path, samples=8, quad=6, beta=40)
+    assert abs(fine - exact) < 0.02 * exact
+    assert abs(fine - exact) < abs(rough - exact) + 1e-9
+
+
+def test_improves_a_straight_base_path_with_high_weights_to_one_side():
+    inst = side_instance()
+    base = solve(inst, "shortest")
+    r = solve(inst, "refine", seed=0, params={"base": "shortest", **FAST})
+    assert base.path == [[x, 0] for x in range(9)]
+    assert r.status == "feasible" and r.feasible and r.rise == 1.0 and r.bound is None
+    assert r.coverage > base.coverage + 3.0
+    assert r.length <= inst.eps_length + 1e-9 and r.smoothness <= inst.eps_smoothness + 1e-9
+    assert r.message.startswith("refined shortest path")
+
+
+@pytest.mark.parametrize("base,eps_s", [("shortest", math.pi / 2), ("dijkstra", math.pi / 2),
+                                         ("apf", math.pi / 4), ("shortest", math.pi),
+                                         ("nbe", math.pi / 2)])
+def test_never_worse_than_the_base_nor_infeasible(base, eps_s):
+    for inst in (make_instance(6, 6, pattern="back_and_forth", eps_length=13.0, eps_smoothness=eps_s),
+                 make_instance(7, 5, pattern="squarel", start=(1, 3), goal=(6, 0), eps_length=9.0,
+                               eps_smoothness=eps_s)):
+        bp = SMALL_GA if base == "nbe" else ""
+        b = solve(inst, base, seed=3, params={"pop": 8, "g_max": 4} if base == "nbe" else None)
+        r = solve(inst, "refine", seed=3, params={"base": base, "base_params": bp, **FAST})
+        assert r.status in ("feasible", "time_limit")
+        if b.feasible:
+            assert r.feasible and r.coverage >= b.coverage - 1e-9
+            if r.path == b.path:
+                assert "kept" in r.message
+            else:
+                assert r.coverage > b.coverage
+
+
+def test_deterministic_for_a_seed():
+    inst = make_instance(7, 7, pattern="squarel", eps_length=16.0, eps_smoothness=math.pi / 2)
+    p = {"base": "nbe", "base_params": SMALL_GA, "starts": 2, **FAST}
+    r1, r2 = solve(inst, "refine", seed=11, params=p), solve(inst, "refine", seed=11, params=p)
+    assert r1.path == r2.path and r1.coverage == r2.coverage and r1.status == r2.status
+    base = solve(inst, "nbe", seed=11, params={"pop": 8, "g_max": 4})  # the same seed reaches the base
+    assert r1.coverage >= base.coverage - 1e-9
+
+
+def test_tiny_time_limit_returns_a_status():
+    inst = side_instance()
+    r = solve(inst, "refine", seed=0, time_limit=1e-3, params={"base": "nbe", "base_params": SMALL_GA})
+    assert r.status in ("time_limit", "feasible", "error")
+    if r.status == "feasible":
+        assert r.feasible
+
+
+def test_base_without_path_passes_its_status_through():
+    inst = make_instance(4, 4, start=(0, 0), goal=(3, 3), eps_smoothness=0.0)  # no straight walk
+    r = solve(inst, "refine", params={"base": "shortest"})
+    assert r.status == "infeasible" and r.path is None and "shortest" in r.message
+
+
+@pytest.mark.parametrize("params,field", [({"base": "nope"}, "param.base"),
+                                          ({"base": "refine"}, "param.base"),
+                                          ({"base": "nbe", "base_params": "pop"}, "param.base_params"),
+                                          ({"base": "nbe", "base_params": "zz=1"}, "param.base_params")])
+def test_bad_base_is_an_input_error_naming_the_param(params, field):
+    with pytest.raises(InputError) as e:
+        solve(side_instance(), "refine", params=params)
+    assert e.value.field == field
+
+
+def test_cli_solve_with_a_base(capsys):
+    code = main(["solve", str(ROOT / "data/paper/paper-sq-11x11.json"), "--method", "refine",
+                 "--param", "base=dijkstra", "--param", "rounds=1", "--param", "max_iter=40"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["method"] == "refine" and out["feasible"]
+    assert out["params"]["base"] == "dijkstra"
