@@ -60,7 +60,7 @@ class Study:
 
     instances: tuple[str, ...] = ("data/paper",)
     methods: tuple[str, ...] = ()  # empty: every registered method
-    seeds: int = 5  # runs per stochastic method (seeds 0..seeds-1); deterministic ones run once
+    seeds: int = 3  # runs per stochastic method (seeds 0..seeds-1); deterministic ones run once
     time_limit: float | None = None  # per run; None: each method's default
     n_l: tuple[float, ...] = ()  # instance sweep; empty: the instance's own eps_length
     eps_s: tuple[float, ...] = ()  # instance sweep; empty: the instance's own eps_smoothness

@@ -89,14 +89,30 @@ def _shift(arr: np.ndarray, dx: int, dy: int, fill: float) -> np.ndarray:
     return out
 
 
-def build_time_graph(instance: Instance) -> TimeGraph:
-    """The pruned time-expanded state graph of ``instance`` (see the module docstring)."""
+def build_time_graph(instance: Instance, *, start_heading: int | None = None,
+                     end_headings=None, mask: np.ndarray | None = None) -> TimeGraph:
+    """The pruned time-expanded state graph of ``instance`` (see the module docstring).
+
+    The keywords restrict the walks to those of a sub-walk between two kept parts of a longer walk
+    (the windows of ``lns``); their defaults give the whole problem:
+
+    - ``start_heading``: the heading of the step that brought the walk to S; the first step must be
+      an allowed turn from it (None: any first heading);
+    - ``end_headings``: the headings the last step into G may have (None: any); the empty walk
+      (S = G) is allowed only if ``start_heading`` is None or in this set;
+    - ``mask``: (height, width) bool, the cells the walk may stand on after S (None: all).
+    """
     w, h = instance.width, instance.height
     hs = headings(instance.moves)
     nh = len(hs)
     hidx = {a: i for i, a in enumerate(hs)}
     turns = allowed_turns(instance.moves, instance.eps_smoothness)
     pred = {b: [a for a in hs if b in turns[a]] for b in hs}
+    first = hs if start_heading is None else turns[start_heading]
+    last = set(hs) if end_headings is None else set(end_headings) & set(hs)
+    last_i = [hidx[a] for a in sorted(last)]
+    empty_ok = start_heading is None or end_headings is None or start_heading in last
+    allowed = np.ones((h, w), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     eps = instance.eps_length + TOL
     T = int(math.floor(eps))
     sx, sy = instance.start
@@ -105,9 +121,9 @@ def build_time_graph(instance: Instance) -> TimeGraph:
 
     # forward: f[t][y, x, i] least length reaching (x, y) with heading hs[i] after t steps
     f = np.full((T + 1, h, w, nh), inf)
-    for b in hs:
+    for b in first:
         x, y = sx + DIRECTIONS[b][0], sy + DIRECTIONS[b][1]
-        if T >= 1 and 0 <= x < w and 0 <= y < h:
+        if T >= 1 and 0 <= x < w and 0 <= y < h and allowed[y, x]:
             f[1, y, x, hidx[b]] = STEP_LENGTH[b]
     for t in range(1, T):
         for b in hs:
@@ -115,18 +131,20 @@ def build_time_graph(instance: Instance) -> TimeGraph:
                 np.full((h, w), inf)
             moved = _shift(best, DIRECTIONS[b][0], DIRECTIONS[b][1], inf) + STEP_LENGTH[b]
             f[t + 1, ..., hidx[b]] = np.minimum(f[t + 1, ..., hidx[b]], moved)
+        f[t + 1][~allowed] = inf
     f[f > eps] = inf
 
     # backward: g[t][y, x, i] least length of a continuation to G (ending there or passing by)
     g = np.full((T + 2, h, w, nh), inf)
     for t in range(T, 0, -1):
-        g[t, gy, gx, :] = 0.0
+        g[t, gy, gx, last_i] = 0.0
         for a in hs:
             for b in turns[a]:
                 nxt = _shift(g[t + 1][..., hidx[b]], -DIRECTIONS[b][0], -DIRECTIONS[b][1], inf)
                 g[t, ..., hidx[a]] = np.minimum(g[t, ..., hidx[a]], nxt + STEP_LENGTH[b])
-    g0 = 0.0 if (sx, sy) == (gx, gy) else inf
-    for b in hs:
+        g[t][~allowed] = inf
+    g0 = 0.0 if (sx, sy) == (gx, gy) and empty_ok else inf
+    for b in first:
         x, y = sx + DIRECTIONS[b][0], sy + DIRECTIONS[b][1]
         if T >= 1 and 0 <= x < w and 0 <= y < h:
             g0 = min(g0, STEP_LENGTH[b] + g[1, y, x, hidx[b]])
@@ -149,9 +167,9 @@ def build_time_graph(instance: Instance) -> TimeGraph:
             cols[k].append(np.broadcast_to(np.asarray(v), np.shape(tail)).copy())
 
     if g0 <= eps:
-        if (sx, sy) == (gx, gy):
+        if (sx, sy) == (gx, gy) and empty_ok:
             add(np.array([0]), np.array([1]), 0, sy * w + sx, -1, -1, -1, 0.0, True)
-        for b in hs:
+        for b in first:
             x, y = sx + DIRECTIONS[b][0], sy + DIRECTIONS[b][1]
             if T >= 1 and 0 <= x < w and 0 <= y < h and node_id[1, y, x, hidx[b]] >= 0:
                 add(np.array([0]), np.array([node_id[1, y, x, hidx[b]]]), 0, sy * w + sx,
@@ -172,7 +190,7 @@ def build_time_graph(instance: Instance) -> TimeGraph:
                 px, py = xs_ - DIRECTIONS[a][0], ys_ - DIRECTIONS[a][1]
                 add(node_id[t, ys_, xs_, ia], node_id[t + 1, ys_ + dy, xs_ + dx, hidx[b]], t,
                     ys_ * w + xs_, (ys_ + dy) * w + xs_ + dx, py * w + px, b, STEP_LENGTH[b], False)
-            if node_id[t, gy, gx, ia] >= 0:
+            if a in last and node_id[t, gy, gx, ia] >= 0:
                 add(np.array([node_id[t, gy, gx, ia]]), np.array([1]), t, gy * w + gx, -1,
                     (gy - DIRECTIONS[a][1]) * w + gx - DIRECTIONS[a][0], -1, 0.0, True)
 

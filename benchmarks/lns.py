@@ -1,0 +1,113 @@
+"""Benchmark of ``lns`` (issue 6, part 1): quality against the proven optimum and the heuristics.
+
+(a) On the suite (``data/suite/*.json``): coverage of ``lns`` as a share of the proven ``milp``
+    optimum (``milp`` through ``cbpp_opt.registry.solve``, time limit 120 s) and the runtime ratio
+    lns / milp. Goal: share >= 0.99 on average in under a tenth of the MILP's time.
+(b) On 30x30 and 50x50 instances (back_and_forth and squarel, 4 moves, S = (0, 0),
+    G = (n-1, n-1), fov 3, eps_s = pi/2, N_l = 0.5 and 1.0): ``lns`` (time limit 30 s) against the
+    best of ``abe``, ``nbe``, ``apf``, ``dijkstra`` on the same instance. Goal: >= 5% more coverage.
+
+Prints Markdown tables; coverage is the evaluator's, times are medians over the seeds.
+
+    python benchmarks/lns.py                      # both parts, 3 seeds
+    python benchmarks/lns.py --only a --seeds 1
+    python benchmarks/lns.py --only b --sizes 30 --seeds 1 --baseline-limit 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+from pathlib import Path
+
+from cbpp_opt.instance import instance_from_dict, load_instance
+from cbpp_opt.registry import get, solve
+
+ROOT = Path(__file__).resolve().parents[1]
+BASELINES = ("abe", "nbe", "apf", "dijkstra")
+
+
+def grid_instance(kind: str, n: int, n_l: float):
+    return instance_from_dict({
+        "name": f"{kind[:2]}-{n}x{n}-m4-s90-nl{n_l}", "pattern": {"kind": kind, "width": n, "height": n},
+        "start": [0, 0], "goal": [n - 1, n - 1], "fov": 3, "eps_length": (1 + n_l) * 2 * (n - 1),
+        "eps_smoothness": math.pi / 2, "moves": 4})
+
+
+def runs(instance, method, seeds, time_limit, params=None):
+    """Results of ``method`` on ``instance``, one per seed (one in all for a deterministic method)."""
+    use = seeds if get(method).stochastic else [None]
+    return [solve(instance, method, seed=s, time_limit=time_limit, params=params) for s in use]
+
+
+def part_a(seeds, lns_limit, params):
+    print("## (a) suite: lns against the proven milp optimum\n")
+    print("| instance | milp status | optimum | milp s | lns share (min / median) | lns s (median) | ratio |")
+    print("|:--|:--|--:|--:|--:|--:|--:|")
+    shares, ratios = [], []
+    for path in sorted((ROOT / "data" / "suite").glob("*.json")):
+        inst = load_instance(path)
+        ref = solve(inst, "milp", time_limit=120)
+        out = runs(inst, "lns", seeds, lns_limit, params)
+        share = [r.coverage / ref.coverage for r in out]
+        t = statistics.median(r.runtime_s for r in out)
+        shares += share
+        ratios.append(t / ref.runtime_s)
+        print(f"| {inst.name} | {ref.status} | {ref.coverage:.4f} | {ref.runtime_s:.2f} | "
+              f"{min(share):.4f} / {statistics.median(share):.4f} | {t:.2f} | {t / ref.runtime_s:.2f} |",
+              flush=True)
+    print(f"\nmean share {statistics.mean(shares):.4f} (min {min(shares):.4f}); runtime ratio "
+          f"lns/milp: median {statistics.median(ratios):.2f}, mean {statistics.mean(ratios):.2f}\n")
+
+
+def part_b(seeds, sizes, lns_limit, baseline_limit, params):
+    print("## (b) large grids: lns against the best heuristic\n")
+    print("| instance | " + " | ".join(f"{m} cov (s, status)" for m in BASELINES)
+          + " | best | lns cov (min / median) | lns s | gain |")
+    print("|:--|" + "--:|" * (len(BASELINES) + 4))
+    gains = []
+    for n in sizes:
+        for kind in ("back_and_forth", "squarel"):
+            for n_l in (0.5, 1.0):
+                inst = grid_instance(kind, n, n_l)
+                cells, best = [], -math.inf
+                for m in BASELINES:
+                    out = runs(inst, m, seeds, baseline_limit)
+                    cov = statistics.median(r.coverage if r.feasible else 0.0 for r in out)
+                    t = statistics.median(r.runtime_s for r in out)
+                    cells.append(f"{cov:.2f} ({t:.1f}, {'/'.join(sorted({r.status for r in out}))})")
+                    best = max(best, cov)
+                out = runs(inst, "lns", seeds, lns_limit, params)
+                cov = [r.coverage if r.feasible else 0.0 for r in out]
+                gain = statistics.median(cov) / best - 1.0
+                gains.append(gain)
+                print(f"| {inst.name} | " + " | ".join(cells) + f" | {best:.2f} | {min(cov):.2f} / "
+                      f"{statistics.median(cov):.2f} | {statistics.median(r.runtime_s for r in out):.1f} "
+                      f"| {100 * gain:+.1f}% |", flush=True)
+    print(f"\nmedian gain {100 * statistics.median(gains):+.1f}%, min {100 * min(gains):+.1f}%\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", choices=("a", "b"))
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[30, 50])
+    ap.add_argument("--lns-limit-a", type=float, default=30.0, help="lns time limit on the suite")
+    ap.add_argument("--lns-limit", type=float, default=30.0, help="lns time limit on the large grids")
+    ap.add_argument("--baseline-limit", type=float, default=None,
+                    help="time limit of the heuristics in (b) (default: each method's own)")
+    ap.add_argument("--param", action="append", default=[], help="lns KEY=VALUE")
+    args = ap.parse_args(argv)
+    params = dict(p.split("=", 1) for p in args.param)
+    seeds = list(range(args.seeds))
+    if args.only in (None, "a"):
+        part_a(seeds, args.lns_limit_a, params)
+    if args.only in (None, "b"):
+        part_b(seeds, args.sizes, args.lns_limit, args.baseline_limit, params)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

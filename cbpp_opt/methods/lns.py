@@ -1,0 +1,380 @@
+"""``lns``: large-neighbourhood search on the lattice problem (SPEC section 3, 4 and 8 moves).
+
+The problem is paper eq. 11 on the lattice: maximise ``f_c`` (eq. 3) of a walk S -> G subject to
+``f_l <= eps_l`` (eq. 4-5) and ``f_s <= eps_s`` (eq. 7).
+
+1. *Start*: the best feasible walk (evaluator coverage) of the fast methods in ``start_methods``
+   (``abe`` with ``start_share`` of the time limit, ``dijkstra``, ``shortest``; those that do not
+   solve the instance's ``moves`` are skipped).
+2. *Destroy and repair*: free a window of the walk ``p_i .. p_j`` (``j - i`` steps) and re-optimise
+   it exactly by a MILP (HiGHS, through highspy) on the time-expanded model of
+   ``formulations/milp.md`` restricted to the window: walks ``p_i -> p_j`` that stand only on the
+   cells of the window's bounding box widened by ``margin``, whose first step is an allowed turn from
+   the heading into ``p_i`` and whose last step turns allowably into the heading out of ``p_j`` (the
+   smoothness limit at both junctions, :func:`lattice_model.build_time_graph`'s ``start_heading``,
+   ``end_headings`` and ``mask``), within the length ``eps_l`` minus the kept parts' length (capped
+   at the window's current length plus ``slack_max``). The objective is the *marginal* coverage: a
+   cell already covered in full by the kept parts weighs 0; on 8 moves a cell the kept parts cover
+   by some quarter triangles weighs ``W (1 - kept/4)`` when covered in full and ``W/4`` for each
+   quarter not yet kept, so the window's objective equals the gain of the whole walk exactly, on
+   both lattices. A new walk is accepted only if the evaluator finds it feasible and its coverage
+   higher.
+3. *Schedule*: window lengths from ``window_min`` to ``window_max`` steps, random starts from the
+   solve's rng; at each length about ``overlap * n / L`` untried windows (``n`` steps in the walk),
+   then the length grows by ``window_grow``; an improvement restarts at ``window_min``. The search
+   stops when every length has been tried without improvement, after ``max_iters`` sub-MILPs, or at
+   the time limit.
+
+Exactness: each accepted move is optimal for its window (region, junction headings, budget), unless
+the sub-MILP's limit ``sub_time_limit`` stopped it (then it is just better); the whole is a
+heuristic. Status ``feasible``, or ``time_limit`` if the time limit stopped the search; ``bound``
+None. Deterministic for a seed as long as no time limit (the solve's, ABE's share, a sub-MILP's)
+cuts a run short.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..evaluate import as_path, drop_repeats, evaluate, lattice_points, lattice_swept
+from ..instance import TOL, Instance
+from ..lattice import DIRECTIONS, allowed_turns, headings
+from ..registry import Deadline, MethodOutput
+from .lattice_model import (TrailError, build_time_graph, coverage, euler_trail, exit_matrix,
+                            quarter_matrix, trail_path)
+
+#: tie-break per unit length in the sub-MILP objective: of two sub-walks with the same coverage the
+#: shorter one wins, which frees budget for other windows; at most ``LAMBDA * eps_l`` of coverage
+#: can be traded for it (acceptance still asks the evaluator for no loss)
+LAMBDA = 1e-6
+_HEADING = {(int(dx), int(dy)): a for a, (dx, dy) in enumerate(DIRECTIONS)}
+
+
+@dataclass(frozen=True)
+class Params:
+    """LNS parameters (not from the paper: the paper has no LNS).
+
+    ``start_methods``: comma-separated fast methods whose best feasible walk is the start.
+    ``start_share``: share of the time limit that ``abe`` may use (the others take milliseconds).
+    ``window_min``, ``window_max``: window lengths in steps; ``window_grow``: growth factor.
+    ``overlap``: windows tried per length, about ``overlap * steps / length``.
+    ``margin``: cells added around the window's bounding box for its region.
+    ``slack_max``: extra length a window may use beyond its current length (inf: all the budget left).
+    ``sub_time_limit``: seconds per sub-MILP. ``max_iters``: sub-MILPs in all.
+    ``max_arcs``: windows whose time graph has more arcs are skipped (counted as tried).
+    """
+
+    start_methods: str = "abe,dijkstra,shortest"
+    start_share: float = 0.2
+    window_min: int = 8
+    window_max: int = 30
+    window_grow: float = 1.5
+    overlap: float = 2.0
+    margin: int = 2
+    slack_max: float = 12.0
+    sub_time_limit: float = 1.0
+    max_iters: int = 2000
+    max_arcs: int = 40000
+
+    def __post_init__(self):
+        if not 1 <= self.window_min <= self.window_max:
+            raise ValueError(f"need 1 <= window_min <= window_max, got {self.window_min}, {self.window_max}")
+        if self.window_grow <= 1.0:
+            raise ValueError(f"window_grow must exceed 1, got {self.window_grow}")
+        if not 0.0 <= self.start_share <= 1.0:
+            raise ValueError(f"start_share must lie in [0, 1], got {self.start_share}")
+        for name in ("overlap", "sub_time_limit", "slack_max"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        for name in ("margin",):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("max_iters", "max_arcs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+
+
+# --- the start ----------------------------------------------------------------------------------------
+
+def unit_walk(path) -> np.ndarray | None:
+    """The unit-step integer points of a lattice path, or None."""
+    if path is None:
+        return None
+    return lattice_points(drop_repeats(as_path(path)))
+
+
+def start_walk(instance: Instance, params: Params, rng, deadline: Deadline):
+    """``(points, coverage, note)`` of the best feasible start walk, or ``(None, None, note)``."""
+    from ..registry import get
+
+    best, best_cov, notes, proof = None, -math.inf, [], None
+    for name in [s.strip() for s in params.start_methods.split(",") if s.strip()]:
+        spec = get(name)
+        if spec.problem == "lattice" and instance.moves not in spec.moves:
+            continue
+        module = spec.load()
+        # only the GA needs a share of the limit; the other start methods take milliseconds
+        share = params.start_share * max(deadline.remaining(), 0.0) if name == "abe" else math.inf
+        sub = Deadline(share if math.isfinite(share) else None)
+        out = module.run(instance, module.Params(), rng, sub)
+        if out.status == "infeasible" and spec.name == "shortest":
+            proof = out.message
+        pts = unit_walk(out.path)
+        if pts is None:
+            continue
+        m = evaluate(instance, pts)
+        if m.feasible and m.coverage > best_cov + TOL:
+            best, best_cov = pts, m.coverage
+            notes.append(f"{name} {m.coverage:.6g}")
+    return best, (best_cov if best is not None else None), proof, notes
+
+
+# --- one window -----------------------------------------------------------------------------------------
+
+def heading_of(p, q) -> int:
+    return _HEADING[(int(q[0] - p[0]), int(q[1] - p[1]))]
+
+
+def kept_weights(instance: Instance, walk: np.ndarray, i: int, j: int):
+    """Marginal weights of the window ``i..j``: ``(wy, wq)``, flattened over the whole grid.
+
+    ``wy[c]``: weight of covering cell ``c`` in full given what the kept parts ``p_0..p_i`` and
+    ``p_j..p_n`` sweep; ``wq[4c + k]``: weight of sweeping quarter ``k`` of cell ``c`` (8 moves).
+    """
+    W = np.asarray(instance.weights, dtype=np.float64).ravel()
+    parts = [walk[: i + 1], walk[j:]]
+    n = max(len(p) for p in parts)
+    pad = np.stack([np.concatenate([p, np.repeat(p[-1:], n - len(p), axis=0)]) for p in parts])
+    H = lattice_swept(pad, instance.width, instance.height, instance.fov)
+    full = (H >= 1.0 - 1e-12).any(axis=0).ravel()
+    if instance.moves == 4:
+        return np.where(full, 0.0, W), None
+    w = instance.width
+    frm = np.concatenate([p[:-1, 1] * w + p[:-1, 0] for p in parts])
+    to = np.concatenate([p[1:, 1] * w + p[1:, 0] for p in parts])
+    kept_q = np.zeros(4 * len(W), dtype=bool)
+    if len(frm):
+        kept_q[quarter_matrix(instance, frm, to).getnnz(axis=1) > 0] = True
+    n_kept = kept_q.reshape(-1, 4).sum(axis=1)
+    full |= n_kept == 4
+    wy = np.where(full, 0.0, W * (1.0 - n_kept / 4.0))
+    wq = np.where(np.repeat(full, 4) | kept_q, 0.0, np.repeat(W, 4) / 4.0)
+    return wy, wq
+
+
+@dataclass
+class Window:
+    """The sub-problem of one window, cropped to its region (plus the field of view's reach)."""
+
+    sub: Instance  # cropped instance: start p_i, goal p_j, eps_length the window's budget
+    offset: tuple[int, int]
+    start_heading: int | None
+    end_headings: list[int] | None
+    mask: np.ndarray
+    wy: np.ndarray  # cropped, flattened
+    wq: np.ndarray | None
+    wy_full: np.ndarray  # the whole grid's marginal weights: sum W - sum wy_full = kept coverage
+    length_now: float  # length of the current sub-walk p_i .. p_j
+
+
+def make_window(instance: Instance, walk: np.ndarray, i: int, j: int, params: Params,
+                length_now: float) -> Window:
+    seg = walk[i: j + 1]
+    lo, hi = seg.min(axis=0) - params.margin, seg.max(axis=0) + params.margin
+    lo = np.maximum(lo, 0)
+    hi = np.minimum(hi, [instance.width - 1, instance.height - 1])
+    reach = instance.m + (1 if instance.moves == 8 else 0)  # the half cells lie m + 1 away
+    clo = np.maximum(lo - reach, 0)
+    chi = np.minimum(hi + reach, [instance.width - 1, instance.height - 1])
+    cw, ch = int(chi[0] - clo[0] + 1), int(chi[1] - clo[1] + 1)
+    wy, wq = kept_weights(instance, walk, i, j)
+    ys, xs = slice(int(clo[1]), int(chi[1]) + 1), slice(int(clo[0]), int(chi[0]) + 1)
+    wy_c = wy.reshape(instance.height, instance.width)[ys, xs]
+    wq_c = None if wq is None else wq.reshape(instance.height, instance.width, 4)[ys, xs].reshape(-1)
+    mask = np.zeros((ch, cw), dtype=bool)
+    mask[int(lo[1] - clo[1]): int(hi[1] - clo[1]) + 1, int(lo[0] - clo[0]): int(hi[0] - clo[0]) + 1] = True
+    steps = np.diff(walk, axis=0)
+    kept_len = float(np.hypot(*steps[:i].T).sum() + np.hypot(*steps[j:].T).sum())
+    win_len = length_now - kept_len
+    budget = min(instance.eps_length - kept_len, win_len + params.slack_max)
+    turns = allowed_turns(instance.moves, instance.eps_smoothness)
+    a_in = heading_of(walk[i - 1], walk[i]) if i > 0 else None
+    ends = None
+    if j < len(walk) - 1:
+        a_out = heading_of(walk[j], walk[j + 1])
+        ends = [b for b in headings(instance.moves) if a_out in turns[b]]
+    off = (int(clo[0]), int(clo[1]))
+    sub = Instance(name=f"{instance.name}[{i}:{j}]", weights=wy_c, start=(int(walk[i][0] - off[0]),
+                   int(walk[i][1] - off[1])), goal=(int(walk[j][0] - off[0]), int(walk[j][1] - off[1])),
+                   fov=instance.fov, eps_length=float(budget), eps_smoothness=instance.eps_smoothness,
+                   moves=instance.moves)
+    return Window(sub, off, a_in, ends, mask, wy_c.ravel(), wq_c, wy, win_len)
+
+
+def solve_window(win: Window, seconds: float, max_arcs: int, beat: float):
+    """Best sub-walk ``p_i -> p_j`` of the window (points in the full grid), or None.
+
+    The model is :mod:`cbpp_opt.methods.milp`'s (flow on the time graph, entry links, exit links on
+    4 moves, quarter cells on 8 moves) with the marginal weights ``wy``, ``wq``. Only sub-walks whose
+    marginal coverage exceeds ``beat`` (the current window's) are of interest, so HiGHS gets it as
+    its objective bound and prunes every node that cannot beat it: a window that cannot be improved
+    is proven so quickly, as an infeasible model.
+    """
+    sub = win.sub
+    tg = build_time_graph(sub, start_heading=win.start_heading, end_headings=win.end_headings,
+                          mask=win.mask)
+    if not tg.feasible or tg.n_arcs > max_arcs:
+        return None
+    cov = coverage(sub, tg.frm, tg.to, tg.prev)
+    n = tg.n_arcs
+    cells = np.flatnonzero(win.wy > 0)
+    ny = len(cells)
+    blocks_A, lo, hi = [], [], []
+    b = np.zeros(tg.n_nodes)
+    b[0], b[1] = -1.0, 1.0
+    Z = lambda r, c: sp.csr_matrix((r, c))  # noqa: E731
+    blocks_A.append([tg.incidence(), Z(tg.n_nodes, ny)])
+    lo.append(b), hi.append(b)
+    blocks_A.append([sp.csr_matrix(tg.length[None, :]), Z(1, ny)])
+    lo.append([-np.inf]), hi.append([sub.eps_length + 1e-9])
+    Iy = sp.identity(ny, format="csr")
+    blocks_A.append([-cov.entry[cells], Iy])
+    lo.append(np.full(ny, -np.inf)), hi.append(cov.s0[cells])
+    if sub.moves == 4:
+        ex, g0 = exit_matrix(sub, tg.frm, tg.to)
+        blocks_A.append([-ex[cells], Iy])
+        lo.append(np.full(ny, -np.inf)), hi.append(g0[cells])
+    c_obj = [LAMBDA * tg.length, -win.wy[cells]]
+    nr = 0
+    if win.wq is not None:
+        move = tg.to >= 0
+        sel = sp.csr_matrix((np.ones(move.sum()), (np.flatnonzero(move), np.arange(move.sum()))),
+                            shape=(n, int(move.sum())))
+        Q = (quarter_matrix(sub, tg.frm[move], tg.to[move]) @ sel.T).tocsr()
+        rows = np.flatnonzero((Q.getnnz(axis=1) > 0) & (win.wq > 0))
+        nr = len(rows)
+        if nr:
+            pos = np.searchsorted(cells, rows // 4)  # a quarter with weight has a cell with weight
+            Y = sp.csr_matrix((np.ones(nr), (np.arange(nr), pos)), shape=(nr, ny))
+            Ir = sp.identity(nr, format="csr")
+            blocks_A = [row + [Z(row[0].shape[0], nr)] for row in blocks_A]
+            blocks_A.append([-Q[rows], Z(nr, ny), Ir])
+            lo.append(np.full(nr, -np.inf)), hi.append(np.zeros(nr))
+            blocks_A.append([Z(nr, n), Y, Ir])
+            lo.append(np.full(nr, -np.inf)), hi.append(np.ones(nr))
+            c_obj.append(-win.wq[rows])
+    A = sp.bmat(blocks_A, format="csc")
+    x = _highs(np.concatenate(c_obj), A, np.concatenate(lo), np.concatenate(hi), n, seconds,
+               -(beat + 1e-7))
+    if x is None:
+        return None
+    try:
+        trail = euler_trail(tg.tail, tg.head, np.rint(x[:n]).clip(0))
+        pts = np.asarray(trail_path(sub, tg.frm, tg.to, trail), dtype=np.int64)
+    except TrailError:
+        return None
+    return pts + np.asarray(win.offset)
+
+
+def _highs(c, A: sp.csc_matrix, row_lo, row_hi, n_int: int, seconds: float, bound: float):
+    """Minimise ``c x`` over ``row_lo <= A x <= row_hi``, ``0 <= x <= 1``, the first ``n_int``
+    integer, with HiGHS (highspy); only solutions below ``bound`` count. The solution or None."""
+    import highspy
+
+    h = highspy.Highs()
+    for key, value in (("output_flag", False), ("time_limit", max(float(seconds), 0.01)),
+                       ("threads", 1), ("random_seed", 0), ("mip_rel_gap", 0.0), ("mip_abs_gap", 1e-8),
+                       ("objective_bound", float(bound))):
+        h.setOptionValue(key, value)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
+    lp.col_cost_ = np.asarray(c, dtype=np.float64)
+    lp.col_lower_ = np.zeros(A.shape[1])
+    lp.col_upper_ = np.ones(A.shape[1])
+    lp.row_lower_ = np.where(np.isfinite(row_lo), row_lo, -highspy.kHighsInf)
+    lp.row_upper_ = np.where(np.isfinite(row_hi), row_hi, highspy.kHighsInf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = A.indptr
+    lp.a_matrix_.index_ = A.indices
+    lp.a_matrix_.value_ = A.data
+    lp.integrality_ = ([highspy.HighsVarType.kInteger] * n_int
+                       + [highspy.HighsVarType.kContinuous] * (A.shape[1] - n_int))
+    h.passModel(lp)
+    h.run()
+    info = h.getInfo()
+    if info.primal_solution_status != 2:  # no feasible (integer) solution
+        return None
+    x = np.asarray(h.getSolution().col_value)
+    return x if float(np.dot(c, x)) < bound + 1e-9 else None
+
+
+# --- the search -------------------------------------------------------------------------------------------
+
+def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
+    walk, cov, proof, notes = start_walk(instance, params, rng, deadline)
+    if walk is None:
+        if proof is not None:
+            return MethodOutput("infeasible", None, message=proof)
+        return MethodOutput("time_limit" if deadline.expired() else "error", None,
+                            message="no feasible start walk found")
+    start_cov = cov
+    length = evaluate(instance, walk).length
+    W_total = float(np.sum(instance.weights))
+    iters = accepted = shortened = skipped = 0
+    # a walk shorter than window_min starts at half its length: a whole-walk window is the full
+    # problem on the walk's region, often too large for one short sub-MILP
+    L = max(1, min(params.window_min, math.ceil((len(walk) - 1) / 2)))
+    tried: set[tuple[int, int]] = set()
+    at_length = 0
+    stopped = False
+    while iters < params.max_iters:
+        if deadline.expired():
+            stopped = True
+            break
+        n = len(walk) - 1
+        if n == 0:
+            break
+        Lc = min(L, n)
+        starts = [i for i in range(0, n - Lc + 1) if (i, i + Lc) not in tried]
+        quota = max(1, math.ceil(params.overlap * n / Lc))
+        if not starts or at_length >= quota:
+            if Lc >= min(params.window_max, n):
+                break  # every length tried without improvement: a local optimum
+            L = max(L + 1, int(math.ceil(L * params.window_grow)))
+            at_length = 0
+            continue
+        i = int(starts[rng.integers(len(starts))])
+        j = i + Lc
+        tried.add((i, j))
+        at_length += 1
+        iters += 1
+        win = make_window(instance, walk, i, j, params, length)
+        seconds = min(params.sub_time_limit, deadline.remaining())
+        if seconds <= 0:
+            stopped = True
+            break
+        # the current window's marginal coverage, less the tie-break on its length
+        beat = cov - (W_total - float(win.wy_full.sum())) - LAMBDA * win.length_now
+        piece = solve_window(win, seconds, params.max_arcs, beat)
+        if piece is None:
+            skipped += 1
+            continue
+        new = np.concatenate([walk[:i], piece, walk[j + 1:]])
+        m = evaluate(instance, new)
+        better = m.coverage > cov + 1e-9
+        shorter = m.coverage >= cov - 1e-9 and m.length < length - 1e-9  # frees budget elsewhere
+        if m.feasible and (better or shorter):
+            walk, cov, length = new, m.coverage, m.length
+            accepted += better
+            shortened += not better
+            L, at_length = max(1, min(params.window_min, math.ceil((len(walk) - 1) / 2))), 0
+            tried = set()
+    status = "time_limit" if stopped else "feasible"
+    msg = (f"start {notes[-1]}; {iters} windows: {accepted} improved, {shortened} shortened, "
+           f"{skipped} not improvable or not solved in time; coverage {start_cov:.6g} -> {cov:.6g}")
+    return MethodOutput(status, walk.tolist(), message=msg)
