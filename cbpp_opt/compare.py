@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import gzip
 import itertools
 import json
 import os
@@ -271,11 +272,11 @@ def _optimum_of(row: dict) -> tuple[float | None, str | None]:
 
 
 class ResultsFile:
-    """results.csv, appended one flushed row at a time, plus histories.jsonl for the GAs."""
+    """results.csv, appended one flushed row at a time, plus histories.jsonl.gz for the GAs."""
 
     def __init__(self, out: Path):
         self.path = out / "results.csv"
-        self.hist_path = out / "histories.jsonl"
+        self.hist_path = out / "histories.jsonl.gz"  # appended gzip members: one per run
         out.mkdir(parents=True, exist_ok=True)
         self.rows: list[dict] = []
         if self.path.exists():
@@ -299,7 +300,7 @@ class ResultsFile:
             fh.flush()
             os.fsync(fh.fileno())
         if history:
-            with self.hist_path.open("a", encoding="utf-8") as fh:
+            with gzip.open(self.hist_path, "at", encoding="utf-8") as fh:
                 fh.write(json.dumps({"key": row["key"], "history": history}) + "\n")
         self.rows.append({k: str(row.get(k, "")) for k in RESULT_FIELDS})
         self.done.add(row["key"])
@@ -415,11 +416,13 @@ def read_results(path: str | os.PathLike):
 
 
 def read_histories(out: str | os.PathLike) -> dict[str, list[dict]]:
-    p = Path(out) / "histories.jsonl"
+    p = Path(out) / "histories.jsonl.gz"
     if not p.exists():
         return {}
     hist = {}
-    for line in p.read_text(encoding="utf-8").splitlines():
+    with gzip.open(p, "rt", encoding="utf-8") as fh:
+        text = fh.read()
+    for line in text.splitlines():
         if line.strip():
             d = json.loads(line)
             hist[d["key"]] = d["history"]

@@ -77,10 +77,12 @@ def pareto(df: pd.DataFrame, out: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(5.5, 4))
         for eps_s, c in g.groupby("eps_smoothness"):
             c = c.sort_values("eps_length")
-            line, = ax.plot(c["eps_length"], c["coverage"], "-o", ms=3,
+            proven = c[c["status"] == "optimal"]
+            line, = ax.plot(proven["eps_length"], proven["coverage"], "-o", ms=3,
                             label=f"exact, eps_s={eps_s:.2f}")
             open_ = c[c["status"] == "time_limit"]
-            if not open_.empty:  # unproven points: incumbent up to the bound
+            if not open_.empty:  # unproven points: the incumbent, and a bar up to the bound
+                ax.plot(open_["eps_length"], open_["coverage"], "x", color=line.get_color(), ms=6)
                 ax.vlines(open_["eps_length"], open_["coverage"], open_["bound"],
                           color=line.get_color(), lw=3, alpha=0.4)
         h = df[(df["instance"] == name) & (df["phase"] == 1) & df["feasible"]]
@@ -88,7 +90,8 @@ def pareto(df: pd.DataFrame, out: Path) -> list[Path]:
             ax.plot(hm["length"], hm["coverage"], ".", alpha=0.6, label=m)
         ax.set_xlabel("length f_l (exact: budget eps_l)")
         ax.set_ylabel("coverage f_c")
-        ax.set_title(f"{name}: epsilon-constraint front (bars: incumbent to bound)", fontsize=9)
+        ax.set_title(f"{name}: epsilon-constraint front\n(x and bar: unproven, incumbent to bound)",
+                     fontsize=9)
         ax.legend(fontsize=7)
         fig.tight_layout()
         p = out / f"pareto_{_slug(name)}.png"
@@ -134,14 +137,16 @@ def convergence(df: pd.DataFrame, histories: dict, out: Path) -> list[Path]:
 def sweeps(df: pd.DataFrame, out: Path) -> list[Path]:
     """Paper Fig. 15-17: f_l, f_s, f_c and f_R against each swept parameter, per method."""
     pngs = []
-    d = df[(df["phase"] == 1) & df["coverage"].notna()].copy()
+    d = df[(df["phase"] == 1) & df["feasible"]].copy()
     swept: list[tuple[str, str, pd.DataFrame]] = []
     if d["n_l"].nunique() > 1:
         swept.append(("N_l", "n_l", d))
     if d["eps_s_sweep"].nunique() > 1:
         swept.append(("eps_s", "eps_s_sweep", d))
     params = d["sweep"].fillna("{}").map(json.loads)
-    for p in sorted({k for s in params for k in s}):
+    numeric = {k for s in params for k, v in s.items()
+               if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    for p in sorted(numeric - {"stage"}):  # "stage": the paper protocol's bookkeeping, not a parameter
         dd = d.assign(**{f"param_{p}": params.map(lambda s: s.get(p))})
         swept.append((p, f"param_{p}", dd[dd[f"param_{p}"].notna()]))
     for label, col, dd in swept:
@@ -155,7 +160,11 @@ def sweeps(df: pd.DataFrame, out: Path) -> list[Path]:
         for ax, metric in zip(axes, ("f_l", "f_s", "f_c", "f_R")):
             ax.set_xlabel(label)
             ax.set_title(metric, fontsize=9)
-        axes[0].legend(fontsize=7)
+        if axes[0].get_legend_handles_labels()[0]:
+            axes[0].legend(fontsize=7)
+        else:  # no method varied this parameter
+            plt.close(fig)
+            continue
         fig.tight_layout()
         p = out / f"sweep_{_slug(label)}.png"
         fig.savefig(p, dpi=110)

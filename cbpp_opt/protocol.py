@@ -173,7 +173,9 @@ def _stage(df: pd.DataFrame) -> pd.Series:
 
 
 def equal_cost_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Table II: ABE (sweep, eps_s = pi/2) against NBE at ABE's costs, per instance and N_l."""
+    """Table II: ABE (sweep, eps_s = pi/2) against NBE at ABE's costs, per instance and N_l
+    (feasible runs)."""
+    df = df[df["feasible"]]
     st = _stage(df)
     rows = []
     abe = df[(st == 3) & (df["method"] == "abe") & ((df["eps_s_sweep"] - math.pi / 2).abs() < 1e-9)]
@@ -193,7 +195,9 @@ def equal_cost_table(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def dijkstra_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Table III: Dijkstra, and ABE / NBE at Dijkstra's costs, with one-sample t-tests."""
+    """Table III: Dijkstra, and ABE / NBE at Dijkstra's costs, with one-sample t-tests (feasible
+    runs)."""
+    df = df[df["feasible"]]
     rows = []
     for inst, d in df[(df["method"] == "dijkstra") & (_stage(df) == 1)].groupby("instance"):
         dv = d.iloc[0]

@@ -18,32 +18,42 @@ from .compare import read_histories, read_results
 SUMMARY_COLS = ["coverage", "gap", "length", "smoothness", "runtime_s", "rise"]
 
 
+def feasible_runs(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows whose path the evaluator found feasible: only those have a solution value. A
+    heuristic that found no feasible path still shows its best (infeasible) path in results.csv,
+    and its coverage must not enter the statistics."""
+    return df[df["feasible"]]
+
+
 def method_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per method: mean/std/min of coverage and gap, means of the rest, feasibility rate."""
-    g = df.groupby("method", sort=True)
+    """Per method: runs, feasibility rate and errors over all runs; mean/std/min of coverage and gap
+    and the means of the rest over the feasible runs."""
+    every = df.groupby("method", sort=True)
+    g = feasible_runs(df).groupby("method", sort=True)
     out = pd.DataFrame({
-        "runs": g.size(),
+        "runs": every.size(),
         "coverage_mean": g["coverage"].mean(), "coverage_std": g["coverage"].std(),
         "coverage_min": g["coverage"].min(),
         "gap_mean": g["gap"].mean(), "gap_std": g["gap"].std(), "gap_min": g["gap"].min(),
         "length_mean": g["length"].mean(), "smoothness_mean": g["smoothness"].mean(),
-        "feasible_rate": g["feasible"].mean(), "runtime_s_mean": g["runtime_s"].mean(),
+        "feasible_rate": every["feasible"].mean(), "runtime_s_mean": every["runtime_s"].mean(),
         "rise_mean": g["rise"].mean(),
-        "errors": g["status"].apply(lambda s: int((s == "error").sum())),
+        "errors": every["status"].apply(lambda s: int((s == "error").sum())),
     })
     return out
 
 
 def instance_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Mean coverage (and gap, where an optimum is known) per instance variant and method."""
+    """Mean coverage of the feasible runs per instance variant and method, beside the optimum."""
     d = df.assign(variant=df["instance"] + _variant_suffix(df))
-    cov = d.pivot_table(index="variant", columns="method", values="coverage", aggfunc="mean")
     opt = d.groupby("variant")["optimum"].max().rename("optimum")
+    d = feasible_runs(d)
+    cov = d.pivot_table(index="variant", columns="method", values="coverage", aggfunc="mean")
     return pd.concat([opt, cov], axis=1)
 
 
 def gap_table(df: pd.DataFrame) -> pd.DataFrame:
-    d = df.assign(variant=df["instance"] + _variant_suffix(df))
+    d = feasible_runs(df.assign(variant=df["instance"] + _variant_suffix(df)))
     d = d[d["gap"].notna()]
     if d.empty:
         return pd.DataFrame()
@@ -68,7 +78,7 @@ def t_tests(df: pd.DataFrame, metrics=("coverage", "rise")) -> pd.DataFrame:
     one (one value, as Dijkstra in the paper's Table III): the one-sample test of the seeds
     against that value. Rows where either side has fewer than two distinct runs are left out.
     """
-    d = df[df["coverage"].notna()].assign(variant=df["instance"] + _variant_suffix(df))
+    d = feasible_runs(df).assign(variant=df["instance"] + _variant_suffix(df))
     rows = []
     for variant, g in d.groupby("variant"):
         by = {m: x for m, x in g.groupby("method")}
@@ -137,7 +147,9 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
     lines = [f"# {title}\n", notes + "\n" if notes else "",
              f"{len(df)} runs: {df['instance'].nunique()} instances, methods "
              f"{', '.join(sorted(df['method'].unique()))}. Every figure is the evaluator's, "
-             "recomputed from the path (SPEC section 2). `gap = (optimum - coverage) / optimum` "
+             "recomputed from the path (SPEC section 2). Coverage, gap, length, smoothness and rise "
+             "statistics are over the feasible runs; `runs`, `feasible_rate` and `errors` over all. "
+             "`gap = (optimum - coverage) / optimum` "
              "against the proven optimum of the same **lattice** problem (`gap_kind = proven`), or "
              "against the exact solver's bound where it stopped early (`gap_kind = bound`, an upper "
              "bound on the true gap). Any-angle methods (`nbe`, `apf`) solve a larger problem, so "
@@ -154,7 +166,10 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              _md(pareto_front(df)), extra]
     errors = df[df["status"] == "error"]
     if not errors.empty:
-        lines += ["## Errors\n", _md(errors[["instance", "method", "seed", "message"]])]
+        grouped = (errors.assign(variant=errors["instance"] + _variant_suffix(errors))
+                   .groupby(["variant", "method", "message"], dropna=False).size()
+                   .rename("runs").reset_index())
+        lines += ["## Errors\n", _md(grouped)]
     if plots:
         from .plots import write_plots
 

@@ -180,3 +180,17 @@ def test_welch_p_cases():
     assert welch_p(a, [2.0, 2.0]) == pytest.approx(stats.ttest_1samp(a, 2.0).pvalue)
     assert welch_p([1.0, 1.0], [1.0]) == 1.0 and welch_p([1.0, 1.0], [2.0, 2.0]) == 0.0
     assert math.isnan(welch_p([1.0], [2.0]))
+
+
+def test_summary_statistics_leave_out_infeasible_paths():
+    import pandas as pd
+
+    from cbpp_opt.report import method_summary
+
+    df = pd.DataFrame({"method": ["a", "a", "a"], "coverage": [10.0, 20.0, 99.0],
+                       "feasible": [True, True, False], "gap": [0.5, 0.0, -3.0],
+                       "length": [1.0, 1.0, 9.0], "smoothness": [0.0] * 3, "runtime_s": [1.0] * 3,
+                       "rise": [1.0] * 3, "status": ["feasible", "feasible", "error"]})
+    s = method_summary(df).loc["a"]
+    assert s["runs"] == 3 and s["errors"] == 1 and s["feasible_rate"] == pytest.approx(2 / 3)
+    assert s["coverage_mean"] == 15.0 and s["coverage_min"] == 10.0 and s["gap_min"] == 0.0

@@ -35,7 +35,6 @@ cuts a run short.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
