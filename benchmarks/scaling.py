@@ -1,7 +1,7 @@
 """Scaling of every method with the grid and the budget: wall time and peak memory, 10x10 to 100x100.
 
     python benchmarks/scaling.py [--sizes 10 20 30 50 70 100] [--nl 0.5 1.0] [--methods ...]
-                                 [--time-limit 60] [--exact-max 12] [--out reports/scaling]
+                                 [--time-limit 60] [--exact-max 12] [--out reports/scaling] [--merge]
 
 Instances: squarel, S = (0, 0), G = (n-1, n-1), fov 3, eps_s = pi/2, 4 moves, eps_l = (1 + N_l) d_min,
 so the budget grows with the grid. Every solve runs in a fresh process, which reports its wall time
@@ -66,6 +66,8 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--exact-max", type=int, default=12)
     ap.add_argument("--out", default="reports/scaling")
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the rows of other methods already in OUT/scaling.csv")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -85,6 +87,9 @@ def main() -> None:
     import pandas as pd
 
     df = pd.DataFrame(rows)
+    if args.merge and (out / "scaling.csv").exists():
+        old = pd.read_csv(out / "scaling.csv")
+        df = pd.concat([old[~old["method"].isin(args.methods)], df], ignore_index=True)
     df.to_csv(out / "scaling.csv", index=False)
     print("\nfitted growth exponent k of time ~ n^k (runs that finished within the limit)")
     import matplotlib

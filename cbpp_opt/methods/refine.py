@@ -16,7 +16,10 @@ become the continuous variables ``X`` of a nonlinear program; the model is writt
   unit length, fixed fractions of each segment, so they are linear in ``X``), and the square's
   indicator ``B`` by the product of four logistic steps of sharpness ``beta``. As ``beta``,
   ``samples`` and ``quad`` grow it tends to ``f_c`` (:func:`surrogate_coverage` is the numpy twin
-  of the casadi expression).
+  of the casadi expression, which keeps only the point-sample pairs that can interact within the
+  trust region, :func:`interacting_pairs`, so that the model grows with the path, not the grid).
+- trust region: in each stage every interior waypoint stays within ``trust`` cells (per axis) of
+  where the stage started; a refinement is local by nature, and this bounds the model's size.
 - constraints, exact or conservative: S and G fixed; every point in ``[0, w-1] x [0, h-1]``;
   ``sum_i sqrt(|d_i|^2 + DELTA) <= eps_l - LENGTH_MARGIN`` (eq. 4-5); at every junction
   ``u.v >= cos(eps_s - ANGLE_MARGIN) |u|_delta |v|_delta`` (eq. 7; left out when ``eps_s >= pi``);
@@ -70,9 +73,10 @@ class Params:
     min_segment: float = 0.25  #: l_min, shortest segment allowed (cells)
     starts: int = 1  #: the base path plus starts - 1 perturbed copies
     jitter: float = 0.5  #: std dev of the perturbation of interior points (cells)
+    trust: float = 3.0  #: trust region: per stage, each waypoint moves at most this far per axis
 
     def __post_init__(self):
-        for name in ("samples", "sharpness", "min_segment", "split_length"):
+        for name in ("samples", "sharpness", "min_segment", "split_length", "trust"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("quad", "rounds", "max_iter", "starts"):
@@ -204,14 +208,35 @@ def surrogate_coverage(instance: Instance, pts, samples: float, quad: int, beta:
 
 # --- the NLP ---------------------------------------------------------------------------------------
 
+def interacting_pairs(instance: Instance, P0: np.ndarray, params: Params, beta: float):
+    """Quadrature points and (point, sample) pairs that can interact within the trust region.
+
+    A sample is a fixed convex combination of two waypoints, so within a stage it moves at most
+    ``trust`` per axis; a point farther than ``fov/2 + trust + 6/beta`` (per axis) from a sample's
+    start contributes ``B < sig(-6) = 0.0025`` for that sample at any point of the stage and is
+    left out. This makes the model grow with the path, not with the grid.
+    Returns ``(Wq, Q, qi, kj)``: weights and points kept, and the pair index arrays.
+    """
+    from scipy.spatial import cKDTree
+
+    _, Wq, Q = quadrature(instance, params.quad)
+    radius = instance.fov / 2.0 + params.trust + 6.0 / beta
+    pairs = cKDTree(Q).sparse_distance_matrix(cKDTree(P0), radius, p=np.inf,
+                                              output_type="ndarray")
+    qi, kj = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+    used, qi = np.unique(qi, return_inverse=True)
+    return Wq[used], Q[used], qi, kj
+
+
 def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float,
                  seconds: float) -> tuple[np.ndarray, str, int]:
     """One IPOPT solve from ``x0``; returns (point, IPOPT return status, iterations)."""
     import casadi as ca
+    import scipy.sparse as sp
 
     n = len(x0)
-    _, Wq, Q = quadrature(instance, params.quad)
     M = sample_matrix(x0, params.samples)
+    Wq, Q, qi, kj = interacting_pairs(instance, M @ x0, params, beta)
     r = instance.fov / 2.0
     l_min = min(params.min_segment, 0.999 * float(np.min(np.hypot(*np.diff(x0, axis=0).T))))
 
@@ -219,9 +244,12 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
     X = opti.variable(n, 2)
     opti.subject_to(X[0, :] == ca.DM(x0[:1]))
     opti.subject_to(X[n - 1, :] == ca.DM(x0[-1:]))
-    if n > 2:
-        opti.subject_to(opti.bounded(0, X[1:n - 1, 0], instance.width - 1))
-        opti.subject_to(opti.bounded(0, X[1:n - 1, 1], instance.height - 1))
+    if n > 2:  # inside the area, and inside the stage's trust region
+        t = params.trust
+        for col, top in ((0, instance.width - 1), (1, instance.height - 1)):
+            lo = np.maximum(0.0, x0[1:n - 1, col] - t)
+            hi = np.minimum(float(top), x0[1:n - 1, col] + t)
+            opti.subject_to(opti.bounded(ca.DM(lo), X[1:n - 1, col], ca.DM(hi)))
     D = X[1:, :] - X[:-1, :]
     sq = D[:, 0] ** 2 + D[:, 1] ** 2
     norm = ca.sqrt(sq + DELTA)
@@ -233,17 +261,17 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
         c = math.cos(max(instance.eps_smoothness - ANGLE_MARGIN, 0.0))
         opti.subject_to(dot - c * norm[:-1] * norm[1:] >= 0)
 
-    P = ca.mtimes(ca.DM(M), X)  # (K, 2) samples, linear in X
-    K = M.shape[0]
-    oneK = ca.DM.ones(1, K)
-    dx = ca.mtimes(ca.DM(Q[:, :1]), oneK) - ca.mtimes(ca.DM.ones(len(Q), 1), P[:, 0].T)
-    dy = ca.mtimes(ca.DM(Q[:, 1:]), oneK) - ca.mtimes(ca.DM.ones(len(Q), 1), P[:, 1].T)
+    # one entry per interacting pair: the sample's position is row kj of M X (linear in X)
+    Mp = ca.DM(sp.csc_matrix(M[kj]))
+    dx = ca.DM(Q[qi, 0]) - ca.mtimes(Mp, X[:, 0])
+    dy = ca.DM(Q[qi, 1]) - ca.mtimes(Mp, X[:, 1])
+    S = ca.DM(sp.csc_matrix((np.ones(len(qi)), (qi, np.arange(len(qi)))), shape=(len(Q), len(qi))))
 
     def sig(z):
         return 0.5 * (1.0 + ca.tanh(0.5 * z))
 
     B = sig(beta * (r - dx)) * sig(beta * (r + dx)) * sig(beta * (r - dy)) * sig(beta * (r + dy))
-    U = 1.0 - ca.exp(ca.sum2(ca.log1p(-B * (1 - 1e-12))))
+    U = 1.0 - ca.exp(ca.mtimes(S, ca.log1p(-B * (1 - 1e-12))))  # noisy-or per point
     opti.minimize(-ca.mtimes(ca.DM(Wq[None, :]), U))
     opti.set_initial(X, x0)
     opti.solver("ipopt", {"print_time": False, "error_on_fail": False},
