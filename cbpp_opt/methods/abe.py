@@ -68,20 +68,14 @@ class Params(ga.GAParams):
 
 
 @dataclass(frozen=True)
-class Context:
+class Context(ga.GAContext):
     """The read-only problem data the operators need."""
 
-    start: np.ndarray
-    goal: np.ndarray
-    width: int
-    height: int
-    max_tries: int
-    tries: int
+    max_tries: int = 20
 
     @classmethod
     def of(cls, instance: Instance, params: Params) -> "Context":
-        return cls(np.array(instance.start, dtype=np.int64), np.array(instance.goal, dtype=np.int64),
-                   instance.width, instance.height, params.max_tries, params.improvement_tries)
+        return cls(**cls.fields_of(instance, params), max_tries=params.max_tries)
 
 
 # --- chromosome helpers ------------------------------------------------------------------------------

@@ -78,6 +78,24 @@ class GAParams:
             raise ValueError(f"n_offspring must be >= 0, got {self.n_offspring}")
 
 
+@dataclass(frozen=True)
+class GAContext:
+    """The read-only problem data every operator needs (a method's Context adds its own)."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    width: int
+    height: int
+    tries: int  #: candidates tried by improvement (ABE: and deletion)
+
+    @staticmethod
+    def fields_of(instance, params) -> dict:
+        return {"start": np.array(instance.start, dtype=np.int64),
+                "goal": np.array(instance.goal, dtype=np.int64),
+                "width": instance.width, "height": instance.height,
+                "tries": params.improvement_tries}
+
+
 # --- eq. 12 and 13 ---------------------------------------------------------------------------------
 
 def penalised_fitness(coverage, length, smoothness, eps_l: float, eps_s: float,

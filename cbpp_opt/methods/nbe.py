@@ -63,18 +63,12 @@ class Params(ga.GAParams):
 
 
 @dataclass(frozen=True)
-class Context:
-    start: np.ndarray
-    goal: np.ndarray
-    width: int
-    height: int
-    radius: int
-    tries: int
+class Context(ga.GAContext):
+    radius: int = 2
 
     @classmethod
     def of(cls, instance: Instance, params: Params) -> "Context":
-        return cls(np.array(instance.start, dtype=np.int64), np.array(instance.goal, dtype=np.int64),
-                   instance.width, instance.height, params.radius, params.improvement_tries)
+        return cls(**cls.fields_of(instance, params), radius=params.radius)
 
 
 # --- chromosome helpers ------------------------------------------------------------------------------
