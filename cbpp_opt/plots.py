@@ -21,6 +21,13 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
 
 
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _variant(row) -> str:
     return json.dumps(json.loads(row["key"])[0])
 
@@ -59,11 +66,7 @@ def best_paths(df: pd.DataFrame, out: Path) -> list[Path]:
         for ax in list(axes.flat)[len(methods):]:
             ax.axis("off")
         fig.suptitle(f"{name}: best path of each method over the priority weights", fontsize=9)
-        fig.tight_layout()
-        p = out / f"paths_{_slug(name)}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        pngs.append(p)
+        pngs.append(_save(fig, out / f"paths_{_slug(name)}.png"))
     return pngs
 
 
@@ -93,11 +96,7 @@ def pareto(df: pd.DataFrame, out: Path) -> list[Path]:
         ax.set_title(f"{name}: epsilon-constraint front\n(x and bar: unproven, incumbent to bound)",
                      fontsize=9)
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        p = out / f"pareto_{_slug(name)}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        pngs.append(p)
+        pngs.append(_save(fig, out / f"pareto_{_slug(name)}.png"))
     return pngs
 
 
@@ -126,11 +125,7 @@ def convergence(df: pd.DataFrame, histories: dict, out: Path) -> list[Path]:
         ax.set_ylabel("best fitness F(g)")
         ax.set_title(f"{name}: convergence", fontsize=9)
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        p = out / f"convergence_{_slug(name)}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        pngs.append(p)
+        pngs.append(_save(fig, out / f"convergence_{_slug(name)}.png"))
     return pngs
 
 
@@ -165,11 +160,7 @@ def sweeps(df: pd.DataFrame, out: Path) -> list[Path]:
         else:  # no method varied this parameter
             plt.close(fig)
             continue
-        fig.tight_layout()
-        p = out / f"sweep_{_slug(label)}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        pngs.append(p)
+        pngs.append(_save(fig, out / f"sweep_{_slug(label)}.png"))
     return pngs
 
 
