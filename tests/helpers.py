@@ -3,6 +3,8 @@
 import math
 from pathlib import Path
 
+from hypothesis import strategies as st
+
 from cbpp_opt.instance import instance_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -19,3 +21,10 @@ def make_instance(width=7, height=7, weights=None, pattern=None, start=(0, 0), g
     else:
         d["weights"] = weights if weights is not None else [[1.0] * width for _ in range(height)]
     return instance_from_dict(d)
+
+
+def grid_problems(max_side: int):
+    """Hypothesis strategy of ``(width, height, start, goal)`` with sides 2..max_side."""
+    cell = lambda w, h: st.tuples(st.integers(0, w - 1), st.integers(0, h - 1))  # noqa: E731
+    return st.tuples(st.integers(2, max_side), st.integers(2, max_side)).flatmap(
+        lambda wh: st.tuples(st.just(wh[0]), st.just(wh[1]), cell(*wh), cell(*wh)))

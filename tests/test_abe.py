@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 from cbpp_opt.methods import abe
 from cbpp_opt.registry import solve
-from helpers import make_instance
+from helpers import make_instance, grid_problems
 
 
 def _ctx(w, h, s, g, eps_l=40.0):
@@ -15,10 +15,7 @@ def _ctx(w, h, s, g, eps_l=40.0):
     return inst, params, abe.Context.of(inst, params)
 
 
-problems = st.tuples(st.integers(2, 8), st.integers(2, 8)).flatmap(
-    lambda wh: st.tuples(st.just(wh[0]), st.just(wh[1]),
-                         st.tuples(st.integers(0, wh[0] - 1), st.integers(0, wh[1] - 1)),
-                         st.tuples(st.integers(0, wh[0] - 1), st.integers(0, wh[1] - 1))))
+problems = grid_problems(8)
 
 
 @settings(max_examples=40, deadline=None)

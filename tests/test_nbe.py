@@ -5,12 +5,9 @@ from hypothesis import given, settings, strategies as st
 
 from cbpp_opt.methods import nbe
 from cbpp_opt.registry import solve
-from helpers import make_instance
+from helpers import make_instance, grid_problems
 
-problems = st.tuples(st.integers(2, 9), st.integers(2, 9)).flatmap(
-    lambda wh: st.tuples(st.just(wh[0]), st.just(wh[1]),
-                         st.tuples(st.integers(0, wh[0] - 1), st.integers(0, wh[1] - 1)),
-                         st.tuples(st.integers(0, wh[0] - 1), st.integers(0, wh[1] - 1))))
+problems = grid_problems(9)
 
 
 @settings(max_examples=40, deadline=None)
