@@ -3,7 +3,9 @@
     python benchmarks/evaluator.py [--repeats 7]
 
 Prints the median over repeats of paths/s for: the lattice kernel on 4-move and 8-move
-populations (lattice_batch), and the geometric kernel on any-angle populations (evaluate_batch).
+populations (lattice_batch), and, on any-angle populations (random real points, and NBE-like
+chromosomes of 3-8 random grid nodes), the column sweep (evaluate_batch, the default) against the
+GEOS union (swept_region + cell_areas), with their ratio measured in the same run.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import time
 import numpy as np
 
 from cbpp_opt.datasets import paper_instances
-from cbpp_opt.evaluate import evaluate_batch, lattice_batch
+from cbpp_opt.evaluate import cell_areas, evaluate_batch, lattice_batch, swept_region
 from cbpp_opt.lattice import DIRECTIONS
 
 
@@ -62,12 +64,22 @@ def main():
         t = timed(lambda: lattice_batch(inst_m, pop), args.repeats)
         rows.append((f"lattice_batch, {moves} moves", args.population, t))
     n_any = max(50, args.population // 10)
-    pop = random_any_angle(rng, n_any, 30)
-    t = timed(lambda: evaluate_batch(inst, pop), max(3, args.repeats // 2))
-    rows.append(("evaluate_batch, any-angle", n_any, t))
-    print(f"{'kernel':<28}{'paths':>8}{'median s':>12}{'paths/s':>12}")
+    nodes = [rng.integers(0, 11, size=(int(rng.integers(3, 9)), 2)).astype(float)
+             for _ in range(args.population)]
+    ratios = []
+    for label, pop in (("any-angle 30 segs", random_any_angle(rng, n_any, 30)),
+                       ("NBE-like nodes", nodes)):
+        reps = max(3, args.repeats // 2)
+        t = timed(lambda: evaluate_batch(inst, pop), reps)
+        t_geos = timed(lambda: cell_areas([swept_region(p, inst.fov) for p in pop], 11, 11), reps)
+        rows.append((f"sweep, {label}", len(pop), t))
+        rows.append((f"GEOS union, {label}", len(pop), t_geos))
+        ratios.append((label, t_geos / t))
+    print(f"{'kernel':<32}{'paths':>8}{'median s':>12}{'paths/s':>12}")
     for name, n, t in rows:
-        print(f"{name:<28}{n:>8}{t:>12.4f}{n / t:>12.0f}")
+        print(f"{name:<32}{n:>8}{t:>12.4f}{n / t:>12.0f}")
+    for label, r in ratios:
+        print(f"sweep speed-up over GEOS, {label}: {r:.2f}x")
 
 
 if __name__ == "__main__":

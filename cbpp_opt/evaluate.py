@@ -9,7 +9,7 @@ Every figure the toolkit reports comes from here (paper eq. 3-7, 11):
   square along the path: the union over segments of the convex hull of the squares at its two ends
   (that hull is the Minkowski sum of the segment and the square).
 
-Two exact computations of ``H`` share one entry point:
+Three exact computations of ``H`` share one entry point:
 
 - *lattice* (integer points, every segment along an axis or a diagonal): an axis step covers whole
   cells; a diagonal step from ``c`` by ``(sx, sy)`` covers the two ``fov`` blocks plus one half of the
@@ -17,9 +17,21 @@ Two exact computations of ``H`` share one entry point:
   diagonal parallel to the step. A cell is cut by its two diagonals into four quarter triangles
   (top, right, bottom, left); every half is two of them, so a 4-bit mask per cell makes unions exact.
   This kernel is pure numpy and batched over a whole population (:func:`lattice_batch`).
-- *geometric* (any real points): the hexagons are built and unioned with shapely (GEOS); the area
-  of the union inside every cell follows from its boundary by Green's theorem (:func:`cell_areas`,
-  batched over a population); exact up to floating-point rounding (about 1e-12 per cell).
+- *sweep* (any real points, the default for non-lattice paths): every hexagon is cut at the cell
+  lines into pieces on which its lower and upper chains are straight (:func:`_pieces`); a cell one
+  piece spans is covered in full, and any other cell gets the area of the union of its pieces by
+  integrating the covered length of vertical lines, which is linear between the pieces' ends and
+  the crossings of their lines, so the midpoint rule over those events is exact
+  (:func:`_union_area`). Pure numpy and batched over a population (:func:`sweep_swept`); exact up to
+  floating-point rounding. On NBE's chromosomes (grid nodes) every piece spans a whole cell
+  column, and the sweep is 2-3 times faster than GEOS (``benchmarks/evaluator.py``).
+- *geos* (any real points): the hexagons are built and unioned with shapely (GEOS); the area of the
+  union inside every cell follows from its boundary by Green's theorem (:func:`cell_areas`,
+  batched); exact up to floating-point rounding (about 1e-12 per cell). The sweep hands it the
+  paths with a cell crossed by more than :data:`SWEEP_MAX_PIECES` pieces (many short, overlapping
+  segments), where the sweep's work grows as the cube of that number.
+
+The tests check every kernel against an exact rational-arithmetic reference and against each other.
 """
 
 from __future__ import annotations
@@ -273,17 +285,156 @@ def geometric_swept(pts: np.ndarray, width: int, height: int, fov: int) -> np.nd
     return cell_areas([swept_region(pts, fov)], width, height)[0]
 
 
+# --- coverage: the column-sweep kernel ---------------------------------------------------------------
+
+#: most pieces of one cell the sweep integrates at once; a cell with more is split into chunks of
+#: paths that go to the GEOS kernel instead (only long, self-overlapping any-angle paths get there)
+SWEEP_MAX_PIECES = 8
+
+
+def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
+    """The hexagon pieces of a batch of paths, cut at every cell boundary.
+
+    Coordinates are shifted by 1/2, so cell ``(c, r)`` is ``[c, c+1] x [r, r+1]``. The hexagon of a
+    segment ``p q`` is the box of its two squares intersected with the slab between the two lines
+    parallel to ``p q`` through the squares' outer corners (the Minkowski sum of two convex sets is
+    bounded by the support lines of both sets' edge normals). Over ``x`` it has a lower chain
+    ``L(x) = max(y_bottom, slab_lo(x))`` and an upper chain ``U(x) = min(y_top, slab_hi(x))``, both
+    linear between the squares' four ``x`` coordinates. Each piece is one such linear stretch inside
+    one cell ``(c, r)``, in the cell's local coordinates: it covers ``t`` in ``[ta, tb]`` and there
+    ``y`` from ``L`` to ``U``, lines given at ``ta`` and ``tb``.
+
+    Returns ``(path, row, col, ta, tb, La, Lb, Ua, Ub)`` arrays.
+    """
+    h = fov / 2.0
+    p_list, q_list, ids = [], [], []
+    for i, pts in enumerate(paths):
+        if len(pts) == 1:
+            p_list.append(pts), q_list.append(pts)
+        else:
+            p_list.append(pts[:-1]), q_list.append(pts[1:])
+        ids.append(np.full(len(p_list[-1]), i))
+    p, q = np.concatenate(p_list) + 0.5, np.concatenate(q_list) + 0.5
+    seg_path = np.concatenate(ids)
+    d = q - p
+    slanted = (d[:, 0] != 0) & (d[:, 1] != 0)
+    s = np.where(slanted, d[:, 1] / np.where(d[:, 0] != 0, d[:, 0], 1.0), 0.0)  # slope of p q
+    w = np.where(slanted, h * (1.0 + np.abs(s)), np.inf)  # half-height of the slab over x
+    y_bot, y_top = np.minimum(p[:, 1], q[:, 1]) - h, np.maximum(p[:, 1], q[:, 1]) + h
+    # the linear stretches: between consecutive sorted x coordinates of the two squares
+    xs = np.sort(np.stack([p[:, 0] - h, p[:, 0] + h, q[:, 0] - h, q[:, 0] + h], axis=1), axis=1)
+    seg = np.repeat(np.arange(len(p)), 3)
+    xa, xb = xs[:, :3].ravel(), xs[:, 1:].ravel()
+    ok = xb > xa
+    seg, xa, xb = seg[ok], xa[ok], xb[ok]
+    # ... cut at the cell columns they cross
+    c0 = np.maximum(np.floor(xa).astype(np.int64), 0)
+    c1 = np.minimum(np.ceil(xb).astype(np.int64), width)
+    n = np.maximum(c1 - c0, 0)
+    k = np.repeat(np.arange(len(seg)), n)
+    col = c0[k] + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
+    seg = seg[k]
+    xa, xb = np.maximum(xa[k], col), np.minimum(xb[k], col + 1)
+    ok = xb > xa
+    seg, col, xa, xb = seg[ok], col[ok], xa[ok], xb[ok]
+
+    def chains(x):
+        mid = p[seg, 1] + s[seg] * (x - p[seg, 0])
+        return (np.maximum(y_bot[seg], mid - w[seg]), np.minimum(y_top[seg], mid + w[seg]))
+
+    La, Ua = chains(xa)
+    Lb, Ub = chains(xb)
+    # ... and at the cell rows they cross
+    r0 = np.maximum(np.floor(np.minimum(La, Lb)).astype(np.int64), 0)
+    r1 = np.minimum(np.ceil(np.maximum(Ua, Ub)).astype(np.int64), height)
+    n = np.maximum(r1 - r0, 0)
+    k = np.repeat(np.arange(len(seg)), n)
+    row = r0[k] + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
+    return (seg_path[seg[k]], row, col[k], xa[k] - col[k], xb[k] - col[k],
+            La[k] - row, Lb[k] - row, Ua[k] - row, Ub[k] - row)
+
+
+def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
+    """Area of the union of ``k`` pieces inside the unit cell, for ``G`` cells at once, (G, k) -> (G,).
+
+    Piece ``i`` covers, at ``t`` in ``(ta_i, tb_i)``, the ``y`` interval between two lines, clipped to
+    ``[0, 1]``. The covered length ``f(t)`` is the union length of these intervals; it is linear
+    between consecutive *events*: the pieces' ends, a line crossing ``y = 0`` or ``y = 1``, two
+    lines crossing. So the midpoint rule over the events integrates it exactly. The union length of
+    intervals sorted by their low ends is ``sum_i max(0, hi_i - max(lo_i, max_{j<i} hi_j))``.
+    """
+    G, k = ta.shape
+    span = tb - ta
+    BL, BU = (Lb - La) / span, (Ub - Ua) / span
+    AL, AU = La - BL * ta, Ua - BU * ta
+    A, B = np.concatenate([AL, AU], axis=1), np.concatenate([BL, BU], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = [(0.0 - A) / B, (1.0 - A) / B]
+        i, j = np.triu_indices(2 * k, 1)
+        cross.append((A[:, j] - A[:, i]) / (B[:, i] - B[:, j]))
+    ev = np.concatenate([np.zeros((G, 1)), np.ones((G, 1)), ta, tb] + cross, axis=1)
+    ev = np.sort(np.clip(np.nan_to_num(ev, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0), axis=1)
+    mid, dt = 0.5 * (ev[:, 1:] + ev[:, :-1]), np.diff(ev, axis=1)
+    t = mid[:, :, None]
+    on = (t > ta[:, None, :]) & (t < tb[:, None, :])
+    lo = np.where(on, np.clip(AL[:, None, :] + BL[:, None, :] * t, 0.0, 1.0), 0.0)
+    hi = np.where(on, np.clip(AU[:, None, :] + BU[:, None, :] * t, 0.0, 1.0), 0.0)
+    order = np.argsort(lo, axis=2)
+    lo, hi = np.take_along_axis(lo, order, 2), np.take_along_axis(hi, order, 2)
+    before = np.maximum.accumulate(hi, axis=2)
+    before = np.concatenate([np.zeros_like(before[..., :1]), before[..., :-1]], axis=2)
+    f = np.maximum(hi - np.maximum(lo, before), 0.0).sum(axis=2)
+    return np.einsum("gb,gb->g", f, dt)
+
+
+def sweep_swept(paths: Sequence[np.ndarray], width: int, height: int, fov: int) -> np.ndarray:
+    """Exact ``H`` of a batch of any-angle paths, (P, height, width), by a sweep over cell columns.
+
+    Every cell is covered in full when one piece spans it (see :func:`_pieces`); the others get the
+    area of the union of their pieces (:func:`_union_area`), grouped by their number of pieces.
+    Pure numpy; cells with more than :data:`SWEEP_MAX_PIECES` pieces send their path to the GEOS
+    kernel.
+    """
+    P = len(paths)
+    H = np.zeros((P, height, width))
+    path, row, col, ta, tb, La, Lb, Ua, Ub = _pieces(paths, fov, width, height)
+    key = (path * height + row) * width + col
+    full = (ta == 0.0) & (tb == 1.0) & (np.maximum(La, Lb) <= 0.0) & (np.minimum(Ua, Ub) >= 1.0)
+    full_keys = np.unique(key[full])
+    H.reshape(-1)[full_keys] = 1.0
+    part = ~full & ~np.isin(key, full_keys)
+    part &= (np.maximum(Ua, Ub) > 0.0) & (np.minimum(La, Lb) < 1.0)  # pieces that meet the row
+    order = np.argsort(key[part], kind="stable")
+    sel = np.flatnonzero(part)[order]
+    keys, first, count = np.unique(key[sel], return_index=True, return_counts=True)
+    geos = np.unique(keys[count > SWEEP_MAX_PIECES] // (height * width))
+    mine = ~np.isin(keys // (height * width), geos)
+    for k in np.unique(count[mine]):
+        g = (count == k) & mine
+        idx = sel[first[g][:, None] + np.arange(k)]
+        H.reshape(-1)[keys[g]] = _union_area(ta[idx], tb[idx], La[idx], Lb[idx], Ua[idx], Ub[idx])
+    if len(geos):
+        H[geos] = cell_areas([swept_region(paths[i], fov) for i in geos], width, height)
+    return np.clip(H, 0.0, 1.0)
+
+
 # --- the entry points --------------------------------------------------------------------------------
 
 def swept_fraction(instance: Instance, path: Any, kernel: str = "auto") -> np.ndarray:
-    """``H`` of every cell, shape (height, width). ``kernel``: ``auto``, ``lattice`` or ``geometric``."""
+    """``H`` of every cell, shape (height, width).
+
+    ``kernel``: ``auto`` (lattice when the path is one, else the sweep), ``lattice``, ``geometric``
+    (the sweep, :func:`sweep_swept`) or ``geos`` (shapely's union, :func:`geometric_swept`).
+    """
     pts = drop_repeats(as_path(path))
     lat = lattice_points(pts) if kernel in ("auto", "lattice") else None
     if lat is not None:
         return lattice_swept(lat[None], instance.width, instance.height, instance.fov)[0]
     if kernel == "lattice":
         raise ValueError("not a lattice path: the lattice kernel needs axis or diagonal integer steps")
-    return geometric_swept(pts, instance.width, instance.height, instance.fov)
+    if kernel == "geos":
+        return geometric_swept(pts, instance.width, instance.height, instance.fov)
+    return sweep_swept([pts], instance.width, instance.height, instance.fov)[0]
 
 
 def is_feasible(instance: Instance, pts: np.ndarray, length: float, smoothness: float) -> bool:
@@ -346,9 +497,25 @@ def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
     return BatchMetrics(coverage, length, smooth, feasible)
 
 
+def _metrics_batch(instance: Instance, paths: Sequence[np.ndarray]) -> tuple[np.ndarray, ...]:
+    """Length, smoothness and feasibility of cleaned paths, padded into one batch."""
+    pts = pad_paths(paths)
+    steps = np.diff(pts, axis=1)
+    length = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=1)
+    smooth = _turns(steps).max(axis=1) if steps.shape[1] else np.zeros(len(pts))
+    w, h = instance.width, instance.height
+    inside = np.all((pts[..., 0] >= -TOL) & (pts[..., 0] <= w - 1 + TOL)
+                    & (pts[..., 1] >= -TOL) & (pts[..., 1] <= h - 1 + TOL), axis=1)
+    ends = (np.all(np.abs(pts[:, 0] - instance.start) <= TOL, axis=1)
+            & np.all(np.abs(pts[:, -1] - instance.goal) <= TOL, axis=1))
+    feasible = (inside & ends & (length <= instance.eps_length + TOL)
+                & (smooth <= instance.eps_smoothness + TOL))
+    return length, smooth, feasible
+
+
 def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     """Score any population: lattice paths together through :func:`lattice_batch`, the others
-    through one :func:`cell_areas` call over their swept regions."""
+    through one :func:`sweep_swept` call."""
     cleaned = [drop_repeats(as_path(p)) for p in paths]
     lat = [lattice_points(p) for p in cleaned]
     out = np.zeros((4, len(cleaned)))
@@ -358,10 +525,8 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
         out[:, li] = [bm.coverage, bm.length, bm.smoothness, bm.feasible]
     gi = [i for i, p in enumerate(lat) if p is None]
     if gi:
-        regions = [swept_region(cleaned[i], instance.fov) for i in gi]
-        H = cell_areas(regions, instance.width, instance.height)
+        geo = [cleaned[i] for i in gi]
+        H = sweep_swept(geo, instance.width, instance.height, instance.fov)
         out[0, gi] = np.einsum("pyx,yx->p", H, instance.weights)
-        for i in gi:
-            length, smooth = path_length(cleaned[i]), path_smoothness(cleaned[i])
-            out[1:, i] = [length, smooth, is_feasible(instance, cleaned[i], length, smooth)]
+        out[1:, gi] = _metrics_batch(instance, geo)
     return BatchMetrics(out[0], out[1], out[2], out[3].astype(bool))

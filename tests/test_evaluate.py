@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cbpp_opt.evaluate import (evaluate, evaluate_batch, lattice_batch, lattice_points, pad_paths,
-                               path_smoothness, swept_fraction)
+from cbpp_opt.evaluate import (drop_repeats, evaluate, evaluate_batch, geometric_swept, lattice_batch,
+                               lattice_points, pad_paths, path_smoothness, sweep_swept, swept_fraction)
 from helpers import make_instance
 from reference_geometry import reference_H
 
@@ -86,13 +86,39 @@ rational = st.fractions(min_value=0, max_value=6, max_denominator=8)
 points = st.tuples(rational, rational)
 
 
+@pytest.mark.parametrize("kernel", ["geometric", "geos"])  # the sweep, and GEOS, its fallback
 @settings(max_examples=40, deadline=None)
-@given(st.lists(points, min_size=1, max_size=5), st.sampled_from([1, 3]))
-def test_any_angle_matches_exact_reference(path, fov):
+@given(path=st.lists(points, min_size=1, max_size=5), fov=st.sampled_from([1, 3]))
+def test_any_angle_matches_exact_reference(kernel, path, fov):
     inst = make_instance(7, 7, fov=fov, start=(0, 0), goal=(6, 6), moves=8)
-    ours = swept_fraction(inst, [[float(x), float(y)] for x, y in path], kernel="geometric")
+    ours = swept_fraction(inst, [[float(x), float(y)] for x, y in path], kernel=kernel)
     ref = np.array(reference_H(path, 7, 7, fov), dtype=float)
     assert np.abs(ours - ref).max() <= 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(w=st.integers(1, 12), h=st.integers(1, 12), fov=st.sampled_from([1, 3, 5, 7]),
+       k=st.integers(1, 9), integer=st.booleans(), seed=st.integers(0, 10**6))
+def test_sweep_equals_geos(w, h, fov, k, integer, seed):
+    # whole populations of node paths (NBE's chromosomes) and real paths, points also off the area
+    rng = np.random.default_rng(seed)
+    draw = ((lambda n: rng.integers(-1, [w + 1, h + 1], size=(n, 2)).astype(float)) if integer
+            else (lambda n: rng.uniform(-1.0, [w, h], size=(n, 2))))
+    paths = [drop_repeats(draw(k)) for _ in range(4)]
+    ours = sweep_swept(paths, w, h, fov)
+    for p, H in zip(paths, ours):
+        assert np.abs(H - geometric_swept(p, w, h, fov)).max() <= 1e-9
+
+
+def test_sweep_hands_crowded_cells_to_geos():
+    # a fine zig-zag puts many pieces in each cell: those paths take the GEOS kernel, others not
+    t = np.linspace(0.0, 6.0, 120)
+    zig = np.stack([t, 3.0 + 0.4 * np.sin(9.0 * t)], axis=1)
+    plain = np.array([[0.0, 0.0], [6.0, 2.5]])
+    H = sweep_swept([zig, plain], 7, 7, 3)
+    assert np.abs(H[0] - geometric_swept(zig, 7, 7, 3)).max() <= 1e-9
+    assert np.abs(H[1] - geometric_swept(plain, 7, 7, 3)).max() <= 1e-9
+    assert np.abs(H[1] - np.array(reference_H([[0, 0], [6, Fraction(5, 2)]], 7, 7, 3), float)).max() <= 1e-9
 
 
 @pytest.mark.parametrize("path", [
