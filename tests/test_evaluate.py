@@ -5,12 +5,23 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
-from cbpp_opt.evaluate import (drop_repeats, evaluate, evaluate_batch, geometric_swept, lattice_batch,
-                               lattice_points, pad_paths, path_smoothness, sweep_swept, swept_fraction)
 from helpers import make_instance
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from reference_geometry import reference_H
+
+from cbpp_opt.evaluate import (
+    drop_repeats,
+    evaluate,
+    evaluate_batch,
+    geometric_swept,
+    lattice_batch,
+    lattice_points,
+    pad_paths,
+    path_smoothness,
+    sweep_swept,
+    swept_fraction,
+)
 
 KING = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)]
 
