@@ -1,7 +1,7 @@
 """Valid upper bounds on the lattice optimum for instances too large to prove (formulations/bounds.md).
 
-Two relaxations of SPEC section 3's lattice problem, both cheap for any grid size; the bound
-reported is the smaller of the two:
+Three relaxations of SPEC section 3's lattice problem, all cheap for any grid size; the bound
+reported is the smallest of them:
 
 - **Entering-line walk bound** (:func:`walk_bound`). Every cell a walk covers is either in the
   start block ``B(S)`` or enters the field-of-view block at some step: the first time the walk
@@ -20,6 +20,11 @@ reported is the smaller of the two:
   (8 moves: ``m + 1``, for the half cells) of a point the walk can reach
   (``d(S,p) + d(p,G) <= eps_l``) can be covered. The best such
   fractional selection takes the largest weights first.
+- **Lagrangian walk bound** (:func:`lagrangian_bound`). The walk bound counts a cell each time the
+  walk enters it; pricing every cell's count above one by a multiplier ``mu_c`` in ``[0, W_c]`` and
+  running the same DP on the weights ``W - mu`` is valid for every ``mu``, and the best ``mu`` is
+  sought by projected subgradient steps. It is never weaker than the walk bound and much tighter
+  where the budget is generous enough for the walk bound to re-enter high cells.
 """
 
 from __future__ import annotations
@@ -35,9 +40,10 @@ from .lattice import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
 
 @dataclass(frozen=True)
 class Bound:
-    value: float
+    value: float  #: the smallest of the three
     walk: float
     cells: float
+    lagrangian: float = math.inf  #: inf when not computed
 
 
 def _rect_sums(W: np.ndarray, x0, x1, y0, y1) -> np.ndarray:
@@ -57,9 +63,10 @@ def _weight_at(W: np.ndarray, x, y) -> np.ndarray:
     return np.where(ok, W[np.clip(y, 0, h - 1), np.clip(x, 0, w - 1)], 0.0)
 
 
-def step_rewards(instance: Instance) -> dict[int, np.ndarray]:
-    """``r[d][y, x]``: the weight a step along heading ``d`` into cell ``(x, y)`` can newly cover."""
-    W, m = instance.weights, instance.m
+def step_rewards(instance: Instance, weights: np.ndarray | None = None) -> dict[int, np.ndarray]:
+    """``r[d][y, x]``: the weight a step along heading ``d`` into cell ``(x, y)`` can newly cover
+    (with the instance's weights, or ``weights``)."""
+    W, m = (instance.weights if weights is None else weights), instance.m
     ys, xs = np.mgrid[0: instance.height, 0: instance.width]
     block = _rect_sums(W, xs - m, xs + m, ys - m, ys + m)
     out = {}
@@ -95,41 +102,157 @@ def _shift(a: np.ndarray, dx: int, dy: int) -> np.ndarray:
     return out
 
 
-def walk_bound(instance: Instance, lam: float = 0.0) -> float:
-    """The entering-line walk bound for one multiplier ``lam`` (module docstring); -inf if no
-    smooth walk of at most ``floor(eps_l)`` steps reaches G."""
+def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool):
+    """Longest entering-line walk (module docstring) with the cell weights ``weights``.
+
+    Returns ``(value, walk)``: the bound ``lam eps_l + max_P sum (r - lam len)`` (-inf when no
+    smooth walk of at most ``floor(eps_l)`` steps reaches G) and, with ``track``, a walk that attains
+    it (points, (k+1, 2) int), else None.
+    """
     T = int(math.floor(instance.eps_length + TOL))
     hs = headings(instance.moves)
     turns = allowed_turns(instance.moves, instance.eps_smoothness)
-    r = step_rewards(instance)
+    r = step_rewards(instance, weights)
     gx, gy = instance.goal
     sx, sy = instance.start
+    m = instance.m
     to_goal = _steps_to(instance, instance.goal)
-    start_val = float(_rect_sums(instance.weights, np.array(sx - instance.m), np.array(sx + instance.m),
-                                 np.array(sy - instance.m), np.array(sy + instance.m)))
-    best = start_val if (sx, sy) == (gx, gy) else -np.inf
-    V = None  # V[d]: best value of a walk standing on each cell after t steps, last heading d
+    start_val = float(_rect_sums(weights, np.array(sx - m), np.array(sx + m),
+                                 np.array(sy - m), np.array(sy + m)))
+    best, best_at = (start_val, (0, None)) if (sx, sy) == (gx, gy) else (-np.inf, None)
+    V = None  # V[b]: best value of a walk standing on each cell after t steps, last heading b
+    came: list[dict] = []  # came[t-1][b][v]: the heading of the step before (index in hs), -1: none
     for t in range(1, T + 1):
         reach = to_goal <= T - t  # a state that cannot still reach G in time is useless
-        new = {}
+        new, arg = {}, {}
         for b in hs:
             dx, dy = DIRECTIONS[b]
             if V is None:
-                src = np.full(instance.weights.shape, -np.inf)
+                src = np.full(weights.shape, -np.inf)
                 src[sy, sx] = start_val
+                which = np.full(weights.shape, -1)
             else:
-                preds = [V[a] for a in hs if b in turns[a]]
+                preds = [a for a in hs if b in turns[a]]
                 if not preds:
-                    new[b] = np.full(instance.weights.shape, -np.inf)
+                    new[b] = np.full(weights.shape, -np.inf)
+                    arg[b] = np.full(weights.shape, -1)
                     continue
-                src = np.maximum.reduce(preds)
+                stack = np.stack([V[a] for a in preds])
+                k = np.argmax(stack, axis=0)
+                src = np.take_along_axis(stack, k[None], 0)[0]
+                which = np.asarray(preds)[k]
             val = _shift(src, dx, dy) + r[b] - lam * STEP_LENGTH[b]
             new[b] = np.where(reach, val, -np.inf)
+            if track:
+                arg[b] = _shift(which.astype(np.float64), dx, dy)
         V = new
-        best = max(best, max(float(V[b][gy, gx]) for b in hs))
+        came.append(arg)
+        b_best = max(hs, key=lambda b: V[b][gy, gx])
+        if V[b_best][gy, gx] > best:
+            best, best_at = float(V[b_best][gy, gx]), (t, b_best)
         if all(np.isneginf(V[b]).all() for b in hs):
             break
-    return best + lam * instance.eps_length if np.isfinite(best) else -math.inf
+    if not np.isfinite(best):
+        return -math.inf, None
+    value = best + lam * instance.eps_length
+    if not track:
+        return value, None
+    t, b = best_at
+    pts = [(gx, gy)]
+    while t >= 1:
+        x, y = pts[-1]
+        a = int(came[t - 1][b][y, x])
+        dx, dy = DIRECTIONS[b]
+        pts.append((x - dx, y - dy))
+        b, t = a, t - 1
+    return value, np.asarray(pts[::-1], dtype=np.int64)
+
+
+def walk_bound(instance: Instance, lam: float = 0.0) -> float:
+    """The entering-line walk bound for one multiplier ``lam`` (module docstring); -inf if no
+    smooth walk of at most ``floor(eps_l)`` steps reaches G."""
+    return _walk_dp(instance, instance.weights, lam, track=False)[0]
+
+
+def entries(instance: Instance, walk: np.ndarray) -> np.ndarray:
+    """``a_c``: how often the walk's terms in the walk bound count cell ``c`` (full entries, plus 1/2
+    per half cell of a diagonal step; the start block counts once). ``a_c >= H_c``."""
+    h, w = instance.height, instance.width
+    m = instance.m
+    D = np.zeros((h + 1, w + 1))
+
+    def rects(x0, x1, y0, y1, sign):
+        x0, x1 = np.clip(x0, 0, w), np.clip(x1 + 1, 0, w)
+        y0, y1 = np.clip(y0, 0, h), np.clip(y1 + 1, 0, h)
+        ok = (x1 > x0) & (y1 > y0)
+        x0, x1, y0, y1, sg = x0[ok], x1[ok], y0[ok], y1[ok], np.broadcast_to(sign, ok.shape)[ok]
+        for ys, xs, s in ((y0, x0, 1), (y0, x1, -1), (y1, x0, -1), (y1, x1, 1)):
+            np.add.at(D, (ys, xs), s * sg)
+
+    v, u = walk[1:], walk[:-1]
+    d = v - u
+    vx = np.concatenate([walk[:1, 0], v[:, 0]])
+    vy = np.concatenate([walk[:1, 1], v[:, 1]])
+    rects(vx - m, vx + m, vy - m, vy + m, 1.0)
+    rects(v[:, 0] - m + np.maximum(0, -d[:, 0]), v[:, 0] + m - np.maximum(0, d[:, 0]),
+          v[:, 1] - m + np.maximum(0, -d[:, 1]), v[:, 1] + m - np.maximum(0, d[:, 1]), -1.0)
+    a = D.cumsum(0).cumsum(1)[:h, :w]
+    diag = (d[:, 0] != 0) & (d[:, 1] != 0)
+    if diag.any():
+        ux, uy, sx, sy = u[diag, 0], u[diag, 1], d[diag, 0], d[diag, 1]
+        for cx, cy in ((ux + sx * (m + 1), uy - sy * m), (ux - sx * m, uy + sy * (m + 1))):
+            ok = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
+            np.add.at(a, (cy[ok], cx[ok]), 0.5)
+    return a
+
+
+def lagrangian_bound(instance: Instance, lam: float = 0.0, iterations: int = 150, patience: int = 20,
+                     theta0: float = 0.5, halve: int = 4, incumbent: float = 0.0,
+                     deadline=None) -> tuple[float, float]:
+    """The walk bound with the cells' double counting priced out (formulations/bounds.md, 3).
+
+    For multipliers ``0 <= mu_c <= W_c``, ``W_c min(1, a_c) <= mu_c + (W_c - mu_c) a_c``, so
+    ``U(mu) = sum mu + walk bound with weights W - mu`` is valid for every ``mu`` (and ``lam``).
+    ``U`` is convex; it is minimised by projected subgradient steps (Polyak's rule towards the best
+    coverage known, ``incumbent`` or a walk the DP returns that the evaluator finds feasible, with
+    the factor ``theta0``, halved after ``halve`` iterations without a new best; the search stops
+    after ``patience`` of them, or ``iterations`` in all, or at the deadline). The defaults were the
+    best of five settings tried on six 12x12-20x20 instances (formulations/bounds.md). Returns ``(bound, lower)``: the best ``U``
+    seen and the best feasible coverage seen. At ``mu = 0`` it is the walk bound, so it is never
+    weaker.
+    """
+    from .evaluate import evaluate  # the one evaluator scores the DP's walks
+
+    W = np.asarray(instance.weights, dtype=np.float64)
+    mu = np.zeros_like(W)
+    best_u, lower = math.inf, float(incumbent)
+    theta, stall, since_best = theta0, 0, 0
+    for _ in range(iterations):
+        if deadline is not None and deadline.expired():
+            break
+        val, walk = _walk_dp(instance, W - mu, lam, track=True)
+        if not np.isfinite(val):
+            return -math.inf, lower
+        u = float(mu.sum()) + val
+        if u < best_u - 1e-9:
+            best_u, stall, since_best = u, 0, 0
+        else:
+            stall, since_best = stall + 1, since_best + 1
+            if stall >= halve:
+                theta, stall = theta / 2.0, 0
+        met = evaluate(instance, walk)
+        if met.feasible:
+            lower = max(lower, met.coverage)
+        g_mu = 1.0 - entries(instance, walk)
+        g_mu[((mu <= 0.0) & (g_mu > 0)) | ((mu >= W) & (g_mu < 0))] = 0.0  # the projected direction
+        g_lam = (instance.eps_length - met.length) if instance.moves == 8 else 0.0
+        norm2 = float(np.sum(g_mu ** 2) + g_lam ** 2)
+        if norm2 == 0.0 or best_u - lower <= 1e-9 or since_best >= patience:
+            break
+        step = theta * max(u - lower, 1e-9) / norm2
+        mu = np.clip(mu - step * g_mu, 0.0, W)
+        lam = max(0.0, lam - step * g_lam)
+    return best_u, lower
 
 
 def cell_bound(instance: Instance) -> float:
@@ -157,13 +280,18 @@ def cell_bound(instance: Instance) -> float:
     return float(w[:n].sum() + (mass - n) * (w[n] if n < len(w) else 0.0))
 
 
-def upper_bound(instance: Instance, lams: tuple[float, ...] | None = None) -> Bound:
-    """The smaller of the two bounds; on 8 moves the walk bound is minimised over ``lams``."""
+def upper_bound(instance: Instance, lams: tuple[float, ...] | None = None, lagrangian: bool = True,
+                incumbent: float = 0.0, deadline=None) -> Bound:
+    """The smallest of the bounds; on 8 moves the walk bound is minimised over ``lams`` and the
+    Lagrangian search starts from the best of them."""
     if instance.moves == 4:
-        walk = walk_bound(instance, 0.0)
+        lam, walk = 0.0, walk_bound(instance, 0.0)
     else:
         fov = instance.fov
         grid = lams if lams is not None else (0.0, 0.25 * fov, 0.5 * fov, 0.75 * fov, fov, 1.5 * fov)
-        walk = min(walk_bound(instance, lam) for lam in grid)
+        walk, lam = min((walk_bound(instance, lam), lam) for lam in grid)
     cells = cell_bound(instance)
-    return Bound(min(walk, cells), walk, cells)
+    lag = math.inf
+    if lagrangian and np.isfinite(walk):
+        lag = lagrangian_bound(instance, lam, incumbent=incumbent, deadline=deadline)[0]
+    return Bound(min(walk, cells, lag), walk, cells, lag)

@@ -108,7 +108,7 @@ register(MethodSpec("milp-casadi", "milp_casadi", "lattice", (4, 8), True,
                     "exact state-graph MILP with subtour cuts (casadi Opti, highs/cbc); cross-check of milp",
                     in_default_study=False))
 register(MethodSpec("bound", "bound", "lattice", (4, 8), False,
-                    "proven upper bound for any size (entering-line walk relaxation), shortest walk as incumbent",
+                    "proven upper bound for any size (entering-line walk relaxations, Lagrangian pricing), shortest walk as incumbent",
                     in_default_study=False))
 register(MethodSpec("refine", "refine", "any-angle", (4, 8), False,
                     "continuous refinement of a base method's path (param base=nbe): IPOPT on a smooth "

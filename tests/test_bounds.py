@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cbpp_opt.bounds import cell_bound, step_rewards, upper_bound, walk_bound
+from cbpp_opt.bounds import _walk_dp, cell_bound, entries, step_rewards, upper_bound, walk_bound
+from cbpp_opt.evaluate import path_smoothness, swept_fraction
 from cbpp_opt.instance import eps_length_for, instance_from_dict
 from cbpp_opt.methods.dijkstra import direction_weights
 from cbpp_opt.registry import solve
@@ -21,8 +22,9 @@ def test_bound_is_valid_on_the_exact_cases(case):
     inst = make_case(case)
     opt, _ = best_walk(inst)
     b = upper_bound(inst)
-    assert b.value >= opt - 1e-9
-    assert b.value == min(b.walk, b.cells)
+    assert b.value >= opt - 1e-9 and b.lagrangian >= opt - 1e-9
+    assert b.value == min(b.walk, b.cells, b.lagrangian)
+    assert b.lagrangian <= b.walk + 1e-9  # its search starts at mu = 0: the walk bound
 
 
 @settings(max_examples=80, deadline=None)
@@ -79,3 +81,34 @@ def test_compare_gives_bound_gaps_beyond_the_exact_limit(tmp_path):
     h = df[df["method"] != "bound"]
     assert (h["gap_kind"] == "bound").all() and h["optimum"].isna().all()
     assert np.allclose(h["gap"], (b - h["coverage"]) / b)
+
+
+@settings(max_examples=30, deadline=None)
+@given(w=st.integers(3, 7), h=st.integers(3, 7), moves=st.sampled_from([4, 8]), fov=st.sampled_from([1, 3]),
+       seed=st.integers(0, 10**6))
+def test_the_dp_walk_attains_the_walk_bound_and_entries_cover_H(w, h, moves, fov, seed):
+    # the walk the DP backtracks is smooth, fits the step budget, and its counted entries add up to
+    # the DP's value; those counts are at least the evaluator's H (the claim behind every bound)
+    rng = np.random.default_rng(seed)
+    inst = instance_from_dict({"weights": rng.random((h, w)).round(3).tolist(), "start": [0, 0],
+                               "goal": [w - 1, h - 1], "fov": fov, "moves": moves,
+                               "eps_smoothness": math.pi / 2,
+                               "eps_length": eps_length_for((0, 0), (w - 1, h - 1), moves, 0.6)})
+    value, walk = _walk_dp(inst, inst.weights, 0.0, track=True)
+    assert tuple(walk[0]) == (0, 0) and tuple(walk[-1]) == (w - 1, h - 1)
+    assert len(walk) - 1 <= math.floor(inst.eps_length + 1e-9)
+    assert path_smoothness(walk.astype(float)) <= inst.eps_smoothness + 1e-9
+    a = entries(inst, walk)
+    assert float(np.sum(inst.weights * a)) == pytest.approx(value, abs=1e-9)
+    assert np.all(a >= swept_fraction(inst, walk) - 1e-12)
+
+
+def test_lagrangian_bound_tightens_a_generous_budget():
+    # 12x12 squarel with N_l = 1: the walk bound re-enters cells (113.7), the distinct-cell bound is
+    # the weight sum (102.0); the optimum proven by the MILP is 99.68 (formulations/bounds.md)
+    inst = instance_from_dict({"pattern": {"kind": "squarel", "width": 12, "height": 12}, "start": [0, 0],
+                               "goal": [11, 11], "fov": 3, "moves": 4, "eps_smoothness": math.pi / 2,
+                               "eps_length": 44.0})
+    b = upper_bound(inst)
+    assert b.walk > 113 and b.cells == pytest.approx(102.0)
+    assert 99.68 - 1e-6 <= b.lagrangian < 101.0 and b.value == b.lagrangian

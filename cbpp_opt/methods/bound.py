@@ -1,7 +1,8 @@
 """``bound``: a proven upper bound on the lattice optimum for instances too large to solve exactly.
 
-The bound is :func:`cbpp_opt.bounds.upper_bound` (the entering-line walk relaxation and the
-distinct-cell bound, ``formulations/bounds.md``); the incumbent is the ``shortest`` baseline walk,
+The bound is :func:`cbpp_opt.bounds.upper_bound` (the entering-line walk relaxation, the
+distinct-cell bound and the Lagrangian walk bound, ``formulations/bounds.md``; the Lagrangian
+search stops at the time limit with the best bound it has); the incumbent is the ``shortest`` baseline walk,
 so the result's ``gap`` is the room the bound leaves above it. ``cbpp compare`` runs it on every
 instance variant larger than its exact-solver limit, and measures every heuristic against it
 (``gap_kind = bound``). Status ``feasible`` (a feasible walk, the optimum not proven), or
@@ -27,6 +28,9 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     base = shortest.run(instance, shortest.Params(), rng, deadline)
     if base.status == "infeasible":
         return base
-    b = upper_bound(instance)
+    from ..evaluate import evaluate
+
+    b = upper_bound(instance, incumbent=evaluate(instance, base.path).coverage, deadline=deadline)
     return MethodOutput("feasible", base.path, bound=b.value,
-                        message=f"walk bound {b.walk:.6g}, distinct-cell bound {b.cells:.6g}")
+                        message=f"walk bound {b.walk:.6g}, distinct-cell bound {b.cells:.6g}, "
+                                f"Lagrangian walk bound {b.lagrangian:.6g}")
