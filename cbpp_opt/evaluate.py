@@ -319,8 +319,14 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
     d = q - p
     slanted = (d[:, 0] != 0) & (d[:, 1] != 0)
     s = np.where(slanted, d[:, 1] / np.where(d[:, 0] != 0, d[:, 0], 1.0), 0.0)  # slope of p q
-    w = np.where(slanted, h * (1.0 + np.abs(s)), np.inf)  # half-height of the slab over x
     y_bot, y_top = np.minimum(p[:, 1], q[:, 1]) - h, np.maximum(p[:, 1], q[:, 1]) + h
+    # the slab's lines pass through corners of p's square: the lower one through (p_x + h, p_y - h)
+    # when s > 0, else (p_x - h, p_y - h); the upper one through the opposite corner. Written from
+    # those corners, s (x - corner) stays within the box on the hexagon's slanted stretch, so steep
+    # segments lose no precision (a slab half-height h (1 + |s|) would cancel catastrophically).
+    up = np.sign(s)
+    lo_x, hi_x = p[:, 0] + h * up, p[:, 0] - h * up
+    lo_y, hi_y = p[:, 1] - h, p[:, 1] + h
     # the linear stretches: between consecutive sorted x coordinates of the two squares
     xs = np.sort(np.stack([p[:, 0] - h, p[:, 0] + h, q[:, 0] - h, q[:, 0] + h], axis=1), axis=1)
     seg = np.repeat(np.arange(len(p)), 3)
@@ -339,8 +345,10 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
     seg, col, xa, xb = seg[ok], col[ok], xa[ok], xb[ok]
 
     def chains(x):
-        mid = p[seg, 1] + s[seg] * (x - p[seg, 0])
-        return (np.maximum(y_bot[seg], mid - w[seg]), np.minimum(y_top[seg], mid + w[seg]))
+        ss = s[seg]
+        lo = np.where(ss != 0, lo_y[seg] + ss * (x - lo_x[seg]), -np.inf)
+        hi = np.where(ss != 0, hi_y[seg] + ss * (x - hi_x[seg]), np.inf)
+        return np.maximum(y_bot[seg], lo), np.minimum(y_top[seg], hi)
 
     La, Ua = chains(xa)
     Lb, Ub = chains(xb)
@@ -366,7 +374,7 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     G, k = ta.shape
     span = tb - ta
     BL, BU = (Lb - La) / span, (Ub - Ua) / span
-    AL, AU = La - BL * ta, Ua - BU * ta
+    AL, AU = La - BL * ta, Ua - BU * ta  # for the events only: a steep line's A may be large
     A, B = np.concatenate([AL, AU], axis=1), np.concatenate([BL, BU], axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         cross = [(0.0 - A) / B, (1.0 - A) / B]
@@ -377,8 +385,9 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     mid, dt = 0.5 * (ev[:, 1:] + ev[:, :-1]), np.diff(ev, axis=1)
     t = mid[:, :, None]
     on = (t > ta[:, None, :]) & (t < tb[:, None, :])
-    lo = np.where(on, np.clip(AL[:, None, :] + BL[:, None, :] * t, 0.0, 1.0), 0.0)
-    hi = np.where(on, np.clip(AU[:, None, :] + BU[:, None, :] * t, 0.0, 1.0), 0.0)
+    rel = t - ta[:, None, :]  # the lines from the pieces' own ends: no cancellation
+    lo = np.where(on, np.clip(La[:, None, :] + BL[:, None, :] * rel, 0.0, 1.0), 0.0)
+    hi = np.where(on, np.clip(Ua[:, None, :] + BU[:, None, :] * rel, 0.0, 1.0), 0.0)
     order = np.argsort(lo, axis=2)
     lo, hi = np.take_along_axis(lo, order, 2), np.take_along_axis(hi, order, 2)
     before = np.maximum.accumulate(hi, axis=2)

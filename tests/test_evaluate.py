@@ -121,6 +121,16 @@ def test_sweep_equals_geos(w, h, fov, k, integer, seed):
         assert np.abs(H - geometric_swept(p, w, h, fov)).max() <= 1e-9
 
 
+@pytest.mark.parametrize("eps", [1e-3, 1e-9, 1e-15, 1e-300])
+def test_sweep_is_exact_on_nearly_axis_segments(eps):
+    # a steep segment's slope is huge: the chains are written from the square corners so that no
+    # large terms cancel (a first version lost 0.15 of a cell at eps = 1e-15)
+    for path in ([[2.0, 1.0], [2.0 + eps, 6.3]], [[1.0, 2.0], [6.3, 2.0 + eps]],
+                 [[2.0, 6.3], [2.0 - eps, 1.0]], [[0.3, 7.1], [0.3 + eps, 0.2], [6.2, 0.2 + eps]]):
+        p = np.array(path)
+        assert np.abs(sweep_swept([p], 9, 9, 3)[0] - geometric_swept(p, 9, 9, 3)).max() <= 1e-9
+
+
 def test_sweep_hands_crowded_cells_to_geos():
     # a fine zig-zag puts many pieces in each cell: those paths take the GEOS kernel, others not
     t = np.linspace(0.0, 6.0, 120)
