@@ -2,10 +2,14 @@
 
 (a) On the suite (``data/suite/*.json``): coverage of ``lns`` as a share of the proven ``milp``
     optimum (``milp`` through ``cbpp_opt.registry.solve``, time limit 120 s) and the runtime ratio
-    lns / milp. Goal: share >= 0.99 on average in under a tenth of the MILP's time.
+    lns / milp, per instance (median, mean) and of the totals (sum of lns times / sum of milp
+    times). Goal: share >= 0.99 on average in under a tenth of the MILP's time.
 (b) On 30x30 and 50x50 instances (back_and_forth and squarel, 4 moves, S = (0, 0),
     G = (n-1, n-1), fov 3, eps_s = pi/2, N_l = 0.5 and 1.0): ``lns`` (time limit 30 s) against the
     best of ``abe``, ``nbe``, ``apf``, ``dijkstra`` on the same instance. Goal: >= 5% more coverage.
+    The table also shows the ``bound`` method's proven upper bound on the 4-move *lattice*
+    optimum: ``nbe`` and ``apf`` solve the any-angle problem, whose optimum may lie above it, and
+    where the best heuristic is above the bound no lattice method can gain anything.
 
 Prints Markdown tables; coverage is the evaluator's, times are medians over the seeds.
 
@@ -46,7 +50,7 @@ def part_a(seeds, lns_limit, params):
     print("## (a) suite: lns against the proven milp optimum\n")
     print("| instance | milp status | optimum | milp s | lns share (min / median) | lns s (median) | ratio |")
     print("|:--|:--|--:|--:|--:|--:|--:|")
-    shares, ratios = [], []
+    shares, ratios, t_lns, t_milp = [], [], 0.0, 0.0
     for path in sorted((ROOT / "data" / "suite").glob("*.json")):
         inst = load_instance(path)
         ref = solve(inst, "milp", time_limit=120)
@@ -55,18 +59,20 @@ def part_a(seeds, lns_limit, params):
         t = statistics.median(r.runtime_s for r in out)
         shares += share
         ratios.append(t / ref.runtime_s)
+        t_lns, t_milp = t_lns + t, t_milp + ref.runtime_s
         print(f"| {inst.name} | {ref.status} | {ref.coverage:.4f} | {ref.runtime_s:.2f} | "
               f"{min(share):.4f} / {statistics.median(share):.4f} | {t:.2f} | {t / ref.runtime_s:.2f} |",
               flush=True)
     print(f"\nmean share {statistics.mean(shares):.4f} (min {min(shares):.4f}); runtime ratio "
-          f"lns/milp: median {statistics.median(ratios):.2f}, mean {statistics.mean(ratios):.2f}\n")
+          f"lns/milp: median {statistics.median(ratios):.3f}, mean {statistics.mean(ratios):.3f}; "
+          f"ratio of the totals {t_lns:.2f} s / {t_milp:.2f} s = {t_lns / t_milp:.3f}\n")
 
 
 def part_b(seeds, sizes, lns_limit, baseline_limit, params):
     print("## (b) large grids: lns against the best heuristic\n")
     print("| instance | " + " | ".join(f"{m} cov (s, status)" for m in BASELINES)
-          + " | best | lns cov (min / median) | lns s | gain |")
-    print("|:--|" + "--:|" * (len(BASELINES) + 4))
+          + " | best | lattice bound (gain at most) | lns cov (min / median) | lns s | gain |")
+    print("|:--|" + "--:|" * (len(BASELINES) + 5))
     gains = []
     for n in sizes:
         for kind in ("back_and_forth", "squarel"):
@@ -79,11 +85,15 @@ def part_b(seeds, sizes, lns_limit, baseline_limit, params):
                     t = statistics.median(r.runtime_s for r in out)
                     cells.append(f"{cov:.2f} ({t:.1f}, {'/'.join(sorted({r.status for r in out}))})")
                     best = max(best, cov)
+                # a proven upper bound on the 4-move lattice optimum: no lattice walk (lns's) can
+                # beat it, while the any-angle nbe and apf may
+                lat = solve(inst, "bound", time_limit=120).bound
                 out = runs(inst, "lns", seeds, lns_limit, params)
                 cov = [r.coverage if r.feasible else 0.0 for r in out]
                 gain = statistics.median(cov) / best - 1.0
                 gains.append(gain)
-                print(f"| {inst.name} | " + " | ".join(cells) + f" | {best:.2f} | {min(cov):.2f} / "
+                print(f"| {inst.name} | " + " | ".join(cells) + f" | {best:.2f} | {lat:.2f} "
+                      f"({100 * (lat / best - 1):+.1f}%) | {min(cov):.2f} / "
                       f"{statistics.median(cov):.2f} | {statistics.median(r.runtime_s for r in out):.1f} "
                       f"| {100 * gain:+.1f}% |", flush=True)
     print(f"\nmedian gain {100 * statistics.median(gains):+.1f}%, min {100 * min(gains):+.1f}%\n")

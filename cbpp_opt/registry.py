@@ -102,7 +102,7 @@ register(MethodSpec("dijkstra", "dijkstra", "lattice", (4,), False,
 register(MethodSpec("milp", "milp", "lattice", (4, 8), True,
                     "exact time-expanded MILP (cvxpy, HiGHS by default): proven optimum, bound and gap"))
 register(MethodSpec("lns", "lns", "lattice", (4, 8), False,
-                    "large-neighbourhood search: windows of the walk re-optimised exactly by a sub-MILP",
+                    "large-neighbourhood search: windows of the walk re-optimised exactly (branch and bound, or a sub-MILP)",
                     default_time_limit=15.0, stochastic=True))
 register(MethodSpec("milp-casadi", "milp_casadi", "lattice", (4, 8), True,
                     "exact state-graph MILP with subtour cuts (casadi Opti, highs/cbc); cross-check of milp",

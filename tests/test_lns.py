@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cbpp_opt.evaluate import evaluate
-from cbpp_opt.methods import lns
+from cbpp_opt.methods import lns, lns_window
 from cbpp_opt.methods.lattice_model import build_time_graph
 from cbpp_opt.registry import Deadline, solve
 
@@ -39,9 +39,10 @@ def test_never_worse_than_its_start_and_feasible(moves):
     assert np.all(np.abs(np.diff(np.asarray(r.path), axis=0)).max(axis=1) == 1)  # unit lattice steps
 
 
-def test_deterministic_for_a_seed():
+@pytest.mark.parametrize("extra", [{"max_iters": 6}, {"kick_patience": 3}])
+def test_deterministic_for_a_seed(extra):
     inst = make_instance(7, 7, pattern="back_and_forth", eps_smoothness=math.pi / 2, eps_length=16)
-    p = {"start_methods": "abe,dijkstra,shortest", "max_iters": 6}
+    p = {"start_methods": "abe,dijkstra,shortest", "abe_min_cells": 1, **extra}
     a = solve(inst, "lns", seed=7, time_limit=60, params=p)
     b = solve(inst, "lns", seed=7, time_limit=60, params=p)
     assert a.path == b.path and a.coverage == b.coverage and a.feasible
@@ -83,3 +84,100 @@ def test_restricted_time_graph_defaults_match_the_whole_problem():
     cells = c.to[c.to >= 0]
     assert not np.isin(cells, [2 * 6 + 2, 2 * 6 + 3]).any()
     assert set(c.node_heading[c.tail[c.is_end]].tolist()) == {2}
+
+
+def _random_window(rng, moves, eps_s, max_steps=8, max_slack=5):
+    """A random instance, its shortest walk and a random window of it (None if too short)."""
+    w, h = (int(v) for v in rng.integers(5, 9 if max_steps > 4 else 7, size=2))
+    inst = make_instance(w, h, weights=rng.random((h, w)).round(2).tolist(), moves=moves,
+                         eps_smoothness=eps_s, eps_length=1.3 * (w + h))
+    p = lns.Params(start_methods="shortest", slack_max=float(rng.integers(1, max_slack + 1)),
+                   margin=int(rng.integers(0, 3)))
+    walk, _, _, _ = lns.start_walk(inst, p, rng, Deadline(None))
+    n = len(walk) - 1
+    if n < 2:
+        return None
+    L = int(rng.integers(2, min(max_steps, n) + 1))
+    i = int(rng.integers(0, n - L + 1))
+    return inst, walk, i, i + L, lns.make_window(inst, walk, i, i + L, p, evaluate(inst, walk).length)
+
+
+@pytest.mark.parametrize("moves,eps_s,max_steps,max_slack", [
+    (4, math.pi / 2, 8, 5), (4, math.pi, 8, 5), (8, math.pi / 4, 8, 5), (8, math.pi / 2, 6, 3),
+    (8, math.pi, 4, 2)])  # the sub-MILP gets slow on long 8-move windows with reversals
+@pytest.mark.parametrize("always", [False, True], ids=["defaults", "bound-and-dedup-always"])
+def test_enumeration_equals_the_sub_milp_on_random_windows(moves, eps_s, max_steps, max_slack, always,
+                                                           monkeypatch):
+    if always:  # the bound and the dominance test on every layer, not only on large ones
+        monkeypatch.setattr(lns_window, "BOUND_MIN", 0)
+        monkeypatch.setattr(lns_window, "DEDUP_MIN", 0)
+    rng = np.random.default_rng(int(100 * eps_s) + moves)
+    done = 0
+    while done < 8:
+        case = _random_window(rng, moves, eps_s, max_steps, max_slack)
+        if case is None:
+            continue
+        inst, walk, i, j, win = case
+        milp = lns.solve_window(win, 30.0, 10 ** 7, beat=-1.0)
+        value: list = []
+        enum = lns_window.enumerate_window(win, 10 ** 6, -1.0, lns.LAMBDA, value)
+        assert enum is not lns_window.TOO_BIG
+        if milp is None:  # no sub-walk at all (cannot happen: the current one is one)
+            assert enum is None
+            continue
+        a = evaluate(inst, np.concatenate([walk[:i], milp, walk[j + 1:]]))
+        b = evaluate(inst, np.concatenate([walk[:i], enum, walk[j + 1:]]))
+        assert b.feasible and a.feasible
+        assert b.coverage == pytest.approx(a.coverage, abs=1e-6)
+        # the enumeration's own score is the walk's exact gain over the kept parts
+        kept = float(np.sum(inst.weights)) - float(win.wy_full.sum())
+        piece_len = float(np.hypot(*np.diff(enum, axis=0).T).sum())
+        assert value[0] + lns.LAMBDA * piece_len == pytest.approx(b.coverage - kept, abs=1e-9)
+        assert np.array_equal(enum[0], walk[i]) and np.array_equal(enum[-1], walk[j])
+        assert np.all(np.abs(np.diff(enum, axis=0)).max(axis=1) == 1)
+        # with the current sub-walk's value to beat, both find an improvement or both prove none
+        cur = evaluate(inst, walk).coverage
+        beat = cur - (float(np.sum(inst.weights)) - float(win.wy_full.sum())) - lns.LAMBDA * win.length_now
+        e2 = lns_window.enumerate_window(win, 10 ** 6, beat, lns.LAMBDA)
+        m2 = lns.solve_window(win, 30.0, 10 ** 7, beat)
+        assert (e2 is None) == (m2 is None) == (a.coverage <= cur + 1e-9)
+        done += 1
+
+
+def test_enumeration_gives_up_beyond_its_state_cap_and_lns_falls_back_to_the_milp():
+    rng = np.random.default_rng(3)
+    case = None
+    while case is None:
+        case = _random_window(rng, 4, math.pi)
+    win = case[4]
+    assert lns_window.enumerate_window(win, 1, -1.0, lns.LAMBDA) is lns_window.TOO_BIG
+    inst = make_instance(8, 7, pattern="squarel", moves=4, eps_smoothness=math.pi / 2, eps_length=18)
+    r = solve(inst, "lns", seed=0, time_limit=30, params={**QUICK, "enum_states": 1, "window_min": 4})
+    assert r.feasible and "sub-MILPs" in r.message
+    assert int(r.message.split(" enumerated, ")[1].split(" ")[0]) > 0  # the MILP took over
+
+
+@pytest.mark.parametrize("moves", [4, 8])
+def test_a_proven_local_optimum_has_no_improving_window(moves):
+    inst = make_instance(8, 8, pattern="back_and_forth", moves=moves, eps_smoothness=math.pi / 2,
+                         eps_length=20 if moves == 4 else 14)
+    r = solve(inst, "lns", seed=2, time_limit=60, params=QUICK)
+    assert r.feasible and "local optimum proven" in r.message
+    walk = np.asarray(r.path)
+    length = evaluate(inst, walk).length
+    p = lns.Params(**QUICK)
+    n = len(walk) - 1
+    for L in (3, 6):
+        for i in range(0, n - L + 1, 2):
+            win = lns.make_window(inst, walk, i, i + L, p, length)
+            beat = (r.coverage - (float(np.sum(inst.weights)) - float(win.wy_full.sum()))
+                    - lns.LAMBDA * win.length_now)
+            assert lns.solve_window(win, 30.0, 10 ** 7, beat) is None
+
+
+def test_kicks_keep_the_walk_feasible_and_the_best_never_worse():
+    inst = make_instance(9, 8, pattern="squarel", moves=4, eps_smoothness=math.pi / 2, eps_length=24)
+    base = solve(inst, "lns", seed=4, time_limit=60, params=QUICK)
+    kicked = solve(inst, "lns", seed=4, time_limit=60, params={**QUICK, "kick_patience": 4})
+    assert kicked.feasible and kicked.coverage >= base.coverage - 1e-9
+    assert "kick rounds" in kicked.message and not kicked.message.count("; 0 kick rounds")

@@ -4,36 +4,59 @@ The problem is paper eq. 11 on the lattice: maximise ``f_c`` (eq. 3) of a walk S
 ``f_l <= eps_l`` (eq. 4-5) and ``f_s <= eps_s`` (eq. 7).
 
 1. *Start*: the best feasible walk (evaluator coverage) of the fast methods in ``start_methods``
-   (``abe`` with ``start_share`` of the time limit, ``dijkstra``, ``shortest``; those that do not
-   solve the instance's ``moves`` are skipped).
+   (``dijkstra``, ``shortest``, ``abe``; those that do not solve the instance's ``moves`` are
+   skipped). ``abe`` runs only on instances of at least ``abe_min_cells`` cells, with at most
+   ``start_share`` of the time limit: on small ones it costs more than the whole search.
 2. *Destroy and repair*: free a window of the walk ``p_i .. p_j`` (``j - i`` steps) and re-optimise
-   it exactly by a MILP (HiGHS, through highspy) on the time-expanded model of
-   ``formulations/milp.md`` restricted to the window: walks ``p_i -> p_j`` that stand only on the
-   cells of the window's bounding box widened by ``margin``, whose first step is an allowed turn from
-   the heading into ``p_i`` and whose last step turns allowably into the heading out of ``p_j`` (the
-   smoothness limit at both junctions, :func:`lattice_model.build_time_graph`'s ``start_heading``,
-   ``end_headings`` and ``mask``), within the length ``eps_l`` minus the kept parts' length (capped
-   at the window's current length plus ``slack_max``). The objective is the *marginal* coverage: a
-   cell already covered in full by the kept parts weighs 0; on 8 moves a cell the kept parts cover
-   by some quarter triangles weighs ``W (1 - kept/4)`` when covered in full and ``W/4`` for each
-   quarter not yet kept, so the window's objective equals the gain of the whole walk exactly, on
-   both lattices. A new walk is accepted only if the evaluator finds it feasible and its coverage
-   higher.
-3. *Schedule*: window lengths from ``window_min`` to ``window_max`` steps, random starts from the
-   solve's rng; at each length about ``overlap * n / L`` untried windows (``n`` steps in the walk),
-   then the length grows by ``window_grow``; an improvement restarts at ``window_min``. The search
-   stops when every length has been tried without improvement, after ``max_iters`` sub-MILPs, or at
-   the time limit.
+   it exactly. The window's problem: walks ``p_i -> p_j`` that stand only on the cells of the
+   window's bounding box widened by ``margin``, whose first step is an allowed turn from the
+   heading into ``p_i`` and whose last step turns allowably into the heading out of ``p_j`` (the
+   smoothness limit at both junctions), within the length ``eps_l`` minus the kept parts' length
+   (capped at the window's current length plus ``slack_max``). The objective is the *marginal*
+   coverage: a cell already covered in full by the kept parts weighs 0; on 8 moves a cell the kept
+   parts cover by some quarter triangles weighs ``W (1 - kept/4)`` when covered in full and ``W/4``
+   for each quarter not yet kept, so the window's objective equals the gain of the whole walk
+   exactly, on both lattices; ties go to the shorter sub-walk (``LAMBDA`` per unit length). Two
+   exact solvers, the same problem:
 
-Exactness: each accepted move is optimal for its window (region, junction headings, budget), unless
-the sub-MILP's limit ``sub_time_limit`` stopped it (then it is just better); the whole is a
-heuristic. Status ``feasible``, or ``time_limit`` if the time limit stopped the search; ``bound``
-None. Deterministic for a seed as long as no time limit (the solve's, ABE's share, a sub-MILP's)
-cuts a run short.
+   - windows of at most ``enum_steps`` steps: the branch and bound of
+     :mod:`cbpp_opt.methods.lns_window`, which enumerates, breadth first in numpy, every smooth
+     sub-walk that can still reach ``p_j`` in the budget and could still beat the current one (a
+     bound by dynamic programming on step gains), dropping dominated partial walks; it gives up
+     beyond ``enum_states`` partial walks in one layer;
+   - longer windows, and those it gave up: a MILP (HiGHS, through highspy) on the time-expanded
+     model of ``formulations/milp.md`` restricted to the window
+     (:func:`lattice_model.build_time_graph`'s ``start_heading``, ``end_headings`` and ``mask``),
+     at most ``sub_time_limit`` seconds and ``max_arcs`` arcs, with the current sub-walk's value as
+     objective bound so that a window that cannot be improved is proven so quickly.
+
+   A new walk is accepted only if the evaluator finds it feasible and its coverage higher, or its
+   coverage as high and its length shorter (that frees budget for other windows).
+3. *Descent*: passes over the window lengths ``window_min``, grown by ``window_grow`` up to
+   ``window_max`` and to half the walk (a whole-walk window is the full problem); at each length
+   every window start, in a random order from the solve's rng (starts past the end of a walk that
+   got shorter are skipped); an accepted window does not end the pass. Passes repeat until one
+   accepts nothing: then the walk is a *proven* local optimum for all windows of up to the longest
+   length (a shorter window lies in a longest one, whose problem contains its problem), provided
+   every window of that pass was solved to the end (none given up or stopped by a limit).
+4. *Kicks* (iterated local search, off by default: measured no gain on the benchmark, see
+   ``benchmarks/lns.py``): from the best walk, re-route a random window of ``kick_steps`` steps by
+   the enumeration under its marginal weights scaled by independent uniform factors in ``[0, 1)``
+   (accepted whatever its coverage, if feasible), then descend again; the best walk is kept. At
+   most ``kick_rounds`` rounds, and the search ends after ``kick_patience`` rounds in a row that
+   do not improve the best walk.
+
+The search ends at the proven local optimum (when ``kick_patience`` is 0), after ``max_iters``
+windows, or at the time limit. Exactness: each accepted move is optimal for its window (region,
+junction headings, budget), unless a sub-MILP's limit stopped it (then it is just better); the whole
+is a heuristic. Status ``feasible``, or ``time_limit`` if the time limit stopped the search;
+``bound`` None; the message says whether the local optimum was proven. Deterministic for a seed as
+long as no time limit (the solve's, ABE's share, a sub-MILP's) cuts a run short.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -46,6 +69,7 @@ from ..lattice import DIRECTIONS, allowed_turns, headings
 from ..registry import Deadline, MethodOutput
 from .lattice_model import (TrailError, build_time_graph, coverage, euler_trail, exit_matrix,
                             quarter_matrix, trail_path)
+from .lns_window import TOO_BIG, enumerate_window
 
 #: tie-break per unit length in the sub-MILP objective: of two sub-walks with the same coverage the
 #: shorter one wins, which frees budget for other windows; at most ``LAMBDA * eps_l`` of coverage
@@ -60,25 +84,33 @@ class Params:
 
     ``start_methods``: comma-separated fast methods whose best feasible walk is the start.
     ``start_share``: share of the time limit that ``abe`` may use (the others take milliseconds).
+    ``abe_min_cells``: ``abe`` joins the start only on instances with at least this many cells.
     ``window_min``, ``window_max``: window lengths in steps; ``window_grow``: growth factor.
-    ``overlap``: windows tried per length, about ``overlap * steps / length``.
     ``margin``: cells added around the window's bounding box for its region.
-    ``slack_max``: extra length a window may use beyond its current length (inf: all the budget left).
-    ``sub_time_limit``: seconds per sub-MILP. ``max_iters``: sub-MILPs in all.
-    ``max_arcs``: windows whose time graph has more arcs are skipped (counted as tried).
+    ``slack_max``: extra length a window may use beyond its current length.
+    ``enum_steps``: windows of at most this many steps go to the enumeration first.
+    ``enum_states``: the enumeration gives up when a layer holds more partial walks.
+    ``sub_time_limit``: seconds per sub-MILP. ``max_arcs``: sub-MILPs on more arcs are not built.
+    ``max_iters``: windows in all.
+    ``kick_steps``, ``kick_rounds``, ``kick_patience``: the kicks (0 patience: none).
     """
 
     start_methods: str = "abe,dijkstra,shortest"
     start_share: float = 0.2
-    window_min: int = 8
-    window_max: int = 30
+    abe_min_cells: int = 400
+    window_min: int = 12
+    window_max: int = 24
     window_grow: float = 1.5
-    overlap: float = 2.0
     margin: int = 2
     slack_max: float = 12.0
+    enum_steps: int = 24
+    enum_states: int = 200000
     sub_time_limit: float = 1.0
-    max_iters: int = 2000
     max_arcs: int = 40000
+    max_iters: int = 1000000
+    kick_steps: int = 10
+    kick_rounds: int = 1000
+    kick_patience: int = 0
 
     def __post_init__(self):
         if not 1 <= self.window_min <= self.window_max:
@@ -87,13 +119,13 @@ class Params:
             raise ValueError(f"window_grow must exceed 1, got {self.window_grow}")
         if not 0.0 <= self.start_share <= 1.0:
             raise ValueError(f"start_share must lie in [0, 1], got {self.start_share}")
-        for name in ("overlap", "sub_time_limit", "slack_max"):
+        for name in ("sub_time_limit", "slack_max"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("margin",):
+        for name in ("margin", "abe_min_cells", "enum_steps", "kick_rounds", "kick_patience"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("max_iters", "max_arcs"):
+        for name in ("max_iters", "max_arcs", "enum_states", "kick_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
 
@@ -115,6 +147,8 @@ def start_walk(instance: Instance, params: Params, rng, deadline: Deadline):
     for name in [s.strip() for s in params.start_methods.split(",") if s.strip()]:
         spec = get(name)
         if spec.problem == "lattice" and instance.moves not in spec.moves:
+            continue
+        if name == "abe" and instance.width * instance.height < params.abe_min_cells:
             continue
         module = spec.load()
         # only the GA needs a share of the limit; the other start methods take milliseconds
@@ -215,7 +249,7 @@ def make_window(instance: Instance, walk: np.ndarray, i: int, j: int, params: Pa
     return Window(sub, off, a_in, ends, mask, wy_c.ravel(), wq_c, wy, win_len)
 
 
-def solve_window(win: Window, seconds: float, max_arcs: int, beat: float):
+def solve_window(win: Window, seconds: float, max_arcs: int, beat: float, proven: list | None = None):
     """Best sub-walk ``p_i -> p_j`` of the window (points in the full grid), or None.
 
     The model is :mod:`cbpp_opt.methods.milp`'s (flow on the time graph, entry links, exit links on
@@ -227,7 +261,11 @@ def solve_window(win: Window, seconds: float, max_arcs: int, beat: float):
     sub = win.sub
     tg = build_time_graph(sub, start_heading=win.start_heading, end_headings=win.end_headings,
                           mask=win.mask)
-    if not tg.feasible or tg.n_arcs > max_arcs:
+    if not tg.feasible:
+        if proven is not None:
+            proven.append(True)
+        return None
+    if tg.n_arcs > max_arcs:
         return None
     cov = coverage(sub, tg.frm, tg.to, tg.prev)
     n = tg.n_arcs
@@ -268,19 +306,25 @@ def solve_window(win: Window, seconds: float, max_arcs: int, beat: float):
             lo.append(np.full(nr, -np.inf)), hi.append(np.ones(nr))
             c_obj.append(-win.wq[rows])
     A = sp.bmat(blocks_A, format="csc")
+    done: list = []
     x = _highs(np.concatenate(c_obj), A, np.concatenate(lo), np.concatenate(hi), n, seconds,
-               -(beat + 1e-7))
+               -(beat + 1e-7), done)
     if x is None:
+        if done and proven is not None:
+            proven.append(True)
         return None
     try:
         trail = euler_trail(tg.tail, tg.head, np.rint(x[:n]).clip(0))
         pts = np.asarray(trail_path(sub, tg.frm, tg.to, trail), dtype=np.int64)
     except TrailError:
         return None
+    if done and proven is not None:
+        proven.append(True)
     return pts + np.asarray(win.offset)
 
 
-def _highs(c, A: sp.csc_matrix, row_lo, row_hi, n_int: int, seconds: float, bound: float):
+def _highs(c, A: sp.csc_matrix, row_lo, row_hi, n_int: int, seconds: float, bound: float,
+           done: list | None = None):
     """Minimise ``c x`` over ``row_lo <= A x <= row_hi``, ``0 <= x <= 1``, the first ``n_int``
     integer, with HiGHS (highspy); only solutions below ``bound`` count. The solution or None."""
     import highspy
@@ -305,6 +349,11 @@ def _highs(c, A: sp.csc_matrix, row_lo, row_hi, n_int: int, seconds: float, boun
                        + [highspy.HighsVarType.kContinuous] * (A.shape[1] - n_int))
     h.passModel(lp)
     h.run()
+    status = h.getModelStatus()
+    if done is not None and status in (highspy.HighsModelStatus.kOptimal,
+                                       highspy.HighsModelStatus.kInfeasible,
+                                       highspy.HighsModelStatus.kObjectiveBound):
+        done.append(True)  # solved to the end: optimal, or proven unable to beat the bound
     info = h.getInfo()
     if info.primal_solution_status != 2:  # no feasible (integer) solution
         return None
@@ -314,6 +363,130 @@ def _highs(c, A: sp.csc_matrix, row_lo, row_hi, n_int: int, seconds: float, boun
 
 # --- the search -------------------------------------------------------------------------------------------
 
+class _Search:
+    """The state of one solve: the current walk, the best walk and the counters."""
+
+    def __init__(self, instance: Instance, params: Params, rng, deadline: Deadline, walk, cov):
+        self.instance, self.params, self.rng, self.deadline = instance, params, rng, deadline
+        self.W_total = float(np.sum(instance.weights))
+        self.walk, self.cov = walk, cov
+        self.length = evaluate(instance, walk).length
+        self.counts = dict(windows=0, improved=0, shortened=0, enumerated=0, milps=0, unsolved=0,
+                           kicks=0)
+        self.stopped = False
+
+    def lengths(self) -> list[int]:
+        """Window lengths of one pass: ``window_min`` grown by ``window_grow`` up to the longest,
+        ``window_max`` or half the walk if more than ``window_min``; a walk of at most
+        ``window_min`` steps is one window (the full problem on its region)."""
+        p = self.params
+        n = len(self.walk) - 1
+        top = max(1, n if n <= p.window_min else min(p.window_max, max(p.window_min, math.ceil(n / 2))))
+        out, L = [], min(p.window_min, top)
+        while True:
+            out.append(L)
+            if L >= top:
+                return out
+            L = min(top, max(L + 1, int(math.ceil(L * p.window_grow))))
+
+    def window(self, i: int, j: int, noise=None):
+        """The best sub-walk of window ``i..j`` beating the current one (None if none), or
+        TOO_BIG when it was left unsolved (too many states and too many arcs, or out of time).
+        ``noise``: factors of the cells' and quarters' marginal weights over the whole grid; then
+        any sub-walk will do (a kick), the best under the scaled weights, by enumeration only."""
+        p = self.params
+        win = make_window(self.instance, self.walk, i, j, p, self.length)
+        beat = self.cov - (self.W_total - float(win.wy_full.sum())) - LAMBDA * win.length_now
+        if noise is not None:
+            ox, oy = win.offset
+            yy, xx = np.mgrid[0:win.sub.height, 0:win.sub.width]
+            cells = ((yy + oy) * self.instance.width + xx + ox).ravel()
+            win = dataclasses.replace(
+                win, wy=win.wy * noise[0][cells],
+                wq=None if win.wq is None else win.wq * noise[1].reshape(-1, 4)[cells].ravel())
+            beat = -math.inf
+        piece = TOO_BIG
+        if j - i <= p.enum_steps:
+            piece = enumerate_window(win, p.enum_states, beat, LAMBDA)
+            self.counts["enumerated"] += piece is not TOO_BIG
+        # a window of more than half the walk is nearly the full problem: no sub-MILP for it
+        if piece is TOO_BIG and noise is None and 2 * (j - i) <= len(self.walk) - 1:
+            seconds = min(p.sub_time_limit, self.deadline.remaining())
+            if seconds > 0:
+                self.counts["milps"] += 1
+                proven: list = []
+                piece = solve_window(win, seconds, p.max_arcs, beat, proven)
+                if piece is None and not proven:
+                    piece = TOO_BIG
+        return piece
+
+    def splice(self, i: int, j: int, piece) -> bool:
+        """Put ``piece`` in place of ``p_i .. p_j`` if the evaluator finds the walk feasible and
+        better, or as good and shorter."""
+        new = np.concatenate([self.walk[:i], piece, self.walk[j + 1:]])
+        m = evaluate(self.instance, new)
+        better = m.coverage > self.cov + 1e-9
+        shorter = m.coverage >= self.cov - 1e-9 and m.length < self.length - 1e-9
+        if m.feasible and (better or shorter):
+            self.walk, self.cov, self.length = new, m.coverage, m.length
+            self.counts["improved" if better else "shortened"] += 1
+            return True
+        return False
+
+    def descend(self) -> bool:
+        """Improve the current walk window by window until no window improves it.
+
+        A pass takes the lengths of :meth:`lengths` in increasing order and, at each length, every
+        window start in a random order (starts beyond the end of a walk that got shorter are
+        skipped); an accepted window does not end the pass. Passes repeat until one accepts
+        nothing. Returns True if that pass solved every window (a proven local optimum: every
+        window of length at most the longest is contained in a longest one), False if the time or
+        the window count ran out or some window was left unsolved."""
+        p = self.params
+        while True:
+            solved_all, moved = True, False
+            for L in self.lengths():
+                for i in self.rng.permutation(len(self.walk) - L):
+                    i = int(i)
+                    if i + L > len(self.walk) - 1:
+                        continue
+                    if self.deadline.expired() or self.counts["windows"] >= p.max_iters:
+                        self.stopped = self.deadline.expired()
+                        return False
+                    self.counts["windows"] += 1
+                    piece = self.window(i, i + L)
+                    if piece is TOO_BIG:
+                        self.counts["unsolved"] += 1
+                        solved_all = False
+                    elif piece is not None and self.splice(i, i + L, piece):
+                        moved = True
+            if not moved:
+                return solved_all
+
+    def kick(self) -> bool:
+        """Re-route a random window of ``kick_steps`` steps by the best sub-walk under marginal
+        weights scaled by independent uniform factors in ``[0, 1)``; accepted whatever its coverage
+        (if feasible). Returns whether the walk changed."""
+        n = len(self.walk) - 1
+        L = min(self.params.kick_steps, n)
+        if L < 1:
+            return False
+        i = int(self.rng.integers(0, n - L + 1))
+        j = i + L
+        size = self.instance.width * self.instance.height
+        noise = self.rng.random(size), self.rng.random(4 * size)
+        self.counts["kicks"] += 1
+        piece = self.window(i, j, noise)
+        if piece is None or piece is TOO_BIG:
+            return False
+        new = np.concatenate([self.walk[:i], piece, self.walk[j + 1:]])
+        m = evaluate(self.instance, new)
+        if not m.feasible:
+            return False
+        self.walk, self.cov, self.length = new, m.coverage, m.length
+        return True
+
+
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
     walk, cov, proof, notes = start_walk(instance, params, rng, deadline)
     if walk is None:
@@ -321,59 +494,26 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
             return MethodOutput("infeasible", None, message=proof)
         return MethodOutput("time_limit" if deadline.expired() else "error", None,
                             message="no feasible start walk found")
-    start_cov = cov
-    length = evaluate(instance, walk).length
-    W_total = float(np.sum(instance.weights))
-    iters = accepted = shortened = skipped = 0
-    # a walk shorter than window_min starts at half its length: a whole-walk window is the full
-    # problem on the walk's region, often too large for one short sub-MILP
-    L = max(1, min(params.window_min, math.ceil((len(walk) - 1) / 2)))
-    tried: set[tuple[int, int]] = set()
-    at_length = 0
-    stopped = False
-    while iters < params.max_iters:
-        if deadline.expired():
-            stopped = True
-            break
-        n = len(walk) - 1
-        if n == 0:
-            break
-        Lc = min(L, n)
-        starts = [i for i in range(0, n - Lc + 1) if (i, i + Lc) not in tried]
-        quota = max(1, math.ceil(params.overlap * n / Lc))
-        if not starts or at_length >= quota:
-            if Lc >= min(params.window_max, n):
-                break  # every length tried without improvement: a local optimum
-            L = max(L + 1, int(math.ceil(L * params.window_grow)))
-            at_length = 0
+    s = _Search(instance, params, rng, deadline, walk, cov)
+    proven = s.descend()
+    best, best_cov, best_proven = s.walk, s.cov, proven
+    fails = rounds = 0
+    while (rounds < params.kick_rounds and fails < params.kick_patience and not s.stopped
+           and s.counts["windows"] < params.max_iters):
+        rounds += 1
+        s.walk, s.cov, s.length = best, best_cov, evaluate(instance, best).length
+        if not s.kick():
+            fails += 1
             continue
-        i = int(starts[rng.integers(len(starts))])
-        j = i + Lc
-        tried.add((i, j))
-        at_length += 1
-        iters += 1
-        win = make_window(instance, walk, i, j, params, length)
-        seconds = min(params.sub_time_limit, deadline.remaining())
-        if seconds <= 0:
-            stopped = True
-            break
-        # the current window's marginal coverage, less the tie-break on its length
-        beat = cov - (W_total - float(win.wy_full.sum())) - LAMBDA * win.length_now
-        piece = solve_window(win, seconds, params.max_arcs, beat)
-        if piece is None:
-            skipped += 1
-            continue
-        new = np.concatenate([walk[:i], piece, walk[j + 1:]])
-        m = evaluate(instance, new)
-        better = m.coverage > cov + 1e-9
-        shorter = m.coverage >= cov - 1e-9 and m.length < length - 1e-9  # frees budget elsewhere
-        if m.feasible and (better or shorter):
-            walk, cov, length = new, m.coverage, m.length
-            accepted += better
-            shortened += not better
-            L, at_length = max(1, min(params.window_min, math.ceil((len(walk) - 1) / 2))), 0
-            tried = set()
-    status = "time_limit" if stopped else "feasible"
-    msg = (f"start {notes[-1]}; {iters} windows: {accepted} improved, {shortened} shortened, "
-           f"{skipped} not improvable or not solved in time; coverage {start_cov:.6g} -> {cov:.6g}")
-    return MethodOutput(status, walk.tolist(), message=msg)
+        proven = s.descend()
+        if s.cov > best_cov + 1e-9:
+            best, best_cov, best_proven, fails = s.walk, s.cov, proven, 0
+        else:
+            fails += 1
+    c = s.counts
+    status = "time_limit" if s.stopped else "feasible"
+    msg = (f"start {notes[-1]}; {c['windows']} windows ({c['enumerated']} enumerated, {c['milps']} "
+           f"sub-MILPs, {c['unsolved']} unsolved): {c['improved']} improved, {c['shortened']} "
+           f"shortened; {rounds} kick rounds; local optimum {'proven' if best_proven else 'not proven'}; "
+           f"coverage {cov:.6g} -> {best_cov:.6g}")
+    return MethodOutput(status, best.tolist(), message=msg)
