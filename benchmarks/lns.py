@@ -7,13 +7,19 @@
 (b) On 30x30 and 50x50 instances (back_and_forth and squarel, 4 moves, S = (0, 0),
     G = (n-1, n-1), fov 3, eps_s = pi/2, N_l = 0.5 and 1.0): ``lns`` (time limit 30 s) against the
     best of ``abe``, ``nbe``, ``apf``, ``dijkstra`` on the same instance. Goal: >= 5% more coverage.
-    The table also shows the ``bound`` method's proven upper bound on the 4-move *lattice*
+    The table also shows :func:`cbpp_opt.bounds.upper_bound` on the 4-move *lattice*
     optimum: ``nbe`` and ``apf`` solve the any-angle problem, whose optimum may lie above it, and
     where the best heuristic is above the bound no lattice method can gain anything.
+(c) The instances of (b) on the 8-move lattice (``moves: 8``, the same absolute ``eps_length`` as
+    (b)'s 4-move instance: the same budget): ``abe`` and ``dijkstra`` (4 moves only) run on the
+    4-move instance, ``nbe`` and ``apf`` (any-angle) on the 8-move one, against ``lns`` on 8 moves
+    (time limit 30 s). The table shows :func:`cbpp_opt.bounds.upper_bound` of the 8-move lattice
+    optimum, which is far above the 4-move one (diagonal steps sweep more area per unit length).
 
 Prints Markdown tables; coverage is the evaluator's, times are medians over the seeds.
 
-    python benchmarks/lns.py                      # both parts, 3 seeds
+    python benchmarks/lns.py                      # all parts, 3 seeds
+    python benchmarks/lns.py --only c --seeds 1
     python benchmarks/lns.py --only a --seeds 1
     python benchmarks/lns.py --only b --sizes 30 --seeds 1 --baseline-limit 60
 """
@@ -26,6 +32,7 @@ import statistics
 import sys
 from pathlib import Path
 
+from cbpp_opt.bounds import upper_bound
 from cbpp_opt.instance import instance_from_dict, load_instance
 from cbpp_opt.registry import get, solve
 
@@ -68,26 +75,31 @@ def part_a(seeds, lns_limit, params):
           f"ratio of the totals {t_lns:.2f} s / {t_milp:.2f} s = {t_lns / t_milp:.3f}\n")
 
 
-def part_b(seeds, sizes, lns_limit, baseline_limit, params):
-    print("## (b) large grids: lns against the best heuristic\n")
+def part_large(moves, seeds, sizes, lns_limit, baseline_limit, params):
+    """(b) on 4 moves, (c) on 8 moves: the same grids and absolute ``eps_l``; on 8 moves the
+    4-move-only ``abe`` and ``dijkstra`` run on the 4-move instance."""
+    tag = "b" if moves == 4 else "c"
+    print(f"## ({tag}) large grids on {moves} moves: lns against the best heuristic\n")
     print("| instance | " + " | ".join(f"{m} cov (s, status)" for m in BASELINES)
-          + " | best | lattice bound (gain at most) | lns cov (min / median) | lns s | gain |")
+          + f" | best | {moves}-move lattice bound (gain at most) | lns cov (min / median) | lns s | gain |")
     print("|:--|" + "--:|" * (len(BASELINES) + 5))
     gains = []
     for n in sizes:
         for kind in ("back_and_forth", "squarel"):
             for n_l in (0.5, 1.0):
-                inst = grid_instance(kind, n, n_l)
+                inst4 = grid_instance(kind, n, n_l)
+                inst = inst4 if moves == 4 else inst4.with_(moves=8, name=inst4.name.replace("-m4-", "-m8-"))
                 cells, best = [], -math.inf
                 for m in BASELINES:
-                    out = runs(inst, m, seeds, baseline_limit)
+                    on = inst if get(m).problem == "any-angle" or moves in get(m).moves else inst4
+                    out = runs(on, m, seeds, baseline_limit)
                     cov = statistics.median(r.coverage if r.feasible else 0.0 for r in out)
                     t = statistics.median(r.runtime_s for r in out)
                     cells.append(f"{cov:.2f} ({t:.1f}, {'/'.join(sorted({r.status for r in out}))})")
                     best = max(best, cov)
-                # a proven upper bound on the 4-move lattice optimum: no lattice walk (lns's) can
-                # beat it, while the any-angle nbe and apf may
-                lat = solve(inst, "bound", time_limit=120).bound
+                # a proven upper bound on the lattice optimum: no lattice walk (lns's) can beat it,
+                # while the any-angle nbe and apf may
+                lat = upper_bound(inst).value
                 out = runs(inst, "lns", seeds, lns_limit, params)
                 cov = [r.coverage if r.feasible else 0.0 for r in out]
                 gain = statistics.median(cov) / best - 1.0
@@ -101,7 +113,7 @@ def part_b(seeds, sizes, lns_limit, baseline_limit, params):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--only", choices=("a", "b"))
+    ap.add_argument("--only", choices=("a", "b", "c"))
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--sizes", type=int, nargs="+", default=[30, 50])
     ap.add_argument("--lns-limit-a", type=float, default=30.0, help="lns time limit on the suite")
@@ -114,8 +126,9 @@ def main(argv=None) -> int:
     seeds = list(range(args.seeds))
     if args.only in (None, "a"):
         part_a(seeds, args.lns_limit_a, params)
-    if args.only in (None, "b"):
-        part_b(seeds, args.sizes, args.lns_limit, args.baseline_limit, params)
+    for part, moves in (("b", 4), ("c", 8)):
+        if args.only in (None, part):
+            part_large(moves, seeds, args.sizes, args.lns_limit, args.baseline_limit, params)
     return 0
 
 

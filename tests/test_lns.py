@@ -91,7 +91,8 @@ def _random_window(rng, moves, eps_s, max_steps=8, max_slack=5):
     w, h = (int(v) for v in rng.integers(5, 9 if max_steps > 4 else 7, size=2))
     inst = make_instance(w, h, weights=rng.random((h, w)).round(2).tolist(), moves=moves,
                          eps_smoothness=eps_s, eps_length=1.3 * (w + h))
-    p = lns.Params(start_methods="shortest", slack_max=float(rng.integers(1, max_slack + 1)),
+    slack = float(rng.integers(1, max_slack + 1))
+    p = lns.Params(start_methods="shortest", slack_max=slack, slack_max_8=slack,
                    margin=int(rng.integers(0, 3)))
     walk, _, _, _ = lns.start_walk(inst, p, rng, Deadline(None))
     n = len(walk) - 1
@@ -181,3 +182,55 @@ def test_kicks_keep_the_walk_feasible_and_the_best_never_worse():
     kicked = solve(inst, "lns", seed=4, time_limit=60, params={**QUICK, "kick_patience": 4})
     assert kicked.feasible and kicked.coverage >= base.coverage - 1e-9
     assert "kick rounds" in kicked.message and not kicked.message.count("; 0 kick rounds")
+
+
+def test_on_8_moves_the_4_move_start_methods_run_on_the_4_move_copy():
+    # dijkstra solves only 4 moves: on an 8-move instance lns runs it on the 4-move copy, and the
+    # walk it starts from (a 4-move walk) is checked feasible on the 8-move instance
+    inst = make_instance(12, 12, pattern="squarel", moves=8, eps_smoothness=math.pi / 2,
+                         eps_length=1.5 * 22)
+    p = {"start_methods": "dijkstra", "max_iters": 40}
+    start, start_cov, _, notes = lns.start_walk(inst, lns.Params(**p), np.random.default_rng(0),
+                                                Deadline(None))
+    assert start is not None and notes and notes[-1].startswith("dijkstra (4 moves)")
+    assert np.all(np.abs(np.diff(start, axis=0)).sum(axis=1) == 1)  # a 4-move walk
+    assert evaluate(inst, start).feasible
+    assert start_cov == pytest.approx(evaluate(inst, start).coverage)
+    r = solve(inst, "lns", seed=0, time_limit=30, params=p)
+    assert r.feasible and r.coverage >= start_cov - 1e-9
+    assert r.coverage == pytest.approx(evaluate(inst, r.path).coverage)
+    assert "start dijkstra (4 moves)" in r.message
+    assert np.all(np.abs(np.diff(np.asarray(r.path), axis=0)).max(axis=1) == 1)
+    # the 4-move start is beaten by diagonal steps
+    assert r.coverage > start_cov + 1e-6
+
+
+def test_8_move_run_from_the_4_move_ga_start_is_deterministic_and_never_worse():
+    inst = make_instance(10, 10, pattern="back_and_forth", moves=8, eps_smoothness=math.pi / 2,
+                         eps_length=1.5 * 18)
+    p = {"start_methods": "abe,dijkstra", "abe_min_cells": 1, "max_iters": 60}
+    a = solve(inst, "lns", seed=3, time_limit=60, params=p)
+    b = solve(inst, "lns", seed=3, time_limit=60, params=p)
+    assert a.path == b.path and a.coverage == b.coverage and a.message == b.message
+    assert a.feasible and "(4 moves)" in a.message
+    start = float(a.message.split("; ")[0].rsplit(" ", 1)[1])
+    assert a.coverage >= start - 1e-9
+
+
+def test_window_lengths_depend_on_the_moves_and_grow_after_a_proven_optimum():
+    p = lns.Params()
+    assert p.windows(4) == (p.window_min, p.window_max, p.window_top, p.slack_max)
+    assert p.windows(8) == (p.window_min_8, p.window_max_8, p.window_top_8, p.slack_max_8)
+    with pytest.raises(ValueError):
+        lns.Params(window_max_8=10, window_top_8=9)
+    inst = make_instance(9, 9, pattern="squarel", moves=8, eps_smoothness=math.pi / 2, eps_length=24)
+    q = {**QUICK, "window_min_8": 3, "window_max_8": 4, "window_top_8": 6}
+    r = solve(inst, "lns", seed=0, time_limit=60, params=q)
+    assert r.feasible and "local optimum proven (windows of up to 6 steps)" in r.message
+    walk = np.asarray(r.path)
+    length = evaluate(inst, walk).length
+    for i in range(len(walk) - 6):  # no window of the top length improves the result
+        win = lns.make_window(inst, walk, i, i + 6, lns.Params(**q), length)
+        beat = (r.coverage - (float(np.sum(inst.weights)) - float(win.wy_full.sum()))
+                - lns.LAMBDA * win.length_now)
+        assert lns_window.enumerate_window(win, 10 ** 7, beat, lns.LAMBDA) is None

@@ -4,9 +4,13 @@ The problem is paper eq. 11 on the lattice: maximise ``f_c`` (eq. 3) of a walk S
 ``f_l <= eps_l`` (eq. 4-5) and ``f_s <= eps_s`` (eq. 7).
 
 1. *Start*: the best feasible walk (evaluator coverage) of the fast methods in ``start_methods``
-   (``dijkstra``, ``shortest``, ``abe``; those that do not solve the instance's ``moves`` are
-   skipped). ``abe`` runs only on instances of at least ``abe_min_cells`` cells, with at most
-   ``start_share`` of the time limit: on small ones it costs more than the whole search.
+   (``dijkstra``, ``shortest``, ``abe``). On an 8-move instance the 4-move-only methods (``abe``,
+   ``dijkstra``) run on its 4-move copy ``instance.with_(moves=4)`` (same weights, S, G, ``eps_l``,
+   ``eps_s``; skipped if ``eps_l`` is below the 4-move S-G distance): a 4-move walk is an 8-move
+   lattice walk, and its coverage and feasibility are the evaluator's on the 8-move instance. (A
+   start method that solves neither is skipped.) ``abe`` runs only on instances of at least
+   ``abe_min_cells`` cells, with at most ``start_share`` of the time limit: on small ones it costs
+   more than the whole search.
 2. *Destroy and repair*: free a window of the walk ``p_i .. p_j`` (``j - i`` steps) and re-optimise
    it exactly. The window's problem: walks ``p_i -> p_j`` that stand only on the cells of the
    window's bounding box widened by ``margin``, whose first step is an allowed turn from the
@@ -33,12 +37,20 @@ The problem is paper eq. 11 on the lattice: maximise ``f_c`` (eq. 3) of a walk S
    A new walk is accepted only if the evaluator finds it feasible and its coverage higher, or its
    coverage as high and its length shorter (that frees budget for other windows).
 3. *Descent*: passes over the window lengths ``window_min``, grown by ``window_grow`` up to
-   ``window_max`` and to half the walk (a whole-walk window is the full problem); at each length
+   ``window_max`` and to half the walk (on 8 moves ``window_min_8``, ``window_max_8``: shorter,
+   since a step has up to 5 smooth successors at eps_s = pi/2 and the enumeration of 12+ steps
+   overflows ``enum_states``) (a whole-walk window is the full problem); at each length
    every window start, in a random order from the solve's rng (starts past the end of a walk that
    got shorter are skipped); an accepted window does not end the pass. Passes repeat until one
    accepts nothing: then the walk is a *proven* local optimum for all windows of up to the longest
    length (a shorter window lies in a longest one, whose problem contains its problem), provided
    every window of that pass was solved to the end (none given up or stopped by a limit).
+   *Growth*: once a level is proven and time is left, the longest length grows by one step, up to
+   ``window_top`` (``window_top_8``) and now up to the whole walk rather than half of it (on 4
+   moves the default ``window_top = window_max`` means no growth), and the descent goes on, its
+   first pass over the new length only (the walk is proven for the others). This stops at the
+   first level not proven (the message gives the longest proven level, or "not proven" if that
+   level changed the walk).
 4. *Kicks* (iterated local search, off by default: measured no gain on the benchmark, see
    ``benchmarks/lns.py``): from the best walk, re-route a random window of ``kick_steps`` steps by
    the enumeration under its marginal weights scaled by independent uniform factors in ``[0, 1)``
@@ -63,6 +75,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from ..errors import InputError
 from ..evaluate import as_path, drop_repeats, evaluate, lattice_points, lattice_swept
 from ..instance import TOL, Instance
 from ..lattice import DIRECTIONS, allowed_turns, headings
@@ -86,8 +99,13 @@ class Params:
     ``start_share``: share of the time limit that ``abe`` may use (the others take milliseconds).
     ``abe_min_cells``: ``abe`` joins the start only on instances with at least this many cells.
     ``window_min``, ``window_max``: window lengths in steps; ``window_grow``: growth factor.
+    ``window_top``: after a proven local optimum the longest length grows by one step, up to this,
+    while each level is proven (``window_top = window_max``: no growth).
     ``margin``: cells added around the window's bounding box for its region.
     ``slack_max``: extra length a window may use beyond its current length.
+    ``window_min_8``, ``window_max_8``, ``window_top_8``, ``slack_max_8``: the same on 8 moves
+    (shorter: an 8-move window of 12 steps has up to 5^12 smooth sub-walks at eps_s = pi/2, which
+    overflows the enumeration and the sub-MILP's second; see ``benchmarks/lns.py`` part (c)).
     ``enum_steps``: windows of at most this many steps go to the enumeration first.
     ``enum_states``: the enumeration gives up when a layer holds more partial walks.
     ``sub_time_limit``: seconds per sub-MILP. ``max_arcs``: sub-MILPs on more arcs are not built.
@@ -103,6 +121,11 @@ class Params:
     window_grow: float = 1.5
     margin: int = 2
     slack_max: float = 12.0
+    window_top: int = 24
+    window_min_8: int = 6
+    window_max_8: int = 9
+    window_top_8: int = 24
+    slack_max_8: float = 3.0
     enum_steps: int = 24
     enum_states: int = 200000
     sub_time_limit: float = 1.0
@@ -113,13 +136,16 @@ class Params:
     kick_patience: int = 0
 
     def __post_init__(self):
-        if not 1 <= self.window_min <= self.window_max:
-            raise ValueError(f"need 1 <= window_min <= window_max, got {self.window_min}, {self.window_max}")
+        for sfx in ("", "_8"):
+            lo, hi, top = (getattr(self, f"window_{k}{sfx}") for k in ("min", "max", "top"))
+            if not 1 <= lo <= hi <= top:
+                raise ValueError(f"need 1 <= window_min{sfx} <= window_max{sfx} <= window_top{sfx}, "
+                                 f"got {lo}, {hi}, {top}")
         if self.window_grow <= 1.0:
             raise ValueError(f"window_grow must exceed 1, got {self.window_grow}")
         if not 0.0 <= self.start_share <= 1.0:
             raise ValueError(f"start_share must lie in [0, 1], got {self.start_share}")
-        for name in ("sub_time_limit", "slack_max"):
+        for name in ("sub_time_limit", "slack_max", "slack_max_8"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         for name in ("margin", "abe_min_cells", "enum_steps", "kick_rounds", "kick_patience"):
@@ -128,6 +154,12 @@ class Params:
         for name in ("max_iters", "max_arcs", "enum_states", "kick_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+
+    def windows(self, moves: int) -> tuple[int, int, int, float]:
+        """``(window_min, window_max, window_top, slack_max)`` for a lattice of ``moves`` moves."""
+        if moves == 8:
+            return self.window_min_8, self.window_max_8, self.window_top_8, self.slack_max_8
+        return self.window_min, self.window_max, self.window_top, self.slack_max
 
 
 # --- the start ----------------------------------------------------------------------------------------
@@ -146,15 +178,24 @@ def start_walk(instance: Instance, params: Params, rng, deadline: Deadline):
     best, best_cov, notes, proof = None, -math.inf, [], None
     for name in [s.strip() for s in params.start_methods.split(",") if s.strip()]:
         spec = get(name)
+        target = instance
         if spec.problem == "lattice" and instance.moves not in spec.moves:
-            continue
+            if instance.moves != 8 or 4 not in spec.moves:
+                continue
+            # a 4-move walk is an 8-move lattice walk: solve the 4-move copy (same weights, S, G,
+            # eps_l, eps_s); the evaluator below checks the walk on the 8-move instance itself.
+            # Skipped when eps_l is below the 4-move S-G distance (no 4-move walk fits).
+            try:
+                target = instance.with_(moves=4)
+            except InputError:
+                continue
         if name == "abe" and instance.width * instance.height < params.abe_min_cells:
             continue
         module = spec.load()
         # only the GA needs a share of the limit; the other start methods take milliseconds
         share = params.start_share * max(deadline.remaining(), 0.0) if name == "abe" else math.inf
         sub = Deadline(share if math.isfinite(share) else None)
-        out = module.run(instance, module.Params(), rng, sub)
+        out = module.run(target, module.Params(), rng, sub)
         if out.status == "infeasible" and spec.name == "shortest":
             proof = out.message
         pts = unit_walk(out.path)
@@ -163,7 +204,7 @@ def start_walk(instance: Instance, params: Params, rng, deadline: Deadline):
         m = evaluate(instance, pts)
         if m.feasible and m.coverage > best_cov + TOL:
             best, best_cov = pts, m.coverage
-            notes.append(f"{name} {m.coverage:.6g}")
+            notes.append(f"{name}{'' if target is instance else ' (4 moves)'} {m.coverage:.6g}")
     return best, (best_cov if best is not None else None), proof, notes
 
 
@@ -234,7 +275,7 @@ def make_window(instance: Instance, walk: np.ndarray, i: int, j: int, params: Pa
     steps = np.diff(walk, axis=0)
     kept_len = float(np.hypot(*steps[:i].T).sum() + np.hypot(*steps[j:].T).sum())
     win_len = length_now - kept_len
-    budget = min(instance.eps_length - kept_len, win_len + params.slack_max)
+    budget = min(instance.eps_length - kept_len, win_len + params.windows(instance.moves)[3])
     turns = allowed_turns(instance.moves, instance.eps_smoothness)
     a_in = heading_of(walk[i - 1], walk[i]) if i > 0 else None
     ends = None
@@ -374,15 +415,22 @@ class _Search:
         self.counts = dict(windows=0, improved=0, shortened=0, enumerated=0, milps=0, unsolved=0,
                            kicks=0)
         self.stopped = False
+        self.w_min, self.top, self.w_top, _ = params.windows(instance.moves)
+        self.top0 = self.top
 
     def lengths(self) -> list[int]:
         """Window lengths of one pass: ``window_min`` grown by ``window_grow`` up to the longest,
-        ``window_max`` or half the walk if more than ``window_min``; a walk of at most
+        ``self.top`` (``window_max`` at first) or half the walk if more than ``window_min`` (the
+        whole walk once ``self.top`` has grown past ``window_max``); a walk of at most
         ``window_min`` steps is one window (the full problem on its region)."""
         p = self.params
         n = len(self.walk) - 1
-        top = max(1, n if n <= p.window_min else min(p.window_max, max(p.window_min, math.ceil(n / 2))))
-        out, L = [], min(p.window_min, top)
+        w_min = self.w_min
+        # the first passes stop at half the walk; growth past a proven local optimum may reach the
+        # whole walk (on small instances, the full problem on the walk's region)
+        cap = n if self.top > self.top0 else max(w_min, math.ceil(n / 2))
+        top = max(1, n if n <= w_min else min(self.top, cap))
+        out, L = [], min(w_min, top)
         while True:
             out.append(L)
             if L >= top:
@@ -433,7 +481,7 @@ class _Search:
             return True
         return False
 
-    def descend(self) -> bool:
+    def descend(self, first: list[int] | None = None) -> bool:
         """Improve the current walk window by window until no window improves it.
 
         A pass takes the lengths of :meth:`lengths` in increasing order and, at each length, every
@@ -441,11 +489,12 @@ class _Search:
         skipped); an accepted window does not end the pass. Passes repeat until one accepts
         nothing. Returns True if that pass solved every window (a proven local optimum: every
         window of length at most the longest is contained in a longest one), False if the time or
-        the window count ran out or some window was left unsolved."""
+        the window count ran out or some window was left unsolved. ``first``: the lengths of the
+        first pass only (the walk is a proven local optimum for the others already)."""
         p = self.params
         while True:
             solved_all, moved = True, False
-            for L in self.lengths():
+            for L in (self.lengths() if first is None else first):
                 for i in self.rng.permutation(len(self.walk) - L):
                     i = int(i)
                     if i + L > len(self.walk) - 1:
@@ -460,6 +509,7 @@ class _Search:
                         solved_all = False
                     elif piece is not None and self.splice(i, i + L, piece):
                         moved = True
+            first = None
             if not moved:
                 return solved_all
 
@@ -496,7 +546,19 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                             message="no feasible start walk found")
     s = _Search(instance, params, rng, deadline, walk, cov)
     proven = s.descend()
-    best, best_cov, best_proven = s.walk, s.cov, proven
+    # grow the longest window while each level is a proven local optimum and time is left
+    while (proven and s.top < s.w_top and not s.stopped and not deadline.expired()
+           and s.counts["windows"] < params.max_iters):
+        before = s.lengths()
+        s.top += 1
+        if s.lengths() == before:  # half the walk caps it already
+            break
+        walk_before = s.walk
+        if not s.descend([L for L in s.lengths() if L not in before]):
+            s.top = int(before[-1])
+            proven = s.walk is walk_before  # unchanged: still proven for the level before
+            break
+    best, best_cov, best_proven, best_top = s.walk, s.cov, proven, s.lengths()[-1]
     fails = rounds = 0
     while (rounds < params.kick_rounds and fails < params.kick_patience and not s.stopped
            and s.counts["windows"] < params.max_iters):
@@ -507,13 +569,14 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
             continue
         proven = s.descend()
         if s.cov > best_cov + 1e-9:
-            best, best_cov, best_proven, fails = s.walk, s.cov, proven, 0
+            best, best_cov, best_proven, best_top, fails = s.walk, s.cov, proven, s.lengths()[-1], 0
         else:
             fails += 1
     c = s.counts
     status = "time_limit" if s.stopped else "feasible"
     msg = (f"start {notes[-1]}; {c['windows']} windows ({c['enumerated']} enumerated, {c['milps']} "
            f"sub-MILPs, {c['unsolved']} unsolved): {c['improved']} improved, {c['shortened']} "
-           f"shortened; {rounds} kick rounds; local optimum {'proven' if best_proven else 'not proven'}; "
+           f"shortened; {rounds} kick rounds; local optimum "
+           f"{f'proven (windows of up to {best_top} steps)' if best_proven else 'not proven'}; "
            f"coverage {cov:.6g} -> {best_cov:.6g}")
     return MethodOutput(status, best.tolist(), message=msg)

@@ -43,8 +43,8 @@ from ..instance import TOL
 from ..lattice import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
 
 TOO_BIG = "too big"
-DEDUP_MIN = 256
-BOUND_MIN = 64  # layers with fewer partial walks skip the coverage bound (same reason)  # layers with fewer partial walks skip the dominance test (it costs more than it saves)
+DEDUP_MIN = 256  # layers with fewer partial walks skip the dominance test (it costs more than it saves)
+BOUND_MIN = 64  # layers with fewer partial walks skip the coverage bound (same reason)
 
 
 def _shift(arr: np.ndarray, dx: int, dy: int, fill: float) -> np.ndarray:
