@@ -4,15 +4,15 @@ import math
 
 import numpy as np
 import pytest
+from exact_cases import CASES, make_case
+from exhaustive import best_walk
+from helpers import ROOT, make_instance
 
 from cbpp_opt.evaluate import evaluate
+from cbpp_opt.instance import load_instance
 from cbpp_opt.methods import lns, lns_window
 from cbpp_opt.methods.lattice_model import build_time_graph
 from cbpp_opt.registry import Deadline, solve
-
-from exact_cases import CASES, make_case
-from exhaustive import best_walk
-from helpers import make_instance
 
 QUICK = {"start_methods": "dijkstra,shortest"}  # no GA: the tests stay fast and exact-by-LNS
 
@@ -234,3 +234,13 @@ def test_window_lengths_depend_on_the_moves_and_grow_after_a_proven_optimum():
         beat = (r.coverage - (float(np.sum(inst.weights)) - float(win.wy_full.sum()))
                 - lns.LAMBDA * win.length_now)
         assert lns_window.enumerate_window(win, 10 ** 7, beat, lns.LAMBDA) is None
+
+
+def test_small_instance_falls_back_to_the_abe_start_when_unproven():
+    # paper Squarel 11x11 (121 cells, below abe_min_cells): from the dijkstra walk (42.0) every
+    # window is too large to solve, so the descent is unproven and lns must start again from abe
+    # (a version without this fallback returned 42.0); the proven lattice optimum is 60.952
+    inst = load_instance(ROOT / "data" / "paper" / "paper-sq-11x11.json")
+    r = solve(inst, "lns", seed=0, time_limit=30)
+    assert r.feasible and "after an unproven descent" in r.message
+    assert r.coverage >= 0.98 * 60.952

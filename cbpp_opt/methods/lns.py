@@ -10,7 +10,10 @@ The problem is paper eq. 11 on the lattice: maximise ``f_c`` (eq. 3) of a walk S
    lattice walk, and its coverage and feasibility are the evaluator's on the 8-move instance. (A
    start method that solves neither is skipped.) ``abe`` runs only on instances of at least
    ``abe_min_cells`` cells, with at most ``start_share`` of the time limit: on small ones it costs
-   more than the whole search.
+   more than the whole search. On a small instance whose first descent (3.) ends *unproven* (some
+   window too large to solve), ``abe`` runs after all, and the descent starts again from its walk
+   if it is better (on the paper's 11x11 Squarel scenario the dijkstra walk's windows are all too
+   large: 42.0 without this, the optimum 60.95 with it).
 2. *Destroy and repair*: free a window of the walk ``p_i .. p_j`` (``j - i`` steps) and re-optimise
    it exactly. The window's problem: walks ``p_i -> p_j`` that stand only on the cells of the
    window's bounding box widened by ``margin``, whose first step is an allowed turn from the
@@ -80,8 +83,15 @@ from ..evaluate import as_path, drop_repeats, evaluate, lattice_points, lattice_
 from ..instance import TOL, Instance
 from ..lattice import DIRECTIONS, allowed_turns, headings
 from ..registry import Deadline, MethodOutput
-from .lattice_model import (TrailError, build_time_graph, coverage, euler_trail, exit_matrix,
-                            quarter_matrix, trail_path)
+from .lattice_model import (
+    TrailError,
+    build_time_graph,
+    coverage,
+    euler_trail,
+    exit_matrix,
+    quarter_matrix,
+    trail_path,
+)
 from .lns_window import TOO_BIG, enumerate_window
 
 #: tie-break per unit length in the sub-MILP objective: of two sub-walks with the same coverage the
@@ -546,6 +556,16 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                             message="no feasible start walk found")
     s = _Search(instance, params, rng, deadline, walk, cov)
     proven = s.descend()
+    names = [n.strip() for n in params.start_methods.split(",")]
+    if (not proven and not s.stopped and "abe" in names
+            and instance.width * instance.height < params.abe_min_cells):
+        # the cheap starts did not reach a proven local optimum: start from abe after all
+        late, late_cov, _, late_notes = start_walk(
+            instance, dataclasses.replace(params, start_methods="abe", abe_min_cells=0), rng, deadline)
+        if late is not None and late_cov > s.cov + 1e-9:
+            s.walk, s.cov, s.length = late, late_cov, evaluate(instance, late).length
+            notes.append(late_notes[-1] + " (after an unproven descent)")
+            proven = s.descend()
     # grow the longest window while each level is a proven local optimum and time is left
     while (proven and s.top < s.w_top and not s.stopped and not deadline.expired()
            and s.counts["windows"] < params.max_iters):
