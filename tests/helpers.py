@@ -28,3 +28,15 @@ def grid_problems(max_side: int):
     cell = lambda w, h: st.tuples(st.integers(0, w - 1), st.integers(0, h - 1))  # noqa: E731
     return st.tuples(st.integers(2, max_side), st.integers(2, max_side)).flatmap(
         lambda wh: st.tuples(st.just(wh[0]), st.just(wh[1]), cell(*wh), cell(*wh)))
+
+
+def apply_operator_repeatedly(op, ctx, pop: list, rng, rounds: int):
+    """Apply a GA operator ``rounds`` times to random parents of ``pop`` and yield every candidate
+    child; each round's first child joins ``pop``, so later rounds work on offspring too."""
+    for _ in range(rounds):
+        parents = [pop[int(rng.integers(len(pop)))] for _ in range(op.arity)]
+        groups = op.fn(ctx, parents, rng)
+        assert groups and all(groups)
+        for grp in groups:
+            yield from grp
+        pop.append(groups[0][0])

@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 from cbpp_opt.methods import abe
 from cbpp_opt.registry import solve
-from helpers import make_instance, grid_problems
+from helpers import apply_operator_repeatedly, grid_problems, make_instance
 
 
 def _ctx(w, h, s, g, eps_l=40.0):
@@ -27,16 +27,10 @@ def test_every_operator_keeps_organised_paths_inside(problem, name, seed):
     pop = abe.initial_population(ctx, inst, params, rng)
     assert all(abe.is_organised(ctx, c) for c in pop)
     op = abe.OPERATORS[name]
-    for _ in range(5):
-        parents = [pop[int(rng.integers(len(pop)))] for _ in range(op.arity)]
-        groups = op.fn(ctx, parents, rng)
-        assert groups and all(groups)
-        for grp in groups:
-            for child in grp:
-                assert abe.is_organised(ctx, child), (name, abe.to_letters(child))
-                p = abe.positions(ctx, child)
-                assert tuple(p[0]) == tuple(s) and tuple(p[-1]) == tuple(g)
-        pop.append(groups[0][0])
+    for child in apply_operator_repeatedly(op, ctx, pop, rng, rounds=5):
+        assert abe.is_organised(ctx, child), (name, abe.to_letters(child))
+        p = abe.positions(ctx, child)
+        assert tuple(p[0]) == tuple(s) and tuple(p[-1]) == tuple(g)
 
 
 def test_crossover_exchanges_after_an_intersection():

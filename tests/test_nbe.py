@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 from cbpp_opt.methods import nbe
 from cbpp_opt.registry import solve
-from helpers import make_instance, grid_problems
+from helpers import apply_operator_repeatedly, grid_problems, make_instance
 
 problems = grid_problems(9)
 
@@ -22,14 +22,8 @@ def test_every_operator_keeps_chromosomes_valid(problem, name, seed):
     pop = nbe.initial_population(ctx, inst, params, rng)
     assert all(nbe.is_valid(ctx, c) for c in pop)
     op = nbe.OPERATORS[name]
-    for _ in range(6):
-        parents = [pop[int(rng.integers(len(pop)))] for _ in range(op.arity)]
-        groups = op.fn(ctx, parents, rng)
-        assert groups and all(groups)
-        for grp in groups:
-            for child in grp:
-                assert nbe.is_valid(ctx, child), (name, child.tolist())
-        pop.append(groups[0][0])
+    for child in apply_operator_repeatedly(op, ctx, pop, rng, rounds=6):
+        assert nbe.is_valid(ctx, child), (name, child.tolist())
 
 
 def test_operators_do_what_their_docstring_says():
