@@ -23,7 +23,8 @@ import sys
 import time
 from pathlib import Path
 
-from cbpp_opt.instance import instance_from_dict, load_instance
+from cbpp_opt.datasets import paper_instances
+from cbpp_opt.instance import load_instance
 from cbpp_opt.registry import get, solve
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,11 +33,8 @@ GOALS = {"abe": 1.0, "nbe": 2.0, "apf": 0.1, "dijkstra": 0.1}
 
 
 def paper_scenarios():
-    return [instance_from_dict({"name": f"paper-{tag}-11x11",
-                                "pattern": {"kind": kind, "width": 11, "height": 11},
-                                "start": [0, 0], "goal": [10, 10], "fov": 3, "eps_length": 28.0,
-                                "eps_smoothness": math.pi / 2, "moves": 4})
-            for kind, tag in (("back_and_forth", "bf"), ("squarel", "sq"))]
+    """The two 11x11 paper scenarios of ``data/paper`` (built by :mod:`cbpp_opt.datasets`)."""
+    return [i for i in paper_instances() if i.name.endswith("-11x11")]
 
 
 def _median(xs):
