@@ -526,7 +526,12 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     """Score any population: lattice paths together through :func:`lattice_batch`, the others
     through one :func:`sweep_swept` call."""
     cleaned = [drop_repeats(as_path(p)) for p in paths]
-    lat = [lattice_points(p) for p in cleaned]
+    # which paths are lattice paths, for the whole batch at once (zero steps are padding)
+    padded = pad_paths(cleaned)
+    d = np.abs(np.diff(padded, axis=1))
+    is_lat = (np.all(padded == np.round(padded), axis=(1, 2))
+              & np.all((d[..., 0] == 0) | (d[..., 1] == 0) | (d[..., 0] == d[..., 1]), axis=1))
+    lat = [lattice_points(p) if ok else None for p, ok in zip(cleaned, is_lat)]
     out = np.zeros((4, len(cleaned)))
     li = [i for i, p in enumerate(lat) if p is not None]
     if li:

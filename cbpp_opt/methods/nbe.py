@@ -181,7 +181,7 @@ def improvement(ctx: Context, parents, rng):
     for _ in range(ctx.tries):
         k = int(rng.integers(0, len(a) - 1))
         p = _clip(ctx, _round((a[k] + a[k + 1]) / 2.0) + _offset(ctx, rng))
-        cands.append(clean(np.insert(a, k + 1, p, axis=0)))
+        cands.append(clean(np.concatenate([a[: k + 1], p[None], a[k + 1:]])))
     return [cands + [a]]
 
 
