@@ -18,7 +18,7 @@ import numpy as np
 
 from cbpp_opt.datasets import paper_instances
 from cbpp_opt.evaluate import cell_areas, evaluate_batch, lattice_batch, swept_region
-from cbpp_opt.lattice import DIRECTIONS
+from cbpp_opt.geometry import DIRECTIONS
 
 
 def random_lattice(rng, n_paths, n_moves, moves, size=11):

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from cbpp_opt.instance import eps_length_for, instance_from_dict, load_instance
-from cbpp_opt.methods.lattice_model import build_time_graph, project_states
+from cbpp_opt.engines.lattice_model import build_time_graph, project_states
 from cbpp_opt.registry import solve
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -109,7 +109,7 @@ def _cmd_evaluate(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .compare import load_study, make_study
+    from .study.config import load_study, make_study
 
     overrides = {"instances": args.instances, "seeds": args.seeds, "time_limit": args.time_limit,
                  "out": args.out,
@@ -128,12 +128,12 @@ def _cmd_compare(args) -> int:
 
 
 def _run_compare(study, args):
-    from .compare import run_study
-    from .report import write_report
+    from .study.runner import run_study
+    from .study.report import write_report
 
     if study.protocol == "paper":
-        from .compare import read_results
-        from .protocol import protocol_options, protocol_sections, run_paper_protocol
+        from .study.store import read_results
+        from .study.protocol import protocol_options, protocol_sections, run_paper_protocol
 
         csv_path, notes = run_paper_protocol(study, protocol_options(study.paper), jobs=args.jobs,
                                              scheduler=args.scheduler,

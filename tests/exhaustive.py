@@ -4,7 +4,7 @@ Plain depth-first enumeration of every eps_s-smooth lattice walk from S that can
 within eps_l (bound: length so far + straight-line lattice distance to G). Every time a walk stands
 on G it is a candidate; candidates are scored in batches by the one evaluator
 (:func:`cbpp_opt.evaluate.lattice_batch`). Only the evaluator and the instance are used here, not
-``cbpp_opt.methods.lattice_model``, so a modelling error there cannot hide in both.
+``cbpp_opt.engines.lattice_model``, so a modelling error there cannot hide in both.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The upper bounds of cbpp_opt.bounds: valid against optima proven by exhaustive enumeration,
+"""The upper bounds of cbpp_opt.engines.bounds: valid against optima proven by exhaustive enumeration,
 consistent with eq. 23, and carried into cbpp compare's gaps where no optimum is proven."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cbpp_opt.bounds import _walk_dp, cell_bound, entries, step_rewards, upper_bound, walk_bound
+from cbpp_opt.engines.bounds import _walk_dp, cell_bound, entries, step_rewards, upper_bound, walk_bound
 from cbpp_opt.evaluate import path_smoothness, swept_fraction
 from cbpp_opt.instance import eps_length_for, instance_from_dict
 from cbpp_opt.methods.dijkstra import direction_weights
@@ -68,7 +68,7 @@ def test_bound_method_result():
 
 
 def test_compare_gives_bound_gaps_beyond_the_exact_limit(tmp_path):
-    from cbpp_opt.compare import make_study, read_results, run_study
+    from cbpp_opt.study import make_study, read_results, run_study
     from cbpp_opt.instance import save_instance
 
     inst = make_instance(8, 8, pattern="squarel", name="big", eps_length=20, eps_smoothness=math.pi / 2)

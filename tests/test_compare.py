@@ -7,10 +7,10 @@ import math
 
 import pytest
 
-from cbpp_opt.compare import Run, execute, expand, load_study, make_study, read_results, run_study
+from cbpp_opt.study import Run, execute, expand, load_study, make_study, read_results, run_study
 from cbpp_opt.errors import InputError
 from cbpp_opt.instance import save_instance
-from cbpp_opt.report import write_report
+from cbpp_opt.study.report import write_report
 from helpers import make_instance
 
 
@@ -145,7 +145,7 @@ def test_gap_column_against_exhaustively_proven_optima(tmp_path):
 def test_paper_protocol_small(tmp_path):
     """The staged protocol on one small instance: budgets taken from APF and Dijkstra, sweeps,
     NBE at ABE's costs, and the Table II / III sections of the report."""
-    from cbpp_opt.protocol import (dijkstra_table, equal_cost_table, protocol_options,
+    from cbpp_opt.study.protocol import (dijkstra_table, equal_cost_table, protocol_options,
                                    protocol_sections, run_paper_protocol)
 
     d = tmp_path / "inst"
@@ -172,7 +172,7 @@ def test_paper_protocol_small(tmp_path):
 def test_welch_p_cases():
     from scipy import stats
 
-    from cbpp_opt.report import welch_p
+    from cbpp_opt.study.report import welch_p
 
     a, b = [1.0, 2.0, 3.5], [2.0, 4.0, 4.5, 6.0]
     assert welch_p(a, b) == pytest.approx(stats.ttest_ind(a, b, equal_var=False).pvalue)
@@ -185,7 +185,7 @@ def test_welch_p_cases():
 def test_summary_statistics_leave_out_infeasible_paths():
     import pandas as pd
 
-    from cbpp_opt.report import method_summary
+    from cbpp_opt.study.report import method_summary
 
     df = pd.DataFrame({"method": ["a", "a", "a"], "coverage": [10.0, 20.0, 99.0],
                        "feasible": [True, True, False], "gap": [0.5, 0.0, -3.0],

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cbpp_opt.methods import ga
+from cbpp_opt.engines import ga
 
 
 @settings(max_examples=60, deadline=None)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cbpp_opt.evaluate import evaluate
-from cbpp_opt.methods.lattice_model import (TrailError, build_time_graph, coverage, euler_trail,
+from cbpp_opt.engines.lattice_model import (TrailError, build_time_graph, coverage, euler_trail,
                                             trail_path)
 
 from helpers import make_instance

@@ -10,8 +10,9 @@ from helpers import ROOT, make_instance
 
 from cbpp_opt.evaluate import evaluate
 from cbpp_opt.instance import load_instance
-from cbpp_opt.methods import lns, lns_window
-from cbpp_opt.methods.lattice_model import build_time_graph
+from cbpp_opt.engines import lns_window
+from cbpp_opt.methods import lns
+from cbpp_opt.engines.lattice_model import build_time_graph
 from cbpp_opt.registry import Deadline, solve
 
 QUICK = {"start_methods": "dijkstra,shortest"}  # no GA: the tests stay fast and exact-by-LNS

@@ -7,7 +7,7 @@ the area. Every operator returns organised paths that stay inside the area: a ca
 leave it is rejected and the operator tries again, at most ``max_tries`` times, then returns the
 parent unchanged. Fitness is eq. 12 on the evaluator's figures (:func:`lattice_batch`, one batch per
 generation); selection, Adaptive Pursuit (eq. 14-15) and the rise ``f_R`` (eq. 13) are in
-:mod:`cbpp_opt.methods.ga`.
+:mod:`cbpp_opt.engines.ga`.
 
 Initial population (section 3.1, "random organised paths"): the net moves to G plus ``k`` random
 opposite pairs, ``k`` uniform in ``0 .. floor((eps_l - d_min) / 2)`` (the pairs the length budget
@@ -31,7 +31,7 @@ The seven operators (section 3.2, Fig. 5), each a pure function ``op(ctx, parent
   is the best of them if it beats the parent, else the parent ("deletes a pair ... to increase the
   fitness").
 
-Status rule (shared by every heuristic, see :mod:`cbpp_opt.methods.ga`): the best feasible path
+Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): the best feasible path
 ever evaluated, status ``feasible`` (``time_limit`` if the limit stopped the run); without one, the
 best path with status ``time_limit`` if the limit stopped the run, else ``error`` and the message
 "no feasible path found".
@@ -47,7 +47,7 @@ import numpy as np
 from ..evaluate import lattice_batch
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
-from . import ga
+from ..engines import ga
 
 R, U, L, D = 0, 1, 2, 3
 STEPS = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.int64)

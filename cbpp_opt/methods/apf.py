@@ -28,7 +28,7 @@ The flight stops when G is within one ``step`` (a final segment into G) or after
 steps (then too a final straight segment into G), so the path always ends at G; the loop is also
 bounded by the deadline. The path may break ``eps_l`` or ``eps_s``: section 5 ignores both.
 
-Status rule (shared by every heuristic, see :mod:`cbpp_opt.methods.ga`): ``feasible`` when the
+Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): ``feasible`` when the
 returned path meets the constraints (``time_limit`` if the limit stopped the flight); otherwise the
 path is still returned, with status ``time_limit`` if the limit stopped it, else ``error`` and the
 message "no feasible path found". ``rise`` is 1 (section 7.1).
@@ -44,7 +44,7 @@ import numpy as np
 from ..evaluate import drop_repeats, is_feasible, path_length, path_smoothness
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
-from .ga import NO_FEASIBLE
+from ..engines.ga import NO_FEASIBLE
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """``bound``: a proven upper bound on the lattice optimum for instances too large to solve exactly.
 
-The bound is :func:`cbpp_opt.bounds.upper_bound` (the entering-line walk relaxation, the
+The bound is :func:`cbpp_opt.engines.bounds.upper_bound` (the entering-line walk relaxation, the
 distinct-cell bound and the Lagrangian walk bound, ``formulations/bounds.md``; the Lagrangian
 search stops at the time limit with the best bound it has); the incumbent is the ``shortest`` baseline walk,
 so the result's ``gap`` is the room the bound leaves above it. ``cbpp compare`` runs it on every
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..bounds import upper_bound
+from ..engines.bounds import upper_bound
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
 from . import shortest

@@ -13,7 +13,7 @@ As in the paper, the weights are static (a cell seen twice is counted twice by t
 though the evaluator counts it once) and neither ``eps_l`` nor ``eps_s`` enters the graph: the path
 is a simple lattice path, scored as it is.
 
-Status rule (shared by every heuristic, see :mod:`cbpp_opt.methods.ga`): ``feasible`` when the
+Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): ``feasible`` when the
 returned path meets the constraints; otherwise the path is still returned with status ``error`` and
 the message "no feasible path found". ``rise`` is 1 (section 7.1).
 """
@@ -29,7 +29,7 @@ from ..errors import InputError
 from ..evaluate import is_feasible, path_length, path_smoothness
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
-from .ga import NO_FEASIBLE
+from ..engines.ga import NO_FEASIBLE
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ The problem is paper eq. 11 on the lattice: maximise ``f_c`` (eq. 3) of a walk S
    exact solvers, the same problem:
 
    - windows of at most ``enum_steps`` steps: the branch and bound of
-     :mod:`cbpp_opt.methods.lns_window`, which enumerates, breadth first in numpy, every smooth
+     :mod:`cbpp_opt.engines.lns_window`, which enumerates, breadth first in numpy, every smooth
      sub-walk that can still reach ``p_j`` in the budget and could still beat the current one (a
      bound by dynamic programming on step gains), dropping dominated partial walks; it gives up
      beyond ``enum_states`` partial walks in one layer;
@@ -81,9 +81,9 @@ import scipy.sparse as sp
 from ..errors import InputError
 from ..evaluate import as_path, drop_repeats, evaluate, lattice_points, lattice_swept
 from ..instance import TOL, Instance
-from ..lattice import DIRECTIONS, allowed_turns, headings
+from ..geometry import DIRECTIONS, allowed_turns, headings
 from ..registry import Deadline, MethodOutput
-from .lattice_model import (
+from ..engines.lattice_model import (
     TrailError,
     build_time_graph,
     coverage,
@@ -92,7 +92,7 @@ from .lattice_model import (
     quarter_matrix,
     trail_path,
 )
-from .lns_window import TOO_BIG, enumerate_window
+from ..engines.lns_window import TOO_BIG, enumerate_window
 
 #: tie-break per unit length in the sub-MILP objective: of two sub-walks with the same coverage the
 #: shorter one wins, which frees budget for other windows; at most ``LAMBDA * eps_l`` of coverage

@@ -2,7 +2,7 @@
 
 Maximise the coverage ``f_c`` (eq. 3) of a walk S -> G on the 4- or 8-lattice subject to
 ``f_l <= eps_l`` (eq. 4-5) and ``f_s <= eps_s`` (eq. 7). The model is the time-expanded one of
-``formulations/milp.md``, built on :mod:`cbpp_opt.methods.lattice_model`:
+``formulations/milp.md``, built on :mod:`cbpp_opt.engines.lattice_model`:
 
 - ``x[j]`` binary: the walk takes arc ``j`` of the pruned time graph (``t, cell, heading``) -> ...;
   one unit of flow from the start node to the end node, so every integer solution is one walk
@@ -29,7 +29,7 @@ import scipy.sparse as sp
 
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
-from .lattice_model import (TimeGraph, TrailError, build_time_graph, coverage, euler_trail,
+from ..engines.lattice_model import (TimeGraph, TrailError, build_time_graph, coverage, euler_trail,
                             exit_matrix, trail_path)
 
 

@@ -1,7 +1,7 @@
 """``milp-casadi``: a second, independent exact MILP of the lattice problem (paper eq. 11), in casadi.
 
 It cross-checks ``milp`` (cvxpy) with a *different* formulation on the same pruned sets
-(:mod:`cbpp_opt.methods.lattice_model`), see ``formulations/milp.md`` section 6:
+(:mod:`cbpp_opt.engines.lattice_model`), see ``formulations/milp.md`` section 6:
 
 - ``x[j]`` integer multiplicities on the arcs of the *state* graph ``(cell, heading)`` (time
   projected out), ``0 <= x[j] <= floor(eps_l / length[j])``: a walk may take the same move again;
@@ -28,7 +28,7 @@ import scipy.sparse as sp
 
 from ..instance import TOL, Instance
 from ..registry import Deadline, MethodOutput
-from .lattice_model import (StateGraph, build_time_graph, coverage, euler_trail, project_states,
+from ..engines.lattice_model import (StateGraph, build_time_graph, coverage, euler_trail, project_states,
                             trail_path)
 
 

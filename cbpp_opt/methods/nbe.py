@@ -6,7 +6,7 @@ consecutive nodes differ (repeats are dropped after every operator). Every node 
 the whole polyline does (the area is convex). Fitness is eq. 12 on the evaluator's exact figures
 (:func:`cbpp_opt.evaluate.evaluate_batch`, one batch per generation, duplicates scored once); the
 returned path is re-scored by the evaluator in any case; selection, Adaptive Pursuit (eq. 14-15) and
-the rise (eq. 13) are shared with ABE in :mod:`cbpp_opt.methods.ga`.
+the rise (eq. 13) are shared with ABE in :mod:`cbpp_opt.engines.ga`.
 
 Initial population (section 4: "a random number of intermediate nodes"): ``k`` uniform in
 ``1 .. n_nodes_max`` nodes drawn uniformly from the grid nodes ``v`` with ``|S v| + |v G| <= eps_l``
@@ -33,7 +33,7 @@ nodes) returns the parent unchanged.
   grid nodes nearest the midpoints of its two adjacent segments.
 - ``swap``: two random interior nodes exchange their places in the sequence.
 
-Status rule (shared by every heuristic, see :mod:`cbpp_opt.methods.ga`): the best feasible path
+Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): the best feasible path
 ever evaluated, status ``feasible`` (``time_limit`` if the limit stopped the run); without one, the
 best path with status ``time_limit`` if the limit stopped the run, else ``error`` and the message
 "no feasible path found".
@@ -48,7 +48,7 @@ import numpy as np
 from ..evaluate import evaluate_batch
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
-from . import ga
+from ..engines import ga
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import networkx as nx
 
 from ..instance import TOL, Instance
-from ..lattice import DIRECTIONS, STEP_LENGTH, allowed_turns, headings, in_area
+from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings, in_area
 from ..registry import Deadline, MethodOutput
 
 

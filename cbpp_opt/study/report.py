@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .compare import read_histories, read_results
+from .store import read_histories, read_results
 
 SUMMARY_COLS = ["coverage", "gap", "length", "smoothness", "runtime_s", "rise"]
 

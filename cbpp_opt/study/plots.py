@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .compare import read_instances  # noqa: E402
+from .store import read_instances  # noqa: E402
 
 
 def _slug(text: str) -> str:

@@ -28,11 +28,12 @@ from typing import Any
 
 import pandas as pd
 
-from .compare import (Run, Study, _run_key, instance_files, read_results, run_study,
-                      variant_key)
-from .errors import InputError
-from .instance import TOL, Instance, load_instance
+from ..errors import InputError
+from ..instance import TOL, Instance, load_instance
+from .config import Study
 from .report import welch_p
+from .runner import Run, instance_files, run_study, variant_key
+from .store import read_results, run_key
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,7 @@ def protocol_options(data: dict) -> PaperProtocol:
 
 def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, params=None,
               seeds: bool = True) -> list[Run]:
-    from .registry import get
+    from ..registry import get
 
     vkey = variant_key(inst)
     out = []
@@ -66,21 +67,21 @@ def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, param
             continue
         p = dict((params or {}).get(m, {}))
         for seed in (range(study.seeds) if spec.stochastic and seeds else [None]):
-            out.append(Run(_run_key(vkey, m, seed, p, study.time_limit), 1, vkey, inst.to_dict(), m,
+            out.append(Run(run_key(vkey, m, seed, p, study.time_limit), 1, vkey, inst.to_dict(), m,
                            seed, p, study.time_limit, tag.get("n_l"), tag.get("eps_s"),
                            {k: v for k, v in tag.items() if k not in ("n_l", "eps_s")}))
     return out
 
 
 def _exact_run(inst: Instance, study: Study) -> list[Run]:
-    from .compare import exact_method
-    from .registry import get
+    from .runner import exact_method
+    from ..registry import get
 
     ex = exact_method(study)
     if not ex or inst.width * inst.height > study.exact_max_cells or inst.moves not in get(ex).moves:
         return []
     vkey = variant_key(inst)
-    return [Run(_run_key(vkey, ex, None, {}, study.exact_time_limit), 0, vkey, inst.to_dict(), ex,
+    return [Run(run_key(vkey, ex, None, {}, study.exact_time_limit), 0, vkey, inst.to_dict(), ex,
                 None, {}, study.exact_time_limit, None, None, {})]
 
 
@@ -163,7 +164,7 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
 
 
 def _names() -> set[str]:
-    from .registry import methods
+    from ..registry import methods
 
     return {m.name for m in methods()}
 

@@ -40,7 +40,7 @@ import math
 import numpy as np
 
 from ..instance import TOL
-from ..lattice import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
+from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
 
 TOO_BIG = "too big"
 DEDUP_MIN = 256  # layers with fewer partial walks skip the dominance test (it costs more than it saves)

@@ -27,7 +27,7 @@ import scipy.sparse as sp
 
 from ..evaluate import Q_BOTTOM, Q_LEFT, Q_RIGHT, Q_TOP
 from ..instance import TOL, Instance
-from ..lattice import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
+from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
 
 QUARTER_BITS = (Q_TOP, Q_RIGHT, Q_BOTTOM, Q_LEFT)  # quarter index k -> evaluator bit
 START = -1  # heading index of the start node (no incoming step)

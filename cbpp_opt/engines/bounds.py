@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .instance import TOL, Instance
-from .lattice import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
+from ..instance import TOL, Instance
+from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
 
 
 @dataclass(frozen=True)
@@ -221,7 +221,7 @@ def lagrangian_bound(instance: Instance, lam: float = 0.0, iterations: int = 150
     seen and the best feasible coverage seen. At ``mu = 0`` it is the walk bound, so it is never
     weaker.
     """
-    from .evaluate import evaluate  # the one evaluator scores the DP's walks
+    from ..evaluate import evaluate  # the one evaluator scores the DP's walks
 
     W = np.asarray(instance.weights, dtype=np.float64)
     mu = np.zeros_like(W)
