@@ -3,7 +3,7 @@
 (a) Squarel and back-and-forth grids from 12x12 to 100x100, corner to corner, fov 3,
     ``eps_s = pi/2``, 4 and 8 moves, ``N_l`` in {0.5, 1.0, 2.0}: the walk bound, the distinct-cell
     bound, the Lagrangian walk bound, the weight sum, and the seconds of the whole ``upper_bound``.
-(b) With ``--suite``: on ``data/suite``, each bound over the optimum ``milp`` proves (120 s limit).
+(b) With ``--suite``: on ``data/suite`` (:func:`cbpp_opt.datasets.suite_instances`), each bound over the optimum ``milp`` proves (120 s limit).
 
     python benchmarks/bounds.py [--sizes 12 16 20 30 50 100] [--suite]
 """
@@ -14,13 +14,11 @@ import argparse
 import math
 import statistics
 import time
-from pathlib import Path
-
+from cbpp_opt.console import stdout_to_stderr
+from cbpp_opt.datasets import suite_instances
 from cbpp_opt.engines.bounds import upper_bound
-from cbpp_opt.instance import eps_length_for, instance_from_dict, load_instance
+from cbpp_opt.instance import eps_length_for, instance_from_dict
 from cbpp_opt.registry import solve
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def grid(kind: str, n: int, moves: int, n_l: float):
@@ -53,9 +51,9 @@ def part_b():
     print("| instance | optimum | walk | distinct-cell | Lagrangian | best |")
     print("|:--|--:|--:|--:|--:|--:|")
     old, new = [], []
-    for path in sorted((ROOT / "data" / "suite").glob("*.json")):
-        inst = load_instance(path)
-        r = solve(inst, "milp", time_limit=120)
+    for inst in sorted(suite_instances(), key=lambda i: i.name):
+        with stdout_to_stderr():  # solver banners go to stderr: stdout is the table
+            r = solve(inst, "milp", time_limit=120)
         if r.status != "optimal":
             continue
         b = upper_bound(inst)

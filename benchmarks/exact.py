@@ -1,6 +1,7 @@
 """Benchmark of the exact lattice solvers: solve time and model size (issue 3, item 6).
 
-Runs ``milp`` (and optionally ``milp-casadi``) on the suite (``data/suite/*.json`` if present) and
+Runs ``milp`` (and optionally ``milp-casadi``) on the suite (``data/suite``, as
+:func:`cbpp_opt.datasets.suite_instances` builds it) and
 on squarel instances of 8x8, 10x10 and 12x12 with S = (0, 0), G = (n-1, n-1), eps_s = pi/2 at
 N_l = 0.2, 0.5, 1.0, plus the reference instance of the issue (squarel 8x8, eps_l = 18). Prints a
 Markdown table; times are medians over ``--repeat`` runs.
@@ -17,13 +18,12 @@ import math
 import statistics
 import sys
 import time
-from pathlib import Path
 
-from cbpp_opt.instance import eps_length_for, instance_from_dict, load_instance
+from cbpp_opt.console import stdout_to_stderr
+from cbpp_opt.datasets import suite_instances
+from cbpp_opt.instance import eps_length_for, instance_from_dict
 from cbpp_opt.engines.lattice_model import build_time_graph, project_states
 from cbpp_opt.registry import solve
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def grid_instances(moves_list, sizes, n_ls):
@@ -46,10 +46,6 @@ def grid_instances(moves_list, sizes, n_ls):
     return out
 
 
-def suite_instances():
-    return [load_instance(p) for p in sorted((ROOT / "data" / "suite").glob("*.json"))]
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--methods", nargs="+", default=["milp"])
@@ -65,7 +61,7 @@ def main(argv=None) -> int:
 
     insts = []
     if args.only in ("suite", "all"):
-        insts += suite_instances()
+        insts += sorted(suite_instances(), key=lambda i: i.name)
     if args.only in ("grid", "all"):
         insts += grid_instances(args.moves, args.sizes, args.nl)
 
@@ -79,8 +75,9 @@ def main(argv=None) -> int:
             times, r = [], None
             for _ in range(args.repeat):
                 t0 = time.perf_counter()
-                r = solve(inst, method, time_limit=args.time_limit,
-                          params=params if method == "milp" else None)
+                with stdout_to_stderr():  # solver banners go to stderr: stdout is the table
+                    r = solve(inst, method, time_limit=args.time_limit,
+                              params=params if method == "milp" else None)
                 times.append(time.perf_counter() - t0)
             cov = "" if r.coverage is None else f"{r.coverage:.4f}"
             bnd = "" if r.bound is None else f"{r.bound:.4f}"

@@ -21,13 +21,11 @@ import math
 import statistics
 import sys
 import time
-from pathlib import Path
 
-from cbpp_opt.datasets import paper_instances
-from cbpp_opt.instance import load_instance
-from cbpp_opt.registry import get, solve
-
-ROOT = Path(__file__).resolve().parents[1]
+from cbpp_opt.console import stdout_to_stderr
+from cbpp_opt.datasets import paper_instances, suite_instances
+from cbpp_opt.registry import get
+from cbpp_opt.registry import solve as _solve
 HEURISTICS = ("abe", "nbe", "apf", "dijkstra")
 GOALS = {"abe": 1.0, "nbe": 2.0, "apf": 0.1, "dijkstra": 0.1}
 
@@ -35,6 +33,12 @@ GOALS = {"abe": 1.0, "nbe": 2.0, "apf": 0.1, "dijkstra": 0.1}
 def paper_scenarios():
     """The two 11x11 paper scenarios of ``data/paper`` (built by :mod:`cbpp_opt.datasets`)."""
     return [i for i in paper_instances() if i.name.endswith("-11x11")]
+
+
+def solve(*args, **kwargs):
+    """``registry.solve`` with whatever the solvers print sent to stderr: stdout is the tables."""
+    with stdout_to_stderr():
+        return _solve(*args, **kwargs)
 
 
 def _median(xs):
@@ -66,8 +70,7 @@ def share(runs: int, exact: str, exact_limit: float) -> None:
     print(f"| instance | optimum ({exact}) | abe share | nbe share | abe s | nbe s |")
     print("|---|---|---|---|---|---|")
     totals = {"abe": [], "nbe": []}
-    for path in sorted((ROOT / "data" / "suite").glob("*.json")):
-        inst = load_instance(path)
+    for inst in sorted(suite_instances(), key=lambda i: i.name):
         if inst.moves != 4:
             continue
         opt = None

@@ -1,6 +1,6 @@
 """Benchmark of ``lns`` (issue 6, part 1): quality against the proven optimum and the heuristics.
 
-(a) On the suite (``data/suite/*.json``): coverage of ``lns`` as a share of the proven ``milp``
+(a) On the suite (``data/suite``, :func:`cbpp_opt.datasets.suite_instances`): coverage of ``lns`` as a share of the proven ``milp``
     optimum (``milp`` through ``cbpp_opt.registry.solve``, time limit 120 s) and the runtime ratio
     lns / milp, per instance (median, mean) and of the totals (sum of lns times / sum of milp
     times). Goal: share >= 0.99 on average in under a tenth of the MILP's time.
@@ -30,14 +30,21 @@ import argparse
 import math
 import statistics
 import sys
-from pathlib import Path
 
+from cbpp_opt.console import stdout_to_stderr
+from cbpp_opt.datasets import suite_instances
 from cbpp_opt.engines.bounds import upper_bound
-from cbpp_opt.instance import instance_from_dict, load_instance
-from cbpp_opt.registry import get, solve
+from cbpp_opt.instance import instance_from_dict
+from cbpp_opt.registry import get
+from cbpp_opt.registry import solve as _solve
 
-ROOT = Path(__file__).resolve().parents[1]
 BASELINES = ("abe", "nbe", "apf", "dijkstra")
+
+
+def solve(*args, **kwargs):
+    """``registry.solve`` with whatever the solvers print sent to stderr: stdout is the tables."""
+    with stdout_to_stderr():
+        return _solve(*args, **kwargs)
 
 
 def grid_instance(kind: str, n: int, n_l: float):
@@ -58,8 +65,7 @@ def part_a(seeds, lns_limit, params):
     print("| instance | milp status | optimum | milp s | lns share (min / median) | lns s (median) | ratio |")
     print("|:--|:--|--:|--:|--:|--:|--:|")
     shares, ratios, t_lns, t_milp = [], [], 0.0, 0.0
-    for path in sorted((ROOT / "data" / "suite").glob("*.json")):
-        inst = load_instance(path)
+    for inst in sorted(suite_instances(), key=lambda i: i.name):
         ref = solve(inst, "milp", time_limit=120)
         out = runs(inst, "lns", seeds, lns_limit, params)
         share = [r.coverage / ref.coverage for r in out]

@@ -1,6 +1,6 @@
 """Benchmark of ``refine`` (issue 6, part 3): coverage gained over the base path, and the cost.
 
-On the paper scenarios (``data/paper/*.json``: the 11x11 Back and Forth and Squarel ones and the two
+On the paper scenarios (``data/paper``, :func:`cbpp_opt.datasets.paper_instances`: the 11x11 Back and Forth and Squarel ones and the two
 11x15 Fig. 4 ones; fov 3, eps_l = 28, eps_s = pi/2, 4 moves), for every base in ``--bases``
 (default nbe, apf, abe, dijkstra) and seed in ``0 .. --seeds - 1`` (one seed for the deterministic
 bases apf and dijkstra), the base runs alone through ``registry.solve`` and then ``refine`` runs with
@@ -21,12 +21,17 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
-from pathlib import Path
 
-from cbpp_opt.instance import load_instance
-from cbpp_opt.registry import get, solve
+from cbpp_opt.console import stdout_to_stderr
+from cbpp_opt.datasets import paper_instances
+from cbpp_opt.registry import get
+from cbpp_opt.registry import solve as _solve
 
-ROOT = Path(__file__).resolve().parents[1]
+
+def solve(*args, **kwargs):
+    """``registry.solve`` with whatever the solvers print sent to stderr: stdout is the table."""
+    with stdout_to_stderr():
+        return _solve(*args, **kwargs)
 
 
 def main(argv=None) -> int:
@@ -37,7 +42,7 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=60.0)
     a = ap.parse_args(argv)
     extra = dict(kv.split("=", 1) for kv in a.param)
-    instances = [load_instance(p) for p in sorted((ROOT / "data/paper").glob("*.json"))]
+    instances = sorted(paper_instances(), key=lambda i: i.name)
     rows, summary = [], []
     print(f"refine params: {extra or 'defaults'}; time limit {a.time_limit:g} s", flush=True)
     for base in a.bases.split(","):

@@ -22,8 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from cbpp_opt import status
+
 CHILD = r"""
 import json, math, resource, sys, time
+from cbpp_opt.console import stdout_to_stderr
 from cbpp_opt.instance import instance_from_dict
 from cbpp_opt.registry import solve
 n, n_l, method, limit = int(sys.argv[1]), float(sys.argv[2]), sys.argv[3], float(sys.argv[4])
@@ -31,7 +34,8 @@ inst = instance_from_dict({"name": f"sq-{n}", "pattern": {"kind": "squarel", "wi
                            "start": [0, 0], "goal": [n - 1, n - 1], "fov": 3, "moves": 4,
                            "eps_length": (1 + n_l) * 2 * (n - 1), "eps_smoothness": math.pi / 2})
 t = time.perf_counter()
-r = solve(inst, method, seed=0, time_limit=limit)
+with stdout_to_stderr():  # stdout carries the JSON line only
+    r = solve(inst, method, seed=0, time_limit=limit)
 dt = time.perf_counter() - t
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB on Linux
 print(json.dumps({"status": r.status, "coverage": r.coverage, "feasible": r.feasible,
@@ -99,7 +103,7 @@ def main() -> None:
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for (method, n_l), g in df.groupby(["method", "n_l"]):
-        fin = g[g["status"].isin(["optimal", "feasible"])]
+        fin = g[g["status"].isin(sorted(status.SOLUTION))]
         k = exponent(fin["n"], fin["time_s"])
         largest = g.sort_values("n").iloc[-1]
         print(f"  {method:<10} N_l={n_l:<4g} k = {k:5.2f}   at n={int(largest['n'])}: "

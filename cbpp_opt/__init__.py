@@ -14,11 +14,22 @@ heuristics, every figure scored by one evaluator.
 from .errors import CbppError, InputError, SolverError
 from .evaluate import Metrics, evaluate, evaluate_batch, lattice_batch, swept_fraction
 from .instance import Instance, eps_length_for, instance_from_dict, load_instance, save_instance
-from .registry import methods as list_methods, solve  # cbpp_opt.methods is the subpackage
+from .registry import MethodSpec, register, solve
+from .registry import methods as list_methods  # cbpp_opt.methods is the subpackage
 from .result import Result
 
 __version__ = "0.1.0"
 
 __all__ = ["CbppError", "InputError", "SolverError", "Instance", "Metrics", "Result", "evaluate",
            "evaluate_batch", "lattice_batch", "swept_fraction", "eps_length_for",
-           "instance_from_dict", "load_instance", "save_instance", "list_methods", "solve"]
+           "instance_from_dict", "load_instance", "save_instance", "list_methods", "solve",
+           "MethodSpec", "register", "plot_path"]
+
+
+def __getattr__(name: str):
+    # plot_path is imported on first use: importing cbpp_opt must not import matplotlib
+    if name == "plot_path":
+        from .study.plots import plot_path
+
+        return plot_path
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,7 +1,9 @@
 """The ``cbpp`` command line (SPEC section 6).
 
 Exit status 0 on any result (``infeasible`` and ``error`` results included), 2 on bad input with
-one line on stderr naming the problem, and nothing written at ``--out`` in that case.
+one line on stderr naming the problem, and nothing written at ``--out`` in that case; 130 with one
+line after Ctrl-C or SIGTERM (a study's worker processes are ended, its finished runs kept); 141
+when standard output is closed early (``cbpp methods | head -1``), without a traceback.
 """
 
 from __future__ import annotations
@@ -10,7 +12,9 @@ import argparse
 import contextlib
 import json
 import os
+import signal
 import sys
+from pathlib import Path
 
 from . import __version__
 from .errors import InputError
@@ -87,16 +91,36 @@ def _stdout_to_stderr():
         os.close(saved)
 
 
+def _check_writable_file(path: str, field: str = "out") -> None:
+    """Refuse, before any work, an output file that could not be written: a folder, or a path under
+    a regular file or in a folder without write permission. Nothing is created."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(field, f"{path!r} is a folder, not a file")
+    parent = p.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(field, f"cannot write {path!r}: {str(parent)!r} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(field, f"cannot write {path!r}: no write permission in {str(parent)!r}")
+
+
 def _cmd_solve(args) -> int:
     instance = load_instance(args.instance)
     get(args.method)
     params = dict(args.param)
+    if args.out:
+        _check_writable_file(args.out)
     with _stdout_to_stderr():
         result = solve(instance, args.method, seed=args.seed, time_limit=args.time_limit,
                        params=params)
     text = result.to_json()
     if args.out:
-        atomic_write_text(args.out, text + "\n")
+        try:
+            atomic_write_text(args.out, text + "\n")
+        except OSError as exc:
+            raise InputError("out", f"cannot write {args.out!r}: {exc.strerror or exc}") from None
     print(text)
     return 0
 
@@ -111,12 +135,18 @@ def _cmd_evaluate(args) -> int:
 def _cmd_compare(args) -> int:
     from .study.config import load_study, make_study
 
+    methods = None
+    if args.methods is not None:
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+        if not methods:
+            raise InputError("methods", f"names no method, got {args.methods!r} (comma-separated "
+                                        "names, see 'cbpp methods'; leave it out for all)")
     overrides = {"instances": args.instances, "seeds": args.seeds, "time_limit": args.time_limit,
-                 "out": args.out,
-                 "methods": None if args.methods is None else
-                 [m.strip() for m in args.methods.split(",") if m.strip()]}
+                 "out": args.out, "methods": methods}
     if args.jobs is not None and args.jobs < 1:
         raise InputError("jobs", f"must be at least 1, got {args.jobs}")
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise InputError("scheduler", "must be an address such as tcp://HOST:8786")
     if args.config:
         study = load_study(args.config, **overrides)
     else:
@@ -162,17 +192,96 @@ def _cmd_methods(args) -> int:
     return 0
 
 
+def _interrupt(signum, frame):
+    """SIGTERM handled as Ctrl-C: the study ends its workers and keeps its finished runs."""
+    raise KeyboardInterrupt
+
+
+#: seconds a SIGTERM waits for the clean stop before the process ends anyway (the main thread may
+#: be inside a long C call, e.g. a MILP solve, where Python runs no signal handler)
+SIGTERM_GRACE = 10.0
+
+
+def _sigterm_watchdog(read_fd: int) -> None:
+    """Force the exit a SIGTERM asked for if the clean stop does not come in time: Python's own
+    C-level handler writes the signal number to the wakeup file descriptor at once, even while the
+    main thread is stuck in C code. Finished runs are safe in the results database, the folder's
+    lock goes with the process and the workers die with it."""
+    import time
+
+    while True:
+        try:
+            data = os.read(read_fd, 64)
+        except OSError:
+            data = b""
+        if not data:
+            os.close(read_fd)
+            return
+        if signal.SIGTERM in data:
+            time.sleep(SIGTERM_GRACE)
+            try:
+                print("cbpp: interrupted (forced)", file=sys.stderr, flush=True)
+            finally:
+                os._exit(130)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    try:
+        old = signal.signal(signal.SIGTERM, _interrupt)
+    except ValueError:  # not the main thread (embedded use): leave signals alone
+        yield
+        return
+    wake = None
+    try:
+        import threading
+
+        r, w = os.pipe()
+        os.set_blocking(w, False)
+        try:
+            wake = (signal.set_wakeup_fd(w, warn_on_full_buffer=False), r, w)
+        except (ValueError, OSError):
+            os.close(r)
+            os.close(w)
+        else:
+            threading.Thread(target=_sigterm_watchdog, args=(r,), daemon=True,
+                             name="cbpp-sigterm").start()
+        yield
+    finally:
+        if wake is not None:
+            signal.set_wakeup_fd(wake[0])
+            os.close(wake[2])  # the watchdog reads EOF and ends
+        signal.signal(signal.SIGTERM, old)
+
+
+def _stdout_gone() -> int:
+    """Standard output was closed by its reader (``| head``): no traceback, and none again when
+    Python flushes stdout at exit."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+    return 141  # as a command killed by SIGPIPE
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
-        args = _parser().parse_args(argv)
-        return {"solve": _cmd_solve, "evaluate": _cmd_evaluate, "compare": _cmd_compare,
-                "methods": _cmd_methods}[args.command](args)
+        with _sigterm_as_interrupt():
+            args = _parser().parse_args(argv)
+            code = {"solve": _cmd_solve, "evaluate": _cmd_evaluate, "compare": _cmd_compare,
+                    "methods": _cmd_methods}[args.command](args)
+            sys.stdout.flush()
+            return code
     except InputError as exc:
         print(f"cbpp: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("cbpp: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return _stdout_gone()
 
 
 if __name__ == "__main__":  # pragma: no cover

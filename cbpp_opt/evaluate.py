@@ -12,11 +12,10 @@ Every figure the toolkit reports comes from here (paper eq. 3-7, 11):
 Three exact computations of ``H`` share one entry point:
 
 - *lattice* (integer points, every segment along an axis or a diagonal): an axis step covers whole
-  cells; a diagonal step from ``c`` by ``(sx, sy)`` covers the two ``fov`` blocks plus one half of the
-  cells ``c + (sx(m+1), -sy m)`` and ``c + (-sx m, sy(m+1))``, the half on the path's side of the cell
-  diagonal parallel to the step. A cell is cut by its two diagonals into four quarter triangles
-  (top, right, bottom, left); every half is two of them, so a 4-bit mask per cell makes unions exact.
-  This kernel is pure numpy and batched over a whole population (:func:`lattice_batch`).
+  cells; a diagonal step covers the two ``fov`` blocks plus one half of two further cells, two of
+  their four quarter triangles each (:func:`cbpp_opt.geometry.half_cells`), so a 4-bit quarter mask
+  per cell makes unions exact. This kernel is pure numpy and batched over a whole population
+  (:func:`lattice_batch`).
 - *sweep* (any real points, the default for non-lattice paths): every hexagon is cut at the cell
   lines into pieces on which its lower and upper chains are straight (:func:`_pieces`); a cell one
   piece spans is covered in full, and any other cell gets the area of the union of its pieces by
@@ -43,11 +42,8 @@ import numpy as np
 import shapely
 
 from .errors import InputError
+from .geometry import POPCOUNT4, half_cells, sweep_reach
 from .instance import TOL, Instance
-
-# quarter-triangle bits of a cell
-Q_TOP, Q_RIGHT, Q_BOTTOM, Q_LEFT = 1, 2, 4, 8
-_POPCOUNT4 = np.array([bin(i).count("1") for i in range(16)], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -172,11 +168,12 @@ def lattice_swept(points: np.ndarray, width: int, height: int, fov: int) -> np.n
 
     Paths of different lengths are padded by repeating their last point (a zero step sweeps
     nothing new). Moves must be 4- or 8-neighbour steps or zero. The work is done on the grid
-    plus a margin of ``m + 1`` cells: a centre or half cell beyond it cannot reach the grid.
+    plus a margin of ``sweep_reach(m, 8) = m + 1`` cells: a centre or half cell beyond it cannot
+    reach the grid.
     """
     P, N, _ = points.shape
     m = (fov - 1) // 2
-    pad = m + 1
+    pad = sweep_reach(m, 8)
     cw, ch = width + 2 * pad, height + 2 * pad
     px, py = points[..., 0] + pad, points[..., 1] + pad
     pid = np.broadcast_to(np.arange(P)[:, None], (P, N))
@@ -191,20 +188,18 @@ def lattice_swept(points: np.ndarray, width: int, height: int, fov: int) -> np.n
         p_i = pid[:, :-1][diag]
         x0, y0 = px[:, :-1][diag], py[:, :-1][diag]
         sx, sy = d[..., 0][diag], d[..., 1][diag]
-        # the two half cells of each diagonal step and their quarter bits (see module docstring)
-        c1x, c1y = x0 + sx * (m + 1), y0 - sy * m
-        b1 = np.where(sy > 0, Q_TOP, Q_BOTTOM) | np.where(sx > 0, Q_LEFT, Q_RIGHT)
-        c2x, c2y = x0 - sx * m, y0 + sy * (m + 1)
-        b2 = np.where(sy > 0, Q_BOTTOM, Q_TOP) | np.where(sx > 0, Q_RIGHT, Q_LEFT)
+        # the two half cells of each diagonal step and their quarter masks
+        (c1x, c1y, k1a, k1b), (c2x, c2y, k2a, k2b) = half_cells(x0, y0, sx, sy, m)
         cx, cy = np.concatenate([c1x, c2x]), np.concatenate([c1y, c2y])
-        bits, pp = np.concatenate([b1, b2]).astype(np.uint8), np.concatenate([p_i, p_i])
+        bits = np.concatenate([(1 << k1a) | (1 << k1b), (1 << k2a) | (1 << k2b)]).astype(np.uint8)
+        pp = np.concatenate([p_i, p_i])
         inside = (cx >= 0) & (cx < cw) & (cy >= 0) & (cy < ch)
         cx, cy, bits, pp = cx[inside], cy[inside], bits[inside], pp[inside]
         quarters = np.zeros((P, ch, cw), dtype=np.uint8)
-        for bit in (Q_TOP, Q_RIGHT, Q_BOTTOM, Q_LEFT):
-            sel = (bits & bit) != 0
-            quarters[pp[sel], cy[sel], cx[sel]] |= bit
-        h = np.where(full, 1.0, _POPCOUNT4[quarters] / 4.0)
+        for k in range(4):  # one bit at a time: a cell repeated in the index gets it once
+            sel = (bits & (1 << k)) != 0
+            quarters[pp[sel], cy[sel], cx[sel]] |= 1 << k
+        h = np.where(full, 1.0, POPCOUNT4[quarters] / 4.0)
     else:
         h = full.astype(np.float64)
     return h[:, pad: pad + height, pad: pad + width]

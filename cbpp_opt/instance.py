@@ -11,10 +11,16 @@ Where SPEC is silent this module decides (documented in the README):
   ``moves``: Manhattan distance for 4 moves, octile distance for 8 moves (paper eq. 10).
 - ``eps_smoothness`` must lie in ``[0, pi]`` (``f_s`` never exceeds pi).
 - ``name`` defaults to the file's stem when the file has none.
+- ``geo`` (SPEC section 7) is optional: ``{"crs": str, "transform": [a, b, c, d, e, f]}``. The CRS
+  must be one pyproj reads (``pyproj.CRS.from_user_input``; pyproj is imported only when an instance
+  has ``geo``) and the transform six finite numbers with ``a e - b d != 0``. It changes nothing in
+  the problem: the weights, S, G and budgets stay in cells, and the study's content hash leaves it
+  out.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -30,8 +36,12 @@ from .patterns import PATTERN_KINDS, pattern_weights
 
 TOL = 1e-9
 INSTANCE_KEYS = {"name", "weights", "pattern", "start", "goal", "fov", "eps_length",
-                 "eps_smoothness", "moves"}
+                 "eps_smoothness", "moves", "geo"}
 PATTERN_KEYS = {"kind", "width", "height", "t_c"}
+GEO_KEYS = {"crs", "transform"}
+#: the largest field of view accepted: a square of side 2 n - 1 centred on any cell of an n x n area
+#: already sees all of it, so larger values only cost memory
+MAX_FOV = 4001
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +57,9 @@ class Instance:
     eps_smoothness: float = math.pi
     moves: int = 4
     pattern: dict | None = field(default=None)  # kept so that a saved file stays in pattern form
+    #: SPEC section 7: ``{"crs": str, "transform": [a, b, c, d, e, f]}`` (rasterio/GDAL order), or
+    #: None when the instance is in cells only
+    geo: dict | None = field(default=None)
 
     @property
     def width(self) -> int:
@@ -80,6 +93,8 @@ class Instance:
             d["weights"] = self.weights.tolist()
         d.update(start=list(self.start), goal=list(self.goal), fov=self.fov,
                  eps_length=self.eps_length, eps_smoothness=self.eps_smoothness, moves=self.moves)
+        if self.geo is not None:
+            d["geo"] = {"crs": self.geo["crs"], "transform": list(self.geo["transform"])}
         return d
 
 
@@ -98,21 +113,33 @@ def eps_length_for(start, goal, moves: int, n_l: float) -> float:
 # --- validation helpers: each raises InputError naming the field --------------------------------
 
 def _number(value: Any, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(name, f"must be a number, got {value!r}")
-    if not math.isfinite(value):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(name, f"must be a number, got {_short(value)}")
+    try:
+        v = float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        raise InputError(name, f"must be finite, got an integer of {len(str(abs(int(value))))} digits") from None
+    if not math.isfinite(v):
         raise InputError(name, f"must be finite, got {value!r}")
-    return float(value)
+    return v
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters, so that an error stays one readable line."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _integer(value: Any, name: str) -> int:
     v = _number(value, name)
     if v != int(v):
-        raise InputError(name, f"must be an integer, got {value!r}")
+        raise InputError(name, f"must be an integer, got {_short(value)}")
     return int(v)
 
 
 def _point(value: Any, name: str, width: int, height: int) -> tuple[int, int]:
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise InputError(name, f"must be a pair [x, y], got {value!r}")
     x, y = (_integer(v, f"{name}[{i}]") for i, v in enumerate(value))
@@ -123,10 +150,18 @@ def _point(value: Any, name: str, width: int, height: int) -> tuple[int, int]:
 
 
 def _weights(value: Any) -> np.ndarray:
+    if isinstance(value, np.ndarray):  # the Python API takes arrays as well as lists of rows
+        if value.ndim != 2:
+            raise InputError("weights", f"must be a 2-d array of rows, got shape {value.shape}")
+        value = value.tolist()
+    if isinstance(value, tuple):
+        value = list(value)
     if not isinstance(value, list) or not value:
         raise InputError("weights", "must be a non-empty list of rows")
     width = None
     for j, row in enumerate(value):
+        if isinstance(row, tuple):
+            row = list(row)
         if not isinstance(row, list) or not row:
             raise InputError(f"weights[{j}]", "must be a non-empty list of numbers")
         if width is None:
@@ -168,6 +203,59 @@ def _pattern(value: Any, fov: int) -> tuple[dict, np.ndarray]:
     return spec, pattern_weights(kind, width, height, fov, t_c)
 
 
+def _geo(value: Any) -> dict:
+    """Validate SPEC section 7's ``geo``: a CRS pyproj reads and a non-degenerate affine."""
+    if not isinstance(value, dict):
+        raise InputError("geo", 'must be an object {"crs": "EPSG:...", "transform": [a, b, c, d, e, f]}')
+    unknown = sorted(set(value) - GEO_KEYS)
+    if unknown:
+        raise InputError(f"geo.{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(GEO_KEYS))})")
+    for key in ("crs", "transform"):
+        if key not in value:
+            raise InputError(f"geo.{key}", "is required")
+    crs = value["crs"]
+    if not isinstance(crs, str) or not crs.strip():
+        raise InputError("geo.crs", f"must be a non-empty string such as 'EPSG:32633', got {_short(crs)}")
+    parse_crs(crs)
+    t = value["transform"]
+    if isinstance(t, (tuple, np.ndarray)):
+        t = list(t)
+    if not isinstance(t, list) or len(t) != 6:
+        raise InputError("geo.transform", f"must be a list of 6 numbers [a, b, c, d, e, f], got {_short(t)}")
+    t = [_number(v, f"geo.transform[{i}]") for i, v in enumerate(t)]
+    a, b, _, d, e, _ = t
+    det = a * e - b * d
+    if not math.isfinite(det) or det == 0.0:
+        raise InputError("geo.transform", f"is degenerate (a*e - b*d = {det!r}): cells have no area")
+    return {"crs": crs.strip(), "transform": t}
+
+
+def parse_crs(crs: str, field_name: str = "geo.crs"):
+    """``pyproj.CRS.from_user_input(crs)``, an :class:`InputError` naming ``field_name`` if pyproj
+    cannot read it or it is neither projected nor geographic (a geocentric or engineering CRS has
+    no longitude and latitude for a map)."""
+    got = _crs_cached(crs)
+    if isinstance(got, str):
+        raise InputError(field_name, got)
+    return got
+
+
+@functools.lru_cache(maxsize=64)
+def _crs_cached(crs: str):
+    """The parsed CRS, or the error message (a study validates the same CRS many times)."""
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
+    try:
+        parsed = CRS.from_user_input(crs)
+    except CRSError as exc:
+        return f"pyproj cannot read the CRS {_short(crs)}: {' '.join(str(exc).split())[:200]}"
+    if not (parsed.is_projected or parsed.is_geographic):
+        return (f"must be a projected or geographic CRS, got a {parsed.type_name} "
+                f"({_short(parsed.name)})")
+    return parsed
+
+
 def instance_from_dict(data: Any, default_name: str = "instance") -> Instance:
     """Validate a decoded instance JSON object and build the :class:`Instance`."""
     if not isinstance(data, dict):
@@ -181,6 +269,8 @@ def instance_from_dict(data: Any, default_name: str = "instance") -> Instance:
     fov = _integer(data.get("fov", 3), "fov")
     if fov < 1 or fov % 2 == 0:
         raise InputError("fov", f"must be an odd integer >= 1, got {fov}")
+    if fov > MAX_FOV:
+        raise InputError("fov", f"must be at most {MAX_FOV}, got {fov}")
     moves = _integer(data.get("moves", 4), "moves")
     if moves not in (4, 8):
         raise InputError("moves", f"must be 4 or 8, got {moves}")
@@ -205,8 +295,9 @@ def instance_from_dict(data: Any, default_name: str = "instance") -> Instance:
     if eps_l < d_min - TOL:
         raise InputError("eps_length", f"{eps_l!r} is shorter than the shortest S-G path "
                                        f"({d_min:.6g} with {moves} moves)")
+    geo = _geo(data["geo"]) if data.get("geo") is not None else None
     return Instance(name=name.strip(), weights=weights, start=start, goal=goal, fov=fov,
-                    eps_length=eps_l, eps_smoothness=eps_s, moves=moves, pattern=pattern)
+                    eps_length=eps_l, eps_smoothness=eps_s, moves=moves, pattern=pattern, geo=geo)
 
 
 def read_json(path: str | os.PathLike, what: str) -> Any:
@@ -216,10 +307,17 @@ def read_json(path: str | os.PathLike, what: str) -> Any:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(what, f"cannot read {str(p)!r}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(what, f"{str(p)!r} is not UTF-8 text (byte {exc.start}: "
+                               f"{exc.object[exc.start:exc.start + 1]!r}); save it as UTF-8 JSON") from None
     try:
         return json.loads(text, parse_constant=lambda c: math.nan)
     except json.JSONDecodeError as exc:
         raise InputError(what, f"{str(p)!r} is not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    except RecursionError:
+        raise InputError(what, f"{str(p)!r} nests arrays or objects too deeply") from None
+    except ValueError as exc:  # e.g. an integer beyond Python's digit limit for conversion
+        raise InputError(what, f"{str(p)!r} holds a number that cannot be read: {exc}") from None
 
 
 def load_instance(path: str | os.PathLike) -> Instance:

@@ -5,6 +5,10 @@ A method is a module with a frozen ``Params`` dataclass (the paper's defaults) a
 creates the one ``numpy.random.default_rng(seed)`` of the solve, times the run, turns a crash into an
 ``error`` result and re-scores the returned path with the evaluator (via :func:`make_result`).
 Modules are imported lazily, so ``cbpp methods`` does not pay for cvxpy or casadi.
+
+A method from outside the package is added with :func:`register`: its :class:`MethodSpec` names the
+module by its full dotted path (``"mypkg.mymethod"``), like the built-in ones
+(``"cbpp_opt.methods.abe"``).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import numpy as np
 from .errors import InputError
 from .instance import Instance
 from .result import Result, make_result
+from .status import ERROR
 
 
 @dataclass(frozen=True)
@@ -56,25 +61,141 @@ class Deadline:
 
 @dataclass(frozen=True)
 class MethodSpec:
+    """What the registry knows of a method before importing it.
+
+    Parameters
+    ----------
+    name : str
+        The method name of ``solve``, ``cbpp solve --method`` and study files.
+    module : str
+        Full dotted path of the module holding ``Params`` (a frozen dataclass) and ``run``, e.g.
+        ``"cbpp_opt.methods.abe"`` or ``"mypkg.mymethod"``; imported on first use.
+    problem : str
+        ``"lattice"`` or ``"any-angle"`` (SPEC section 3).
+    moves : tuple of int
+        Lattice moves (4 and/or 8) the method accepts; any-angle methods take both.
+    exact : bool
+        Whether the method proves optima.
+    summary : str
+        One line for ``cbpp methods``.
+    default_time_limit : float
+        Seconds, when ``solve`` is given no ``time_limit``.
+    stochastic : bool
+        Uses the rng: a study runs it once per seed.
+    in_default_study : bool
+        False: ``cbpp compare`` runs it only when named.
+    """
+
     name: str
-    module: str  # module under cbpp_opt.methods
+    module: str  # full dotted module path, e.g. "cbpp_opt.methods.abe"
     problem: str  # "lattice" or "any-angle"
     moves: tuple[int, ...]  # lattice moves the method accepts (any-angle methods: both)
     exact: bool
-    summary: str
+    summary: str = ""
     default_time_limit: float = 60.0
     stochastic: bool = False  # uses the rng: a study runs it once per seed
     in_default_study: bool = True  # False: cbpp compare runs it only when named
 
     def load(self):
-        return importlib.import_module(f"cbpp_opt.methods.{self.module}")
+        """Import the method's module and check that it has ``Params`` and ``run``.
+
+        Raises
+        ------
+        InputError
+            (field ``method``) when the module cannot be imported, or lacks a frozen dataclass
+            ``Params`` or a callable ``run``.
+        """
+        where = f"method {self.name!r} (module {self.module!r})"
+        try:
+            module = importlib.import_module(self.module)
+        except (ImportError, SyntaxError) as exc:
+            raise InputError("method", f"{where}: cannot import it: {type(exc).__name__}: {exc}") from None
+        params = getattr(module, "Params", None)
+        if not (isinstance(params, type) and dataclasses.is_dataclass(params)
+                and params.__dataclass_params__.frozen):
+            raise InputError("method", f"{where}: has no frozen dataclass 'Params' "
+                                       "(the method's parameters, with defaults)")
+        if not callable(getattr(module, "run", None)):
+            raise InputError("method", f"{where}: has no function "
+                                       "'run(instance, params, rng, deadline) -> MethodOutput'")
+        return module
 
 
 _REGISTRY: dict[str, MethodSpec] = {}
 
 
-def register(spec: MethodSpec) -> None:
+def register(spec: MethodSpec, *, replace: bool = False) -> MethodSpec:
+    """Add a method to the registry, so that :func:`solve`, ``cbpp`` and studies can run it.
+
+    The module is imported, and checked for ``Params`` and ``run``, when the method is first
+    solved (:meth:`MethodSpec.load`), so registering stays cheap. A method module holds a frozen
+    dataclass ``Params`` (every field with a default) and
+    ``run(instance, params, rng, deadline) -> MethodOutput``; ``rng`` is the solve's
+    ``numpy.random.Generator`` and ``deadline`` its :class:`Deadline`.
+
+    Parameters
+    ----------
+    spec : MethodSpec
+        The method: its name, the full dotted path of its module, the problem it solves.
+    replace : bool, default False
+        Replace a different method registered under the same name (registering the same spec
+        twice, as re-running a notebook cell does, is always fine).
+
+    Returns
+    -------
+    MethodSpec
+        ``spec``.
+
+    Raises
+    ------
+    InputError
+        When the name is taken by another method (and not ``replace``), or the spec is malformed.
+
+    Notes
+    -----
+    The registry lives in the process. A study with ``jobs > 1`` runs in worker processes: they
+    see the method when they are forked (Linux's default up to Python 3.13); with ``spawn`` or
+    ``forkserver``, or on a Dask cluster, run the study with ``jobs=1``.
+
+    Examples
+    --------
+    A module ``mypkg/straight.py`` (any importable module)::
+
+        from dataclasses import dataclass
+        from cbpp_opt.registry import MethodOutput
+        from cbpp_opt.status import FEASIBLE
+
+        @dataclass(frozen=True)
+        class Params:
+            pass
+
+        def run(instance, params, rng, deadline):
+            return MethodOutput(FEASIBLE, [list(instance.start), list(instance.goal)])
+
+    is registered and solved with
+
+    >>> from cbpp_opt.registry import MethodSpec, register, solve
+    >>> register(MethodSpec("straight", "mypkg.straight", "any-angle", (4, 8), exact=False,
+    ...                     summary="S to G in one segment"))  # doctest: +SKIP
+    >>> solve(inst, "straight").coverage  # doctest: +SKIP
+    """
+    if not isinstance(spec, MethodSpec):
+        raise InputError("spec", f"expected a MethodSpec, got {type(spec).__name__}")
+    if not (isinstance(spec.name, str) and spec.name.strip()):
+        raise InputError("spec.name", f"must be a non-empty string, got {spec.name!r}")
+    if not (isinstance(spec.module, str) and all(p.isidentifier() for p in spec.module.split("."))):
+        raise InputError("spec.module", f"must be a dotted module path such as 'mypkg.mymethod', "
+                                        f"got {spec.module!r}")
+    if spec.problem not in ("lattice", "any-angle"):
+        raise InputError("spec.problem", f"must be 'lattice' or 'any-angle', got {spec.problem!r}")
+    if not (spec.moves and set(spec.moves) <= {4, 8}):
+        raise InputError("spec.moves", f"must be a non-empty tuple of 4 and/or 8, got {spec.moves!r}")
+    old = _REGISTRY.get(spec.name)
+    if old is not None and old != spec and not replace:
+        raise InputError("spec.name", f"method {spec.name!r} is already registered (module "
+                                      f"{old.module!r}); pass replace=True to replace it")
     _REGISTRY[spec.name] = spec
+    return spec
 
 
 def methods() -> list[MethodSpec]:
@@ -87,30 +208,30 @@ def get(name: str) -> MethodSpec:
     return _REGISTRY[name]
 
 
-register(MethodSpec("shortest", "shortest", "lattice", (4, 8), False,
+register(MethodSpec("shortest", "cbpp_opt.methods.shortest", "lattice", (4, 8), False,
                     "a shortest eps_s-smooth lattice walk S-G (Dijkstra on cell x heading); the baseline"))
-register(MethodSpec("abe", "abe", "lattice", (4,), False,
+register(MethodSpec("abe", "cbpp_opt.methods.abe", "lattice", (4,), False,
                     "action-based-encoding GA with Adaptive Pursuit (paper section 3)",
                     stochastic=True))
-register(MethodSpec("nbe", "nbe", "any-angle", (4, 8), False,
+register(MethodSpec("nbe", "cbpp_opt.methods.nbe", "any-angle", (4, 8), False,
                     "node-based-encoding GA with Adaptive Pursuit, straight segments (paper section 4)",
                     stochastic=True))
-register(MethodSpec("apf", "apf", "any-angle", (4, 8), False,
+register(MethodSpec("apf", "cbpp_opt.methods.apf", "any-angle", (4, 8), False,
                     "modified artificial potential field, priority-weight + toward-goal forces (paper section 5)"))
-register(MethodSpec("dijkstra", "dijkstra", "lattice", (4,), False,
+register(MethodSpec("dijkstra", "cbpp_opt.methods.dijkstra", "lattice", (4,), False,
                     "Dijkstra on the grid with coverage edge weights K - W^dir (paper section 6)"))
-register(MethodSpec("milp", "milp", "lattice", (4, 8), True,
+register(MethodSpec("milp", "cbpp_opt.methods.milp", "lattice", (4, 8), True,
                     "exact time-expanded MILP (cvxpy, HiGHS by default): proven optimum, bound and gap"))
-register(MethodSpec("lns", "lns", "lattice", (4, 8), False,
+register(MethodSpec("lns", "cbpp_opt.methods.lns", "lattice", (4, 8), False,
                     "large-neighbourhood search: windows of the walk re-optimised exactly (branch and bound, or a sub-MILP)",
                     default_time_limit=15.0, stochastic=True))
-register(MethodSpec("milp-casadi", "milp_casadi", "lattice", (4, 8), True,
+register(MethodSpec("milp-casadi", "cbpp_opt.methods.milp_casadi", "lattice", (4, 8), True,
                     "exact state-graph MILP with subtour cuts (casadi Opti, highs/cbc); cross-check of milp",
                     in_default_study=False))
-register(MethodSpec("bound", "bound", "lattice", (4, 8), False,
+register(MethodSpec("bound", "cbpp_opt.methods.bound", "lattice", (4, 8), False,
                     "proven upper bound for any size (entering-line walk relaxations, Lagrangian pricing), shortest walk as incumbent",
                     in_default_study=False))
-register(MethodSpec("refine", "refine", "any-angle", (4, 8), False,
+register(MethodSpec("refine", "cbpp_opt.methods.refine", "any-angle", (4, 8), False,
                     "continuous refinement of a base method's path (param base=nbe): IPOPT on a smooth "
                     "coverage surrogate under the exact length and smoothness constraints",
                     default_time_limit=60.0, stochastic=True))
@@ -118,42 +239,85 @@ register(MethodSpec("refine", "refine", "any-angle", (4, 8), False,
 
 # --- parameters ---------------------------------------------------------------------------------
 
+def _to_int(value: Any) -> int:
+    """An integral value: ints, integral floats (``2.0``) and strings of either (``"2"``,
+    ``"2.0"``, ``"1e3"``); ``2.9``, ``"2.9"``, booleans and non-finite values are rejected."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, str):
+        text = value.strip()
+        try:
+            return int(text)
+        except ValueError:
+            value = float(text)  # "2.0", "1e3"; a ValueError for anything else
+    v = float(value)  # floats, numpy floats; a TypeError for other objects
+    if not v.is_integer():  # also rejects inf and nan
+        raise ValueError(value)
+    return int(v)
+
+
 def _convert(value: Any, tp: Any, name: str) -> Any:
     args = typing.get_args(tp)
     if type(None) in args:
-        if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
+        if value is None or (isinstance(value, str) and value.strip().lower() in ("none", "null")):
             return None
         tp = next(a for a in args if a is not type(None))
     try:
         if tp is bool:
             if isinstance(value, str):
-                if value.lower() in ("1", "true", "yes", "on"):
+                if value.strip().lower() in ("1", "true", "yes", "on"):
                     return True
-                if value.lower() in ("0", "false", "no", "off"):
+                if value.strip().lower() in ("0", "false", "no", "off"):
                     return False
                 raise ValueError(value)
-            return bool(value)
+            if isinstance(value, (bool, np.bool_)) or value in (0, 1):
+                return bool(value)
+            raise ValueError(value)
         if tp is int:
-            if isinstance(value, float) and not value.is_integer():
-                raise ValueError(value)
-            return int(float(value)) if isinstance(value, str) and "." in value else int(value)
+            return _to_int(value)
         if tp is float:
-            v = float(value)
+            if isinstance(value, (bool, np.bool_)):
+                raise ValueError(value)
+            v = float(value.strip() if isinstance(value, str) else value)
             if not math.isfinite(v):
                 raise ValueError(value)
             return v
         if tp is str:
             return str(value)
     except (TypeError, ValueError):
-        raise InputError(name, f"expected {tp.__name__}, got {value!r}") from None
+        what = "an integer" if tp is int else f"a {getattr(tp, '__name__', tp)}"
+        raise InputError(name, f"expected {what}, got {value!r}") from None
     return value
 
 
-def resolve_params(params_cls: type, overrides: dict[str, Any] | None) -> Any:
-    """Build a method's frozen parameter dataclass from ``KEY=VALUE`` overrides."""
-    overrides = dict(overrides or {})
+def resolve_params(params_cls: type, overrides: Any = None) -> Any:
+    """The method's frozen parameter dataclass, from overrides or from an instance of it.
+
+    ``overrides``: ``None`` (the defaults), a dict ``{name: value}`` whose values are strings (the
+    command line's ``KEY=VALUE``) or values (study files), or an instance of ``params_cls``. Every
+    value is checked against the field's type: an ``int`` field takes ``2`` or ``"2"``, never
+    ``2.9`` or ``"2.9"``.
+    """
+    if overrides is None:
+        overrides = {}
+    elif dataclasses.is_dataclass(overrides) and not isinstance(overrides, type):
+        if type(overrides) is not params_cls:
+            raise InputError("params", f"expected {_qualname(params_cls)} (the method's Params) "
+                                       f"or a dict, got {_qualname(type(overrides))}")
+        overrides = {f.name: getattr(overrides, f.name)
+                     for f in dataclasses.fields(overrides) if f.init}
+    elif isinstance(overrides, typing.Mapping):
+        overrides = dict(overrides)
+    else:
+        raise InputError("params", f"expected {_qualname(params_cls)} (the method's Params) "
+                                   f"or a dict, got {_qualname(type(overrides))}")
     hints = typing.get_type_hints(params_cls)
-    names = [f.name for f in dataclasses.fields(params_cls)]
+    names = [f.name for f in dataclasses.fields(params_cls) if f.init]
+    bad = [k for k in overrides if not isinstance(k, str)]
+    if bad:
+        raise InputError("params", f"parameter names must be strings, got {bad[0]!r}")
     unknown = sorted(set(overrides) - set(names))
     if unknown:
         raise InputError(f"param.{unknown[0]}", f"unknown parameter (known: {', '.join(names) or 'none'})")
@@ -161,12 +325,61 @@ def resolve_params(params_cls: type, overrides: dict[str, Any] | None) -> Any:
     try:
         return params_cls(**values)
     except (TypeError, ValueError) as exc:
+        if isinstance(exc, InputError):
+            raise
         raise InputError("param", str(exc)) from None
 
 
+def _qualname(tp: type) -> str:
+    return f"{tp.__module__}.{tp.__qualname__}"
+
+
 def solve(instance: Instance, method: str, *, seed: int | None = None,
-          time_limit: float | None = None, params: dict[str, Any] | None = None) -> Result:
-    """Solve ``instance`` with ``method``; the one shape every method is called in."""
+          time_limit: float | None = None, params: Any = None) -> Result:
+    """Solve ``instance`` with ``method``: the one shape every method is called in.
+
+    Creates the solve's one ``numpy.random.default_rng(seed)``, times the run against the time
+    limit, turns a crash inside the method into an ``error`` result, and re-scores the returned
+    path with the evaluator (coverage, length, smoothness, feasibility never come from the method).
+
+    Parameters
+    ----------
+    instance : Instance
+        The problem, e.g. from :func:`cbpp_opt.load_instance`.
+    method : str
+        A registered method name (``cbpp methods``, :func:`cbpp_opt.list_methods`, or one added
+        with :func:`register`).
+    seed : int, optional
+        Seed of the solve's random generator; the same seed gives the same result.
+    time_limit : float, optional
+        Seconds; default the method's own (:attr:`MethodSpec.default_time_limit`).
+    params : dict or the method's ``Params``, optional
+        Parameter overrides: the method's frozen dataclass itself (``abe.Params(pop=80)``), or a
+        dict ``{name: value}`` whose values may be strings (as ``--param KEY=VALUE`` gives them).
+        Every value is checked against the field's type. Default: the method's defaults.
+
+    Returns
+    -------
+    Result
+        Status, path and the evaluator's figures (SPEC section 5); ``params`` records every
+        parameter used and the time limit.
+
+    Raises
+    ------
+    InputError
+        An unknown method, a method that does not solve the instance's lattice, a bad time limit,
+        or bad ``params`` (another method's ``Params``, an unknown name, a value of the wrong type).
+
+    Examples
+    --------
+    >>> from cbpp_opt import load_instance, solve
+    >>> from cbpp_opt.methods import abe
+    >>> inst = load_instance("data/paper/paper-bf-11x11.json")  # doctest: +SKIP
+    >>> r = solve(inst, "abe", params=abe.Params(pop=80), seed=0)  # doctest: +SKIP
+    >>> r = solve(inst, "abe", params={"pop": "80", "g_max": 50}, seed=0)  # doctest: +SKIP
+    >>> r.status, r.coverage, r.feasible  # doctest: +SKIP
+    ('feasible', 71.5, True)
+    """
     spec = get(method)
     if spec.problem == "lattice" and instance.moves not in spec.moves:
         raise InputError("moves", f"method {method!r} solves {'/'.join(map(str, spec.moves))}-move "
@@ -185,7 +398,7 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         raise
     except Exception as exc:  # a crash inside a method is a result, not a traceback
         last = traceback.extract_tb(exc.__traceback__)[-1]
-        return make_result(instance, method, "error", None, runtime_s=deadline.elapsed(), seed=seed,
+        return make_result(instance, method, ERROR, None, runtime_s=deadline.elapsed(), seed=seed,
                            params=recorded,
                            message=f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
     runtime = deadline.elapsed()

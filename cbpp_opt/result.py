@@ -15,10 +15,12 @@ from typing import Any
 
 import numpy as np
 
+from . import status as _status
 from .evaluate import drop_repeats, evaluate
 from .instance import Instance
 
-STATUSES = ("optimal", "feasible", "time_limit", "infeasible", "error")
+#: every status (SPEC section 5), in order; the closed set is :data:`cbpp_opt.status.ALL`
+STATUSES = _status.ORDER
 
 #: column order of the CSV row (SPEC section 5 fields, then ``message``)
 CSV_FIELDS = ("instance", "method", "status", "path", "coverage", "length", "smoothness",
@@ -43,6 +45,9 @@ class Result:
     params: dict
     message: str | None = None
     history: list[dict] | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        _status.check(self.status)  # the closed set of SPEC section 5
 
     def to_dict(self, with_history: bool = True) -> dict:
         d = {k: getattr(self, k) for k in CSV_FIELDS}
@@ -97,9 +102,10 @@ def make_result(instance: Instance, method: str, status: str, path: Any, *,
                 bound: float | None = None, runtime_s: float = 0.0, seed: int | None = None,
                 rise: float | None = None, params: dict | None = None, message: str | None = None,
                 history: list[dict] | None = None) -> Result:
-    """Build a :class:`Result`, re-scoring ``path`` with the evaluator (SPEC section 5)."""
-    if status not in STATUSES:
-        raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
+    """Build a :class:`Result`, re-scoring ``path`` with the evaluator (SPEC section 5).
+
+    ``status`` must be one of :data:`cbpp_opt.status.ALL`, else :class:`ValueError`."""
+    _status.check(status)
     if path is not None and len(path) > 0:
         pts = drop_repeats(np.asarray(path, dtype=np.float64))
         metrics = evaluate(instance, pts)

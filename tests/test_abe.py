@@ -3,6 +3,8 @@ import math
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
+from cbpp_opt import status
+from cbpp_opt.engines.ga import NO_FEASIBLE
 from cbpp_opt.methods import abe
 from cbpp_opt.registry import solve
 from helpers import apply_operator_repeatedly, grid_problems, make_instance
@@ -59,8 +61,16 @@ def test_abe_says_so_when_nothing_is_feasible():
     # eps_s = 0 on a 4-lattice forbids every turn; S and G are not aligned
     inst = make_instance(5, 5, start=(0, 0), goal=(2, 2), eps_length=8, eps_smoothness=0.0)
     r = solve(inst, "abe", seed=0, params={"pop": 6, "g_max": 3})
-    assert r.status == "error" and r.message == "no feasible path found"
+    assert r.status == status.NOT_FOUND and r.message.startswith(NO_FEASIBLE)
+    assert "infeasible" in r.message  # the message says that the path given is infeasible
     assert r.path is not None and not r.feasible
+
+
+def test_abe_stopped_without_a_feasible_path_is_time_limit():
+    inst = make_instance(9, 9, start=(0, 0), goal=(4, 4), eps_length=8, eps_smoothness=0.0)
+    r = solve(inst, "abe", seed=0, time_limit=0.05, params={"g_max": 100000})
+    assert r.status == status.TIME_LIMIT and not r.feasible and r.path is not None
+    assert r.message.startswith(NO_FEASIBLE) and "time limit" in r.message
 
 
 def test_abe_time_limit_is_honoured():

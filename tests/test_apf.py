@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from cbpp_opt import status
+from cbpp_opt.engines.ga import NO_FEASIBLE
 from cbpp_opt.methods import apf
 from cbpp_opt.registry import solve
 from helpers import make_instance
@@ -55,8 +57,20 @@ def test_higher_C_covers_at_least_as_much_on_the_paper_scenario():
 
 
 def test_apf_infeasible_path_is_reported_honestly():
+    """A budget (the diagonal plus 1e-6) and a smoothness (0.01 rad) the curved APF flight cannot
+    meet: not_found with the flown path, never error (which is a crash)."""
     inst = make_instance(6, 6, pattern="squarel", start=(0, 0), goal=(5, 5), moves=8,
                          eps_length=5 * math.sqrt(2) + 1e-6, eps_smoothness=0.01)
     r = solve(inst, "apf", params={"C": 0.9})
     assert r.path is not None and not r.feasible
-    assert r.status == "error" and r.message.startswith("no feasible path found")
+    assert r.status == status.NOT_FOUND and r.message.startswith(NO_FEASIBLE)
+    assert "path given" in r.message and f"{r.length:.4g}" in r.message
+
+
+def test_apf_crash_is_an_error(monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(apf, "fly", boom)
+    r = solve(make_instance(5, 5), "apf")
+    assert r.status == status.ERROR and "RuntimeError: boom" in r.message and r.path is None

@@ -78,6 +78,9 @@ def test_bad_instance_exit_2_one_line_nothing_written(capsys, tmp_path, mutate, 
     (["solve", INST, "--method", "nope"], "method"),
     (["solve", INST, "--method", "shortest", "--param", "pop=3"], "param.pop"),
     (["solve", INST, "--method", "shortest", "--param", "garbage"], "KEY=VALUE"),
+    (["solve", INST, "--method", "abe", "--param", "pop=2.9"], "param.pop: expected an integer"),
+    (["solve", INST, "--method", "abe", "--param", "g_max=true"], "param.g_max"),
+    (["solve", INST, "--method", "abe", "--param", "alpha=x"], "param.alpha"),
     (["solve", INST, "--method", "shortest", "--time-limit", "-1"], "time_limit"),
     (["solve", INST, "--method", "shortest", "--seed", "x"], "seed"),
     (["solve", "/nonexistent.json", "--method", "shortest"], "instance"),
@@ -88,6 +91,17 @@ def test_bad_instance_exit_2_one_line_nothing_written(capsys, tmp_path, mutate, 
 def test_bad_arguments_exit_2(capsys, argv, needle):
     code, out, err = run(capsys, *argv)
     assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err
+
+
+def test_non_integral_int_param_exit_2_nothing_written(capsys, tmp_path):
+    out_file = tmp_path / "r.json"
+    code, out, err = run(capsys, "solve", INST, "--method", "abe", "--param", "pop=2.9",
+                         "--param", "g_max=2", "--out", out_file)
+    assert code == 2 and out == "" and err.strip() == "cbpp: error: param.pop: expected an integer, got '2.9'"
+    assert not out_file.exists()
+    code, out, _ = run(capsys, "solve", INST, "--method", "abe", "--seed", "0", "--param", "pop=6.0",
+                       "--param", "g_max=2")
+    assert code == 0 and json.loads(out)["params"]["pop"] == 6
 
 
 @pytest.mark.parametrize("path,needle", [
@@ -135,3 +149,97 @@ def test_every_method_prints_exactly_one_json_line(method):
     r = json.loads(lines[0])
     assert r["method"] == method and r["status"] in ("optimal", "feasible", "error")
     assert r["path"] is not None
+
+
+# --- issue 13: bad study input is refused before anything runs; closed pipes; --out -------------
+
+def test_compare_bad_options_exit_2_before_anything_runs(capsys, tmp_path):
+    out = tmp_path / "o"
+    for argv, needle in [(["--time-limit", "-1"], "time_limit"), (["--time-limit", "nan"], "time_limit"),
+                         (["--methods", ","], "methods"), (["--methods", " , ,"], "methods"),
+                         (["--seeds", "0"], "seeds"), (["--jobs", "0"], "jobs")]:
+        code, _, err = run(capsys, "compare", "--instances", SMALL, "--out", out, "--no-progress",
+                           *argv)
+        assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err, (argv, err)
+        assert not out.exists()
+
+
+@pytest.mark.parametrize("toml,needle", [
+    ('seeds = "x"', "seeds"), ("seeds = true", "seeds"), ("seeds = 1.5", "seeds"),
+    ('time_limit = "fast"', "time_limit"), ("time_limit = 0", "time_limit"),
+    ("instances = 3", "instances"), ('methods = ["shortest", 1]', "methods[1]"),
+    ('n_l = ["x"]', "n_l[0]"), ("n_l = [-0.5]", "n_l[0]"), ("eps_s = [4.0]", "eps_s[0]"),
+    ("exact = 1", "exact"), ('exact_max_cells = "many"', "exact_max_cells"),
+    ("exact_time_limit = -3", "exact_time_limit"), ('bounds = "yes"', "bounds"),
+    ("out = 5", "out"), ("params = 3", "params"), ('protocol = "fancy"', "protocol"),
+    ("paper = 1", "paper"), ("[params]\nshortest = 3", "params"),
+])
+def test_study_file_with_a_bad_value_exit_2_naming_the_field(capsys, tmp_path, toml, needle):
+    cfg = write(tmp_path, "s.toml", toml + "\n")
+    code, out, err = run(capsys, "compare", "--config", cfg, "--out", tmp_path / "o")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and needle in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_unreachable_scheduler_exit_2_quickly(capsys, tmp_path):
+    import time
+
+    t0 = time.monotonic()
+    code, _, err = run(capsys, "compare", "--instances", SMALL, "--methods", "shortest",
+                       "--scheduler", "tcp://127.0.0.1:1", "--out", tmp_path / "o", "--no-progress")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "scheduler" in err
+    assert time.monotonic() - t0 < 10 and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("out", ["file/r.json", "file/sub/r.json", "."])
+def test_solve_out_that_cannot_be_written_exit_2_before_solving(capsys, tmp_path, monkeypatch, out):
+    import cbpp_opt.cli as cli
+
+    (tmp_path / "file").write_text("a regular file")
+
+    def no_solve(*a, **k):
+        raise AssertionError("solved before checking --out")
+
+    monkeypatch.setattr(cli, "solve", no_solve)
+    code, stdout, err = run(capsys, "solve", INST, "--method", "shortest", "--out", tmp_path / out)
+    assert code == 2 and stdout == "" and len(err.strip().splitlines()) == 1 and "out" in err
+
+
+def test_compare_out_under_a_regular_file_exit_2(capsys, tmp_path):
+    (tmp_path / "file").write_text("x")
+    code, _, err = run(capsys, "compare", "--instances", SMALL, "--methods", "shortest",
+                       "--out", tmp_path / "file" / "o", "--no-progress")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "out" in err
+
+
+def _exe():
+    return shutil.which("cbpp") or str(__import__("pathlib").Path(sys.executable).with_name("cbpp"))
+
+
+@pytest.mark.parametrize("argv,codes", [(["methods"], {141}), (["methods", "--json"], {141}),
+                                        (["--help"], {0, 141})])  # argparse ignores the error
+def test_closed_stdout_gives_no_traceback(argv, codes):
+    p = subprocess.Popen([_exe(), *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # the reader is gone before the first line (as `| head` after its lines)
+    err = p.stderr.read().decode()
+    p.wait(timeout=60)
+    assert "Traceback" not in err and "Exception ignored" not in err and err == ""
+    assert p.returncode in codes  # 141: as a command killed by SIGPIPE
+
+
+def test_compare_piped_into_head(tmp_path):
+    out = tmp_path / "o"
+    cmd = f"{_exe()} compare --instances {SMALL} --methods shortest "
+    done = subprocess.run(["bash", "-c", cmd + f"--out {out} --no-progress | head -1; "
+                           f"{_exe()} methods | head -1"],
+                          capture_output=True, text=True, timeout=120)
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr
+    assert done.stdout.splitlines()[0] == f"results: {out / 'results.csv'}"
+    assert len(done.stdout.splitlines()) == 2 and (out / "report.md").exists()
+    p = subprocess.Popen([_exe(), "compare", "--instances", str(SMALL), "--methods", "shortest",
+                          "--out", str(out), "--no-progress"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    p.wait(timeout=120)
+    assert p.returncode == 141 and "Traceback" not in err and "Exception ignored" not in err

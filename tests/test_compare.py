@@ -4,6 +4,10 @@ over a Dask cluster."""
 import csv
 import json
 import math
+import os
+import signal
+import subprocess
+import sys
 
 import pytest
 
@@ -187,10 +191,282 @@ def test_summary_statistics_leave_out_infeasible_paths():
 
     from cbpp_opt.study.report import method_summary
 
-    df = pd.DataFrame({"method": ["a", "a", "a"], "coverage": [10.0, 20.0, 99.0],
-                       "feasible": [True, True, False], "gap": [0.5, 0.0, -3.0],
-                       "length": [1.0, 1.0, 9.0], "smoothness": [0.0] * 3, "runtime_s": [1.0] * 3,
-                       "rise": [1.0] * 3, "status": ["feasible", "feasible", "error"]})
+    df = pd.DataFrame({"method": ["a"] * 5, "coverage": [10.0, 20.0, 99.0, 50.0, None],
+                       "feasible": [True, True, False, False, False],
+                       "gap": [0.5, 0.0, -3.0, 0.1, None],
+                       "length": [1.0, 1.0, 9.0, 9.0, None], "smoothness": [0.0] * 5,
+                       "runtime_s": [1.0] * 5, "rise": [1.0] * 5,
+                       "status": ["feasible", "feasible", "not_found", "not_found", "error"]})
     s = method_summary(df).loc["a"]
-    assert s["runs"] == 3 and s["errors"] == 1 and s["feasible_rate"] == pytest.approx(2 / 3)
+    assert s["runs"] == 5 and s["feasible_rate"] == pytest.approx(2 / 5)
+    assert s["not_found"] == 2 and s["errors"] == 1  # counted apart
     assert s["coverage_mean"] == 15.0 and s["coverage_min"] == 10.0 and s["gap_min"] == 0.0
+
+
+# --- a 4-move method on an 8-move instance: its 4-move restriction --------------------------------
+
+def _eight(tmp_path, **kw):
+    d = tmp_path / "inst8"
+    inst = make_instance(6, 6, pattern="back_and_forth", moves=8, name="e8", eps_length=12,
+                         eps_smoothness=math.pi / 2, **kw)
+    save_instance(inst, d / "e8.json")
+    return d, inst
+
+
+def test_compare_runs_4move_methods_on_the_restriction_of_an_8move_instance(tmp_path):
+    from cbpp_opt.evaluate import evaluate
+    from cbpp_opt.study.runner import RESTRICTION_4
+
+    d, inst = _eight(tmp_path)
+    s = make_study({"instances": [str(d)], "methods": ["abe", "dijkstra", "shortest"], "seeds": 2,
+                    "exact": None, "out": str(tmp_path / "o"),
+                    "params": {"abe": {"pop": 6, "g_max": 3}}})
+    path = run_study(s, jobs=1, progress=False)
+    rs = rows(path)
+    assert sorted(r["method"] for r in rs) == ["abe", "abe", "dijkstra", "shortest"]
+    for r in rs:
+        assert r["instance"] == "e8" and r["moves"] == "8" and r["d_min"] == str(inst.d_min)
+        walk = json.loads(r["path"])
+        if r["method"] == "shortest":  # solves 8-move problems itself
+            assert r["solved_as"] == ""
+            continue
+        assert r["solved_as"] == RESTRICTION_4 and "4-move restriction" in r["message"]
+        steps = {(q[0] - p[0], q[1] - p[1]) for p, q in zip(walk, walk[1:])}
+        assert steps <= {(1, 0), (-1, 0), (0, 1), (0, -1)}  # a 4-move walk
+        m = evaluate(inst, walk)  # the one evaluator, on the 8-move instance as given
+        assert float(r["coverage"]) == pytest.approx(m.coverage, abs=1e-9)
+        assert float(r["length"]) == pytest.approx(m.length) and r["feasible"] == str(m.feasible)
+    text = write_report(path.parent, plots=False).read_text()
+    assert "abe (4-move restriction)" in text and "dijkstra (4-move restriction)" in text
+    assert "## Methods not run" not in text
+
+
+def test_restriction_gap_is_against_the_8move_optimum(tmp_path):
+    d = tmp_path / "inst"
+    inst = make_instance(5, 5, pattern="back_and_forth", moves=8, name="r8", eps_length=9,
+                         eps_smoothness=math.pi / 2)
+    save_instance(inst, d / "r8.json")
+    s = make_study({"instances": [str(d)], "methods": ["dijkstra"], "exact": "milp",
+                    "out": str(tmp_path / "o")})
+    df = read_results(run_study(s, jobs=1, progress=False))
+    opt = df[df["method"] == "milp"].iloc[0]
+    dj = df[df["method"] == "dijkstra"].iloc[0]
+    assert opt["moves"] == 8 and opt["status"] == "optimal" and opt["solved_as"] != opt["solved_as"]
+    assert dj["solved_as"] == "4-move restriction" and dj["moves"] == 8
+    assert dj["optimum"] == pytest.approx(opt["coverage"])
+    assert dj["gap"] == pytest.approx((opt["coverage"] - dj["coverage"]) / opt["coverage"])
+
+
+def test_proofs_about_the_restriction_are_not_carried_over():
+    from cbpp_opt.study.runner import solve_restricted
+
+    inst = make_instance(5, 5, pattern="back_and_forth", moves=8, name="r8", eps_length=9,
+                         eps_smoothness=math.pi / 2)
+    r = solve_restricted(inst, "milp")  # optimal on the 4-move problem, not on the 8-move one
+    assert r.status == "feasible" and r.bound is None and r.gap is None and r.feasible
+    assert "status there optimal" in r.message
+    tight = make_instance(5, 5, moves=8, start=(0, 0), goal=(2, 3), eps_length=9,
+                          eps_smoothness=0.0)
+    r = solve_restricted(tight, "shortest")  # infeasible on 4 moves, proves nothing on 8
+    assert r.status == "not_found" and r.path is None and "status there infeasible" in r.message
+
+
+def test_report_says_which_method_cannot_run_where_and_why(instances, tmp_path, monkeypatch):
+    """s1 has 8 moves and eps_l = 1.2 * octile < 10 = the 4-move distance at N_l = 0.2 (no
+    restriction), 1.5 * octile > 10 at N_l = 0.5 (restriction); "only8" solves only 8-move
+    problems and s0 has 4 moves."""
+    import dataclasses
+
+    from cbpp_opt import registry
+
+    only8 = dataclasses.replace(registry.get("shortest"), name="only8", moves=(8,))
+    monkeypatch.setitem(registry._REGISTRY, "only8", only8)
+    s = study(instances, tmp_path / "o", methods=["abe", "only8"],
+              params={"abe": {"pop": 6, "g_max": 3}}, seeds=1)
+    path = run_study(s, jobs=1, progress=False)
+    rs = rows(path)
+    got = sorted((r["instance"], r["n_l"], r["method"], r["solved_as"]) for r in rs)
+    assert got == [("s0", "0.2", "abe", ""), ("s0", "0.5", "abe", ""),
+                   ("s1", "0.2", "only8", ""), ("s1", "0.5", "abe", "4-move restriction"),
+                   ("s1", "0.5", "only8", "")]
+    text = write_report(path.parent, plots=False).read_text()
+    assert "## Methods not run" in text
+    lines = [ln for ln in text.splitlines() if ln.startswith("- `")]
+    assert len(lines) == 3
+    assert any(ln.startswith("- `abe` on `s1 N_l=0.2`") and "4-move restriction does not exist"
+               in ln and "below the 4-move S-G distance 10" in ln for ln in lines)
+    for n_l in ("0.2", "0.5"):
+        assert any(ln.startswith(f"- `only8` on `s0 N_l={n_l}`") and "solves 8-move" in ln
+                   and "moves = 4" in ln for ln in lines)
+    # a re-run into the same folder keeps the lines, once each
+    run_study(s, jobs=1, progress=False)
+    again = write_report(path.parent, plots=False).read_text()
+    assert [ln for ln in again.splitlines() if ln.startswith("- `")] == lines
+
+
+def test_welch_table_compares_each_method_with_the_best_per_instance():
+    import pandas as pd
+
+    from cbpp_opt.study.report import t_tests, welch_p
+
+    rows_ = []
+    cov = {"a": [10.0, 11.0, 12.0], "b": [14.0, 15.0, 16.5], "c": [9.0], "d": [13.0, 13.5]}
+    for inst, shift in (("i1", 0.0), ("i2", 0.0)):
+        for m, vals in cov.items():
+            for k, v in enumerate(vals):
+                rows_.append({"instance": inst, "method": m, "coverage": v + shift, "rise": 1.0,
+                              "feasible": True, "status": "feasible", "n_l": None,
+                              "eps_s_sweep": None, "seed": k})
+    # on i2, "c" also has a better but infeasible run, and "e" found nothing feasible
+    rows_ += [{"instance": "i2", "method": "c", "coverage": 99.0, "rise": 1.0, "feasible": False,
+               "status": "not_found", "n_l": None, "eps_s_sweep": None, "seed": 9},
+              {"instance": "i2", "method": "e", "coverage": 50.0, "rise": 1.0, "feasible": False,
+               "status": "not_found", "n_l": None, "eps_s_sweep": None, "seed": 0}]
+    df = pd.DataFrame(rows_)
+    t = t_tests(df)
+    assert sorted(zip(t["variant"], t["method"])) == [("i1", "a"), ("i1", "c"), ("i1", "d"),
+                                                      ("i2", "a"), ("i2", "c"), ("i2", "d"),
+                                                      ("i2", "e")]
+    assert (t["best"] == "b").all() and not (t["method"] == t["best"]).any()
+    for _, r in t.iterrows():
+        if r["method"] == "e":
+            assert r["n"] == 0 and math.isnan(r["p_coverage"])
+            continue
+        assert r["p_coverage"] == pytest.approx(welch_p(cov["b"], cov[r["method"]]), nan_ok=True)
+        assert r["coverage_mean_best"] == pytest.approx(sum(cov["b"]) / 3)
+    assert t.loc[(t["variant"] == "i2") & (t["method"] == "c"), "n"].item() == 1
+
+
+# --- worker processes: a death is an error row, and they die with the study (issue 13, item 3) -----
+
+KILLER = '''
+import os, signal, time
+from dataclasses import dataclass
+from pathlib import Path
+
+from cbpp_opt.registry import MethodOutput
+from cbpp_opt.status import FEASIBLE
+
+
+@dataclass(frozen=True)
+class Params:
+    die: bool = False  # SIGKILL its own process
+    die_once: str = ""  # SIGKILL its own process unless this file exists (then create it)
+    sleep: float = 0.0
+
+
+def run(instance, params, rng, deadline):
+    if params.die:
+        os.kill(os.getpid(), signal.SIGKILL)
+    if params.die_once and not Path(params.die_once).exists():
+        Path(params.die_once).touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(params.sleep)
+    return MethodOutput(FEASIBLE, [list(instance.start), list(instance.goal)])
+'''
+
+
+@pytest.fixture
+def killer(tmp_path, monkeypatch):
+    """A registered method ``killer`` (module in tmp_path/lib) that can SIGKILL its process."""
+    from cbpp_opt import registry
+
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "cbpp_test_killer.py").write_text(KILLER)
+    monkeypatch.syspath_prepend(str(lib))
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+    registry.register(registry.MethodSpec("killer", "cbpp_test_killer", "any-angle", (4, 8), False,
+                                          in_default_study=False))
+    return lib
+
+
+def test_killed_worker_gives_an_error_row_and_the_others_complete(instances, tmp_path, killer):
+    s = make_study({"instances": [str(instances)], "methods": ["killer", "shortest"], "exact": None,
+                    "out": str(tmp_path / "o"),
+                    "params": {"killer": {"die": [False, True], "sleep": 0.2}}})
+    rs = rows(run_study(s, jobs=2, progress=False))
+    assert len(rs) == 6  # 2 instances x (killer x 2 + shortest)
+    dead = [r for r in rs if r["sweep"] == '{"die": true}']
+    assert len(dead) == 2 and all(r["status"] == "error" for r in dead)
+    assert all(r["message"].startswith("worker process died: killed by SIGKILL") and
+               "retried once" in r["message"] for r in dead)
+    assert all(r["status"] == "feasible" for r in rs if r not in dead)
+
+
+def test_worker_that_dies_once_is_retried_in_a_fresh_process(instances, tmp_path, killer):
+    s = make_study({"instances": [str(instances / "s0.json")], "methods": ["killer"],
+                    "exact": None, "out": str(tmp_path / "o"),
+                    "params": {"killer": {"die_once": str(tmp_path / "flag"), "sleep": [0.0, 0.1]}}})
+    rs = rows(run_study(s, jobs=2, progress=False))
+    assert len(rs) == 2 and all(r["status"] == "feasible" for r in rs)
+
+
+def _children(pid):
+    """The live child processes of ``pid`` (from /proc/*/stat: field 4 is the parent)."""
+    found = set()
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] not in ("Z", "X"):
+                found.add(int(d))
+    return found
+
+
+def _gone(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")  # a zombie is dead
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc and PR_SET_PDEATHSIG")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_workers_die_with_the_main_process(instances, tmp_path, killer, sig):
+    """SIGTERM: handled as Ctrl-C (exit 130, one line), the workers killed; SIGKILL: the kernel
+    kills the workers (PR_SET_PDEATHSIG). Either way no worker is left, and the folder is free."""
+    import time
+
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text(f'instances = ["{instances / "s0.json"}"]\nmethods = ["killer"]\n'
+                   f'exact = "none"\nout = "{tmp_path / "o"}"\n'
+                   "[params.killer]\nsleep = [60.0, 61.0, 62.0]\n")
+    drive = tmp_path / "drive.py"
+    drive.write_text("import sys\n"
+                     f"sys.path.insert(0, {str(killer)!r})\n"
+                     "from cbpp_opt.registry import MethodSpec, register\n"
+                     "register(MethodSpec('killer', 'cbpp_test_killer', 'any-angle', (4, 8), False))\n"
+                     "from cbpp_opt.cli import main\n"
+                     "sys.exit(main(sys.argv[1:]))\n")
+    p = subprocess.Popen([sys.executable, str(drive), "compare", "--config", str(cfg), "--jobs", "2",
+                          "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.monotonic()
+        workers = set()
+        while len(workers) < 2 and time.monotonic() - t0 < 30 and p.poll() is None:
+            time.sleep(0.2)
+            workers = _children(p.pid)
+        assert len(workers) == 2, p.stderr.read() if p.poll() is not None else "no workers"
+        time.sleep(0.5)  # the workers are in their runs
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    if sig == signal.SIGTERM:
+        assert p.returncode == 130 and err.strip() == "cbpp: interrupted", err
+    else:
+        assert p.returncode == -signal.SIGKILL
+    deadline = time.monotonic() + 10
+    while not all(_gone(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert all(_gone(w) for w in workers)
+    from cbpp_opt.study.store import ResultsStore
+
+    with ResultsStore(tmp_path / "o"):  # the lock went with the process
+        pass

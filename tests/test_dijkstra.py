@@ -3,6 +3,8 @@ import math
 import numpy as np
 import pytest
 
+from cbpp_opt import status
+from cbpp_opt.engines.ga import NO_FEASIBLE
 from cbpp_opt.errors import InputError
 from cbpp_opt.methods import dijkstra
 from cbpp_opt.registry import solve
@@ -41,9 +43,20 @@ def test_direction_weights_eq23_fov3():
 
 
 def test_infeasible_dijkstra_path_is_reported_honestly_and_K_checked():
+    # eps_s = 0 on a 4-lattice forbids every turn, and S, G are not aligned: no feasible walk
     inst = make_instance(5, 5, pattern="squarel", start=(0, 0), goal=(4, 4), eps_length=8, eps_smoothness=0.0)
     r = solve(inst, "dijkstra")
-    assert r.status == "error" and r.path is not None and not r.feasible
+    assert r.status == status.NOT_FOUND and r.path is not None and not r.feasible
+    assert r.message.startswith(NO_FEASIBLE) and "path given" in r.message
     with pytest.raises(InputError):
         solve(inst, "dijkstra", params={"K": 2.0})
     assert solve(inst, "dijkstra").path == r.path
+
+
+def test_dijkstra_crash_is_an_error(monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("graph exploded")
+
+    monkeypatch.setattr(dijkstra, "coverage_graph", boom)
+    r = solve(make_instance(5, 5), "dijkstra")
+    assert r.status == status.ERROR and "graph exploded" in r.message and r.path is None

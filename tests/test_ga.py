@@ -47,3 +47,50 @@ def test_rise_eq13():
     assert ga.rise([5.0] * 7) == 1.0
     assert math.isnan(ga.rise([-3.0, -1.0]))
     assert math.isnan(ga.rise([]))
+
+
+class _Problem:
+    def path(self, chrom):
+        return [[0, 0], [int(chrom), 0]]
+
+
+def _outcome(feasible: bool, stopped: bool) -> ga.Outcome:
+    return ga.Outcome(best=2, best_fitness=-5.0, best_feasible=1 if feasible else None,
+                      history=[{"gen": 0}], rise=0.5, stopped_by_limit=stopped, generations=3)
+
+
+def test_to_output_status_rule():
+    """SPEC section 5: feasible / time_limit with the best feasible path; without one, time_limit
+    if the limit stopped the run, else not_found with the best infeasible path; never error
+    (a crash) nor a proven status (a heuristic proves nothing)."""
+    from cbpp_opt import status
+
+    p = _Problem()
+    out = ga.to_output(p, _outcome(True, False))
+    assert out.status == status.FEASIBLE and out.path == [[0, 0], [1, 0]] and out.message is None
+    out = ga.to_output(p, _outcome(True, True))
+    assert out.status == status.TIME_LIMIT and out.path == [[0, 0], [1, 0]]
+    out = ga.to_output(p, _outcome(False, True))
+    assert out.status == status.TIME_LIMIT and out.path == [[0, 0], [2, 0]]
+    assert out.message.startswith(ga.NO_FEASIBLE)
+    out = ga.to_output(p, _outcome(False, False))
+    assert out.status == status.NOT_FOUND and out.path == [[0, 0], [2, 0]]
+    assert out.message.startswith(ga.NO_FEASIBLE) and "infeasible" in out.message
+    for f in (True, False):
+        for s in (True, False):
+            assert ga.to_output(p, _outcome(f, s)).status in status.HEURISTIC - status.FAILED
+
+
+@pytest.mark.parametrize("method", ["abe", "nbe"])
+def test_a_crash_in_the_ga_is_still_an_error(monkeypatch, method):
+    from cbpp_opt import status
+    from cbpp_opt.registry import solve
+    from helpers import make_instance
+
+    def boom(*a, **k):
+        raise ZeroDivisionError("in the generation loop")
+
+    monkeypatch.setattr(ga, "evolve", boom)
+    r = solve(make_instance(5, 5, eps_length=12), method, seed=0)
+    assert r.status == status.ERROR and r.path is None
+    assert "ZeroDivisionError: in the generation loop" in r.message

@@ -124,3 +124,41 @@ def test_weights_are_read_only():
     inst = instance_from_dict(GOOD)
     with pytest.raises(ValueError):
         inst.weights[0, 0] = 0.0
+
+
+@pytest.mark.parametrize("text,needle", [
+    (json.dumps(GOOD).encode("utf-16"), "not UTF-8"),
+    (b"[" * 100_000 + b"]" * 100_000, "too deeply"),
+    (json.dumps(GOOD).replace('"eps_length": 5.0', '"eps_length": ' + "1" * 5000).encode(),
+     "cannot be read"),
+])
+def test_unreadable_files_are_input_errors(tmp_path, text, needle):
+    p = tmp_path / "inst.json"
+    p.write_bytes(text)
+    with pytest.raises(InputError, match=needle):
+        load_instance(p)
+
+
+@pytest.mark.parametrize("field,value", [
+    ("fov", int("1" * 400)), ("eps_length", int("9" * 400)), ("fov", 10 ** 12 + 1),
+])
+def test_huge_numbers_name_the_field(field, value):
+    with pytest.raises(InputError) as err:
+        instance_from_dict(bad(**{field: value}))
+    assert err.value.field == field
+    assert len(str(err.value)) < 200  # one readable line, not the 400 digits
+
+
+def test_numpy_scalars_are_accepted():
+    d = bad(fov=np.int64(3), eps_length=np.float64(5.0))
+    d["weights"] = [[np.float32(v) for v in row] for row in GOOD["weights"]]
+    inst = instance_from_dict(d)
+    assert inst.fov == 3 and inst.eps_length == 5.0 and inst.weights[1, 2] == pytest.approx(0.4)
+
+
+def test_numpy_arrays_are_accepted():
+    d = bad(weights=np.array(GOOD["weights"]), start=np.array([0, 0]), goal=(2, 1))
+    inst = instance_from_dict(d)
+    assert inst.weights.shape == (2, 3) and inst.start == (0, 0) and inst.goal == (2, 1)
+    with pytest.raises(InputError, match="2-d"):
+        instance_from_dict(bad(weights=np.ones(3)))

@@ -50,3 +50,38 @@ def test_nbe_feasible_and_deterministic():
     assert r1.path == r2.path and r1.coverage == r2.coverage
     assert r1.status == "feasible" and r1.feasible and len(r1.history) == 5
     assert r1.rise is not None and 0 < r1.rise <= 1 + 1e-12
+
+
+def test_nbe_without_a_feasible_path_is_not_found_not_error():
+    """eps_s = 0 with S and G not aligned: only the straight segment S-G is feasible, and a small
+    NBE run may miss it. Whenever it does, the status is not_found with its best (infeasible) path
+    and a message saying so; never error, which is a crash."""
+    from cbpp_opt import status
+    from cbpp_opt.engines.ga import NO_FEASIBLE
+
+    inst = make_instance(5, 5, start=(0, 0), goal=(2, 3), eps_length=8, eps_smoothness=0.0)
+    results = [solve(inst, "nbe", seed=s, params={"pop": 4, "g_max": 2}) for s in range(10)]
+    missed = [r for r in results if not r.feasible]
+    assert missed, "the case should be hard enough for a 4 x 2 NBE run to miss the segment"
+    for r in results:
+        if r.feasible:
+            assert r.status == status.FEASIBLE and r.path == [[0, 0], [2, 3]]
+        else:
+            assert r.status == status.NOT_FOUND and r.path is not None
+            assert r.message.startswith(NO_FEASIBLE) and "infeasible" in r.message
+
+
+def test_nbe_that_never_sees_a_feasible_path_returns_not_found(monkeypatch):
+    """The same rule, independent of the seed: every candidate scored infeasible."""
+    from cbpp_opt import status
+
+    score = nbe.NBEProblem.score
+
+    def nothing_feasible(self, chroms):
+        f, cov, feas = score(self, chroms)
+        return f, cov, np.zeros_like(np.asarray(feas, dtype=bool))
+
+    monkeypatch.setattr(nbe.NBEProblem, "score", nothing_feasible)
+    inst = make_instance(6, 6, pattern="squarel", eps_length=10, eps_smoothness=math.pi / 2)
+    r = solve(inst, "nbe", seed=0, params={"pop": 6, "g_max": 3})
+    assert r.status == status.NOT_FOUND and r.path is not None and r.rise is not None

@@ -90,10 +90,14 @@ def test_tiny_time_limit_returns_a_status():
         assert r.feasible
 
 
-def test_base_without_path_passes_its_status_through():
-    inst = make_instance(4, 4, start=(0, 0), goal=(3, 3), eps_smoothness=0.0)  # no straight walk
+def test_base_without_path_is_not_found_not_infeasible():
+    # no straight lattice walk, so the lattice base proves "infeasible"; the any-angle problem that
+    # refine solves has a feasible path (the straight diagonal), so refine claims no proof
+    inst = make_instance(4, 4, start=(0, 0), goal=(3, 3), eps_smoothness=0.0)
+    assert solve(inst, "shortest").status == "infeasible"
     r = solve(inst, "refine", params={"base": "shortest"})
-    assert r.status == "infeasible" and r.path is None and "shortest" in r.message
+    assert r.status == "not_found" and r.path is None and "shortest" in r.message
+    assert evaluate(inst, [[0, 0], [3, 3]]).feasible
 
 
 @pytest.mark.parametrize("params,field", [({"base": "nope"}, "param.base"),

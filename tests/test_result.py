@@ -1,11 +1,13 @@
 import csv
+import dataclasses
 import io
 import json
 import math
 
 import pytest
 
-from cbpp_opt.result import CSV_FIELDS, make_result
+from cbpp_opt import status
+from cbpp_opt.result import CSV_FIELDS, STATUSES, make_result
 from helpers import make_instance
 
 
@@ -23,9 +25,22 @@ def test_no_path():
     assert r.path is None and r.coverage is None and r.feasible is False and r.gap is None
 
 
-def test_bad_status_rejected():
+@pytest.mark.parametrize("bad", ["great", "Optimal", "not found", "notfound", "timeout", "",
+                                 None, 3, ["optimal"]])
+def test_bad_status_rejected(bad):
+    with pytest.raises(ValueError, match="status must be one of"):
+        make_result(make_instance(3, 3), "x", bad, None)
+
+
+def test_every_spec_status_accepted_and_a_direct_result_checked_too():
+    inst = make_instance(5, 5, fov=1, start=(0, 0), goal=(1, 0))
+    for st in status.ORDER:
+        assert make_result(inst, "x", st, [[0, 0], [1, 0]]).status == st
+    assert set(STATUSES) == status.ALL and len(STATUSES) == 6
+    r = make_result(inst, "x", status.NOT_FOUND, [[0, 0], [1, 0]])
     with pytest.raises(ValueError):
-        make_result(make_instance(3, 3), "x", "great", None)
+        dataclasses.replace(r, status="unknown")
+    assert json.loads(r.to_json())["status"] == "not_found"
 
 
 def test_json_and_csv_carry_every_spec_field():

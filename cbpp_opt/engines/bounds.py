@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..instance import TOL, Instance
-from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
+from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_rect, half_cells, headings, shift,
+                        sweep_reach)
 
 
 @dataclass(frozen=True)
@@ -68,18 +69,14 @@ def step_rewards(instance: Instance, weights: np.ndarray | None = None) -> dict[
     (with the instance's weights, or ``weights``)."""
     W, m = (instance.weights if weights is None else weights), instance.m
     ys, xs = np.mgrid[0: instance.height, 0: instance.width]
-    block = _rect_sums(W, xs - m, xs + m, ys - m, ys + m)
+    block = _rect_sums(W, *block_rect(xs, ys, m))
     out = {}
     for d in headings(instance.moves):
         dx, dy = DIRECTIONS[d]
-        # B(v) ∩ B(v - d) is a rectangle: subtract it from B(v)
-        inter = _rect_sums(W, xs - m + max(0, -dx), xs + m - max(0, dx),
-                           ys - m + max(0, -dy), ys + m - max(0, dy))
-        r = block - inter
-        if dx and dy:  # the two half cells of a diagonal step from u = v - d (see evaluate.py)
-            ux, uy = xs - dx, ys - dy
-            r = r + 0.5 * (_weight_at(W, ux + dx * (m + 1), uy - dy * m)
-                           + _weight_at(W, ux - dx * m, uy + dy * (m + 1)))
+        r = block - _rect_sums(W, *block_rect(xs, ys, m, dx, dy))  # B(v) less B(v) ∩ B(v - d)
+        if dx and dy:  # the two half cells of a diagonal step from u = v - d
+            (c1x, c1y, _, _), (c2x, c2y, _, _) = half_cells(xs - dx, ys - dy, dx, dy, m)
+            r = r + 0.5 * (_weight_at(W, c1x, c1y) + _weight_at(W, c2x, c2y))
         out[d] = r
     return out
 
@@ -88,18 +85,6 @@ def _steps_to(instance: Instance, target) -> np.ndarray:
     ys, xs = np.mgrid[0: instance.height, 0: instance.width]
     ax, ay = np.abs(xs - target[0]), np.abs(ys - target[1])
     return ax + ay if instance.moves == 4 else np.maximum(ax, ay)
-
-
-def _shift(a: np.ndarray, dx: int, dy: int) -> np.ndarray:
-    """``out[y, x] = a[y - dy, x - dx]`` (values move along (dx, dy)); -inf where nothing arrives."""
-    out = np.full_like(a, -np.inf)
-    h, w = a.shape
-    ys = slice(max(0, dy), h + min(0, dy))
-    xs = slice(max(0, dx), w + min(0, dx))
-    yd = slice(max(0, -dy), h + min(0, -dy))
-    xd = slice(max(0, -dx), w + min(0, -dx))
-    out[ys, xs] = a[yd, xd]
-    return out
 
 
 def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool):
@@ -117,8 +102,7 @@ def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool):
     sx, sy = instance.start
     m = instance.m
     to_goal = _steps_to(instance, instance.goal)
-    start_val = float(_rect_sums(weights, np.array(sx - m), np.array(sx + m),
-                                 np.array(sy - m), np.array(sy + m)))
+    start_val = float(_rect_sums(weights, *block_rect(np.array(sx), np.array(sy), m)))
     best, best_at = (start_val, (0, None)) if (sx, sy) == (gx, gy) else (-np.inf, None)
     V = None  # V[b]: best value of a walk standing on each cell after t steps, last heading b
     came: list[dict] = []  # came[t-1][b][v]: the heading of the step before (index in hs), -1: none
@@ -141,10 +125,10 @@ def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool):
                 k = np.argmax(stack, axis=0)
                 src = np.take_along_axis(stack, k[None], 0)[0]
                 which = np.asarray(preds)[k]
-            val = _shift(src, dx, dy) + r[b] - lam * STEP_LENGTH[b]
+            val = shift(src, dx, dy, -np.inf) + r[b] - lam * STEP_LENGTH[b]
             new[b] = np.where(reach, val, -np.inf)
             if track:
-                arg[b] = _shift(which.astype(np.float64), dx, dy)
+                arg[b] = shift(which.astype(np.float64), dx, dy, -np.inf)
         V = new
         came.append(arg)
         b_best = max(hs, key=lambda b: V[b][gy, gx])
@@ -193,14 +177,12 @@ def entries(instance: Instance, walk: np.ndarray) -> np.ndarray:
     d = v - u
     vx = np.concatenate([walk[:1, 0], v[:, 0]])
     vy = np.concatenate([walk[:1, 1], v[:, 1]])
-    rects(vx - m, vx + m, vy - m, vy + m, 1.0)
-    rects(v[:, 0] - m + np.maximum(0, -d[:, 0]), v[:, 0] + m - np.maximum(0, d[:, 0]),
-          v[:, 1] - m + np.maximum(0, -d[:, 1]), v[:, 1] + m - np.maximum(0, d[:, 1]), -1.0)
+    rects(*block_rect(vx, vy, m), 1.0)
+    rects(*block_rect(v[:, 0], v[:, 1], m, d[:, 0], d[:, 1]), -1.0)
     a = D.cumsum(0).cumsum(1)[:h, :w]
     diag = (d[:, 0] != 0) & (d[:, 1] != 0)
     if diag.any():
-        ux, uy, sx, sy = u[diag, 0], u[diag, 1], d[diag, 0], d[diag, 1]
-        for cx, cy in ((ux + sx * (m + 1), uy - sy * m), (ux - sx * m, uy + sy * (m + 1))):
+        for cx, cy, _, _ in half_cells(u[diag, 0], u[diag, 1], d[diag, 0], d[diag, 1], m):
             ok = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
             np.add.at(a, (cy[ok], cx[ok]), 0.5)
     return a
@@ -269,8 +251,7 @@ def cell_bound(instance: Instance) -> float:
             return np.maximum(ax, ay) + (math.sqrt(2) - 1) * np.minimum(ax, ay)
         from_s, from_g = octile(instance.start), octile(instance.goal)
     reach = (from_s + from_g <= instance.eps_length + TOL).astype(np.int32)
-    # cells within Chebyshev m of a reachable point (m + 1 on 8 moves: a diagonal step's half cells)
-    r = m if instance.moves == 4 else m + 1
+    r = sweep_reach(m, instance.moves)  # the cells within Chebyshev r of a reachable point
     c = np.pad(reach, r).cumsum(0).cumsum(1)
     c = np.pad(c, ((1, 0), (1, 0)))
     k = 2 * r + 1

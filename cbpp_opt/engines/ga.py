@@ -31,12 +31,15 @@ candidate chromosomes of which the fittest becomes the offspring: a plain operat
 together with the parent, so that its offspring is better than the parent or the parent itself.
 The whole generation's candidates are scored in one batch (``problem.score``).
 
-Status rule shared by every heuristic of the project (written also in each method's docstring):
-the best *feasible* path ever evaluated is returned with status ``feasible`` (``time_limit`` when the
-time limit stopped the run before ``g_max``). When no feasible path was found, the best path is still
-returned so users see it, with status ``time_limit`` if the limit stopped the run, else ``error`` and
-the message "no feasible path found" (the evaluator then shows ``feasible: false``); ``infeasible`` is
-never used, because a heuristic proves nothing.
+Status rule shared by every heuristic of the project (SPEC section 5, :mod:`cbpp_opt.status`;
+written also in each method's docstring): the best *feasible* path ever evaluated is returned with
+status ``feasible`` (``time_limit`` when the time limit stopped the run before ``g_max``). When no
+feasible path was found, the best path is still returned so users see it, with status
+``time_limit`` if the limit stopped the run, else ``not_found``, with a message that starts "no
+feasible path found" and says that the path given is infeasible (the evaluator then shows
+``feasible: false``). ``infeasible`` is never used, because a heuristic proves nothing, and
+``error`` is kept for a crash (turned into a result by :func:`cbpp_opt.registry.solve`) or a
+solver failure.
 """
 
 from __future__ import annotations
@@ -48,6 +51,7 @@ from typing import Any, Callable, Protocol, Sequence
 import numpy as np
 
 from ..registry import Deadline, MethodOutput
+from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
 
 NO_FEASIBLE = "no feasible path found"
 
@@ -286,12 +290,14 @@ def _survivors(problem: Problem, chroms: list, fit: np.ndarray, n: int):
 def to_output(problem: Problem, out: Outcome) -> MethodOutput:
     """The shared status rule (module docstring) applied to a GA outcome."""
     if out.best_feasible is not None:
-        return MethodOutput("time_limit" if out.stopped_by_limit else "feasible",
+        return MethodOutput(TIME_LIMIT if out.stopped_by_limit else FEASIBLE,
                             problem.path(out.best_feasible), rise=out.rise, history=out.history,
                             message=None if not out.stopped_by_limit else
                             f"stopped by the time limit after {out.generations} generations")
+    given = "the path given is the infeasible one of best penalised fitness (eq. 12)"
     if out.stopped_by_limit:
-        return MethodOutput("time_limit", problem.path(out.best), rise=out.rise,
-                            history=out.history, message=f"{NO_FEASIBLE} before the time limit")
-    return MethodOutput("error", problem.path(out.best), rise=out.rise, history=out.history,
-                        message=NO_FEASIBLE)
+        return MethodOutput(TIME_LIMIT, problem.path(out.best), rise=out.rise, history=out.history,
+                            message=f"{NO_FEASIBLE} before the time limit "
+                                    f"({out.generations} generations); {given}")
+    return MethodOutput(NOT_FOUND, problem.path(out.best), rise=out.rise, history=out.history,
+                        message=f"{NO_FEASIBLE} in {out.generations} generations; {given}")

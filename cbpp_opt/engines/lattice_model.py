@@ -25,11 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..evaluate import Q_BOTTOM, Q_LEFT, Q_RIGHT, Q_TOP
 from ..instance import TOL, Instance
-from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
+from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_cells, half_cells, headings,
+                        in_block, shift)
 
-QUARTER_BITS = (Q_TOP, Q_RIGHT, Q_BOTTOM, Q_LEFT)  # quarter index k -> evaluator bit
 START = -1  # heading index of the start node (no incoming step)
 
 
@@ -79,16 +78,6 @@ class TimeGraph:
                              shape=(n, self.n_arcs))
 
 
-def _shift(arr: np.ndarray, dx: int, dy: int, fill: float) -> np.ndarray:
-    """``out[y, x] = arr[y - dy, x - dx]`` (value moved by ``(dx, dy)``), ``fill`` outside."""
-    out = np.full_like(arr, fill)
-    h, w = arr.shape
-    ys, yd = (slice(0, h - dy), slice(dy, h)) if dy >= 0 else (slice(-dy, h), slice(0, h + dy))
-    xs, xd = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
-    out[yd, xd] = arr[ys, xs]
-    return out
-
-
 def build_time_graph(instance: Instance, *, start_heading: int | None = None,
                      end_headings=None, mask: np.ndarray | None = None) -> TimeGraph:
     """The pruned time-expanded state graph of ``instance`` (see the module docstring).
@@ -129,7 +118,7 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
         for b in hs:
             best = np.min(f[t][..., [hidx[a] for a in pred[b]]], axis=-1) if pred[b] else \
                 np.full((h, w), inf)
-            moved = _shift(best, DIRECTIONS[b][0], DIRECTIONS[b][1], inf) + STEP_LENGTH[b]
+            moved = shift(best, DIRECTIONS[b][0], DIRECTIONS[b][1], inf) + STEP_LENGTH[b]
             f[t + 1, ..., hidx[b]] = np.minimum(f[t + 1, ..., hidx[b]], moved)
         f[t + 1][~allowed] = inf
     f[f > eps] = inf
@@ -140,7 +129,7 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
         g[t, gy, gx, last_i] = 0.0
         for a in hs:
             for b in turns[a]:
-                nxt = _shift(g[t + 1][..., hidx[b]], -DIRECTIONS[b][0], -DIRECTIONS[b][1], inf)
+                nxt = shift(g[t + 1][..., hidx[b]], -DIRECTIONS[b][0], -DIRECTIONS[b][1], inf)
                 g[t, ..., hidx[a]] = np.minimum(g[t, ..., hidx[a]], nxt + STEP_LENGTH[b])
         g[t][~allowed] = inf
     g0 = 0.0 if (sx, sy) == (gx, gy) and empty_ok else inf
@@ -220,17 +209,10 @@ def entry_matrix(instance: Instance, frm, to, prev) -> sp.csr_matrix:
     fx, fy = frm % w, frm // w
     has_p = prev >= 0
     px, py = np.where(has_p, prev % w, 10 ** 6), np.where(has_p, prev // w, 10 ** 6)
-    rows, cols_ = [], []
-    idx = np.arange(len(to))
-    for oy in range(-m, m + 1):
-        for ox in range(-m, m + 1):
-            cx, cy = tx + ox, ty + oy
-            ok = ((cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
-                  & (np.maximum(abs(cx - fx), abs(cy - fy)) > m)
-                  & (np.maximum(abs(cx - px), abs(cy - py)) > m))
-            rows.append((cy * w + cx)[ok])
-            cols_.append(idx[ok])
-    r, c = np.concatenate(rows), np.concatenate(cols_)
+    cx, cy = block_cells(tx, ty, m)
+    ok = ((cx >= 0) & (cx < w) & (cy >= 0) & (cy < h) & ~in_block(cx, cy, fx[:, None], fy[:, None], m)
+          & ~in_block(cx, cy, px[:, None], py[:, None], m))
+    r, c = (cy * w + cx)[ok], np.nonzero(ok)[0]
     return sp.csr_matrix((np.ones(len(r)), (r, c)), shape=(w * h, len(to)))
 
 
@@ -238,8 +220,7 @@ def start_cover(instance: Instance) -> np.ndarray:
     """``s0[c] = 1`` when the start position covers cell ``c`` in full (``S in B(c)``)."""
     w, h, m = instance.width, instance.height, instance.m
     yy, xx = np.mgrid[0:h, 0:w]
-    sx, sy = instance.start
-    return ((abs(xx - sx) <= m) & (abs(yy - sy) <= m)).astype(np.float64).ravel()
+    return in_block(xx, yy, *instance.start, m).astype(np.float64).ravel()
 
 
 def exit_matrix(instance: Instance, frm, to) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -250,47 +231,30 @@ def exit_matrix(instance: Instance, frm, to) -> tuple[sp.csr_matrix, np.ndarray]
     frm, to = np.asarray(frm, dtype=np.int64), np.asarray(to, dtype=np.int64)
     j = np.flatnonzero(to >= 0)
     fx, fy, tx, ty = frm[j] % w, frm[j] // w, to[j] % w, to[j] // w
-    rows, cols_ = [], []
-    for oy in range(-m, m + 1):
-        for ox in range(-m, m + 1):
-            cx, cy = fx + ox, fy + oy
-            ok = ((cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
-                  & (np.maximum(abs(cx - tx), abs(cy - ty)) > m))
-            rows.append((cy * w + cx)[ok])
-            cols_.append(j[ok])
-    r, c = np.concatenate(rows), np.concatenate(cols_)
+    cx, cy = block_cells(fx, fy, m)
+    ok = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h) & ~in_block(cx, cy, tx[:, None], ty[:, None], m)
+    r, c = (cy * w + cx)[ok], j[np.nonzero(ok)[0]]
     X = sp.csr_matrix((np.ones(len(r)), (r, c)), shape=(w * h, len(to)))
     yy, xx = np.mgrid[0:h, 0:w]
-    gx, gy = instance.goal
-    g0 = ((abs(xx - gx) <= m) & (abs(yy - gy) <= m)).astype(np.float64).ravel()
-    return X, g0
+    return X, in_block(xx, yy, *instance.goal, m).astype(np.float64).ravel()
 
 
 def quarter_matrix(instance: Instance, frm, to) -> sp.csr_matrix:
     """``Q`` (4 n_cells x n_moves): ``Q[4c + k, j] = 1`` when diagonal move ``j`` sweeps quarter
-    ``k`` (bit ``QUARTER_BITS[k]``) of cell ``c`` (the half cells of the evaluator's lattice kernel)."""
+    ``k`` of cell ``c`` (:func:`cbpp_opt.geometry.half_cells`)."""
     w, h, m = instance.width, instance.height, instance.m
     frm, to = np.asarray(frm, dtype=np.int64), np.asarray(to, dtype=np.int64)
     fx, fy = frm % w, frm // w
     sx, sy = to % w - fx, to // w - fy
     diag = (sx != 0) & (sy != 0)
     j = np.flatnonzero(diag)
-    fx, fy, sx, sy = fx[j], fy[j], sx[j], sy[j]
-    halves = [  # cell beside the step's end on the start's row side, and its mirror
-        (fx + sx * (m + 1), fy - sy * m,
-         np.where(sy > 0, Q_TOP, Q_BOTTOM), np.where(sx > 0, Q_LEFT, Q_RIGHT)),
-        (fx - sx * m, fy + sy * (m + 1),
-         np.where(sy > 0, Q_BOTTOM, Q_TOP), np.where(sx > 0, Q_RIGHT, Q_LEFT)),
-    ]
     rows, cols_ = [], []
-    for cx, cy, b1, b2 in halves:
+    for cx, cy, ka, kb in half_cells(fx[j], fy[j], sx[j], sy[j], m):
         inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
-        for bits in (b1, b2):
-            k = np.log2(bits).astype(np.int64)
+        for k in (ka, kb):
             rows.append(((cy * w + cx) * 4 + k)[inside])
             cols_.append(j[inside])
-    r = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
-    c = np.concatenate(cols_) if cols_ else np.zeros(0, dtype=np.int64)
+    r, c = np.concatenate(rows), np.concatenate(cols_)
     return sp.csr_matrix((np.ones(len(r)), (r, c)), shape=(4 * w * h, len(frm)))
 
 

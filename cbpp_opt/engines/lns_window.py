@@ -12,8 +12,8 @@ Every such walk is enumerated, layer by layer (one step per layer), as rows of n
 holds the cell, the heading, the length so far, the marginal coverage so far and, packed in bits,
 the crop cells covered in full and (8 moves) the quarter cells swept so far. A step adds the
 weight of the cells of the new position's ``fov`` block not yet full (less the quarters already
-counted) and, on a diagonal, the new quarters of its two half cells (the evaluator's lattice
-kernel). A partial walk is dropped, without loss, when
+counted) and, on a diagonal, the new quarters of its two half cells
+(:func:`cbpp_opt.geometry.half_cells`). A partial walk is dropped, without loss, when
 
 - its length plus the least length of a smooth continuation to ``p_j`` within the region
   (:func:`to_goal`, value iteration on ``(cell, heading)``, exact for the region and the end
@@ -40,21 +40,12 @@ import math
 import numpy as np
 
 from ..instance import TOL
-from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
+from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_cells, half_cells, headings,
+                        in_block)
 
 TOO_BIG = "too big"
 DEDUP_MIN = 256  # layers with fewer partial walks skip the dominance test (it costs more than it saves)
 BOUND_MIN = 64  # layers with fewer partial walks skip the coverage bound (same reason)
-
-
-def _shift(arr: np.ndarray, dx: int, dy: int, fill: float) -> np.ndarray:
-    """``out[..., y, x] = arr[..., y + dy, x + dx]`` (the value at the neighbour), ``fill`` outside."""
-    out = np.full_like(arr, fill)
-    h, w = arr.shape[-2:]
-    ys, yd = (slice(dy, h), slice(0, h - dy)) if dy >= 0 else (slice(0, h + dy), slice(-dy, h))
-    xs, xd = (slice(dx, w), slice(0, w - dx)) if dx >= 0 else (slice(0, w + dx), slice(-dx, w))
-    out[..., yd, xd] = arr[..., ys, xs]
-    return out
 
 
 def _neighbour_views(pad: np.ndarray, hs, h: int, w: int):
@@ -103,15 +94,11 @@ def to_goal(mask: np.ndarray, goal, moves: int, eps_s: float, ends, cap: float) 
 
 
 def _block_index(ch: int, cw: int, m: int) -> np.ndarray:
-    """``B[y * cw + x]``: the crop cells within ``m`` of ``(x, y)`` (padded with the dummy ``ch*cw``)."""
+    """``B[y * cw + x]``: the crop cells of the block of ``(x, y)`` (:func:`block_cells`), the
+    dummy ``ch * cw`` for those outside the crop."""
     yy, xx = np.mgrid[0:ch, 0:cw]
-    offs = [(ox, oy) for oy in range(-m, m + 1) for ox in range(-m, m + 1)]
-    B = np.full((ch * cw, len(offs)), ch * cw, dtype=np.int64)
-    for k, (ox, oy) in enumerate(offs):
-        x, y = xx.ravel() + ox, yy.ravel() + oy
-        ok = (x >= 0) & (x < cw) & (y >= 0) & (y < ch)
-        B[ok, k] = y[ok] * cw + x[ok]
-    return B
+    x, y = block_cells(xx.ravel(), yy.ravel(), m)
+    return np.where((x >= 0) & (x < cw) & (y >= 0) & (y < ch), y * cw + x, ch * cw)
 
 
 def enumerate_window(win, max_states: int, beat: float, lam: float, value: list | None = None):
@@ -135,7 +122,7 @@ def enumerate_window(win, max_states: int, beat: float, lam: float, value: list 
     wy = np.concatenate([np.asarray(win.wy, dtype=np.float64), [0.0]])  # dummy cell weighs 0
     if moves == 8:
         wq = np.asarray(win.wq, dtype=np.float64).reshape(n_cells, 4)
-        # qv[c, bits]: marginal weight of the quarters ``bits`` (evaluator bits: k -> 1 << k)
+        # qv[c, bits]: marginal weight of the quarters ``bits`` (quarter mask: k -> bit 1 << k)
         qv = np.zeros((n_cells + 1, 16))
         for bits in range(16):
             for k in range(4):
@@ -231,13 +218,8 @@ def enumerate_window(win, max_states: int, beat: float, lam: float, value: list 
             if len(diag):
                 x0, y0 = x[rows][diag], y[rows][diag]
                 dx_, dy_ = sxs[diag], sys_[diag]
-                # the two half cells of a diagonal step (evaluator's lattice kernel), as quarter
-                # indices k (evaluator bit 1 << k)
-                for cx, cy, ka, kb in (
-                        (x0 + dx_ * (m + 1), y0 - dy_ * m,
-                         np.where(dy_ > 0, 0, 2), np.where(dx_ > 0, 3, 1)),
-                        (x0 - dx_ * m, y0 + dy_ * (m + 1),
-                         np.where(dy_ > 0, 2, 0), np.where(dx_ > 0, 1, 3))):
+                # the two half cells of a diagonal step, as quarter indices k (bit 1 << k)
+                for cx, cy, ka, kb in half_cells(x0, y0, dx_, dy_, m):
                     ins = (cx >= 0) & (cx < cw) & (cy >= 0) & (cy < ch)
                     c = np.where(ins, cy * cw + cx, n_cells)
                     old = nibble(nwords, diag, c)
@@ -291,11 +273,10 @@ def step_gains(mask, B, wy, qv, hs, dirs, m) -> np.ndarray:
         qx_, qy_, px, py = qx[ok], qy[ok], px[ok], py[ok]
         blk = B[qy_ * cw + qx_]
         bx, by = blk % cw, blk // cw
-        new = (blk < n_cells) & (np.maximum(np.abs(bx - px[:, None]), np.abs(by - py[:, None])) > m)
+        new = (blk < n_cells) & ~in_block(bx, by, px[:, None], py[:, None], m)
         val = np.where(new, wy[blk], 0.0).sum(axis=1)
         if qv is not None and dirs[b, 0] != 0 and dirs[b, 1] != 0:
-            for cx, cy in ((px + dirs[b, 0] * (m + 1), py - dirs[b, 1] * m),
-                           (px - dirs[b, 0] * m, py + dirs[b, 1] * (m + 1))):
+            for cx, cy, _, _ in half_cells(px, py, dirs[b, 0], dirs[b, 1], m):
                 ins = (cx >= 0) & (cx < cw) & (cy >= 0) & (cy < ch)
                 val = val + np.where(ins, qv[np.where(ins, cy * cw + cx, n_cells), 15], 0.0)
         G[b, qy_, qx_] = val

@@ -33,8 +33,8 @@ The seven operators (section 3.2, Fig. 5), each a pure function ``op(ctx, parent
 
 Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): the best feasible path
 ever evaluated, status ``feasible`` (``time_limit`` if the limit stopped the run); without one, the
-best path with status ``time_limit`` if the limit stopped the run, else ``error`` and the message
-"no feasible path found".
+best (infeasible) path with status ``time_limit`` if the limit stopped the run, else
+``not_found`` and a message starting "no feasible path found"; ``error`` only for a crash.
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ import numpy as np
 from ..evaluate import lattice_batch
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
+from ..status import FEASIBLE
 from ..engines import ga
 
 R, U, L, D = 0, 1, 2, 3
@@ -304,7 +305,7 @@ class ABEProblem:
 
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
     if tuple(instance.start) == tuple(instance.goal) and instance.eps_length < 2:
-        return MethodOutput("feasible", [list(instance.start)], rise=1.0)
+        return MethodOutput(FEASIBLE, [list(instance.start)], rise=1.0)
     ctx = Context.of(instance, params)
     problem = ABEProblem(instance, ctx, params)
     init = initial_population(ctx, instance, params, rng)

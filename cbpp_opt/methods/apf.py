@@ -30,8 +30,9 @@ bounded by the deadline. The path may break ``eps_l`` or ``eps_s``: section 5 ig
 
 Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): ``feasible`` when the
 returned path meets the constraints (``time_limit`` if the limit stopped the flight); otherwise the
-path is still returned, with status ``time_limit`` if the limit stopped it, else ``error`` and the
-message "no feasible path found". ``rise`` is 1 (section 7.1).
+(infeasible) path is still returned, with status ``time_limit`` if the limit stopped it, else
+``not_found`` and a message starting "no feasible path found" that gives the path's length and
+smoothness against the budget. ``error`` is only a crash. ``rise`` is 1 (section 7.1).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from ..evaluate import drop_repeats, is_feasible, path_length, path_smoothness
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
 from ..engines.ga import NO_FEASIBLE
+from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
 
 
 @dataclass(frozen=True)
@@ -143,10 +145,11 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     ok = is_feasible(instance, pts, length, smooth)
     path = pts.tolist()
     if ok:
-        return MethodOutput("time_limit" if stopped else "feasible", path, rise=1.0)
+        return MethodOutput(TIME_LIMIT if stopped else FEASIBLE, path, rise=1.0)
     if stopped:
-        return MethodOutput("time_limit", path, rise=1.0, message=f"{NO_FEASIBLE} before the time limit")
-    return MethodOutput("error", path, rise=1.0,
-                        message=f"{NO_FEASIBLE}: the APF path has length {length:.4g} "
+        return MethodOutput(TIME_LIMIT, path, rise=1.0,
+                            message=f"{NO_FEASIBLE} before the time limit; the path given is infeasible")
+    return MethodOutput(NOT_FOUND, path, rise=1.0,
+                        message=f"{NO_FEASIBLE}: the APF path given has length {length:.4g} "
                                 f"(eps_l {instance.eps_length:.4g}), smoothness {smooth:.4g} "
                                 f"(eps_s {instance.eps_smoothness:.4g})")

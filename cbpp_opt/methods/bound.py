@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from ..engines.bounds import upper_bound
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
+from ..status import FEASIBLE, INFEASIBLE
 from . import shortest
 
 
@@ -26,11 +27,11 @@ class Params:
 
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
     base = shortest.run(instance, shortest.Params(), rng, deadline)
-    if base.status == "infeasible":
+    if base.status == INFEASIBLE:
         return base
     from ..evaluate import evaluate
 
     b = upper_bound(instance, incumbent=evaluate(instance, base.path).coverage, deadline=deadline)
-    return MethodOutput("feasible", base.path, bound=b.value,
+    return MethodOutput(FEASIBLE, base.path, bound=b.value,
                         message=f"walk bound {b.walk:.6g}, distinct-cell bound {b.cells:.6g}, "
                                 f"Lagrangian walk bound {b.lagrangian:.6g}")

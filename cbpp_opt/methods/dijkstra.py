@@ -14,8 +14,9 @@ though the evaluator counts it once) and neither ``eps_l`` nor ``eps_s`` enters 
 is a simple lattice path, scored as it is.
 
 Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): ``feasible`` when the
-returned path meets the constraints; otherwise the path is still returned with status ``error`` and
-the message "no feasible path found". ``rise`` is 1 (section 7.1).
+returned path meets the constraints; otherwise the (infeasible) path is still returned with status
+``not_found`` and a message starting "no feasible path found" that gives its length and smoothness
+against the budget. ``error`` is only a crash. ``rise`` is 1 (section 7.1).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from ..evaluate import is_feasible, path_length, path_smoothness
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
 from ..engines.ga import NO_FEASIBLE
+from ..status import FEASIBLE, NOT_FOUND
 
 
 @dataclass(frozen=True)
@@ -87,8 +89,8 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     length, smooth = path_length(pts), path_smoothness(pts)
     path = [list(p) for p in nodes]
     if is_feasible(instance, pts, length, smooth):
-        return MethodOutput("feasible", path, rise=1.0)
-    return MethodOutput("error", path, rise=1.0,
-                        message=f"{NO_FEASIBLE}: the Dijkstra path has length {length:.4g} "
+        return MethodOutput(FEASIBLE, path, rise=1.0)
+    return MethodOutput(NOT_FOUND, path, rise=1.0,
+                        message=f"{NO_FEASIBLE}: the Dijkstra path given has length {length:.4g} "
                                 f"(eps_l {instance.eps_length:.4g}), smoothness {smooth:.4g} "
                                 f"(eps_s {instance.eps_smoothness:.4g})")

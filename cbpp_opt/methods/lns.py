@@ -76,22 +76,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import InputError
 from ..evaluate import as_path, drop_repeats, evaluate, lattice_points, lattice_swept
 from ..instance import TOL, Instance
-from ..geometry import DIRECTIONS, allowed_turns, headings
+from ..geometry import DIRECTIONS, allowed_turns, headings, sweep_reach
 from ..registry import Deadline, MethodOutput
-from ..engines.lattice_model import (
-    TrailError,
-    build_time_graph,
-    coverage,
-    euler_trail,
-    exit_matrix,
-    quarter_matrix,
-    trail_path,
-)
+from ..status import FEASIBLE, INFEASIBLE, NOT_FOUND, TIME_LIMIT
+from ..engines.lattice_model import TrailError, build_time_graph, quarter_matrix
+from ..engines.walk_model import build_walk_model, solve_highs, walk_of
 from ..engines.lns_window import TOO_BIG, enumerate_window
 
 #: tie-break per unit length in the sub-MILP objective: of two sub-walks with the same coverage the
@@ -206,7 +199,7 @@ def start_walk(instance: Instance, params: Params, rng, deadline: Deadline):
         share = params.start_share * max(deadline.remaining(), 0.0) if name == "abe" else math.inf
         sub = Deadline(share if math.isfinite(share) else None)
         out = module.run(target, module.Params(), rng, sub)
-        if out.status == "infeasible" and spec.name == "shortest":
+        if out.status == INFEASIBLE and spec.name == "shortest":
             proof = out.message
         pts = unit_walk(out.path)
         if pts is None:
@@ -272,7 +265,7 @@ def make_window(instance: Instance, walk: np.ndarray, i: int, j: int, params: Pa
     lo, hi = seg.min(axis=0) - params.margin, seg.max(axis=0) + params.margin
     lo = np.maximum(lo, 0)
     hi = np.minimum(hi, [instance.width - 1, instance.height - 1])
-    reach = instance.m + (1 if instance.moves == 8 else 0)  # the half cells lie m + 1 away
+    reach = sweep_reach(instance.m, instance.moves)  # every cell a step sweeps lies within it
     clo = np.maximum(lo - reach, 0)
     chi = np.minimum(hi + reach, [instance.width - 1, instance.height - 1])
     cw, ch = int(chi[0] - clo[0] + 1), int(chi[1] - clo[1] + 1)
@@ -303,11 +296,14 @@ def make_window(instance: Instance, walk: np.ndarray, i: int, j: int, params: Pa
 def solve_window(win: Window, seconds: float, max_arcs: int, beat: float, proven: list | None = None):
     """Best sub-walk ``p_i -> p_j`` of the window (points in the full grid), or None.
 
-    The model is :mod:`cbpp_opt.methods.milp`'s (flow on the time graph, entry links, exit links on
-    4 moves, quarter cells on 8 moves) with the marginal weights ``wy``, ``wq``. Only sub-walks whose
-    marginal coverage exceeds ``beat`` (the current window's) are of interest, so HiGHS gets it as
-    its objective bound and prunes every node that cannot beat it: a window that cannot be improved
-    is proven so quickly, as an infeasible model.
+    The model is :func:`cbpp_opt.engines.walk_model.build_walk_model`'s, the one of ``milp`` (flow
+    on the restricted time graph, entry links, exit links on 4 moves, quarter cells on 8 moves), with
+    the marginal weights ``wy``, ``wq`` and the tie-break ``LAMBDA`` per unit length. Only sub-walks
+    whose marginal coverage exceeds ``beat`` (the current window's) are of interest, so
+    :func:`~cbpp_opt.engines.walk_model.solve_highs` gets it as its objective bound and HiGHS prunes
+    every node that cannot beat it: a window that cannot be improved is proven so quickly. Appends
+    True to ``proven`` when the window was solved to the end (the result is then its optimum, or
+    None: nothing beats ``beat``).
     """
     sub = win.sub
     tg = build_time_graph(sub, start_heading=win.start_heading, end_headings=win.end_headings,
@@ -318,98 +314,16 @@ def solve_window(win: Window, seconds: float, max_arcs: int, beat: float, proven
         return None
     if tg.n_arcs > max_arcs:
         return None
-    cov = coverage(sub, tg.frm, tg.to, tg.prev)
-    n = tg.n_arcs
-    cells = np.flatnonzero(win.wy > 0)
-    ny = len(cells)
-    blocks_A, lo, hi = [], [], []
-    b = np.zeros(tg.n_nodes)
-    b[0], b[1] = -1.0, 1.0
-    Z = lambda r, c: sp.csr_matrix((r, c))  # noqa: E731
-    blocks_A.append([tg.incidence(), Z(tg.n_nodes, ny)])
-    lo.append(b), hi.append(b)
-    blocks_A.append([sp.csr_matrix(tg.length[None, :]), Z(1, ny)])
-    lo.append([-np.inf]), hi.append([sub.eps_length + 1e-9])
-    Iy = sp.identity(ny, format="csr")
-    blocks_A.append([-cov.entry[cells], Iy])
-    lo.append(np.full(ny, -np.inf)), hi.append(cov.s0[cells])
-    if sub.moves == 4:
-        ex, g0 = exit_matrix(sub, tg.frm, tg.to)
-        blocks_A.append([-ex[cells], Iy])
-        lo.append(np.full(ny, -np.inf)), hi.append(g0[cells])
-    c_obj = [LAMBDA * tg.length, -win.wy[cells]]
-    nr = 0
-    if win.wq is not None:
-        move = tg.to >= 0
-        sel = sp.csr_matrix((np.ones(move.sum()), (np.flatnonzero(move), np.arange(move.sum()))),
-                            shape=(n, int(move.sum())))
-        Q = (quarter_matrix(sub, tg.frm[move], tg.to[move]) @ sel.T).tocsr()
-        rows = np.flatnonzero((Q.getnnz(axis=1) > 0) & (win.wq > 0))
-        nr = len(rows)
-        if nr:
-            pos = np.searchsorted(cells, rows // 4)  # a quarter with weight has a cell with weight
-            Y = sp.csr_matrix((np.ones(nr), (np.arange(nr), pos)), shape=(nr, ny))
-            Ir = sp.identity(nr, format="csr")
-            blocks_A = [row + [Z(row[0].shape[0], nr)] for row in blocks_A]
-            blocks_A.append([-Q[rows], Z(nr, ny), Ir])
-            lo.append(np.full(nr, -np.inf)), hi.append(np.zeros(nr))
-            blocks_A.append([Z(nr, n), Y, Ir])
-            lo.append(np.full(nr, -np.inf)), hi.append(np.ones(nr))
-            c_obj.append(-win.wq[rows])
-    A = sp.bmat(blocks_A, format="csc")
-    done: list = []
-    x = _highs(np.concatenate(c_obj), A, np.concatenate(lo), np.concatenate(hi), n, seconds,
-               -(beat + 1e-7), done)
-    if x is None:
-        if done and proven is not None:
-            proven.append(True)
-        return None
-    try:
-        trail = euler_trail(tg.tail, tg.head, np.rint(x[:n]).clip(0))
-        pts = np.asarray(trail_path(sub, tg.frm, tg.to, trail), dtype=np.int64)
-    except TrailError:
-        return None
-    if done and proven is not None:
-        proven.append(True)
-    return pts + np.asarray(win.offset)
-
-
-def _highs(c, A: sp.csc_matrix, row_lo, row_hi, n_int: int, seconds: float, bound: float,
-           done: list | None = None):
-    """Minimise ``c x`` over ``row_lo <= A x <= row_hi``, ``0 <= x <= 1``, the first ``n_int``
-    integer, with HiGHS (highspy); only solutions below ``bound`` count. The solution or None."""
-    import highspy
-
-    h = highspy.Highs()
-    for key, value in (("output_flag", False), ("time_limit", max(float(seconds), 0.01)),
-                       ("threads", 1), ("random_seed", 0), ("mip_rel_gap", 0.0), ("mip_abs_gap", 1e-8),
-                       ("objective_bound", float(bound))):
-        h.setOptionValue(key, value)
-    lp = highspy.HighsLp()
-    lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
-    lp.col_cost_ = np.asarray(c, dtype=np.float64)
-    lp.col_lower_ = np.zeros(A.shape[1])
-    lp.col_upper_ = np.ones(A.shape[1])
-    lp.row_lower_ = np.where(np.isfinite(row_lo), row_lo, -highspy.kHighsInf)
-    lp.row_upper_ = np.where(np.isfinite(row_hi), row_hi, highspy.kHighsInf)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = A.indptr
-    lp.a_matrix_.index_ = A.indices
-    lp.a_matrix_.value_ = A.data
-    lp.integrality_ = ([highspy.HighsVarType.kInteger] * n_int
-                       + [highspy.HighsVarType.kContinuous] * (A.shape[1] - n_int))
-    h.passModel(lp)
-    h.run()
-    status = h.getModelStatus()
-    if done is not None and status in (highspy.HighsModelStatus.kOptimal,
-                                       highspy.HighsModelStatus.kInfeasible,
-                                       highspy.HighsModelStatus.kObjectiveBound):
-        done.append(True)  # solved to the end: optimal, or proven unable to beat the bound
-    info = h.getInfo()
-    if info.primal_solution_status != 2:  # no feasible (integer) solution
-        return None
-    x = np.asarray(h.getSolution().col_value)
-    return x if float(np.dot(c, x)) < bound + 1e-9 else None
+    model = build_walk_model(sub, tg, weights=win.wy, quarter_weights=win.wq, length_penalty=LAMBDA)
+    out = solve_highs(model, time_limit=seconds, objective_bound=beat + 1e-7, mip_abs_gap=1e-8)
+    if out.x is not None:
+        try:
+            pts = np.asarray(walk_of(model, out.x), dtype=np.int64)
+        except TrailError:
+            return None  # (cannot happen: the time graph is acyclic) left unsolved
+    if out.finished and proven is not None:
+        proven.append(True)  # solved to the end: optimal, or proven unable to beat the bound
+    return None if out.x is None else pts + np.asarray(win.offset)
 
 
 # --- the search -------------------------------------------------------------------------------------------
@@ -551,8 +465,8 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     walk, cov, proof, notes = start_walk(instance, params, rng, deadline)
     if walk is None:
         if proof is not None:
-            return MethodOutput("infeasible", None, message=proof)
-        return MethodOutput("time_limit" if deadline.expired() else "error", None,
+            return MethodOutput(INFEASIBLE, None, message=proof)
+        return MethodOutput(TIME_LIMIT if deadline.expired() else NOT_FOUND, None,
                             message="no feasible start walk found")
     s = _Search(instance, params, rng, deadline, walk, cov)
     proven = s.descend()
@@ -593,7 +507,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         else:
             fails += 1
     c = s.counts
-    status = "time_limit" if s.stopped else "feasible"
+    status = TIME_LIMIT if s.stopped else FEASIBLE
     msg = (f"start {notes[-1]}; {c['windows']} windows ({c['enumerated']} enumerated, {c['milps']} "
            f"sub-MILPs, {c['unsolved']} unsolved): {c['improved']} improved, {c['shortened']} "
            f"shortened; {rounds} kick rounds; local optimum "

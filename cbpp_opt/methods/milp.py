@@ -2,7 +2,9 @@
 
 Maximise the coverage ``f_c`` (eq. 3) of a walk S -> G on the 4- or 8-lattice subject to
 ``f_l <= eps_l`` (eq. 4-5) and ``f_s <= eps_s`` (eq. 7). The model is the time-expanded one of
-``formulations/milp.md``, built on :mod:`cbpp_opt.engines.lattice_model`:
+``formulations/milp.md``; its matrices come from the one builder,
+:func:`cbpp_opt.engines.walk_model.build_walk_model` (on :mod:`cbpp_opt.engines.lattice_model`), and
+:func:`build_model` writes each of its row blocks as cvxpy constraints:
 
 - ``x[j]`` binary: the walk takes arc ``j`` of the pruned time graph (``t, cell, heading``) -> ...;
   one unit of flow from the start node to the end node, so every integer solution is one walk
@@ -22,15 +24,15 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
-from ..engines.lattice_model import (TimeGraph, TrailError, build_time_graph, coverage, euler_trail,
-                            exit_matrix, trail_path)
+from ..status import FEASIBLE, INFEASIBLE, OPTIMAL, TIME_LIMIT
+from ..engines.lattice_model import TimeGraph, TrailError, build_time_graph
+from ..engines.walk_model import COL_BLOCKS, ROW_BLOCKS, WalkModel, build_walk_model, walk_of
 
 
 @dataclass(frozen=True)
@@ -54,47 +56,73 @@ class Params:
 
 @dataclass
 class Model:
-    """The cvxpy problem with its variables and the graph it was built on."""
+    """The cvxpy problem with its variables, the graph and the matrices it was written from.
+
+    ``variables``: the cvxpy variables of the column blocks ``x``, ``y``, ``r`` of ``walk``;
+    ``constraints``: the cvxpy constraints of each row block of ``walk`` (``flow``, ``length``,
+    ``entry``, ``exit``, ``quarter``, ``pair``)."""
 
     graph: TimeGraph
     problem: object
     x: object
     size: dict
+    walk: WalkModel | None = None
+    variables: dict = field(default_factory=dict)
+    constraints: dict = field(default_factory=dict)
+
+
+def _block_constraints(walk: WalkModel, name: str, variables: dict) -> list:
+    """``row_lo <= A v <= row_hi`` on the rows of block ``name``, as cvxpy constraints on
+    ``variables`` (``==`` where ``row_lo = row_hi``, one-sided where the other side is infinite)."""
+    import cvxpy as cp
+
+    sl = walk.rows[name]
+    lo, hi = walk.row_lo[sl], walk.row_hi[sl]
+    if len(lo) == 0:
+        return []
+    parts = [(walk.block(name, k), v) for k, v in variables.items()]
+    parts = [(M, v) for M, v in parts if M.nnz]
+    if not parts:  # constant rows (a length row with only zero-length arcs): 0 fits or nothing does
+        return [] if ((lo <= 0) & (hi >= 0)).all() else [cp.Constant(0) >= 1]
+
+    def lhs(rows):
+        return sum(M[rows] @ v for M, v in parts)
+
+    out = []
+    eq = lo == hi
+    for rows, make in ((np.flatnonzero(eq), lambda e, r: e == hi[r]),
+                       (np.flatnonzero(~eq & np.isfinite(hi)), lambda e, r: e <= hi[r]),
+                       (np.flatnonzero(~eq & np.isfinite(lo)), lambda e, r: e >= lo[r])):
+        if len(rows):
+            out.append(make(lhs(rows), rows))
+    return out
 
 
 def build_model(instance: Instance, params: Params = Params(), graph: TimeGraph | None = None) -> Model:
+    """The cvxpy model of ``formulations/milp.md``, written from the blocks of
+    :func:`cbpp_opt.engines.walk_model.build_walk_model` (no second copy of the links)."""
     import cvxpy as cp
 
-    tg = graph if graph is not None else build_time_graph(instance)
-    cov = coverage(instance, tg.frm, tg.to, tg.prev)
-    n = tg.n_arcs
-    x = cp.Variable(n, boolean=True, name="x")
-    b = np.zeros(tg.n_nodes)
-    b[0], b[1] = -1.0, 1.0  # one unit leaves the start node, one reaches the end node
-    # only cells with weight matter for the objective; zero-weight cells need no variable
-    cells = np.flatnonzero(cov.weight > 0)
-    y = cp.Variable(len(cells), name="y")
-    cons = [tg.incidence() @ x == b, tg.length @ x <= instance.eps_length + 1e-9, y >= 0, y <= 1,
-            y <= cov.s0[cells] + cov.entry[cells] @ x]
-    exit_links = instance.moves == 4 if params.exit_links is None else params.exit_links
-    if exit_links:
-        ex, g0 = exit_matrix(instance, tg.frm, tg.to)
-        cons.append(y <= g0[cells] + ex[cells] @ x)
-    obj = cov.weight[cells] @ y
-    n_q = 0
-    keep_q = np.isin(cov.q_cell, cells)
-    if keep_q.any():
-        Q, q_cell = cov.quarter[np.flatnonzero(keep_q)], cov.q_cell[keep_q]
-        n_q = len(q_cell)
-        pos = np.searchsorted(cells, q_cell)  # row of y for each quarter's cell
-        Y = sp.csr_matrix((np.ones(n_q), (np.arange(n_q), pos)), shape=(n_q, len(cells)))
-        r = cp.Variable(n_q, name="r")
-        cons += [r >= 0, r <= Q @ x, r + Y @ y <= 1]
-        obj = obj + (cov.weight[q_cell] / 4.0) @ r
-    prob = cp.Problem(cp.Maximize(obj), cons)
-    size = {"T": tg.T, "nodes": tg.n_nodes, "arcs": n, "binaries": n, "continuous": len(cells) + n_q,
-            "rows": tg.n_nodes + 1 + len(cells) * (2 if exit_links else 1) + 2 * n_q}
-    return Model(graph=tg, problem=prob, x=x, size=size)
+    walk = build_walk_model(instance, graph, exit_links=params.exit_links)
+    variables = {}
+    for k in COL_BLOCKS:
+        sl = walk.cols[k]
+        n = sl.stop - sl.start
+        if n == 0:
+            continue
+        integer = bool(walk.integrality[sl].all())
+        if integer != bool(walk.integrality[sl].any()):
+            raise ValueError(f"column block {k}: mixed integrality")
+        if integer and (walk.col_lo[sl] == 0).all() and (walk.col_hi[sl] == 1).all():
+            variables[k] = cp.Variable(n, boolean=True, name=k)
+        else:
+            variables[k] = cp.Variable(n, name=k, integer=integer,
+                                       bounds=[walk.col_lo[sl], walk.col_hi[sl]])
+    constraints = {name: _block_constraints(walk, name, variables) for name in ROW_BLOCKS}
+    obj = sum(walk.c[walk.cols[k]] @ v for k, v in variables.items() if walk.c[walk.cols[k]].any())
+    prob = cp.Problem(cp.Maximize(obj), [c for cs in constraints.values() for c in cs])
+    return Model(graph=walk.graph, problem=prob, x=variables["x"], size=walk.size, walk=walk,
+                 variables=variables, constraints=constraints)
 
 
 def _solver_options(params: Params, seconds: float) -> dict:
@@ -111,10 +139,10 @@ def _solver_options(params: Params, seconds: float) -> dict:
     return {}
 
 
-def walk_from_solution(graph: TimeGraph, xval) -> list[list[int]]:
-    """The walk of an integer solution: the Euler trail of its chosen arcs, as points."""
-    trail = euler_trail(graph.tail, graph.head, np.rint(np.asarray(xval)).clip(0))
-    return trail_path(graph.instance, graph.frm, graph.to, trail)
+def walk_from_solution(graph: TimeGraph | WalkModel, xval) -> list[list[int]]:
+    """The walk of an integer solution: the Euler trail of its chosen arcs, as points
+    (:func:`cbpp_opt.engines.walk_model.walk_of`)."""
+    return walk_of(graph, xval)
 
 
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
@@ -122,12 +150,12 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
 
     tg = build_time_graph(instance)
     if not tg.feasible:
-        return MethodOutput("infeasible", None,
+        return MethodOutput(INFEASIBLE, None,
                             message="no eps_s-smooth walk from S to G within eps_length")
     model = build_model(instance, params, tg)
     seconds = deadline.remaining()
     if seconds <= 0:
-        return MethodOutput("time_limit", shortest_walk(instance),
+        return MethodOutput(TIME_LIMIT, shortest_walk(instance),
                             message="time limit reached while building the model")
     t0 = time.perf_counter()
     try:
@@ -137,7 +165,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
                                 **_solver_options(params, seconds))
     except cp.error.SolverError as exc:
         if deadline.expired():
-            return MethodOutput("time_limit", shortest_walk(instance), message=f"solver stopped: {exc}")
+            return MethodOutput(TIME_LIMIT, shortest_walk(instance), message=f"solver stopped: {exc}")
         raise
     status = model.problem.status
     stats = model.problem.solver_stats
@@ -148,25 +176,25 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         bound = -float(info.mip_dual_bound)  # cvxpy minimises -f_c
     msg = f"model {model.size}, solve {time.perf_counter() - t0:.3f}s"
     if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
-        return MethodOutput("infeasible", None, message=msg)
+        return MethodOutput(INFEASIBLE, None, message=msg)
     path, obj = None, model.problem.value
     # HiGHS hands back the last LP point when the limit stops it before any integer solution
     has_incumbent = (info.primal_solution_status == 2) if highs else status == cp.OPTIMAL
     if has_incumbent and model.x.value is not None and obj is not None and math.isfinite(obj):
         try:
-            path = walk_from_solution(tg, model.x.value)
+            path = walk_of(model.walk, model.x.value)
         except TrailError:
             path = None
     if status == cp.OPTIMAL and path is not None:
         bound = float(obj) if bound is None else max(bound, float(obj))
-        return MethodOutput("optimal" if params.mip_gap == 0.0 else "feasible", path, bound=bound,
+        return MethodOutput(OPTIMAL if params.mip_gap == 0.0 else FEASIBLE, path, bound=bound,
                             message=msg)
     if path is None:
         path = shortest_walk(instance)  # a feasible incumbent even when the solver found none
         msg += "; incumbent: the shortest walk"
     elif bound is not None:
         bound = max(bound, float(obj))
-    return MethodOutput("time_limit", path, bound=bound, message=msg)
+    return MethodOutput(TIME_LIMIT, path, bound=bound, message=msg)
 
 
 def shortest_walk(instance: Instance):

@@ -28,6 +28,7 @@ import scipy.sparse as sp
 
 from ..instance import TOL, Instance
 from ..registry import Deadline, MethodOutput
+from ..status import ERROR, INFEASIBLE, OPTIMAL, TIME_LIMIT
 from ..engines.lattice_model import (StateGraph, build_time_graph, coverage, euler_trail, project_states,
                             trail_path)
 
@@ -86,7 +87,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
 
     tg = build_time_graph(instance)
     if not tg.feasible:
-        return MethodOutput("infeasible", None,
+        return MethodOutput(INFEASIBLE, None,
                             message="no eps_s-smooth walk from S to G within eps_length")
     sg = project_states(tg)
     cov = coverage(instance, sg.frm, sg.to, sg.prev)
@@ -135,11 +136,13 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         status = str(stats.get("return_status", ""))
         if "nfeasible" in status:
             if rounds == 1:
-                return MethodOutput("infeasible", None, message="casadi model infeasible")
+                return MethodOutput(INFEASIBLE, None, message="casadi model infeasible")
             break  # cuts only remove non-walks; the incumbent found before is then optimal
         if not stats.get("success", False):
             if "mip_dual_bound" in stats and math.isfinite(stats["mip_dual_bound"]):
                 bound = -float(stats["mip_dual_bound"])
+            if not deadline.expired():  # the solver failed before the time limit: not a limit
+                return MethodOutput(ERROR, best, bound=bound, message=f"solver failed: {status}")
             break
         xv = np.rint(np.asarray(sol.value(x)).ravel()).clip(0)
         value = -float(sol.value(opti.f))
@@ -149,11 +152,14 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         path = trail_path(instance, sg.frm, sg.to, euler_trail(sg.tail, sg.head, main))
         best = path
         if not Ks:
-            return MethodOutput("optimal", path, bound=bound, message=f"{rounds} rounds")
+            return MethodOutput(OPTIMAL, path, bound=bound, message=f"{rounds} rounds")
         for K in Ks:
             inside = np.isin(sg.head, K)
             into = np.flatnonzero(inside & ~np.isin(sg.tail, K))
             enter = ca.sum1(x[into.tolist()]) if len(into) else 0
             for f in np.flatnonzero(np.isin(sg.tail, K)):
                 opti.subject_to(x[int(f)] <= upper[f] * enter)
-    return MethodOutput("time_limit", best, bound=bound, message="stopped before the cuts closed")
+    if not deadline.expired():
+        return MethodOutput(ERROR, best, bound=bound,
+                            message=f"max_rounds = {params.max_rounds} subtour rounds did not close")
+    return MethodOutput(TIME_LIMIT, best, bound=bound, message="stopped before the cuts closed")

@@ -35,8 +35,8 @@ nodes) returns the parent unchanged.
 
 Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): the best feasible path
 ever evaluated, status ``feasible`` (``time_limit`` if the limit stopped the run); without one, the
-best path with status ``time_limit`` if the limit stopped the run, else ``error`` and the message
-"no feasible path found".
+best (infeasible) path with status ``time_limit`` if the limit stopped the run, else
+``not_found`` and a message starting "no feasible path found"; ``error`` only for a crash.
 """
 
 from __future__ import annotations

@@ -50,6 +50,7 @@ from ..errors import InputError
 from ..evaluate import as_path, drop_repeats, evaluate, is_feasible, path_length, path_smoothness
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
+from ..status import FEASIBLE, NOT_FOUND, PROVEN, TIME_LIMIT
 
 LENGTH_MARGIN = 1e-6  # cells, kept off eps_l so IPOPT's tolerance cannot break the exact check
 ANGLE_MARGIN = 1e-6  # radians, likewise for eps_s
@@ -307,10 +308,12 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         field = "param.base" if exc.field == "moves" else "param.base_params"
         raise InputError(field, f"{exc.field}: {exc.message}") from None
     if base.path is None:
-        return MethodOutput(base.status, None, message=f"base {params.base}: {base.message or base.status}")
+        # a lattice base's proof (infeasible) proves nothing about the any-angle problem
+        st = NOT_FOUND if base.status in PROVEN else base.status
+        return MethodOutput(st, None, message=f"base {params.base}: {base.message or base.status}")
     base_pts = as_path(base.path)
     base_m = evaluate(instance, base_pts)
-    limited = base.status == "time_limit"
+    limited = base.status == TIME_LIMIT
 
     x_start = add_waypoints(simplify(base_pts), params.extra_waypoints, params.split_length)
     best, best_cov = None, -math.inf
@@ -347,9 +350,9 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                             "iterations": iters, "coverage": m.coverage, "feasible": m.feasible,
                             "pulled_back": pulled, "elapsed_s": deadline.elapsed()})
     stages = len(history)
-    status = "time_limit" if limited else "feasible"
+    status = TIME_LIMIT if limited else FEASIBLE
     if not base_m.feasible and best is None:
-        return MethodOutput(base.status, base.path,
+        return MethodOutput(TIME_LIMIT if limited else NOT_FOUND, base.path,
                             message=f"base {params.base} path infeasible and refinement found no feasible path")
     if best is not None and (not base_m.feasible or best_cov > base_m.coverage + 1e-9):
         gain = best_cov - base_m.coverage

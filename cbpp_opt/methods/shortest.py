@@ -16,6 +16,7 @@ import networkx as nx
 from ..instance import TOL, Instance
 from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings, in_area
 from ..registry import Deadline, MethodOutput
+from ..status import FEASIBLE, INFEASIBLE
 
 
 @dataclass(frozen=True)
@@ -47,14 +48,14 @@ def state_graph(instance: Instance) -> nx.DiGraph:
 
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
     if tuple(instance.start) == tuple(instance.goal):
-        return MethodOutput("feasible", [list(instance.start)])
+        return MethodOutput(FEASIBLE, [list(instance.start)])
     g = state_graph(instance)
     try:
         length, states = nx.single_source_dijkstra(g, "S", "G", weight="weight")
     except (nx.NetworkXNoPath, nx.NodeNotFound):
-        return MethodOutput("infeasible", None, message="no eps_s-smooth walk from S to G")
+        return MethodOutput(INFEASIBLE, None, message="no eps_s-smooth walk from S to G")
     path = [list(instance.start)] + [[s[0], s[1]] for s in states[1:-1]]
     if length > instance.eps_length + TOL:
-        return MethodOutput("infeasible", None,
+        return MethodOutput(INFEASIBLE, None,
                             message=f"shortest eps_s-smooth walk has length {length:.6g} > eps_length")
-    return MethodOutput("feasible", path)
+    return MethodOutput(FEASIBLE, path)

@@ -9,10 +9,15 @@ paths in it are relative to the file.
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
+
+import numpy as np
 
 from ..errors import InputError
 from ..registry import get
@@ -50,8 +55,11 @@ def load_study(path: str | os.PathLike, **overrides: Any) -> Study:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError as exc:
         raise InputError("config", f"cannot read {str(p)!r}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise InputError("config", f"{str(p)!r} is not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
-        raise InputError("config", f"{str(p)!r} is not valid TOML: {exc}") from None
+        raise InputError("config", f"{str(p)!r} is not valid TOML: "
+                                   f"{' '.join(str(exc).split())}") from None
     study = make_study(data, base=p.parent)
     given = {k: v for k, v in overrides.items() if v is not None}
     return _override(study, given)
@@ -66,30 +74,143 @@ def _override(study: Study, given: dict) -> Study:
 
 
 def make_study(data: dict, base: Path | None = None) -> Study:
+    """A :class:`Study` from a mapping of its fields (a TOML file's table, or the command line's
+    values); every value's type and range is checked, a bad one is an :class:`InputError` naming
+    the field; paths are relative to ``base`` (the study file's folder) when given."""
+    if not isinstance(data, Mapping):
+        raise InputError("config", f"must be a table of study keys, got {type(data).__name__}")
     names = {f.name for f in dataclasses.fields(Study)}
+    bad = [k for k in data if not isinstance(k, str)]
+    if bad:
+        raise InputError("config", f"keys must be strings, got {bad[0]!r}")
     unknown = sorted(set(data) - names)
     if unknown:
         raise InputError(f"config.{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(names))})")
-    d = dict(data)
-    for key in ("instances", "methods", "n_l", "eps_s"):
-        if key in d:
-            v = d[key]
-            d[key] = tuple(v) if isinstance(v, (list, tuple)) else (v,)
+    d = {k: _CHECKS[k](k, v) for k, v in data.items()}
     if base is not None:  # paths in a study file are relative to the file
         if "instances" in data:
             d["instances"] = tuple(os.path.normpath(base / x) for x in d["instances"])
         if "out" in data:
             d["out"] = os.path.normpath(base / d["out"])
-    if "params" in d and not isinstance(d["params"], dict):
-        raise InputError("config.params", "must be a table of method -> {param = value or [values]}")
     study = Study(**d)
-    if study.protocol not in ("plain", "paper"):
-        raise InputError("config.protocol", f"must be 'plain' or 'paper', got {study.protocol!r}")
-    if study.seeds < 1:
-        raise InputError("seeds", f"must be at least 1, got {study.seeds}")
     for m in study.methods:
         get(m)
     for m in study.params:
         get(m)
     return study
 
+
+# --- checks of the Study fields: each returns the value as the Study holds it ---------------------
+
+def _what(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_real(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+
+
+def _int(name: str, v: Any, low: int) -> int:
+    if not _is_int(v):
+        raise InputError(name, f"must be an integer, got {_what(v)}")
+    if int(v) < low:
+        raise InputError(name, f"must be at least {low}, got {int(v)}")
+    return int(v)
+
+
+def _seconds(name: str, v: Any) -> float:
+    if not _is_real(v) or not (math.isfinite(float(v)) and float(v) > 0):
+        raise InputError(name, f"must be a positive number of seconds, got {_what(v)}")
+    return float(v)
+
+
+def _text(name: str, v: Any) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise InputError(name, f"must be a non-empty string, got {_what(v)}")
+    return v
+
+
+def _strings(name: str, v: Any, allow_empty: bool) -> tuple[str, ...]:
+    items = tuple(v) if isinstance(v, (list, tuple)) else (v,)
+    for i, x in enumerate(items):
+        if not isinstance(x, str) or not x.strip():
+            raise InputError(f"{name}[{i}]" if isinstance(v, (list, tuple)) else name,
+                             f"must be a non-empty string, got {_what(x)}")
+    if not items and not allow_empty:
+        raise InputError(name, "must name at least one")
+    return tuple(x.strip() for x in items) if name == "methods" else items
+
+
+def _reals(name: str, v: Any, low: float, high: float, what: str) -> tuple[float, ...]:
+    items = tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else (v,)
+    for i, x in enumerate(items):
+        if not _is_real(x) or not (math.isfinite(float(x)) and low <= float(x) <= high):
+            where = f"{name}[{i}]" if isinstance(v, (list, tuple, np.ndarray)) else name
+            raise InputError(where, f"must be {what}, got {_what(x)}")
+    return tuple(float(x) for x in items)
+
+
+def _time_limit(name: str, v: Any) -> float | None:
+    return None if v is None else _seconds(name, v)
+
+
+def _params(name: str, v: Any) -> dict:
+    if not isinstance(v, Mapping):
+        raise InputError("config.params", "must be a table of method -> {param = value or [values]}")
+    for m, table in v.items():
+        if not isinstance(m, str) or not isinstance(table, Mapping):
+            raise InputError("config.params", "must be a table of method -> {param = value or "
+                                              f"[values]}}, got {_what(m)} = {_what(table)}")
+        for k in table:
+            if not isinstance(k, str):
+                raise InputError(f"config.params.{m}", f"parameter names must be strings, got {k!r}")
+    return {m: dict(t) for m, t in v.items()}
+
+
+def _exact(name: str, v: Any) -> str | None:
+    if v is None:
+        return None
+    if not isinstance(v, str) or not v.strip():
+        raise InputError(name, f"must be a method name, 'auto' or 'none', got {_what(v)}")
+    return v
+
+
+def _bool(name: str, v: Any) -> bool:
+    if not isinstance(v, (bool, np.bool_)):
+        raise InputError(name, f"must be true or false, got {_what(v)}")
+    return bool(v)
+
+
+def _protocol(name: str, v: Any) -> str:
+    if v not in ("plain", "paper"):
+        raise InputError("config.protocol", f"must be 'plain' or 'paper', got {_what(v)}")
+    return v
+
+
+def _paper(name: str, v: Any) -> dict:
+    if not isinstance(v, Mapping):
+        raise InputError("config.paper", f"must be a table of protocol options, got {_what(v)}")
+    return dict(v)
+
+
+_CHECKS: dict[str, Callable[[str, Any], Any]] = {
+    "instances": lambda n, v: _strings(n, v, allow_empty=False),
+    "methods": lambda n, v: _strings(n, v, allow_empty=True),
+    "seeds": lambda n, v: _int(n, v, 1),
+    "time_limit": _time_limit,
+    "n_l": lambda n, v: _reals(n, v, 0.0, math.inf, "a finite number >= 0"),
+    "eps_s": lambda n, v: _reals(n, v, 0.0, math.pi, "a number in [0, pi]"),
+    "params": _params,
+    "exact": _exact,
+    "exact_max_cells": lambda n, v: _int(n, v, 0),
+    "exact_time_limit": _seconds,
+    "bounds": _bool,
+    "out": _text,
+    "protocol": _protocol,
+    "paper": _paper,
+}

@@ -15,7 +15,8 @@ file with ``protocol = "paper"`` (``studies/paper.toml``).
    ("first we get ABE results and then set eps_l and eps_s in NBE"), so that every ABE run fits
    NBE's budget; ABE and NBE are then compared by Welch t-tests over seeds.
 
-Stages read the previous stages' rows from ``results.csv``, so the protocol resumes like any study.
+Stages read the previous stages' rows from ``results.csv`` (those of the same instance content:
+column ``instance_hash``), so the protocol resumes like any study.
 """
 
 from __future__ import annotations
@@ -31,9 +32,9 @@ import pandas as pd
 from ..errors import InputError
 from ..instance import TOL, Instance, load_instance
 from .config import Study
-from .report import welch_p
-from .runner import Run, instance_files, run_study, variant_key
-from .store import read_results, run_key
+from .report import feasible_runs, welch_p
+from .runner import Run, how_to_run, instance_files, instance_hash, key_for, run_study, variant_key
+from .store import read_results
 
 
 @dataclass(frozen=True)
@@ -56,33 +57,43 @@ def protocol_options(data: dict) -> PaperProtocol:
 
 
 def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, params=None,
-              seeds: bool = True) -> list[Run]:
+              seeds: bool = True, notes: list[str] | None = None, base: str = "") -> list[Run]:
+    """The runs of ``methods`` on ``inst``, a variant of the study's instance of short hash
+    ``base``; a 4-move method on an 8-move instance solves its 4-move restriction
+    (:func:`cbpp_opt.study.runner.how_to_run`), and a method that cannot run there at all is said
+    so in ``notes``."""
     from ..registry import get
 
-    vkey = variant_key(inst)
+    base = base or instance_hash(inst)
+    vkey = variant_key(inst, base)
     out = []
     for m in methods:
         spec = get(m)
-        if spec.problem == "lattice" and inst.moves not in spec.moves:
+        mode, why = how_to_run(spec, inst)
+        if mode is None:
+            if notes is not None:
+                notes.append(f"{m} not run on {inst.name}: {why}.")
             continue
         p = dict((params or {}).get(m, {}))
         for seed in (range(study.seeds) if spec.stochastic and seeds else [None]):
-            out.append(Run(run_key(vkey, m, seed, p, study.time_limit), 1, vkey, inst.to_dict(), m,
+            out.append(Run(key_for(vkey, m, seed, p, study.time_limit), 1, vkey, inst.to_dict(), m,
                            seed, p, study.time_limit, tag.get("n_l"), tag.get("eps_s"),
-                           {k: v for k, v in tag.items() if k not in ("n_l", "eps_s")}))
+                           {k: v for k, v in tag.items() if k not in ("n_l", "eps_s")}, mode,
+                           base))
     return out
 
 
-def _exact_run(inst: Instance, study: Study) -> list[Run]:
+def _exact_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
     from .runner import exact_method
     from ..registry import get
 
     ex = exact_method(study)
     if not ex or inst.width * inst.height > study.exact_max_cells or inst.moves not in get(ex).moves:
         return []
-    vkey = variant_key(inst)
-    return [Run(run_key(vkey, ex, None, {}, study.exact_time_limit), 0, vkey, inst.to_dict(), ex,
-                None, {}, study.exact_time_limit, None, None, {})]
+    base = base or instance_hash(inst)
+    vkey = variant_key(inst, base)
+    return [Run(key_for(vkey, ex, None, {}, study.exact_time_limit), 0, vkey, inst.to_dict(), ex,
+                None, {}, study.exact_time_limit, None, None, {}, instance_hash=base)]
 
 
 def _cost_variant(base: Instance, row: pd.Series, tag: str) -> Instance | None:
@@ -104,21 +115,31 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
 
     def go(runs: list[Run]) -> pd.DataFrame:
         path = run_study(study, jobs=jobs, scheduler=scheduler, progress=progress, runs=runs)
-        return read_results(path)
+        # names as written: the stages pick rows by name and instance_hash
+        return read_results(path, label_instances=False)
+
+    def of(df: pd.DataFrame, b: Instance, name: str) -> pd.Series:
+        """The rows of variant ``name`` of base ``b`` (not those of another content of b's name)."""
+        return (df["instance"] == name) & (df["instance_hash"] == hashes[id(b)])
+
+    hashes = {id(b): instance_hash(b) for b in bases}
 
     # stage 1: on-line methods, exact base optimum
     runs: list[Run] = []
     for b in bases:
-        runs += _exact_run(b, study)
+        h = hashes[id(b)]
+        runs += _exact_run(b, study, h)
         for c in opts.apf_C:
-            runs += _runs_for(b, ["apf"], study, {"stage": 1, "C": c}, {"apf": {"C": c}})
-        runs += _runs_for(b, ["dijkstra", "shortest"], study, {"stage": 1})
+            runs += _runs_for(b, ["apf"], study, {"stage": 1, "C": c}, {"apf": {"C": c}},
+                              notes=notes, base=h)
+        runs += _runs_for(b, ["dijkstra", "shortest"], study, {"stage": 1}, notes=notes, base=h)
     df = go(runs)
 
     # stage 2: GAs at the on-line methods' costs
     runs = []
     for b in bases:
-        online = df[(df["instance"] == b.name) & df["method"].isin(["apf", "dijkstra"])
+        h = hashes[id(b)]
+        online = df[of(df, b, b.name) & df["method"].isin(["apf", "dijkstra"])
                     & df["path"].notna()]
         for _, row in online.iterrows():
             sweep = json.loads(row["sweep"]) if isinstance(row["sweep"], str) else {}
@@ -129,20 +150,23 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
                              f"d_min = {b.d_min:g}; no lattice path fits, the GAs were not run there.")
                 continue
             if row["method"] == "dijkstra":
-                runs += _exact_run(v, study)
-            runs += _runs_for(v, ga, study, {"stage": 2, "costs_of": tag}, ga_params)
+                runs += _exact_run(v, study, h)
+            runs += _runs_for(v, ga, study, {"stage": 2, "costs_of": tag}, ga_params, notes=notes,
+                              base=h)
     df = go(runs)
 
     # stage 3: sweeps of N_l (both GAs) and eps_s (ABE)
     runs = []
     for b in bases:
+        h = hashes[id(b)]
         for n_l in opts.n_l:
             for eps_s in opts.eps_s:
                 v = b.with_(name=f"{b.name}@sweep", eps_length=(1 + n_l) * b.d_min,
                             eps_smoothness=eps_s)
-                runs += _exact_run(v, study)  # the exact front, and the GAs' gaps on it
+                runs += _exact_run(v, study, h)  # the exact front, and the GAs' gaps on it
                 ms = [m for m in ga if m == "abe" or abs(eps_s - math.pi / 2) < 1e-9]
-                runs += _runs_for(v, ms, study, {"stage": 3, "n_l": n_l, "eps_s": eps_s}, ga_params)
+                runs += _runs_for(v, ms, study, {"stage": 3, "n_l": n_l, "eps_s": eps_s}, ga_params,
+                                  notes=notes, base=h)
     df = go(runs)
 
     # stage 4: NBE at ABE's costs
@@ -150,15 +174,17 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
     if {"abe", "nbe"} <= set(ga):
         for b in bases:
             for n_l in opts.n_l:
-                a = df[(df["instance"] == f"{b.name}@sweep") & (df["method"] == "abe")
+                a = df[of(df, b, f"{b.name}@sweep") & (df["method"] == "abe")
                        & (df["n_l"].round(9) == round(n_l, 9))
-                       & ((df["eps_s_sweep"] - math.pi / 2).abs() < 1e-9) & df["feasible"]]
+                       & ((df["eps_s_sweep"] - math.pi / 2).abs() < 1e-9)]
+                a = feasible_runs(a)
                 if a.empty:
                     notes.append(f"{b.name} N_l={n_l:g}: no feasible ABE run, no equal-cost NBE run.")
                     continue
                 v = b.with_(name=f"{b.name}@abe-cost", eps_length=float(a["length"].max()) + 1e-9,
                             eps_smoothness=min(math.pi, float(a["smoothness"].max()) + 1e-9))
-                runs += _runs_for(v, ["nbe"], study, {"stage": 4, "n_l": n_l}, ga_params)
+                runs += _runs_for(v, ["nbe"], study, {"stage": 4, "n_l": n_l}, ga_params,
+                                  notes=notes, base=hashes[id(b)])
     go(runs)
     return Path(study.out) / "results.csv", notes
 
@@ -176,7 +202,7 @@ def _stage(df: pd.DataFrame) -> pd.Series:
 def equal_cost_table(df: pd.DataFrame) -> pd.DataFrame:
     """Table II: ABE (sweep, eps_s = pi/2) against NBE at ABE's costs, per instance and N_l
     (feasible runs)."""
-    df = df[df["feasible"]]
+    df = feasible_runs(df)
     st = _stage(df)
     rows = []
     abe = df[(st == 3) & (df["method"] == "abe") & ((df["eps_s_sweep"] - math.pi / 2).abs() < 1e-9)]
@@ -198,7 +224,7 @@ def equal_cost_table(df: pd.DataFrame) -> pd.DataFrame:
 def dijkstra_table(df: pd.DataFrame) -> pd.DataFrame:
     """Table III: Dijkstra, and ABE / NBE at Dijkstra's costs, with one-sample t-tests (feasible
     runs)."""
-    df = df[df["feasible"]]
+    df = feasible_runs(df)
     rows = []
     for inst, d in df[(df["method"] == "dijkstra") & (_stage(df) == 1)].groupby("instance"):
         dv = d.iloc[0]

@@ -5,7 +5,6 @@ Every number comes from ``results.csv``, whose figures the evaluator computed fr
 
 from __future__ import annotations
 
-import itertools
 import math
 from pathlib import Path
 
@@ -13,21 +12,40 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from .. import status
+from .runner import read_skipped
 from .store import read_histories, read_results
 
 SUMMARY_COLS = ["coverage", "gap", "length", "smoothness", "runtime_s", "rise"]
 
 
 def feasible_runs(df: pd.DataFrame) -> pd.DataFrame:
-    """The rows whose path the evaluator found feasible: only those have a solution value. A
-    heuristic that found no feasible path still shows its best (infeasible) path in results.csv,
-    and its coverage must not enter the statistics."""
-    return df[df["feasible"]]
+    """The rows whose path the evaluator found feasible, of a status that may carry a path
+    (:data:`cbpp_opt.status.WITH_PATH`): only those have a solution value. A heuristic that found
+    no feasible path (``not_found``, or ``time_limit``) still shows its best (infeasible) path in
+    results.csv, and its coverage must not enter the statistics."""
+    return df[df["feasible"] & df["status"].isin(status.WITH_PATH)]
+
+
+def _solved_as(df: pd.DataFrame) -> pd.Series:
+    if "solved_as" not in df:
+        return pd.Series("", index=df.index)
+    return df["solved_as"].map(lambda v: "" if pd.isna(v) else str(v))
+
+
+def method_label(df: pd.DataFrame) -> pd.Series:
+    """The method of each row, with ``" (4-move restriction)"`` where it solved the 8-move
+    instance's 4-move restriction (column ``solved_as``), so that such runs get their own row."""
+    how = _solved_as(df)
+    return df["method"].astype(str) + how.map(lambda h: f" ({h})" if h else "")
 
 
 def method_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per method: runs, feasibility rate and errors over all runs; mean/std/min of coverage and gap
-    and the means of the rest over the feasible runs."""
+    """Per method (and per way of solving, see :func:`method_label`): runs, feasibility rate, runs
+    that found no feasible path (``not_found``) and runs that failed (``errors``: a crash or a
+    solver failure) over all runs; mean/std/min of coverage and gap and the means of the rest over
+    the feasible runs."""
+    df = df.assign(method=method_label(df))
     every = df.groupby("method", sort=True)
     g = feasible_runs(df).groupby("method", sort=True)
     out = pd.DataFrame({
@@ -38,7 +56,8 @@ def method_summary(df: pd.DataFrame) -> pd.DataFrame:
         "length_mean": g["length"].mean(), "smoothness_mean": g["smoothness"].mean(),
         "feasible_rate": every["feasible"].mean(), "runtime_s_mean": every["runtime_s"].mean(),
         "rise_mean": g["rise"].mean(),
-        "errors": every["status"].apply(lambda s: int((s == "error").sum())),
+        "not_found": every["status"].apply(lambda s: int(s.eq(status.NOT_FOUND).sum())),
+        "errors": every["status"].apply(lambda s: int(s.isin(status.FAILED).sum())),
     })
     return out
 
@@ -72,25 +91,34 @@ def _variant_suffix(df: pd.DataFrame) -> pd.Series:
 
 
 def t_tests(df: pd.DataFrame, metrics=("coverage", "rise")) -> pd.DataFrame:
-    """Welch t-tests (scipy.stats) over seeds between every two methods on each instance variant.
+    """Welch t-tests (scipy.stats) over seeds of each method against the best one, per instance
+    variant.
 
-    Two stochastic methods: Welch's two-sample test. A stochastic method against a deterministic
-    one (one value, as Dijkstra in the paper's Table III): the one-sample test of the seeds
-    against that value. Rows where either side has fewer than two distinct runs are left out.
+    The best method of a variant has the highest mean coverage over its feasible runs (on a tie,
+    the first by name). Every other method that ran on the variant gets one row: ``best`` and
+    ``method``, their numbers of feasible runs, the metrics' means and the p-values of
+    :func:`welch_p` (Welch's two-sample test between two stochastic methods; the one-sample test of
+    the seeds against a deterministic method's single value, as in the paper's Table III; NaN where
+    no test is possible, e.g. two single values or a method without a feasible run).
     """
-    d = feasible_runs(df).assign(variant=df["instance"] + _variant_suffix(df))
+    d = df.assign(variant=df["instance"] + _variant_suffix(df))
+    ran = d.groupby("variant")["method"].agg(lambda m: sorted(set(m)))
+    feas = feasible_runs(d)
     rows = []
-    for variant, g in d.groupby("variant"):
-        by = {m: x for m, x in g.groupby("method")}
-        for a, b in itertools.combinations(sorted(by), 2):
-            xa, xb = by[a], by[b]
-            if len(xa) < 2 and len(xb) < 2:
+    for variant, g in feas.groupby("variant", sort=True):
+        by = {m: x for m, x in g.groupby("method", sort=True)}
+        means = pd.Series({m: x["coverage"].mean() for m, x in by.items()}).sort_index()
+        best = str(means.idxmax())
+        xb = by[best]
+        for m in ran[variant]:
+            if m == best:
                 continue
-            row = {"variant": variant, "a": a, "b": b, "n_a": len(xa), "n_b": len(xb)}
-            for m in metrics:
-                va, vb = xa[m].dropna().to_numpy(), xb[m].dropna().to_numpy()
-                row[f"{m}_mean_a"], row[f"{m}_mean_b"] = _mean(va), _mean(vb)
-                row[f"p_{m}"] = welch_p(va, vb)
+            xm = by.get(m, g.iloc[0:0])
+            row = {"variant": variant, "best": best, "method": m, "n_best": len(xb), "n": len(xm)}
+            for k in metrics:
+                vb, vm = xb[k].dropna().to_numpy(), xm[k].dropna().to_numpy()
+                row[f"{k}_mean_best"], row[f"{k}_mean"] = _mean(vb), _mean(vm)
+                row[f"p_{k}"] = welch_p(vb, vm)
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -126,17 +154,31 @@ def pareto_front(df: pd.DataFrame) -> pd.DataFrame:
     ``optimum`` where the exact solver proved it; where its time limit stopped it, the incumbent's
     coverage and the proven ``bound`` bracket the front point.
     """
-    ex = df[(df["phase"] == 0) & df["status"].isin(["optimal", "time_limit"])]
+    ex = df[(df["phase"] == 0) & df["status"].isin(status.EXACT_FRONT)]
     if ex.empty:
         return pd.DataFrame()
     out = ex[["instance", "eps_smoothness", "eps_length", "status", "coverage", "bound"]]
     return out.sort_values(["instance", "eps_smoothness", "eps_length"]).reset_index(drop=True)
 
 
-def _md(df: pd.DataFrame, floatfmt: str = ".4g") -> str:
+def not_run_lines(skips: list[dict]) -> list[str]:
+    """One markdown line per (method, instance variant) the study could not run, with the reason."""
+    out = []
+    for k in sorted(skips, key=lambda k: (k["instance"], str(k.get("n_l")), str(k.get("eps_s")),
+                                         k["method"])):
+        where = k["instance"]
+        if k.get("n_l") is not None:
+            where += f" N_l={k['n_l']:g}"
+        if k.get("eps_s") is not None:
+            where += f" eps_s={k['eps_s']:.3f}"
+        out.append(f"- `{k['method']}` on `{where}`: {k['reason']}.")
+    return out
+
+
+def _md(df: pd.DataFrame, floatfmt: str = ".4g", index: bool = True) -> str:
     if df is None or df.empty:
         return "_(none)_\n"
-    return df.to_markdown(floatfmt=floatfmt) + "\n"
+    return df.to_markdown(floatfmt=floatfmt, index=index) + "\n"
 
 
 def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
@@ -148,7 +190,11 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              f"{len(df)} runs: {df['instance'].nunique()} instances, methods "
              f"{', '.join(sorted(df['method'].unique()))}. Every figure is the evaluator's, "
              "recomputed from the path (SPEC section 2). Coverage, gap, length, smoothness and rise "
-             "statistics are over the feasible runs; `runs`, `feasible_rate` and `errors` over all. "
+             "statistics are over the feasible runs; `runs`, `feasible_rate`, `not_found` (a "
+             "heuristic ended without a feasible path) and `errors` (a crash or a solver failure) "
+             "over all. A method marked `(4-move restriction)` is a 4-move method that solved an "
+             "8-move instance's 4-move restriction (column `solved_as` of results.csv); its walk is "
+             "scored on the 8-move instance as given, and its gap is against the 8-move optimum. "
              "`gap = (optimum - coverage) / optimum` "
              "against the proven optimum of the same **lattice** problem (`gap_kind = proven`), or "
              "against the exact solver's bound where it stopped early (`gap_kind = bound`, an upper "
@@ -157,14 +203,19 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              "## Per method\n", _md(method_summary(df)),
              "## Mean coverage per instance\n", _md(instance_table(df)),
              "## Mean gap per instance\n", _md(gap_table(df)),
-             "## Welch t-tests over seeds\n",
-             "p-values of `scipy.stats.ttest_ind(equal_var=False)` between two stochastic methods, "
-             "or `ttest_1samp` of one method's seeds against a deterministic method's single "
-             "value.\n",
-             _md(t_tests(df)),
+             "## Welch t-tests over seeds against the best method\n",
+             "Per instance variant, each method against the best one there (`best`: the highest "
+             "mean coverage over feasible runs), one row per other method. p-values of "
+             "`scipy.stats.ttest_ind(equal_var=False)` between two stochastic methods, or "
+             "`ttest_1samp` of one method's seeds against a deterministic method's single "
+             "value; empty where no test is possible.\n",
+             _md(t_tests(df), index=False),
              "## Exact epsilon-constraint Pareto front (lattice problem)\n",
              _md(pareto_front(df)), extra]
-    errors = df[df["status"] == "error"]
+    skipped = not_run_lines(read_skipped(out))
+    if skipped:
+        lines += ["## Methods not run\n", "\n".join(skipped) + "\n"]
+    errors = df[df["status"].isin(status.FAILED)]
     if not errors.empty:
         grouped = (errors.assign(variant=errors["instance"] + _variant_suffix(errors))
                    .groupby(["variant", "method", "message"], dropna=False).size()
@@ -182,5 +233,5 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
     return path
 
 
-__all__ = ["method_summary", "instance_table", "gap_table", "t_tests", "welch_p", "pareto_front",
-           "write_report"]
+__all__ = ["feasible_runs", "method_label", "method_summary", "instance_table", "gap_table",
+           "t_tests", "welch_p", "pareto_front", "not_run_lines", "write_report"]

@@ -3,14 +3,32 @@
 A :class:`Study` names instances (files or folders), methods, seeds, a time limit and sweeps:
 instance sweeps (``n_l`` sets ``eps_l = (1 + N_l) d_min``, paper eq. 25; ``eps_s``) and per-method
 parameter sweeps (APF's ``C``, GA ``pop`` and ``g_max``, ...). :func:`expand` turns it into
-:class:`Run` records, each with a key (instance variant, method, seed, parameters, time limit).
+:class:`Run` records, each with a key from content (:func:`key_for`): the instance variant (name,
+budgets and content hashes, :func:`variant_key`), method, seed, the parameters and time limit as
+given and as resolved (the method's ``Params`` with defaults), and the package version. An edited
+instance, or a second file of the same name, is another variant and runs; its rows carry the
+instance's short hash (column ``instance_hash``).
 
 :func:`run_study` executes them in two phases: first the exact solver on every instance variant
 small enough to prove (its optimum is what every other row's ``gap`` refers to), then the rest.
-Each finished run is appended to ``results.csv`` at once and flushed, so an interrupted study
-loses nothing, and a re-run skips every key already in the file. A method that fails gives an
-``error`` row and the study goes on. Runs go serially, over local processes (``jobs``), or over a
-Dask distributed cluster (``scheduler``).
+Each finished run is committed to the folder's results store at once
+(:class:`~cbpp_opt.study.store.ResultsStore`: SQLite, exported as ``results.csv``), so an
+interrupted study loses nothing, and a re-run skips every key already stored; the store locks the
+folder, so a second study on it is refused. A method that fails gives an ``error`` row and the
+study goes on. Runs go serially, over local worker processes (``jobs``, :class:`LocalPool`: a
+worker that dies takes only its run, retried once, then an ``error`` row; workers die with the
+study's process), or over a Dask distributed cluster (``scheduler``).
+
+A 4-move lattice method on an 8-move instance variant solves its 4-move restriction
+(``inst.with_(moves=4)``: same weights, S, G, ``eps_l`` and ``eps_s``; every 4-move walk is an 8-move
+walk), and the one evaluator scores the walk on the variant as given: the row's instance, ``moves``,
+coverage and gap are the 8-move variant's, and its ``solved_as`` column says
+``"4-move restriction"`` (empty for every other row). A status that is a proof about the
+restriction (``optimal``, ``infeasible``) proves nothing about the variant: it becomes ``feasible``
+or ``not_found``, and a bound on the restriction is dropped; the message says so. When a method
+cannot run on a variant at all (the restriction does not exist because ``eps_l`` is below the
+4-move S-G distance, or the method solves no such problem), :func:`plan` records a :class:`Skip`
+with the reason, ``run_study`` keeps it in ``skipped.json`` and the report lists it.
 
 Gap columns (SPEC section 3: an any-angle method can beat the lattice optimum, so a gap may be
 negative; it is never clipped):
@@ -27,21 +45,35 @@ negative; it is never clipped):
 
 from __future__ import annotations
 
+import collections
+import contextlib
+import ctypes
+import dataclasses
 import itertools
 import json
+import multiprocessing
+import multiprocessing.connection
 import os
+import signal
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import traceback
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any, Iterable, Iterator
 
+from .. import __version__, status
 from ..errors import InputError
-from ..instance import Instance, instance_from_dict, load_instance
-from ..registry import get, methods as registered_methods, solve
-from ..result import CSV_FIELDS
+from ..instance import Instance, instance_from_dict, lattice_distance, load_instance
+from ..registry import MethodSpec, get, methods as registered_methods, resolve_params, solve
+from ..result import CSV_FIELDS, Result, make_result
 from .config import Study
-from .store import ResultsFile, run_key, save_instances
+from .store import SHORT_HASH, ResultsStore, content_hash, run_key, variant_of
+
+#: ``solved_as`` of a run of a 4-move method on an 8-move instance (column of results.csv)
+RESTRICTION_4 = "4-move restriction"
+#: the skipped (method, instance variant) pairs of a study, beside results.csv
+SKIPPED_FILE = "skipped.json"
 
 
 # --- expansion ----------------------------------------------------------------------------------
@@ -59,6 +91,24 @@ class Run:
     n_l: float | None
     eps_s: float | None
     sweep: dict  # the swept method parameters of this run
+    solved_as: str = ""  # RESTRICTION_4: the method solves the instance's 4-move restriction
+    instance_hash: str = ""  # short content hash of the study's instance (empty: of ``instance``)
+
+
+@dataclass(frozen=True)
+class Skip:
+    """A method that cannot run on an instance variant, and why (a line of report.md)."""
+
+    variant: str  # key of the instance variant
+    instance: str
+    method: str
+    reason: str
+    n_l: float | None = None
+    eps_s: float | None = None
+
+    def to_dict(self) -> dict:
+        return {"variant": self.variant, "instance": self.instance, "method": self.method,
+                "reason": self.reason, "n_l": self.n_l, "eps_s": self.eps_s}
 
 
 def instance_files(specs: Iterable[str]) -> list[Path]:
@@ -77,8 +127,37 @@ def instance_files(specs: Iterable[str]) -> list[Path]:
     return files
 
 
-def variant_key(inst: Instance) -> str:
-    return json.dumps([inst.name, round(inst.eps_length, 9), round(inst.eps_smoothness, 9)])
+def instance_hash(inst: Instance) -> str:
+    """The short content hash of an instance (column ``instance_hash``)."""
+    return content_hash(inst)[:SHORT_HASH]
+
+
+def variant_key(inst: Instance, base_hash: str | None = None) -> str:
+    """The identity of an instance variant: its name and budgets (for the eye), the short hash of
+    the study's instance it derives from (``base_hash``; default its own) and the hash of its own
+    content, so that an edited file or two files of one name are different variants."""
+    own = content_hash(inst)
+    return json.dumps([inst.name, round(inst.eps_length, 9), round(inst.eps_smoothness, 9),
+                       base_hash or own[:SHORT_HASH], own[:20]])
+
+
+def resolve(method: str, params: dict, time_limit: float | None) -> dict:
+    """What a run's parameters resolve to, as part of its key: the method's ``Params`` with its
+    defaults filled in (None when they do not resolve: the run gives an ``error`` row), the time
+    limit (the method's default when None) and the package version."""
+    spec = get(method)
+    try:
+        values = dataclasses.asdict(resolve_params(spec.load().Params, params))
+    except InputError:
+        values = None
+    limit = spec.default_time_limit if time_limit is None else float(time_limit)
+    return {"params": values, "time_limit": limit, "version": __version__}
+
+
+def key_for(variant: str, method: str, seed: int | None, params: dict,
+            time_limit: float | None) -> str:
+    """The key of a run (:func:`cbpp_opt.study.store.run_key` with :func:`resolve`)."""
+    return run_key(variant, method, seed, params, time_limit, resolve(method, params, time_limit))
 
 
 def _variants(inst: Instance, study: Study) -> Iterator[tuple[Instance, float | None, float | None]]:
@@ -113,43 +192,125 @@ def exact_method(study: Study) -> str | None:
     return study.exact
 
 
-def expand(study: Study) -> list[Run]:
-    """Every run of the study, exact solves first."""
+def how_to_run(spec: MethodSpec, inst: Instance) -> tuple[str | None, str]:
+    """How ``spec`` runs on ``inst``: ``("", "")`` as given, ``(RESTRICTION_4, "")`` on its 4-move
+    restriction (a 4-move method on an 8-move instance), ``(None, reason)`` not at all."""
+    if spec.problem != "lattice" or inst.moves in spec.moves:
+        return "", ""
+    solves = f"solves {'/'.join(map(str, spec.moves))}-move lattice problems"
+    if inst.moves != 8 or 4 not in spec.moves:
+        return None, (f"{solves} and the instance has moves = {inst.moves}; no {inst.moves}-move "
+                      "walk is such a walk")
+    try:
+        inst.with_(moves=4)
+    except InputError as exc:
+        d4 = lattice_distance(inst.start, inst.goal, 4)
+        why = (f"eps_l = {inst.eps_length:.6g} is below the 4-move S-G distance {d4:.6g}"
+               if exc.field == "eps_length" else f"{exc.field}: {exc.message}")
+        return None, (f"{solves}, the instance has moves = 8 and its 4-move restriction does not "
+                      f"exist: {why}")
+    return RESTRICTION_4, ""
+
+
+def plan(study: Study) -> tuple[list[Run], list[Skip]]:
+    """Every run of the study, exact solves first, and every (method, variant) that cannot run."""
     exact = exact_method(study)
     # default: every method meant for studies (the exact one runs in phase 0 anyway)
     names = list(study.methods) or [m.name for m in registered_methods() if m.in_default_study]
     runs: list[Run] = []
+    skips: list[Skip] = []
     seen: set[str] = set()
     for path in instance_files(study.instances):
         base = load_instance(path)
+        bhash = instance_hash(base)
         for inst, n_l, eps_s in _variants(base, study):
-            vkey = variant_key(inst)
+            vkey = variant_key(inst, bhash)
             idict = inst.to_dict()
+
+            def skip(method: str, reason: str) -> None:
+                skips.append(Skip(vkey, inst.name, method, reason, n_l, eps_s))
+
             prover = None
             if exact and inst.width * inst.height <= study.exact_max_cells:
                 prover = exact
             elif study.bounds and exact:
                 prover = "bound"
-            if prover and inst.moves in get(prover).moves:
-                key = run_key(vkey, prover, None, {}, study.exact_time_limit)
-                if key not in seen:
-                    seen.add(key)
-                    runs.append(Run(key, 0, vkey, idict, prover, None, {},
-                                    study.exact_time_limit, n_l, eps_s, {}))
+            if prover:
+                mode, why = how_to_run(get(prover), inst)
+                if mode == "":  # a bound on a restriction is no bound on the instance
+                    key = key_for(vkey, prover, None, {}, study.exact_time_limit)
+                    if key not in seen:
+                        seen.add(key)
+                        runs.append(Run(key, 0, vkey, idict, prover, None, {},
+                                        study.exact_time_limit, n_l, eps_s, {},
+                                        instance_hash=bhash))
+                else:
+                    skip(prover, f"{why or 'only on the 4-move restriction'}: no proven optimum "
+                                 "or bound for this variant, so no gap")
             for name in names:
                 spec = get(name)
-                if name in (exact, "bound") or (spec.problem == "lattice" and inst.moves not in spec.moves):
+                if name in (exact, "bound"):  # phase 0 runs them, on the variants they suit
+                    if name != prover:
+                        skip(name, _not_prover(name, exact, inst, study))
+                    continue
+                mode, why = how_to_run(spec, inst)
+                if mode is None:
+                    skip(name, why)
                     continue
                 seeds = list(range(study.seeds)) if spec.stochastic else [None]
                 for params, swept in _param_grid(study.params.get(name, {})):
+                    resolved = resolve(name, params, study.time_limit)
                     for seed in seeds:
-                        key = run_key(vkey, name, seed, params, study.time_limit)
+                        key = run_key(vkey, name, seed, params, study.time_limit, resolved)
                         if key in seen:
                             continue
                         seen.add(key)
                         runs.append(Run(key, 1, vkey, idict, name, seed, params, study.time_limit,
-                                        n_l, eps_s, swept))
-    return runs
+                                        n_l, eps_s, swept, mode, bhash))
+    return runs, skips
+
+
+def _not_prover(name: str, exact: str | None, inst: Instance, study: Study) -> str:
+    cells = inst.width * inst.height
+    if name == exact:
+        return (f"the exact solver runs on variants of at most exact_max_cells = "
+                f"{study.exact_max_cells} cells, this one has {cells}"
+                + ("; bound runs instead" if study.bounds else ""))
+    if exact is None:
+        return "bound runs only beside an exact solver (the study's exact is none)"
+    if cells <= study.exact_max_cells:
+        return (f"{exact} proves this variant ({cells} cells, at most exact_max_cells = "
+                f"{study.exact_max_cells}); bound runs only on larger ones")
+    return "bounds = false in the study"
+
+
+def expand(study: Study) -> list[Run]:
+    """Every run of the study, exact solves first (:func:`plan` without the skipped pairs)."""
+    return plan(study)[0]
+
+
+def save_skipped(store: ResultsStore, skips: Iterable[Skip]) -> None:
+    """skipped.json: every (method, instance variant) pair a study could not run, merged with the
+    pairs of earlier runs of the same ``out`` (as results.csv keeps their rows). Written through
+    the ``store``, whose lock makes its process the folder's one writer."""
+    known = {(d["variant"], d["method"]): d for d in read_skipped(store.out)}
+    known.update({(k.variant, k.method): k.to_dict() for k in skips})
+    if known:
+        store.write_text(SKIPPED_FILE, json.dumps(list(known.values()), indent=1))
+
+
+def read_skipped(out: str | os.PathLike) -> list[dict]:
+    """The skipped pairs of a study folder; a damaged file counts as none (with a warning)."""
+    p = Path(out) / SKIPPED_FILE
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return []
+    except (OSError, ValueError, UnicodeDecodeError):
+        print(f"cbpp: warning: {p} is damaged; its pairs are left out", file=sys.stderr)
+        return []
+    ok = {"variant", "instance", "method", "reason"}
+    return [d for d in data if isinstance(d, dict) and ok <= set(d)] if isinstance(data, list) else []
 
 
 # --- execution ----------------------------------------------------------------------------------
@@ -158,106 +319,421 @@ def execute(run: Run) -> dict:
     """Solve one run; picklable, so that it can go to another process or a Dask worker."""
     inst = instance_from_dict(run.instance)
     try:
-        result = solve(inst, run.method, seed=run.seed, time_limit=run.time_limit,
-                       params=run.params)
+        if run.solved_as == RESTRICTION_4:
+            result = solve_restricted(inst, run.method, seed=run.seed, time_limit=run.time_limit,
+                                      params=run.params)
+        elif run.solved_as:
+            raise ValueError(f"unknown solved_as {run.solved_as!r}")
+        else:
+            result = solve(inst, run.method, seed=run.seed, time_limit=run.time_limit,
+                           params=run.params)
         row = result.csv_row()
         history = result.history
     except InputError as exc:  # e.g. a parameter the method rejects: an error row, not a stop
-        row = {k: "" for k in CSV_FIELDS}
-        row.update(instance=inst.name, method=run.method, status="error", feasible=False,
-                   runtime_s=0.0, seed="" if run.seed is None else run.seed,
-                   params=json.dumps(run.params), message=str(exc))
-        history = None
-    row.update(key=run.key, phase=run.phase, n_l="" if run.n_l is None else run.n_l,
+        return failed_row(run, str(exc), inst)
+    return _study_columns(row, run, inst, history)
+
+
+def failed_row(run: Run, message: str, inst: Instance | None = None) -> dict:
+    """The ``error`` row of a run that gave no result (bad input, a worker process that died)."""
+    inst = inst if inst is not None else instance_from_dict(run.instance)
+    row = {k: "" for k in CSV_FIELDS}
+    row.update(instance=inst.name, method=run.method, status=status.ERROR, feasible=False,
+               runtime_s=0.0, seed="" if run.seed is None else run.seed,
+               params=json.dumps(run.params), message=message)
+    return _study_columns(row, run, inst, None)
+
+
+def _study_columns(row: dict, run: Run, inst: Instance, history) -> dict:
+    row.update(key=run.key, instance_hash=run.instance_hash or instance_hash(inst),
+               phase=run.phase, n_l="" if run.n_l is None else run.n_l,
                eps_s_sweep="" if run.eps_s is None else run.eps_s, width=inst.width,
-               height=inst.height, cells=inst.width * inst.height, moves=inst.moves, fov=inst.fov,
+               height=inst.height, cells=inst.width * inst.height, moves=inst.moves,
+               solved_as=run.solved_as, fov=inst.fov,
                eps_length=inst.eps_length, eps_smoothness=inst.eps_smoothness, d_min=inst.d_min,
                method_gap=row.get("gap", ""), sweep=json.dumps(run.sweep, sort_keys=True))
     row["_history"] = history
     return row
 
 
+def _execute_safely(run: Run) -> dict:
+    """:func:`execute`, with an unexpected exception (a bug, MemoryError) as an ``error`` row."""
+    try:
+        return execute(run)
+    except Exception as exc:  # noqa: BLE001 - the study goes on
+        last = traceback.extract_tb(exc.__traceback__)[-1]
+        return failed_row(run, f"{type(exc).__name__}: {exc} "
+                               f"({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
+
+
+def solve_restricted(inst: Instance, method: str, **kw: Any) -> Result:
+    """Solve the 4-move restriction of the 8-move ``inst`` with ``method`` and re-score the walk with
+    the one evaluator on ``inst`` as given (the result's figures are the 8-move instance's).
+
+    A proof about the restriction is none about ``inst``: ``optimal`` becomes ``feasible``,
+    ``infeasible`` becomes ``not_found``, and a bound is dropped; the message says so."""
+    res = solve(inst.with_(moves=4), method, **kw)
+    st = res.status
+    notes = [f"solved on the {RESTRICTION_4} (moves = 4) of this 8-move instance"]
+    if st in status.PROVEN:
+        st = status.FEASIBLE if st == status.OPTIMAL else status.NOT_FOUND
+        notes.append(f"status there {res.status}, which proves nothing about the 8-move problem")
+    if res.bound is not None:
+        notes.append(f"its bound {res.bound:.6g} on the restriction is no bound here")
+    message = "; ".join(notes + ([res.message] if res.message else []))
+    return make_result(inst, res.method, st, res.path, runtime_s=res.runtime_s, seed=res.seed,
+                       rise=res.rise, params=res.params, message=message, history=res.history)
+
+
 def _optimum_of(row: dict) -> tuple[float | None, str | None]:
-    if row.get("status") == "optimal" and row.get("coverage") not in ("", None):
+    if row.get("status") == status.OPTIMAL and row.get("coverage") not in ("", None):
         return float(row["coverage"]), "proven"
     if row.get("bound") not in ("", None):
         return float(row["bound"]), "bound"
     return None, None
 
-def _map(runs: list[Run], jobs: int, scheduler: str | None) -> Iterator[dict]:
-    """Execute runs and yield their rows as they finish."""
-    if not runs:
-        return
-    if scheduler:
-        from distributed import Client, as_completed as dask_completed
+# --- where runs go: this process, local worker processes, a Dask cluster ---------------------------
 
-        with Client(scheduler) as client:
-            futures = [client.submit(execute, r, pure=False, key=f"cbpp-{i}-{abs(hash(r.key))}")
-                       for i, r in enumerate(runs)]
-            for fut in dask_completed(futures):
-                yield fut.result()
-        return
-    if jobs <= 1 or len(runs) == 1:
+#: seconds to wait for a Dask scheduler to answer
+SCHEDULER_TIMEOUT = 5.0
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Have the kernel SIGKILL this process when its parent dies (Linux ``PR_SET_PDEATHSIG``; a
+    no-op elsewhere), and end now if the parent is already gone."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(ctypes.c_int(_PR_SET_PDEATHSIG), ctypes.c_ulong(signal.SIGKILL),
+                       ctypes.c_ulong(0), ctypes.c_ulong(0), ctypes.c_ulong(0))
+        except (OSError, AttributeError):  # pragma: no cover - no prctl
+            pass
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _worker_init(parent_pid: int, close_fds: tuple[int, ...] = ()) -> None:
+    """Set up a worker process: it dies with its parent; Ctrl-C is the parent's to handle (it
+    ends the workers); SIGTERM has its default action again (the command line's handler, which
+    turns it into KeyboardInterrupt, is inherited over fork); the copy of the results store's lock
+    inherited over fork is closed, so that only the study's own process holds it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent(parent_pid)
+    for fd in close_fds:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+
+
+def _worker_main(conn, parent_pid: int, close_fds: tuple[int, ...]) -> None:
+    """A worker process: runs arrive on ``conn`` one at a time, rows go back; None ends it."""
+    _worker_init(parent_pid, close_fds)
+    while True:
+        try:
+            run = conn.recv()
+        except (EOFError, OSError):
+            return
+        if run is None:
+            return
+        conn.send(_execute_safely(run))
+
+
+def _death(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "it ended without a result"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        return f"killed by {name} (signal {-exitcode})"
+    return f"exit status {exitcode}"
+
+
+class LocalPool:
+    """Worker processes that run one run at a time each (``jobs`` of them).
+
+    A worker that dies while it holds a run (SIGKILL, the OOM killer, a crash in C code) takes only
+    that run with it: the run is retried once in a fresh worker, and if that one dies too the run
+    becomes an ``error`` row (``"worker process died: ..."``); the other workers go on. Workers die
+    with the study's process (:func:`_die_with_parent`), and :meth:`close` after an interrupt or an
+    error kills them rather than waiting for their runs.
+    """
+
+    def __init__(self, jobs: int, close_fds: tuple[int, ...] = ()):
+        self.jobs = max(1, int(jobs))
+        self._ctx = multiprocessing.get_context()
+        # only a forked worker has copies of this process's descriptors to close
+        fork = self._ctx.get_start_method() == "fork"
+        self.close_fds = tuple(fd for fd in close_fds if fd is not None) if fork else ()
+        self._idle: list[tuple[Any, Any]] = []  # (connection, process)
+        self._busy: dict[Any, tuple[Any, Run]] = {}  # connection -> (process, run)
+        self._all: list[Any] = []
+
+    def _start(self):
+        parent, child = self._ctx.Pipe(duplex=True)
+        p = self._ctx.Process(target=_worker_main, args=(child, os.getpid(), self.close_fds),
+                              name="cbpp-worker")  # not daemonic: a method may start processes
+        p.start()
+        child.close()
+        self._all.append(p)
+        return parent, p
+
+    def _retire(self, conn, p) -> None:
+        try:
+            conn.close()
+        except OSError:
+            pass
+        p.join(timeout=5)
+        if p.is_alive():  # pragma: no cover - a dead worker that does not go
+            p.kill()
+            p.join(timeout=5)
+        self._all = [q for q in self._all if q is not p]
+
+    def map(self, runs: list[Run]) -> Iterator[dict]:
+        """The rows of ``runs``, as they finish."""
+        queue = collections.deque(runs)
+        died: dict[str, str] = {}  # run key -> how its first worker died
+        while queue or self._busy:
+            while queue and len(self._busy) < self.jobs:
+                reused = bool(self._idle)
+                conn, p = self._idle.pop() if reused else self._start()
+                run = queue.popleft()
+                try:
+                    if not p.is_alive():
+                        raise BrokenPipeError
+                    conn.send(run)
+                except (BrokenPipeError, EOFError, OSError):
+                    if reused:  # died idle, after an earlier run: this one never started
+                        self._retire(conn, p)
+                        queue.appendleft(run)
+                        continue
+                    self._busy[conn] = (p, run)  # a new worker that cannot start: a death
+                    continue
+                self._busy[conn] = (p, run)
+            sentinels = {p.sentinel: conn for conn, (p, _) in self._busy.items()}
+            ready = multiprocessing.connection.wait(list(self._busy) + list(sentinels))
+            for conn in {c if c in self._busy else sentinels[c] for c in ready}:
+                p, run = self._busy.pop(conn)
+                row = None
+                try:
+                    if conn.poll():
+                        row = conn.recv()
+                except (EOFError, OSError):
+                    row = None
+                if row is not None:
+                    self._idle.append((conn, p))
+                    yield row
+                    continue
+                self._retire(conn, p)
+                how = _death(p.exitcode)
+                if run.key in died:
+                    yield failed_row(run, f"worker process died: {died[run.key]}; retried once "
+                                          f"in a fresh process, which died too: {how}")
+                else:
+                    died[run.key] = how
+                    queue.appendleft(run)  # once more, in a fresh worker
+
+    def close(self, kill: bool = False) -> None:
+        """End the workers: ask idle ones to stop, or (``kill``: after an interrupt or an error, or
+        with runs still held) SIGKILL every one at once, without waiting for their runs."""
+        procs = list(self._all)
+        if kill or self._busy:
+            for p in procs:
+                try:
+                    p.kill()
+                except (OSError, ValueError, AttributeError):
+                    pass
+        else:
+            for conn, _ in self._idle:
+                try:
+                    conn.send(None)
+                except OSError:
+                    pass
+        for p in procs:
+            p.join(timeout=2 if kill else 10)
+            if p.is_alive():
+                p.kill()
+                p.join(timeout=2)
+        for conn in [c for c, _ in self._idle] + list(self._busy):
+            try:
+                conn.close()
+            except OSError:
+                pass
+        self._idle, self._busy, self._all = [], {}, []
+
+    def __enter__(self) -> "LocalPool":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(kill=exc_type is not None)
+
+
+class SerialPool:
+    """Runs in this process, one after the other."""
+
+    def map(self, runs: list[Run]) -> Iterator[dict]:
         for r in runs:
-            yield execute(r)
+            yield _execute_safely(r)
+
+    def __enter__(self) -> "SerialPool":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+
+class DaskPool:
+    """Runs on a Dask distributed cluster; connecting fails fast (:data:`SCHEDULER_TIMEOUT`) with
+    an :class:`InputError` naming ``scheduler``. A task whose workers keep dying (Dask's
+    ``KilledWorker``) becomes an ``error`` row."""
+
+    def __init__(self, address: str):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise InputError("scheduler", "needs the 'distributed' package "
+                                          "(pip install distributed)") from None
+        _probe(address)
+        try:
+            self.client = Client(address, timeout=SCHEDULER_TIMEOUT)
+        except Exception as exc:  # noqa: BLE001 - e.g. a server that is no Dask scheduler
+            text = " ".join(str(exc).split())[:200] or type(exc).__name__
+            raise InputError("scheduler", f"cannot connect to a Dask scheduler at {address!r}: "
+                                          f"{text}") from None
+
+    def map(self, runs: list[Run]) -> Iterator[dict]:
+        from distributed import as_completed as dask_completed
+
+        tag = uuid.uuid4().hex[:8]
+        futures = {self.client.submit(_execute_safely, r, pure=False, key=f"cbpp-{tag}-{i}"): r
+                   for i, r in enumerate(runs)}
+        try:
+            for fut in dask_completed(list(futures)):
+                try:
+                    yield fut.result()
+                except Exception as exc:  # noqa: BLE001 - KilledWorker and the like
+                    yield failed_row(futures[fut], f"worker process died: {type(exc).__name__}: "
+                                                   f"{' '.join(str(exc).split())}")
+        finally:
+            self.client.cancel(list(futures))
+
+    def __enter__(self) -> "DaskPool":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.client.close()
+
+
+def _probe(address: str) -> None:
+    """Fail at once on a TCP scheduler address that refuses connections or does not answer within
+    :data:`SCHEDULER_TIMEOUT` (Dask's client would retry until its own timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    if "://" not in address:
+        address = "tcp://" + address
+    parts = urlsplit(address)
+    if parts.scheme not in ("tcp", "tls"):
         return
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(execute, r) for r in runs]
-        for fut in as_completed(futures):
-            yield fut.result()
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError as exc:
+        raise InputError("scheduler", f"bad address {address!r}: {exc}") from None
+    if not host:
+        raise InputError("scheduler", f"bad address {address!r}: no host")
+    try:
+        socket.create_connection((host, port or 8786), timeout=SCHEDULER_TIMEOUT).close()
+    except OSError as exc:
+        text = exc.strerror or str(exc) or type(exc).__name__
+        raise InputError("scheduler", f"cannot connect to {address!r}: {text}") from None
+
+
+def _pool(jobs: int, scheduler: str | None, n_runs: int, close_fds: tuple[int, ...]):
+    if scheduler:
+        return DaskPool(scheduler)
+    if jobs <= 1 or n_runs < 1:
+        return SerialPool()
+    return LocalPool(min(jobs, n_runs), close_fds)  # even one run: a crash takes only a worker
 
 
 def run_study(study: Study, jobs: int | None = None, scheduler: str | None = None,
               progress: bool = True, runs: list[Run] | None = None) -> Path:
-    """Run (or resume) a study; returns the path of its results.csv."""
-    out = Path(study.out)
-    results = ResultsFile(out)
-    runs = expand(study) if runs is None else list({r.key: r for r in runs}.values())
-    save_instances(out, runs)
-    todo = [r for r in runs if r.key not in results.done]
+    """Run (or resume) a study; returns the path of its results.csv. Without ``runs``, the study's
+    :func:`plan`, whose skipped pairs go to skipped.json.
+
+    The folder ``study.out`` is locked for the study's duration (:class:`ResultsStore`): a second
+    study on it is refused with an :class:`InputError`; the lock is released at the end, on an
+    error and on an interrupt, and by the kernel if the process is killed.
+    """
+    if runs is None:
+        runs, skips = plan(study)
+    else:
+        runs, skips = list({r.key: r for r in runs}.values()), []
     jobs = jobs or os.cpu_count() or 1
-    bar = _progress(len(runs), len(runs) - len(todo), progress)
-    for phase in (0, 1):
-        optimum: dict[str, tuple[float | None, str | None]] = {}
-        if phase == 1:
-            for row in results.rows:
-                if row.get("phase") == "0":
-                    vkey = json.dumps(json.loads(row["key"])[0])
-                    optimum[vkey] = _optimum_of(row)
-        batch = [r for r in todo if r.phase == phase]
-        by_key = {r.key: r for r in batch}
-        for row in _map(batch, jobs, scheduler):
-            run = by_key[row["key"]]
-            if phase == 0:
-                opt, kind = _optimum_of(row)
-            else:
-                opt, kind = optimum.get(run.variant, (None, None))
-            row["optimum"] = opt if kind == "proven" else ""
-            row["gap_kind"] = kind or ""
-            cov = row.get("coverage")
-            if opt is not None and opt > 0 and cov not in ("", None):
-                row["gap"] = (opt - float(cov)) / opt
-            else:
-                row["gap"] = ""
-            results.append(row)
-            bar(row)
-    bar(None)
-    return results.path
+    with contextlib.ExitStack() as stack:
+        dask = stack.enter_context(DaskPool(scheduler)) if scheduler else None
+        store = stack.enter_context(ResultsStore(study.out))
+        store.save_instances({r.variant: r.instance for r in runs})
+        save_skipped(store, skips)
+        todo = [r for r in runs if r.key not in store.done]
+        pool = dask or stack.enter_context(_pool(jobs, None, len(todo), (store.lock_fd,)))
+        bar = stack.enter_context(contextlib.closing(_progress(len(runs), len(runs) - len(todo),
+                                                               progress)))
+        for phase in (0, 1):
+            optimum: dict[str, tuple[float | None, str | None]] = {}
+            if phase == 1:
+                for row in store.rows:
+                    if row.get("phase") == "0":
+                        vkey = variant_of(row["key"])
+                        if vkey is not None:
+                            optimum[vkey] = _optimum_of(row)
+            batch = [r for r in todo if r.phase == phase]
+            if not batch:
+                continue
+            by_key = {r.key: r for r in batch}
+            rows = stack.enter_context(contextlib.closing(pool.map(batch)))
+            for row in rows:
+                run = by_key[row["key"]]
+                if phase == 0:
+                    opt, kind = _optimum_of(row)
+                else:
+                    opt, kind = optimum.get(run.variant, (None, None))
+                row["optimum"] = opt if kind == "proven" else ""
+                row["gap_kind"] = kind or ""
+                cov = row.get("coverage")
+                if opt is not None and opt > 0 and cov not in ("", None):
+                    row["gap"] = (opt - float(cov)) / opt
+                else:
+                    row["gap"] = ""
+                store.append(row)
+                bar.update(row)
+        return store.path
 
 
-def _progress(total: int, done: int, enabled: bool) -> Callable[[dict | None], None]:
-    if not enabled:
-        return lambda row: None
-    from tqdm import tqdm
+class _Progress:
+    def __init__(self, total: int, done: int, enabled: bool):
+        self._bar = None
+        if enabled:
+            from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=done, unit="run", file=sys.stderr, dynamic_ncols=True,
-               disable=None)
+            self._bar = tqdm(total=total, initial=done, unit="run", file=sys.stderr,
+                             dynamic_ncols=True, disable=None)
 
-    def update(row: dict | None) -> None:
-        if row is None:
-            bar.close()
-            return
-        bar.set_postfix_str(f"{row['method']} {row['instance']} {row['status']}", refresh=False)
-        bar.update(1)
+    def update(self, row: dict) -> None:
+        if self._bar is not None:
+            self._bar.set_postfix_str(f"{row['method']} {row['instance']} {row['status']}",
+                                      refresh=False)
+            self._bar.update(1)
 
-    return update
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+def _progress(total: int, done: int, enabled: bool) -> _Progress:
+    return _Progress(total, done, enabled)

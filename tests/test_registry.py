@@ -1,0 +1,233 @@
+"""The registry: parameters as a dict or as the method's own dataclass, strict integer values, and
+methods registered from any importable module (solved directly and by the study runner)."""
+
+import csv
+import dataclasses
+import json
+import math
+import textwrap
+
+import pytest
+
+from cbpp_opt import registry
+from cbpp_opt.errors import InputError
+from cbpp_opt.evaluate import evaluate
+from cbpp_opt.instance import save_instance
+from cbpp_opt.methods import abe, nbe
+from cbpp_opt.registry import MethodSpec, register, resolve_params, solve
+from cbpp_opt.study import make_study, run_study
+from helpers import make_instance
+
+
+@pytest.fixture
+def inst():
+    return make_instance(5, 5, pattern="back_and_forth", eps_length=12, eps_smoothness=math.pi / 2)
+
+
+@pytest.fixture
+def clean_registry(monkeypatch):
+    """A copy of the registry for the test: whatever it registers is gone afterwards."""
+    monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
+
+
+# --- parameters ----------------------------------------------------------------------------------
+
+FAST = {"pop": 6, "g_max": 3}
+
+
+def test_dataclass_params_same_as_dict(inst):
+    by_class = solve(inst, "abe", params=abe.Params(**FAST), seed=3)
+    by_strings = solve(inst, "abe", params={k: str(v) for k, v in FAST.items()}, seed=3)
+    by_values = solve(inst, "abe", params=dict(FAST), seed=3)
+    assert by_class.path == by_strings.path == by_values.path
+    assert by_class.coverage == by_strings.coverage
+    assert by_class.params == by_strings.params == by_values.params
+    assert by_class.params["pop"] == 6 and by_class.params["g_max"] == 3
+    assert by_class.params["alpha"] == abe.Params().alpha  # the rest: the defaults
+
+
+def test_default_params_when_none(inst):
+    from cbpp_opt.methods import dijkstra
+
+    assert solve(inst, "dijkstra").params == {**dataclasses.asdict(dijkstra.Params()),
+                                              "time_limit": 60.0}
+
+
+@pytest.mark.parametrize("bad", [nbe.Params(), object(), [("pop", 3)], "pop=3"])
+def test_other_params_rejected_naming_params(inst, bad):
+    with pytest.raises(InputError) as e:
+        solve(inst, "abe", params=bad, seed=0)
+    assert e.value.field == "params"
+    assert "cbpp_opt.methods.abe.Params" in str(e.value)
+
+
+def test_other_dataclass_type_rejected_even_with_same_fields():
+    @dataclasses.dataclass(frozen=True)
+    class Params:  # same name and fields, another class
+        pass
+
+    from cbpp_opt.methods import shortest
+
+    with pytest.raises(InputError, match="params"):
+        resolve_params(shortest.Params, Params())
+    assert resolve_params(shortest.Params, shortest.Params()) == shortest.Params()
+
+
+@pytest.mark.parametrize("value", ["2.9", 2.9, " 2.5 ", "1e-1", True, "true", "inf", math.nan,
+                                   math.inf, "", "three", None])
+def test_int_parameter_rejects_non_integral(value):
+    with pytest.raises(InputError) as e:
+        resolve_params(abe.Params, {"pop": value})
+    assert e.value.field == "param.pop" and "integer" in e.value.message
+
+
+def test_non_integral_dataclass_value_rejected(inst):
+    with pytest.raises(InputError, match="param.pop"):
+        solve(inst, "abe", params=abe.Params(pop=2.9, g_max=3), seed=0)
+
+
+@pytest.mark.parametrize("value,expected", [("6", 6), (" 6 ", 6), ("6.0", 6), (6.0, 6), ("1e1", 10),
+                                            (7, 7)])
+def test_int_parameter_accepts_integral(value, expected):
+    p = resolve_params(abe.Params, {"pop": value})
+    assert p.pop == expected and type(p.pop) is int
+
+
+def test_float_and_bool_parameters():
+    from cbpp_opt.methods import milp
+
+    assert resolve_params(abe.Params, {"alpha": "0.5"}).alpha == 0.5
+    assert resolve_params(milp.Params, {"verbose": "yes"}).verbose is True
+    assert resolve_params(milp.Params, {"exit_links": "none"}).exit_links is None
+    for field, value in (("alpha", "nan"), ("alpha", True), ("verbose", 2.9), ("verbose", "maybe")):
+        cls = abe.Params if field == "alpha" else milp.Params
+        with pytest.raises(InputError, match=f"param.{field}"):
+            resolve_params(cls, {field: value})
+
+
+def test_unknown_parameter_named():
+    with pytest.raises(InputError) as e:
+        resolve_params(abe.Params, {"popsize": 3})
+    assert e.value.field == "param.popsize"
+
+
+# --- methods from other modules ------------------------------------------------------------------
+
+METHOD = '''
+"""A test method outside cbpp_opt: the L-shaped walk along x first (or y first)."""
+from dataclasses import dataclass
+
+from cbpp_opt.registry import MethodOutput
+
+
+@dataclass(frozen=True)
+class Params:
+    x_first: bool = True
+    label: str = "L"
+
+
+def run(instance, params, rng, deadline):
+    (sx, sy), (gx, gy) = instance.start, instance.goal
+    if params.x_first:
+        pts = [[x, sy] for x in range(sx, gx + 1)] + [[gx, y] for y in range(sy + 1, gy + 1)]
+    else:
+        pts = [[sx, y] for y in range(sy, gy + 1)] + [[x, gy] for x in range(sx + 1, gx + 1)]
+    return MethodOutput("feasible", pts, message=params.label)
+'''
+
+
+@pytest.fixture
+def ext_module(tmp_path, monkeypatch, clean_registry):
+    """A package ``cbpp_ext_test`` with a method module, importable from tmp_path."""
+    pkg = tmp_path / "lib" / "cbpp_ext_test"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "lwalk.py").write_text(textwrap.dedent(METHOD))
+    (pkg / "no_run.py").write_text("from dataclasses import dataclass\n\n"
+                                   "@dataclass(frozen=True)\nclass Params:\n    pass\n")
+    (pkg / "mutable.py").write_text("from dataclasses import dataclass\n\n"
+                                    "@dataclass\nclass Params:\n    pass\n\n"
+                                    "def run(instance, params, rng, deadline):\n    pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "lib"))
+    yield "cbpp_ext_test.lwalk"
+    import sys
+
+    for name in [m for m in sys.modules if m.startswith("cbpp_ext_test")]:
+        monkeypatch.delitem(sys.modules, name)
+
+
+def spec(name="lwalk", module="cbpp_ext_test.lwalk", **kw):
+    return MethodSpec(name, module, "lattice", (4,), False, "L-shaped walk", **kw)
+
+
+def test_external_method_solved(inst, ext_module):
+    register(spec())
+    assert "lwalk" in [m.name for m in registry.methods()]
+    r = solve(inst, "lwalk")
+    assert r.method == "lwalk" and r.status == "feasible" and r.message == "L"
+    assert r.path[0] == [0, 0] and r.path[4] == [4, 0] and r.path[-1] == [4, 4]
+    assert r.coverage == evaluate(inst, r.path).coverage and r.feasible
+    assert r.params == {"x_first": True, "label": "L", "time_limit": 60.0}
+    module = registry.get("lwalk").load()
+    other = solve(inst, "lwalk", params=module.Params(x_first=False, label="y"))
+    assert other.path[4] == [0, 4] and other.message == "y"
+    assert solve(inst, "lwalk", params={"x_first": "false"}).path == other.path
+
+
+def test_external_method_in_a_study(inst, ext_module, tmp_path):
+    register(spec(stochastic=False))
+    save_instance(inst, tmp_path / "inst" / "i.json")
+    study = make_study({"instances": [str(tmp_path / "inst")], "methods": ["lwalk", "shortest"],
+                        "exact": None, "out": str(tmp_path / "out"),
+                        "params": {"lwalk": {"x_first": [True, False]}}})
+    path = run_study(study, jobs=1, progress=False)
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    mine = [r for r in rows if r["method"] == "lwalk"]
+    assert len(mine) == 2 and {r["status"] for r in mine} == {"feasible"}
+    assert len({r["path"] for r in mine}) == 2
+    assert float(mine[0]["coverage"]) == evaluate(inst, json.loads(mine[0]["path"])).coverage
+
+
+def test_builtin_specs_use_full_module_paths():
+    for m in registry.methods():
+        assert m.module.startswith("cbpp_opt.methods."), m
+    assert registry.get("shortest").load().__name__ == "cbpp_opt.methods.shortest"
+
+
+@pytest.mark.parametrize("module,needle", [
+    ("cbpp_ext_test.missing", "cannot import"),
+    ("cbpp_ext_test.no_run", "'run("),
+    ("cbpp_ext_test.mutable", "frozen dataclass 'Params'"),
+    ("cbpp_ext_test", "frozen dataclass 'Params'"),
+])
+def test_bad_module_clear_error_on_load(inst, ext_module, module, needle):
+    register(spec("broken", module))  # registering is lazy: no import yet
+    with pytest.raises(InputError) as e:
+        solve(inst, "broken")
+    assert e.value.field == "method" and needle in e.value.message and module in e.value.message
+
+
+@pytest.mark.parametrize("change,field", [
+    (dict(problem="grid"), "spec.problem"),
+    (dict(moves=(6,)), "spec.moves"),
+    (dict(moves=()), "spec.moves"),
+    (dict(module="not a module"), "spec.module"),
+    (dict(name=""), "spec.name"),
+])
+def test_bad_spec_rejected(clean_registry, change, field):
+    with pytest.raises(InputError) as e:
+        register(dataclasses.replace(spec(), **change))
+    assert e.value.field == field
+
+
+def test_same_name_needs_replace(clean_registry):
+    register(spec())
+    register(spec())  # the same spec again (a re-run notebook cell): fine
+    with pytest.raises(InputError, match="already registered"):
+        register(spec(module="cbpp_ext_test.other"))
+    with pytest.raises(InputError, match="already registered"):
+        register(MethodSpec("abe", "cbpp_ext_test.lwalk", "lattice", (4,), False))
+    register(spec(module="cbpp_ext_test.other"), replace=True)
+    assert registry.get("lwalk").module == "cbpp_ext_test.other"
+    assert registry.get("abe").module == "cbpp_opt.methods.abe"
