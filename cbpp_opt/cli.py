@@ -17,9 +17,11 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .console import stdout_to_stderr
 from .errors import InputError
 from .evaluate import as_path, evaluate
 from .instance import atomic_write_text, load_instance, read_json
+from . import export as _export, maps as _maps
 from .registry import get, methods, solve
 
 
@@ -69,26 +71,9 @@ def _parser() -> argparse.ArgumentParser:
 
     m = sub.add_parser("methods", help="list the methods and what each solves")
     m.add_argument("--json", action="store_true", help="machine-readable output")
+    _maps.add_parsers(sub)
+    _export.add_parsers(sub)
     return p
-
-
-@contextlib.contextmanager
-def _stdout_to_stderr():
-    """Send what solvers print on file descriptor 1 (HiGHS's banner, C-level logs) to stderr, so
-    that stdout carries only the command's own output."""
-    sys.stdout.flush()
-    try:
-        saved = os.dup(1)
-    except OSError:  # no real file descriptor 1 (embedded use): nothing to redirect
-        yield
-        return
-    try:
-        os.dup2(2, 1)
-        yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
 
 
 def _check_writable_file(path: str, field: str = "out") -> None:
@@ -112,7 +97,7 @@ def _cmd_solve(args) -> int:
     params = dict(args.param)
     if args.out:
         _check_writable_file(args.out)
-    with _stdout_to_stderr():
+    with stdout_to_stderr():
         result = solve(instance, args.method, seed=args.seed, time_limit=args.time_limit,
                        params=params)
     text = result.to_json()
@@ -151,7 +136,7 @@ def _cmd_compare(args) -> int:
         study = load_study(args.config, **overrides)
     else:
         study = make_study({k: v for k, v in overrides.items() if v is not None})
-    with _stdout_to_stderr():
+    with stdout_to_stderr():
         csv_path, report = _run_compare(study, args)
     print(f"results: {csv_path}\nreport:  {report}")
     return 0
@@ -271,7 +256,8 @@ def main(argv: list[str] | None = None) -> int:
         with _sigterm_as_interrupt():
             args = _parser().parse_args(argv)
             code = {"solve": _cmd_solve, "evaluate": _cmd_evaluate, "compare": _cmd_compare,
-                    "methods": _cmd_methods}[args.command](args)
+                    "methods": _cmd_methods, "instance": _maps.cmd_instance,
+                    "export": _export.cmd_export}[args.command](args)
             sys.stdout.flush()
             return code
     except InputError as exc:

@@ -345,23 +345,30 @@ def _pair(value: Any, name: str, integer: bool) -> tuple:
     return tuple(out)
 
 
+def _apply(t, col: float, row: float) -> tuple[float, float]:
+    """World ``(X, Y)`` of raster ``(col, row)`` under the affine ``t = [a, b, c, d, e, f]``."""
+    a, b, c, d, e, f = t
+    return a * col + b * row + c, d * col + e * row + f
+
+
 def world_to_cell(point, transform, width: int, height: int, name: str = "start_world") -> tuple[int, int]:
     """The cell ``(x, y)`` (SPEC section 1) containing the world point, through the inverse of the
     affine ``transform`` (6 numbers); an :class:`InputError` naming ``name`` outside the raster."""
-    from affine import Affine
-
-    inv = ~Affine(*transform)
-    col, row = inv * (float(point[0]), float(point[1]))
+    a, b, c, d, e, f = (float(v) for v in transform)
+    det = a * e - b * d
+    dx, dy = float(point[0]) - c, float(point[1]) - f
+    col = (e * dx - b * dy) / det
+    row = (-d * dx + a * dy) / det
     eps = 1e-9 * max(width, height)
     if not (-eps <= col <= width + eps and -eps <= row <= height + eps):
-        t = Affine(*transform)
-        xs, ys = zip(*(t * c for c in ((0, 0), (width, 0), (0, height), (width, height))))
+        xs, ys = zip(*(_apply(transform, *cr) for cr in ((0, 0), (width, 0), (0, height),
+                                                          (width, height))))
         raise InputError(name, f"{tuple(point)} is outside the raster (col {col:.6g}, row "
                                f"{row:.6g} of {width}x{height}; X in {min(xs):.10g}..{max(xs):.10g}, "
                                f"Y in {min(ys):.10g}..{max(ys):.10g})")
-    c = min(max(int(math.floor(col + eps)), 0), width - 1)
-    r = min(max(int(math.floor(row + eps)), 0), height - 1)
-    return c, height - 1 - r
+    col_i = min(max(int(math.floor(col + eps)), 0), width - 1)
+    row_i = min(max(int(math.floor(row + eps)), 0), height - 1)
+    return col_i, height - 1 - row_i
 
 
 def _cells(value: Any) -> tuple[int, int] | None:
@@ -455,10 +462,9 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         weights = np.clip(weights, 0.0, 1.0)  # rounding only: averages of [0, 1] stay there
     geo = None
     if raster.transform is not None:
-        from affine import Affine
-
-        t = Affine(*raster.transform) * Affine.scale(w0 / width, h0 / height)
-        geo = {"crs": raster.crs, "transform": [float(v) for v in t[:6]]}
+        a, b, c, d, e, f = raster.transform
+        sx, sy = w0 / width, h0 / height  # new cells in old ones: the transform times scale(sx, sy)
+        geo = {"crs": raster.crs, "transform": [a * sx, b * sy, c, d * sx, e * sy, f]}
     ends = {}
     for key, cell, world in (("start", start, start_world), ("goal", goal, goal_world)):
         if cell is not None:

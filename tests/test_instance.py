@@ -162,3 +162,51 @@ def test_numpy_arrays_are_accepted():
     assert inst.weights.shape == (2, 3) and inst.start == (0, 0) and inst.goal == (2, 1)
     with pytest.raises(InputError, match="2-d"):
         instance_from_dict(bad(weights=np.ones(3)))
+
+
+# --- geo (SPEC section 7) -----------------------------------------------------------------------
+
+GEO = {"crs": "EPSG:32633", "transform": [25.0, 0.0, 512000.0, 0.0, -25.0, 5153000.0]}
+
+
+def test_geo_is_kept_written_and_survives_with_and_save(tmp_path):
+    inst = instance_from_dict({**GOOD, "geo": GEO})
+    assert inst.geo == GEO
+    assert inst.to_dict()["geo"] == GEO
+    assert inst.with_(moves=8).geo == GEO
+    save_instance(inst, tmp_path / "i.json")
+    assert json.loads((tmp_path / "i.json").read_text())["geo"] == GEO
+    assert load_instance(tmp_path / "i.json").geo == GEO
+    # without geo nothing is written, and a null geo is no geo
+    assert "geo" not in instance_from_dict(GOOD).to_dict()
+    assert instance_from_dict({**GOOD, "geo": None}).geo is None
+    # integers and WKT are taken
+    ints = instance_from_dict({**GOOD, "geo": {"crs": "EPSG:4326", "transform": [1, 0, 0, 0, -1, 0]}})
+    assert ints.geo["transform"] == [1.0, 0.0, 0.0, 0.0, -1.0, 0.0]
+    from pyproj import CRS
+    long_crs = CRS.from_epsg(32633).to_wkt()
+    assert instance_from_dict({**GOOD, "geo": {**GEO, "crs": long_crs}}).geo["crs"] == long_crs
+
+
+@pytest.mark.parametrize("geo,field", [
+    ("EPSG:32633", "geo"),
+    ({"transform": GEO["transform"]}, "geo.crs"),
+    ({"crs": "EPSG:32633"}, "geo.transform"),
+    ({**GEO, "units": "m"}, "geo.units"),
+    ({**GEO, "crs": "EPSG:999999"}, "geo.crs"),
+    ({**GEO, "crs": "not a crs"}, "geo.crs"),
+    ({**GEO, "crs": ""}, "geo.crs"),
+    ({**GEO, "crs": 32633}, "geo.crs"),
+    ({**GEO, "crs": "EPSG:4978"}, "geo.crs"),  # geocentric: no map
+    ({**GEO, "transform": [25.0, 0.0, 512000.0, 0.0, -25.0]}, "geo.transform"),
+    ({**GEO, "transform": "25,0,0,0,-25,0"}, "geo.transform"),
+    ({**GEO, "transform": [25.0, 0.0, 512000.0, 0.0, float("nan"), 0.0]}, "geo.transform[4]"),
+    ({**GEO, "transform": [25.0, 0.0, "x", 0.0, -25.0, 0.0]}, "geo.transform[2]"),
+    ({**GEO, "transform": [25.0, 0.0, 512000.0, 0.0, 0.0, 5153000.0]}, "geo.transform"),
+    ({**GEO, "transform": [1.0, 2.0, 0.0, 2.0, 4.0, 0.0]}, "geo.transform"),  # a e = b d
+])
+def test_bad_geo_names_the_field(geo, field):
+    with pytest.raises(InputError) as e:
+        instance_from_dict({**GOOD, "geo": geo})
+    assert e.value.field == field
+    assert "\n" not in str(e.value)

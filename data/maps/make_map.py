@@ -12,7 +12,7 @@ coordinates ``(u, v)`` run east and north from the lower-left corner.
 
 - Last-known point (LKP): ``(u, v) = (350, 450)``.
 - Distance travelled (the ring): the distance ``r`` from the LKP is log-normal with median 300 m
-  and log-sd 0.6, so the density per unit area is ``lognormal(r) / (2 pi r)``, a ring that peaks
+  and log-sd 0.5, so the density per unit area is ``lognormal(r) / (2 pi r)``, a ring that peaks
   near 200-300 m from the LKP.
 - A trail (lost people follow linear features): the polyline (0, 200), (300, 420), (600, 520),
   (1000, 700); density ``exp(-d^2 / (2 * 25^2)) * exp(-r / 600)`` in the distance ``d`` to the
@@ -21,7 +21,7 @@ coordinates ``(u, v)`` run east and north from the lower-left corner.
   ``exp(-d^2 / (2 * 20^2)) * exp(-r / 500)``.
 - A lake: the ellipse centred at (760, 260), semi-axes 140 m x 85 m, rotated 20 degrees
   counter-clockwise; its cells are nodata (-9999): nobody is searched for in it.
-- The mixture ``0.55 ring + 0.30 trail + 0.15 stream``, each component scaled to mass 1 over the
+- The mixture ``0.60 ring + 0.25 trail + 0.15 stream``, each component scaled to mass 1 over the
   land, integrated over each cell on a 5 x 5 grid of sample points (a sample in the lake counts 0).
   A cell whose centre is in the lake is nodata; every other cell keeps the probability of its
   land part, scaled so that these cells sum to 1.
@@ -43,7 +43,7 @@ NODATA = -9999.0
 LKP = (350.0, 450.0)
 TRAIL = np.array([(0, 200), (300, 420), (600, 520), (1000, 700)], dtype=float)
 LAKE = {"centre": (760.0, 260.0), "axes": (140.0, 85.0), "angle_deg": 20.0}
-MIXTURE = {"ring": 0.55, "trail": 0.30, "stream": 0.15}
+MIXTURE = {"ring": 0.60, "trail": 0.25, "stream": 0.15}
 SAMPLES = 5  # per cell and axis
 
 
@@ -69,10 +69,10 @@ def components(u, v):
     """The three densities (unnormalised) at the points ``(u, v)``."""
     r = np.hypot(u - LKP[0], v - LKP[1])
     rr = np.maximum(r, 1.0)
-    median, sd = 300.0, 0.6
+    median, sd = 300.0, 0.5
     lognormal = np.exp(-((np.log(rr) - np.log(median)) ** 2) / (2 * sd * sd)) / (rr * sd * np.sqrt(2 * np.pi))
     ring = lognormal / (2 * np.pi * rr)
-    trail = np.exp(-_dist_to_polyline(u, v, TRAIL) ** 2 / (2 * 25.0 ** 2)) * np.exp(-r / 600.0)
+    trail = np.exp(-_dist_to_polyline(u, v, TRAIL) ** 2 / (2 * 35.0 ** 2)) * np.exp(-r / 600.0)
     # distance to the stream, sampled densely (the curve is gentle, so this is accurate to < 1 m)
     su = np.linspace(0.0, WIDTH * CELL, 2001)
     sline = np.column_stack([su, 150.0 + 60.0 * np.sin(su / 130.0)])
