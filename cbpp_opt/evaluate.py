@@ -61,24 +61,57 @@ class Metrics:
 
 # --- path handling --------------------------------------------------------------------------------
 
+#: the largest coordinate a path point may have, in cells (beyond the sides of any area, at most
+#: 4,000,000 cells): a point beyond it is refused (an InputError naming it), so that the kernels
+#: never meet overflowing or absurd numbers. Any point outside the area makes the path
+#: infeasible; its coverage stays exact up to floating-point rounding, which grows with the
+#: coordinates (below 1e-9 per cell up to this bound)
+MAX_COORD = 1e7
+
+_NUMBER = (int, float, np.integer, np.floating)
+
+
 def as_path(value: Any, field: str = "path") -> np.ndarray:
-    """Validate a path given as a sequence of ``[x, y]`` points; returns a float (n, 2) array."""
+    """Validate a path given as a sequence of ``[x, y]`` points (lists, tuples or numpy arrays of
+    Python or numpy numbers, or one ``(n, 2)`` array); returns a float (n, 2) array.
+
+    Raises :class:`InputError` naming ``path`` or the point ``path[i]`` at fault: not a pair of
+    numbers, not finite, or a coordinate beyond :data:`MAX_COORD` in absolute value."""
+    if isinstance(value, np.ndarray) and value.dtype.kind == "O":
+        value = value.tolist()  # an object array: checked point by point
     if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "iuf":
+            raise InputError(field, f"must be an array of numbers, got dtype {value.dtype}")
         arr = value.astype(np.float64, copy=False)
     else:
         if not isinstance(value, (list, tuple)) or len(value) == 0:
             raise InputError(field, "must be a non-empty list of [x, y] points")
         for i, p in enumerate(value):
+            if isinstance(p, np.ndarray):
+                p = p.tolist() if p.dtype != bool and p.dtype.kind in "iuf" else None
             if (not isinstance(p, (list, tuple)) or len(p) != 2
-                    or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in p)):
-                raise InputError(f"{field}[{i}]", f"must be a pair of numbers [x, y], got {p!r}")
-        arr = np.asarray(value, dtype=np.float64)
+                    or any(isinstance(v, (bool, np.bool_)) or not isinstance(v, _NUMBER) for v in p)):
+                raise InputError(f"{field}[{i}]", f"must be a pair of numbers [x, y], got {_short(value[i])}")
+            if any(abs(v) > MAX_COORD for v in p):  # before float(): a 400-digit integer
+                raise InputError(f"{field}[{i}]", f"coordinates must lie within +-{MAX_COORD:.0e} cells, "
+                                                  f"got {_short(list(p))}")
+        arr = np.array([[float(v) for v in (p.tolist() if isinstance(p, np.ndarray) else p)]
+                        for p in value], dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
         raise InputError(field, f"must have shape (n, 2), got {arr.shape}")
     bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
     if bad.size:
         raise InputError(f"{field}[{bad[0]}]", "coordinates must be finite")
+    far = np.flatnonzero((np.abs(arr) > MAX_COORD).any(axis=1))
+    if far.size:
+        raise InputError(f"{field}[{far[0]}]", f"coordinates must lie within +-{MAX_COORD:.0e} cells, "
+                                               f"got {arr[far[0]].tolist()}")
     return arr
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def drop_repeats(pts: np.ndarray) -> np.ndarray:
@@ -141,6 +174,19 @@ def lattice_points(pts: np.ndarray) -> np.ndarray | None:
     return np.concatenate([p[:1], p[seg] + unit[seg] * offs[:, None]])
 
 
+#: a lattice path of more unit steps than this (a segment reaching far outside the area) is
+#: scored by the sweep kernel instead, which is as exact and whose work does not grow with it
+LATTICE_MAX_STEPS = 2_000_000
+
+
+def _unit_steps(pts: np.ndarray) -> float:
+    """The unit steps :func:`lattice_points` would split an (integer) path into."""
+    if len(pts) < 2:
+        return 0.0
+    d = np.abs(np.diff(pts, axis=0))
+    return float(np.maximum(d[:, 0], d[:, 1]).sum())
+
+
 def _dilate(a: np.ndarray, m: int, axis: int) -> np.ndarray:
     """Boolean dilation of ``a`` by ``m`` cells both ways along ``axis``."""
     if m == 0:
@@ -168,12 +214,13 @@ def lattice_swept(points: np.ndarray, width: int, height: int, fov: int) -> np.n
 
     Paths of different lengths are padded by repeating their last point (a zero step sweeps
     nothing new). Moves must be 4- or 8-neighbour steps or zero. The work is done on the grid
-    plus a margin of ``sweep_reach(m, 8) = m + 1`` cells: a centre or half cell beyond it cannot
-    reach the grid.
+    plus a margin of ``sweep_reach(m, 8) = m + 1`` cells (a centre or half cell beyond it cannot
+    reach the grid); where that canvas would be too large (:func:`_lattice_pad`), only as wide as
+    the farthest point outside the grid needs: none for paths inside it, whatever the field of view.
     """
     P, N, _ = points.shape
     m = (fov - 1) // 2
-    pad = sweep_reach(m, 8)
+    pad = _lattice_pad(points, width, height, m)
     cw, ch = width + 2 * pad, height + 2 * pad
     px, py = points[..., 0] + pad, points[..., 1] + pad
     pid = np.broadcast_to(np.arange(P)[:, None], (P, N))
@@ -205,6 +252,96 @@ def lattice_swept(points: np.ndarray, width: int, height: int, fov: int) -> np.n
     return h[:, pad: pad + height, pad: pad + width]
 
 
+def _lattice_pad(points: np.ndarray, width: int, height: int, m: int) -> int:
+    """The margin of the dense lattice kernel's canvas: ``m + 1`` (every centre or half cell that
+    can reach the grid), unless that canvas would exceed :data:`DENSE_CELLS` cells for the batch
+    (a field of view far larger than the grid); then only as wide as the farthest point outside
+    the grid needs (Chebyshev), which gives the same ``H``."""
+    reach = sweep_reach(m, 8)
+    if points.shape[0] * (height + 2 * reach) * (width + 2 * reach) <= DENSE_CELLS or points.size == 0:
+        return reach if points.size else 0
+    x, y = points[..., 0], points[..., 1]
+    out = max(int(-x.min()), int(x.max()) - (width - 1), int(-y.min()), int(y.max()) - (height - 1), 0)
+    return min(out, reach)
+
+
+#: most grid cells (paths times canvas cells) the dense kernels hold at once; a larger batch is
+#: scored in chunks, or sparsely (cells near the path only), so that memory stays bounded on large
+#: grids (a 2000 x 2000 grid: one path per chunk)
+DENSE_CELLS = 1 << 22
+
+
+def _lattice_coverage_sparse(points: np.ndarray, weights: np.ndarray, fov: int) -> np.ndarray:
+    """``f_c`` of unit-step lattice paths (P, N, 2) from the cells near them only: the same union
+    of blocks and quarter masks as :func:`lattice_swept`, held as sorted cell keys (work and memory
+    ``P N fov^2`` instead of ``P`` grids)."""
+    P, N, _ = points.shape
+    h, w = weights.shape
+    cells = h * w
+    m = (fov - 1) // 2
+    W = weights.ravel()
+    x, y = points[..., 0], points[..., 1]
+    pid = np.broadcast_to(np.arange(P)[:, None], (P, N))
+    near = (x >= -m) & (x < w + m) & (y >= -m) & (y < h + m)
+    cw = w + 2 * m
+    c = np.unique((pid[near] * (h + 2 * m) + y[near] + m) * cw + x[near] + m)  # distinct centres
+    cp, rest = np.divmod(c, (h + 2 * m) * cw)
+    cy, cx = np.divmod(rest, cw)
+    cy, cx = cy - m, cx - m
+    o = np.arange(-m, m + 1)
+    k = len(o)
+    bx = np.broadcast_to(cx[:, None, None] + o[None, None, :], (len(c), k, k)).reshape(len(c), k * k)
+    by = np.broadcast_to(cy[:, None, None] + o[None, :, None], (len(c), k, k)).reshape(len(c), k * k)
+    inside = (bx >= 0) & (bx < w) & (by >= 0) & (by < h)
+    full = np.unique((np.broadcast_to(cp[:, None], bx.shape)[inside] * cells + by[inside] * w + bx[inside]))
+    cov = np.bincount(full // cells, weights=W[full % cells], minlength=P).astype(np.float64)
+    d = np.diff(points, axis=1)
+    diag = (d[..., 0] != 0) & (d[..., 1] != 0)
+    if diag.any():
+        p_i = pid[:, :-1][diag]
+        x0, y0 = x[:, :-1][diag], y[:, :-1][diag]
+        (c1x, c1y, k1a, k1b), (c2x, c2y, k2a, k2b) = half_cells(x0, y0, d[..., 0][diag], d[..., 1][diag], m)
+        qx, qy = np.concatenate([c1x, c2x]), np.concatenate([c1y, c2y])
+        bits = np.concatenate([(1 << k1a) | (1 << k1b), (1 << k2a) | (1 << k2b)]).astype(np.uint8)
+        pp = np.concatenate([p_i, p_i])
+        ok = (qx >= 0) & (qx < w) & (qy >= 0) & (qy < h)
+        key = pp[ok] * cells + qy[ok] * w + qx[ok]
+        bits = bits[ok]
+        order = np.argsort(key, kind="stable")
+        key, bits = key[order], bits[order]
+        if len(key):
+            first = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+            key, bits = key[first], np.bitwise_or.reduceat(bits, first)
+            part = ~np.isin(key, full, assume_unique=True)
+            key, bits = key[part], bits[part]
+            cov += np.bincount(key // cells, weights=W[key % cells] * POPCOUNT4[bits] / 4.0,
+                               minlength=P)
+    return cov
+
+
+def lattice_coverage(points: np.ndarray, weights: np.ndarray, fov: int) -> np.ndarray:
+    """``f_c`` of a batch of unit-step lattice paths (P, N, 2) int (padded): the dense kernel
+    (:func:`lattice_swept`) in chunks of at most :data:`DENSE_CELLS` cells, or the sparse one where
+    the paths touch fewer cells than the grid has (long grids, short fields of view); the two
+    are the same union of blocks and quarters."""
+    points = np.asarray(points, dtype=np.int64)
+    P, N, _ = points.shape
+    h, w = weights.shape
+    m = (fov - 1) // 2
+    pad = _lattice_pad(points, w, h, m)
+    canvas = (h + 2 * pad) * (w + 2 * pad)
+    if P * canvas <= DENSE_CELLS:  # small instances: one dense batch
+        return np.einsum("pyx,yx->p", lattice_swept(points, w, h, fov), weights)
+    sparse = 4 * N * (2 * m + 1) ** 2 < canvas
+    per = max(1, (DENSE_CELLS // max(4 * N * (2 * m + 1) ** 2, 1)) if sparse else DENSE_CELLS // canvas)
+    out = np.empty(P)
+    for a in range(0, P, per):
+        chunk = points[a: a + per]
+        out[a: a + per] = (_lattice_coverage_sparse(chunk, weights, fov) if sparse else
+                           np.einsum("pyx,yx->p", lattice_swept(chunk, w, h, fov), weights))
+    return out
+
+
 # --- coverage: the geometric computation ------------------------------------------------------------
 
 def swept_region(pts: np.ndarray, fov: int) -> shapely.Geometry:
@@ -216,6 +353,11 @@ def swept_region(pts: np.ndarray, fov: int) -> shapely.Geometry:
     ends = np.concatenate([pts[:-1, None, :] + corners, pts[1:, None, :] + corners], axis=1)
     hulls = shapely.convex_hull(shapely.multipoints(ends))
     return shapely.union_all(hulls)
+
+
+#: integer lines beyond the grid (in cells) at which :func:`cell_areas` still splits the edges:
+#: more than any field of view reaches, so paths in the area are split exactly as at every line
+SPLIT_MARGIN = 8192
 
 
 def cell_areas(regions: Sequence[shapely.Geometry], width: int, height: int) -> np.ndarray:
@@ -246,10 +388,13 @@ def cell_areas(regions: Sequence[shapely.Geometry], width: int, height: int) -> 
     e_sign = (np.where(exterior, -1.0, 1.0) * np.sign(area2))[e_ring]
     e_path = pidx[ridx[e_ring]]
     # split every edge at the integer x and y lines strictly inside it
+    # (only the lines up to SPLIT_MARGIN beyond the grid: a piece farther out adds nothing but its
+    # dy to the cells right of it, whatever its length, so an edge reaching 1e9 stays cheap)
     ts, owners = [np.zeros(len(x0)), np.ones(len(x0))], [np.arange(len(x0))] * 2
-    for a0, a1 in ((x0, x1), (y0, y1)):
-        k0 = np.floor(np.minimum(a0, a1)) + 1
-        n = np.maximum(np.ceil(np.maximum(a0, a1)) - k0, 0).astype(np.int64)
+    for a0, a1, top in ((x0, x1, width), (y0, y1, height)):
+        k0 = np.maximum(np.floor(np.minimum(a0, a1)) + 1, -SPLIT_MARGIN)
+        k1 = np.minimum(np.ceil(np.maximum(a0, a1)), top + SPLIT_MARGIN + 1)
+        n = np.maximum(k1 - k0, 0).astype(np.int64)
         if n.sum():
             own = np.repeat(np.arange(len(x0)), n)
             k = k0[own] + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
@@ -391,6 +536,41 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     return np.einsum("gb,gb->g", f, dt)
 
 
+#: most (cell, piece) work items of :func:`_union_area` held at once
+UNION_BATCH = 1 << 21
+#: most hexagon pieces (:func:`_pieces`) made at once; a path estimated to need more goes to GEOS
+PIECES_MAX = 1 << 21
+
+
+def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int):
+    """The sweep's cells: ``(keys, values, geos)``, ``keys = (path * height + row) * width + col``
+    of every cell a path covers, its ``H`` (unclipped), and the paths (indices) with a cell of more
+    than :data:`SWEEP_MAX_PIECES` pieces, left to GEOS (their keys are left out)."""
+    cells = height * width
+    path, row, col, ta, tb, La, Lb, Ua, Ub = _pieces(paths, fov, width, height)
+    key = (path * height + row) * width + col
+    full = (ta == 0.0) & (tb == 1.0) & (np.maximum(La, Lb) <= 0.0) & (np.minimum(Ua, Ub) >= 1.0)
+    full_keys = np.unique(key[full])
+    part = ~full & ~np.isin(key, full_keys)
+    part &= (np.maximum(Ua, Ub) > 0.0) & (np.minimum(La, Lb) < 1.0)  # pieces that meet the row
+    order = np.argsort(key[part], kind="stable")
+    sel = np.flatnonzero(part)[order]
+    keys, first, count = np.unique(key[sel], return_index=True, return_counts=True)
+    geos = np.unique(keys[count > SWEEP_MAX_PIECES] // cells)
+    mine = ~np.isin(keys // cells, geos)
+    out_k, out_v = [full_keys[~np.isin(full_keys // cells, geos)]], []
+    out_v.append(np.ones(len(out_k[0])))
+    for k in np.unique(count[mine]):
+        gi = np.flatnonzero((count == k) & mine)
+        per = max(1, UNION_BATCH // (k * (2 + 6 * k + k * (2 * k - 1))))
+        for a in range(0, len(gi), per):
+            g = gi[a: a + per]
+            idx = sel[first[g][:, None] + np.arange(k)]
+            out_k.append(keys[g])
+            out_v.append(_union_area(ta[idx], tb[idx], La[idx], Lb[idx], Ua[idx], Ub[idx]))
+    return np.concatenate(out_k), np.concatenate(out_v), geos
+
+
 def sweep_swept(paths: Sequence[np.ndarray], width: int, height: int, fov: int) -> np.ndarray:
     """Exact ``H`` of a batch of any-angle paths, (P, height, width), by a sweep over cell columns.
 
@@ -401,25 +581,61 @@ def sweep_swept(paths: Sequence[np.ndarray], width: int, height: int, fov: int) 
     """
     P = len(paths)
     H = np.zeros((P, height, width))
-    path, row, col, ta, tb, La, Lb, Ua, Ub = _pieces(paths, fov, width, height)
-    key = (path * height + row) * width + col
-    full = (ta == 0.0) & (tb == 1.0) & (np.maximum(La, Lb) <= 0.0) & (np.minimum(Ua, Ub) >= 1.0)
-    full_keys = np.unique(key[full])
-    H.reshape(-1)[full_keys] = 1.0
-    part = ~full & ~np.isin(key, full_keys)
-    part &= (np.maximum(Ua, Ub) > 0.0) & (np.minimum(La, Lb) < 1.0)  # pieces that meet the row
-    order = np.argsort(key[part], kind="stable")
-    sel = np.flatnonzero(part)[order]
-    keys, first, count = np.unique(key[sel], return_index=True, return_counts=True)
-    geos = np.unique(keys[count > SWEEP_MAX_PIECES] // (height * width))
-    mine = ~np.isin(keys // (height * width), geos)
-    for k in np.unique(count[mine]):
-        g = (count == k) & mine
-        idx = sel[first[g][:, None] + np.arange(k)]
-        H.reshape(-1)[keys[g]] = _union_area(ta[idx], tb[idx], La[idx], Lb[idx], Ua[idx], Ub[idx])
+    keys, values, geos = _sweep_cells(paths, width, height, fov)
+    H.reshape(-1)[keys] = values
     if len(geos):
         H[geos] = cell_areas([swept_region(paths[i], fov) for i in geos], width, height)
     return np.clip(H, 0.0, 1.0)
+
+
+def _pieces_estimate(pts: np.ndarray, width: int, height: int, fov: int) -> float:
+    """About how many pieces :func:`_pieces` cuts a path into (columns crossed times rows per
+    column, per segment): the size of its work and memory."""
+    if len(pts) < 2:
+        return float((fov + 3) ** 2)
+    d = np.abs(np.diff(pts, axis=0))
+    cols = np.minimum(width, d[:, 0] + fov) + 3.0
+    per_col = np.minimum(height, fov + 2.0 + np.where(d[:, 0] >= 1, d[:, 1] / np.maximum(d[:, 0], 1), d[:, 1]))
+    return float(np.sum(cols * per_col))
+
+
+def sweep_coverage(paths: Sequence[np.ndarray], weights: np.ndarray, fov: int) -> np.ndarray:
+    """``f_c`` of a batch of any-angle paths by the sweep (:func:`sweep_swept`), with bounded
+    memory: one dense batch on small instances, else chunks of at most :data:`PIECES_MAX` pieces
+    summed cell by cell without a grid per path; a path with more pieces alone (a field of view as
+    large as the grid on a large grid) goes to GEOS, one at a time."""
+    h, w = weights.shape
+    P = len(paths)
+    # a cheap bound first: no segment is cut into more pieces than its columns times rows
+    segments = sum(max(len(p) - 1, 1) for p in paths)
+    if P * h * w <= DENSE_CELLS and segments * (w + 3) * (h + 1) <= PIECES_MAX:
+        return np.einsum("pyx,yx->p", sweep_swept(paths, w, h, fov), weights)
+    est = [_pieces_estimate(p, w, h, fov) for p in paths]
+    if P * h * w <= DENSE_CELLS and sum(est) <= PIECES_MAX:
+        return np.einsum("pyx,yx->p", sweep_swept(paths, w, h, fov), weights)
+    cells = h * w
+    W = weights.ravel()
+    out = np.zeros(P)
+    alone = [i for i in range(P) if est[i] > PIECES_MAX]
+    for i in alone:
+        out[i] = float(np.sum(cell_areas([swept_region(paths[i], fov)], w, h)[0] * weights))
+    rest = [i for i in range(P) if est[i] <= PIECES_MAX]
+    a = 0
+    while a < len(rest):
+        b, work = a, 0.0
+        while b < len(rest) and (b == a or work + est[rest[b]] <= PIECES_MAX):
+            work += est[rest[b]]
+            b += 1
+        idx = rest[a:b]
+        chunk = [paths[i] for i in idx]
+        keys, values, geos = _sweep_cells(chunk, w, h, fov)
+        cov = np.bincount(keys // cells, weights=np.clip(values, 0.0, 1.0) * W[keys % cells],
+                          minlength=len(chunk)).astype(np.float64)  # (an empty bincount is int)
+        for g in geos:
+            cov[g] = float(np.sum(cell_areas([swept_region(chunk[g], fov)], w, h)[0] * weights))
+        out[idx] = cov
+        a = b
+    return out
 
 
 # --- the entry points --------------------------------------------------------------------------------
@@ -427,16 +643,20 @@ def sweep_swept(paths: Sequence[np.ndarray], width: int, height: int, fov: int) 
 def swept_fraction(instance: Instance, path: Any, kernel: str = "auto") -> np.ndarray:
     """``H`` of every cell, shape (height, width).
 
-    ``kernel``: ``auto`` (lattice when the path is one, else the sweep), ``lattice``, ``geometric``
-    (the sweep, :func:`sweep_swept`) or ``geos`` (shapely's union, :func:`geometric_swept`).
+    ``kernel``: ``auto`` (lattice when the path is one, of at most :data:`LATTICE_MAX_STEPS` unit
+    steps, else the sweep), ``lattice``, ``geometric`` (the sweep, :func:`sweep_swept`) or ``geos``
+    (shapely's union, :func:`geometric_swept`); the sweep hands a path it would cut into more than
+    :data:`PIECES_MAX` pieces to GEOS. All are exact.
     """
     pts = drop_repeats(as_path(path))
-    lat = lattice_points(pts) if kernel in ("auto", "lattice") else None
+    lat = (lattice_points(pts) if kernel == "lattice" or
+           (kernel == "auto" and _unit_steps(pts) <= LATTICE_MAX_STEPS) else None)
     if lat is not None:
         return lattice_swept(lat[None], instance.width, instance.height, instance.fov)[0]
     if kernel == "lattice":
         raise ValueError("not a lattice path: the lattice kernel needs axis or diagonal integer steps")
-    if kernel == "geos":
+    if kernel == "geos" or (_pieces_estimate(pts, instance.width, instance.height, instance.fov)
+                            > PIECES_MAX):  # the sweep would need too many pieces: GEOS
         return geometric_swept(pts, instance.width, instance.height, instance.fov)
     return sweep_swept([pts], instance.width, instance.height, instance.fov)[0]
 
@@ -486,8 +706,7 @@ def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
     Pure numpy: no Python loop over paths or cells.
     """
     points = np.asarray(points, dtype=np.int64)
-    H = lattice_swept(points, instance.width, instance.height, instance.fov)
-    coverage = np.einsum("pyx,yx->p", H, instance.weights)
+    coverage = lattice_coverage(points, instance.weights, instance.fov)
     steps = np.diff(points, axis=1).astype(np.float64)
     length = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=1)
     smooth = _turns(steps).max(axis=1) if steps.shape[1] else np.zeros(len(points))
@@ -525,7 +744,8 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     padded = pad_paths(cleaned)
     d = np.abs(np.diff(padded, axis=1))
     is_lat = (np.all(padded == np.round(padded), axis=(1, 2))
-              & np.all((d[..., 0] == 0) | (d[..., 1] == 0) | (d[..., 0] == d[..., 1]), axis=1))
+              & np.all((d[..., 0] == 0) | (d[..., 1] == 0) | (d[..., 0] == d[..., 1]), axis=1)
+              & (np.maximum(d[..., 0], d[..., 1]).sum(axis=1) <= LATTICE_MAX_STEPS))
     lat = [lattice_points(p) if ok else None for p, ok in zip(cleaned, is_lat)]
     out = np.zeros((4, len(cleaned)))
     li = [i for i, p in enumerate(lat) if p is not None]
@@ -535,7 +755,6 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     gi = [i for i, p in enumerate(lat) if p is None]
     if gi:
         geo = [cleaned[i] for i in gi]
-        H = sweep_swept(geo, instance.width, instance.height, instance.fov)
-        out[0, gi] = np.einsum("pyx,yx->p", H, instance.weights)
+        out[0, gi] = sweep_coverage(geo, instance.weights, instance.fov)
         out[1:, gi] = _metrics_batch(instance, geo)
     return BatchMetrics(out[0], out[1], out[2], out[3].astype(bool))

@@ -42,6 +42,11 @@ GEO_KEYS = {"crs", "transform"}
 #: the largest field of view accepted: a square of side 2 n - 1 centred on any cell of an n x n area
 #: already sees all of it, so larger values only cost memory
 MAX_FOV = 4001
+#: the largest area accepted, ``weights`` or ``pattern`` (2000 x 2000): every method keeps to its
+#: deadline and under 2 GiB of memory up to it (README, "Instances")
+MAX_CELLS = 4_000_000
+#: the largest instance or path file read (a 4,000,000-cell instance takes 30-90 MB)
+MAX_FILE_BYTES = 256 * 2 ** 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,6 +163,13 @@ def _weights(value: Any) -> np.ndarray:
         value = list(value)
     if not isinstance(value, list) or not value:
         raise InputError("weights", "must be a non-empty list of rows")
+    first = value[0]
+    if isinstance(first, (list, tuple)) and len(value) * max(len(first), 1) > MAX_CELLS:
+        raise InputError("weights", f"area larger than {MAX_CELLS:,} cells ({len(first)} x "
+                                    f"{len(value)}); resample it (cbpp instance --cells)")
+    fast = _weights_fast(value)
+    if fast is not None:
+        return fast
     width = None
     for j, row in enumerate(value):
         if isinstance(row, tuple):
@@ -173,6 +185,29 @@ def _weights(value: Any) -> np.ndarray:
             if not 0.0 <= v <= 1.0:
                 raise InputError(f"weights[{j}][{i}]", f"must lie in [0, 1], got {w!r}")
     return np.asarray(value, dtype=np.float64)
+
+
+def _weights_fast(rows: list) -> np.ndarray | None:
+    """The weights array when every row is a list of one length holding only Python floats and
+    ints, all finite and in [0, 1] (checked at C speed: a 2000 x 2000 grid in a fraction of a
+    second); None otherwise, and the cell-by-cell check then names the first bad entry."""
+    import itertools
+
+    if not all(type(r) is list for r in rows):
+        return None
+    width = len(rows[0])
+    if width == 0 or any(len(r) != width for r in rows):
+        return None
+    if not set(map(type, itertools.chain.from_iterable(rows))) <= {float, int}:
+        return None
+    try:
+        arr = np.array(rows, dtype=np.float64)
+    except (OverflowError, ValueError, TypeError):
+        return None
+    if arr.shape != (len(rows), width) or not (np.isfinite(arr).all() and (arr >= 0).all()
+                                                and (arr <= 1).all()):
+        return None
+    return arr
 
 
 def _pattern(value: Any, fov: int) -> tuple[dict, np.ndarray]:
@@ -191,8 +226,8 @@ def _pattern(value: Any, fov: int) -> tuple[dict, np.ndarray]:
     height = _integer(value["height"], "pattern.height")
     if width < 1 or height < 1:
         raise InputError("pattern.width" if width < 1 else "pattern.height", "must be at least 1")
-    if width * height > 4_000_000:
-        raise InputError("pattern.width", "area larger than 4,000,000 cells")
+    if width * height > MAX_CELLS:
+        raise InputError("pattern.width", f"area larger than {MAX_CELLS:,} cells ({width} x {height})")
     spec: dict[str, Any] = {"kind": kind, "width": width, "height": height}
     t_c = None
     if value.get("t_c") is not None:
@@ -303,6 +338,14 @@ def instance_from_dict(data: Any, default_name: str = "instance") -> Instance:
 def read_json(path: str | os.PathLike, what: str) -> Any:
     """Read a JSON file, turning a missing file or bad JSON into an :class:`InputError`."""
     p = Path(path)
+    try:
+        size = p.stat().st_size if p.is_file() else 0
+    except OSError:
+        size = 0
+    if size > MAX_FILE_BYTES:
+        raise InputError(what, f"{str(p)!r} is {size / 2 ** 20:.0f} MiB, more than the "
+                               f"{MAX_FILE_BYTES // 2 ** 20} MiB read (an area of at most "
+                               f"{MAX_CELLS:,} cells needs far less)")
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:

@@ -27,7 +27,7 @@ import numpy as np
 from .errors import InputError
 from .instance import Instance
 from .result import Result, make_result
-from .status import ERROR
+from .status import ERROR, TIME_LIMIT
 
 
 @dataclass(frozen=True)
@@ -42,8 +42,18 @@ class MethodOutput:
     message: str | None = None
 
 
+class DeadlineExpired(Exception):
+    """Raised by :meth:`Deadline.check` in a phase that has nothing to hand back when the time is
+    up (a model half built). A method catches it to return its best path so far; one that does not
+    gets a ``time_limit`` result without a path from :func:`solve`."""
+
+
 class Deadline:
-    """Wall-clock budget of one solve; every method loop checks it."""
+    """Wall-clock budget of one solve; every method loop checks it, set-up phases included.
+
+    ``seconds=None`` is no limit. Phases that can stop anywhere call :meth:`expired` or
+    :meth:`check`; a phase that cannot be interrupted (one C call) bounds its size up front instead.
+    """
 
     def __init__(self, seconds: float | None):
         self.seconds = seconds
@@ -57,6 +67,16 @@ class Deadline:
 
     def expired(self) -> bool:
         return self.remaining() <= 0
+
+    def check(self, what: str = "") -> None:
+        """Raise :class:`DeadlineExpired` (naming ``what``, the phase) once the time is up."""
+        if self.expired():
+            raise DeadlineExpired(f"time limit reached{' while ' + what if what else ''}")
+
+    @staticmethod
+    def of(deadline: "Deadline | None") -> "Deadline":
+        """``deadline``, or an unlimited one for ``None`` (the ``deadline=None`` keywords)."""
+        return Deadline(None) if deadline is None else deadline
 
 
 @dataclass(frozen=True)
@@ -203,6 +223,8 @@ def methods() -> list[MethodSpec]:
 
 
 def get(name: str) -> MethodSpec:
+    if not isinstance(name, str):
+        raise InputError("method", f"must be a method name (a string), got {type(name).__name__}")
     if name not in _REGISTRY:
         raise InputError("method", f"unknown method {name!r} (known: {', '.join(_REGISTRY)})")
     return _REGISTRY[name]
@@ -235,6 +257,10 @@ register(MethodSpec("refine", "cbpp_opt.methods.refine", "any-angle", (4, 8), Fa
                     "continuous refinement of a base method's path (param base=nbe): IPOPT on a smooth "
                     "coverage surrogate under the exact length and smoothness constraints",
                     default_time_limit=60.0, stochastic=True))
+register(MethodSpec("exact", "cbpp_opt.methods.exact", "lattice", (4, 8), True,
+                    "fast exact solver: beam/lns incumbent, Lagrangian arc fixing, layered branch and bound, "
+                    "HiGHS on the reduced graph; proven optimum, bound and gap",
+                    default_time_limit=120.0, in_default_study=False))
 
 
 # --- parameters ---------------------------------------------------------------------------------
@@ -327,7 +353,48 @@ def resolve_params(params_cls: type, overrides: Any = None) -> Any:
     except (TypeError, ValueError) as exc:
         if isinstance(exc, InputError):
             raise
-        raise InputError("param", str(exc)) from None
+        raise _param_error(str(exc), names) from None
+
+
+def _param_error(text: str, names: list[str]) -> InputError:
+    """The InputError of a ``Params.__post_init__`` check: it names ``param.<field>``, the first
+    parameter the message mentions (``"p_min must lie in ..."`` -> ``param.p_min``)."""
+    import re
+
+    words = re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text)
+    name = next((w for w in words if w in names), None)
+    if name is None:
+        return InputError("param", text)
+    if text.startswith(name + " "):
+        text = text[len(name) + 1:]
+    return InputError(f"param.{name}", text)
+
+
+def _check_seed(seed: Any) -> int | None:
+    """``seed``: None or a non-negative integer (Python or numpy), as ``default_rng`` takes it."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise InputError("seed", f"must be a non-negative integer or None, got {seed!r}")
+    if seed < 0:
+        raise InputError("seed", f"must be a non-negative integer or None, got {int(seed)}")
+    return int(seed)
+
+
+def _check_time_limit(time_limit: Any) -> float | None:
+    """``time_limit``: None or a positive, finite number of seconds (Python or numpy)."""
+    if time_limit is None:
+        return None
+    if (isinstance(time_limit, (bool, np.bool_))
+            or not isinstance(time_limit, (int, float, np.integer, np.floating))):
+        raise InputError("time_limit", f"must be a positive number of seconds, got {time_limit!r}")
+    try:
+        v = float(time_limit)
+    except OverflowError:
+        v = math.inf
+    if not (v > 0 and math.isfinite(v)):
+        raise InputError("time_limit", f"must be a positive number of seconds, got {time_limit!r}")
+    return v
 
 
 def _qualname(tp: type) -> str:
@@ -367,8 +434,15 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     Raises
     ------
     InputError
-        An unknown method, a method that does not solve the instance's lattice, a bad time limit,
-        or bad ``params`` (another method's ``Params``, an unknown name, a value of the wrong type).
+        Not an :class:`Instance`, an unknown method, a method that does not solve the instance's
+        lattice, a bad time limit (not a positive finite number), a bad seed (not None or a
+        non-negative integer; numpy integers are accepted), or bad ``params`` (another method's
+        ``Params``, an unknown name, a value of the wrong type, a value out of its range).
+
+    Notes
+    -----
+    The time limit holds in every phase of the method, set-up included; a phase that raises
+    :class:`DeadlineExpired` gives a ``time_limit`` result without a path.
 
     Examples
     --------
@@ -380,15 +454,18 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     >>> r.status, r.coverage, r.feasible  # doctest: +SKIP
     ('feasible', 71.5, True)
     """
+    if not isinstance(instance, Instance):
+        raise InputError("instance", f"must be an Instance (cbpp_opt.load_instance or "
+                                     f"instance_from_dict), got {type(instance).__name__}")
     spec = get(method)
     if spec.problem == "lattice" and instance.moves not in spec.moves:
         raise InputError("moves", f"method {method!r} solves {'/'.join(map(str, spec.moves))}-move "
                                   f"lattice problems, the instance has moves={instance.moves}")
-    if time_limit is not None and not (time_limit > 0 and math.isfinite(time_limit)):
-        raise InputError("time_limit", f"must be a positive number of seconds, got {time_limit!r}")
+    time_limit = _check_time_limit(time_limit)
+    seed = _check_seed(seed)
     module = spec.load()
     p = resolve_params(module.Params, params)
-    limit = spec.default_time_limit if time_limit is None else float(time_limit)
+    limit = spec.default_time_limit if time_limit is None else time_limit
     recorded = {**dataclasses.asdict(p), "time_limit": limit}
     rng = np.random.default_rng(seed)
     deadline = Deadline(limit)
@@ -396,6 +473,9 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         out: MethodOutput = module.run(instance, p, rng, deadline)
     except InputError:
         raise
+    except DeadlineExpired as exc:  # a set-up phase ran out of time with nothing to hand back
+        return make_result(instance, method, TIME_LIMIT, None, runtime_s=deadline.elapsed(),
+                           seed=seed, params=recorded, message=f"{exc}; no path")
     except Exception as exc:  # a crash inside a method is a result, not a traceback
         last = traceback.extract_tb(exc.__traceback__)[-1]
         return make_result(instance, method, ERROR, None, runtime_s=deadline.elapsed(), seed=seed,

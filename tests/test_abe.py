@@ -86,3 +86,44 @@ def test_best_feasible_is_returned_even_when_an_infeasible_path_scores_higher():
     r = solve(inst, "abe", seed=1, params={"pop": 10, "g_max": 8})
     assert r.status == "feasible" and r.feasible and r.length == 6.0
     assert r.history[-1]["best_fitness"] > r.coverage  # the population's best was infeasible
+
+
+def _reference_random_organised(ctx, n_pairs, rng):
+    """The paper's draw as first written: ``rng.choice`` per action (the same walks expected)."""
+    counts = np.bincount(np.array(abe.net_moves(ctx), dtype=np.int64), minlength=4)
+    for _ in range(n_pairs):
+        a = abe.R if rng.random() < 0.5 else abe.U
+        counts[a] += 1
+        counts[a + 2] += 1
+    out, last = [], -1
+    for _ in range(int(counts.sum())):
+        allowed = counts.copy()
+        if last >= 0 and allowed.sum() > allowed[(last + 2) % 4]:
+            allowed[(last + 2) % 4] = 0
+        a = int(rng.choice(4, p=allowed / allowed.sum()))
+        counts[a] -= 1
+        out.append(a)
+        last = a
+    return np.array(out, dtype=np.int8)
+
+
+def test_random_organised_draws_the_walks_of_rng_choice():
+    for (w, h, s, g) in [(7, 7, (0, 0), (6, 6)), (11, 11, (3, 2), (1, 9)), (5, 9, (4, 0), (0, 8))]:
+        ctx = _ctx(w, h, s, g)[2]
+        for seed in range(20):
+            r1, r2 = np.random.default_rng(seed), np.random.default_rng(seed)
+            for k in (0, 3, 11):
+                assert np.array_equal(abe.random_organised(ctx, k, r1),
+                                      _reference_random_organised(ctx, k, r2))
+
+
+def test_initial_population_is_capped_by_the_cells_and_stops_at_the_deadline():
+    from cbpp_opt.registry import Deadline
+
+    inst = make_instance(5, 5, eps_length=1e6)
+    ctx = abe.Context.of(inst, abe.Params())
+    pop = abe.initial_population(ctx, inst, abe.Params(), np.random.default_rng(0))
+    assert len(pop) == 50 and max(len(c) for c in pop) <= 8 + 2 * 25
+    assert all(abe.is_organised(ctx, c) for c in pop)
+    pop = abe.initial_population(ctx, inst, abe.Params(), np.random.default_rng(0), Deadline(0))
+    assert len(pop) == 1

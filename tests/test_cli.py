@@ -243,3 +243,114 @@ def test_compare_piped_into_head(tmp_path):
     err = p.stderr.read().decode()
     p.wait(timeout=120)
     assert p.returncode == 141 and "Traceback" not in err and "Exception ignored" not in err
+
+
+# --- issue 13, item 5: one rule for bad input (exit 2, one line naming the field; InputError) ----
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--method", "abe", "--param", "p_min=5"], "param.p_min"),
+    (["--method", "abe", "--param", "p_min=-0.1"], "param.p_min"),
+    (["--method", "nbe", "--param", "alpha=0"], "param.alpha"),
+    (["--method", "abe", "--param", "beta=1.5"], "param.beta"),
+    (["--method", "abe", "--param", "C_l=-1"], "param.C_l"),
+    (["--method", "abe", "--param", "init_pairs_max=-2"], "param.init_pairs_max"),
+    (["--method", "nbe", "--param", "radius=0"], "param.radius"),
+    (["--method", "apf", "--param", "C=1"], "param.C"),
+    (["--method", "dijkstra", "--param", "K=-1"], "param.K"),
+    (["--method", "refine", "--param", "base=nope"], "param.base"),
+    (["--method", "refine", "--param", "base=refine"], "param.base"),
+    (["--method", "refine", "--param", "base_params=pop=0"], "param.base_params"),
+    (["--method", "refine", "--param", "base_params=nope=1"], "param.base_params"),
+    (["--method", "milp", "--param", "mip_gap=-1"], "param.mip_gap"),
+    (["--method", "milp-casadi", "--param", "plugin=nope"], "param.plugin"),
+    (["--method", "milp-casadi", "--param", "max_rounds=0"], "param.max_rounds"),
+    (["--method", "lns", "--param", "window_min=0"], "param.window_min"),
+    (["--method", "abe", "--seed", "-5"], "seed"),
+    (["--method", "shortest", "--time-limit", "inf"], "time_limit"),
+    (["--method", "shortest", "--time-limit", "0"], "time_limit"),
+])
+def test_bad_parameter_seed_or_limit_exit_2_one_line(capsys, tmp_path, argv, needle):
+    out_file = tmp_path / "r.json"
+    code, out, err = run(capsys, "solve", INST, *argv, "--out", out_file)
+    assert code == 2 and out == "" and not out_file.exists()
+    assert len(err.strip().splitlines()) == 1 and err.startswith(f"cbpp: error: {needle}"), err
+
+
+@pytest.mark.parametrize("path,needle", [
+    ("[[0, 0], [1e308, 3], [10, 10]]", "path[1]"),
+    ("[[0, 0], [3, -1e300], [10, 10]]", "path[1]"),
+    ("[[0, 0], [" + "9" * 400 + ", 3], [10, 10]]", "path[1]"),
+    ("[[0, 0], [Infinity, 3], [10, 10]]", "path[1]"),
+    ("[[0, 0], [true, 3], [10, 10]]", "path[1]"),
+    ("[[0, 0], [[1, 2], 3], [10, 10]]", "path[1]"),
+    ("[" * 5000 + "]" * 5000, "path"),
+])
+def test_absurd_path_coordinates_exit_2_naming_the_point(capsys, tmp_path, path, needle):
+    code, out, err = run(capsys, "evaluate", INST, write(tmp_path, "p.json", path))
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and needle in err, err
+    assert "Traceback" not in err
+
+
+def test_a_path_far_outside_the_area_is_scored_as_infeasible(capsys, tmp_path):
+    code, out, err = run(capsys, "evaluate", INST,
+                         write(tmp_path, "p.json", "[[0, 0], [9000000, 0], [0, 0], [10, 10]]"))
+    d = json.loads(out)
+    assert code == 0 and d["feasible"] is False and d["length"] == pytest.approx(18e6 + 20)
+
+
+@pytest.mark.parametrize("mutate,needle", [
+    (lambda d: d.update(weights=[[0.5] * 2001] * 2000, start=[0, 0], goal=[1, 1]), "weights"),
+    (lambda d: d["pattern"].update(width=3000, height=3000), "pattern.width"),
+    (lambda d: d.update(fov=10 ** 12 + 1), "fov"),
+    (lambda d: d.update(eps_length=10 ** 400), "eps_length"),
+    (lambda d: d.update(start=[10 ** 400, 0]), "start[0]"),
+])
+def test_instances_beyond_the_caps_exit_2(capsys, tmp_path, mutate, needle):
+    d = json.loads(json.dumps(GOOD))
+    mutate(d)
+    if "weights" in d:
+        d.pop("pattern", None)
+    code, out, err = run(capsys, "solve", write(tmp_path, "i.json", d), "--method", "shortest")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and needle in err, err
+
+
+def test_an_absurd_budget_is_accepted_and_solved_in_time(capsys, tmp_path):
+    d = json.loads(json.dumps(GOOD))
+    d.update(eps_length=1e6)
+    for method in ("abe", "milp", "bound"):
+        code, out, _ = run(capsys, "solve", write(tmp_path, "i.json", d), "--method", method,
+                           "--seed", "0", "--time-limit", "1")
+        r = json.loads(out)
+        assert code == 0 and r["runtime_s"] < 2.5 and r["status"] in ("feasible", "time_limit")
+
+
+def test_the_python_api_takes_numpy_and_raises_input_error():
+    import numpy as np
+
+    from cbpp_opt import evaluate, load_instance, solve
+    from cbpp_opt.errors import InputError
+    from cbpp_opt.methods import abe
+
+    inst = load_instance(INST)
+    r = solve(inst, "abe", seed=np.int64(3), time_limit=np.float64(2),
+              params={"pop": np.int64(8), "g_max": np.float64(3)})
+    assert r.seed == 3 and type(r.seed) is int and json.loads(r.to_json())["params"]["pop"] == 8
+    m = evaluate(inst, np.array([[0, 0], [10, 0], [10, 10]]))
+    assert m.length == 20 and m.feasible
+    assert evaluate(inst, [np.array([0, 0]), (np.int64(10), np.float32(0)), [10, 10]]) == m
+    for kwargs, field in [({"seed": -1}, "seed"), ({"seed": True}, "seed"), ({"seed": 1.5}, "seed"),
+                          ({"time_limit": "2"}, "time_limit"), ({"time_limit": np.nan}, "time_limit"),
+                          ({"params": {"p_min": 5}}, "param.p_min")]:
+        with pytest.raises(InputError) as exc:
+            solve(inst, "abe", **kwargs)
+        assert exc.value.field == field
+    with pytest.raises(InputError) as exc:
+        abe.Params(alpha=0)  # the dataclass itself: bad input, not a bare ValueError
+    assert exc.value.field == "param.alpha"
+    with pytest.raises(InputError, match="instance"):
+        solve({"weights": [[1]]}, "shortest")
+    with pytest.raises(InputError, match="method"):
+        solve(inst, ["abe"])
+    for bad in (np.array([["a", "b"]]), np.array([[True, False]]), [[0, 0], [np.nan, 1]]):
+        with pytest.raises(InputError, match="path"):
+            evaluate(inst, bad)

@@ -57,6 +57,36 @@ def test_dijkstra_crash_is_an_error(monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("graph exploded")
 
-    monkeypatch.setattr(dijkstra, "coverage_graph", boom)
+    monkeypatch.setattr(dijkstra, "direction_weights", boom)
     r = solve(make_instance(5, 5), "dijkstra")
     assert r.status == status.ERROR and "graph exploded" in r.message and r.path is None
+
+
+def test_the_search_is_networkx_dijkstra_path_without_the_graph():
+    import networkx as nx
+
+    rng = np.random.default_rng(1)
+    for _ in range(120):
+        w, h = (int(v) for v in rng.integers(1, 12, size=2))
+        fov = int(rng.choice([1, 3, 5]))
+        s, g = (int(rng.integers(w)), int(rng.integers(h))), (int(rng.integers(w)), int(rng.integers(h)))
+        if rng.random() < 0.5:  # many ties
+            inst = make_instance(w, h, pattern=str(rng.choice(["squarel", "back_and_forth"])), fov=fov,
+                                 start=s, goal=g)
+        else:
+            inst = make_instance(w, h, weights=(rng.integers(0, 3, size=(h, w)) / 2).tolist(), fov=fov,
+                                 start=s, goal=g)
+        K = fov + 1.0
+        ref = nx.dijkstra_path(dijkstra.coverage_graph(inst, K), s, g, weight="weight")
+        assert dijkstra.cheapest_path(inst, K) == [list(p) for p in ref]
+        wd, wc = dijkstra.direction_weights(inst), dijkstra._direction_weights_cumulative(inst)
+        assert all(np.allclose(wd[k], wc[k]) for k in wd)
+
+
+def test_dijkstra_stops_at_the_deadline_without_a_path():
+    from cbpp_opt.registry import Deadline
+
+    inst = make_instance(300, 300, weights=np.full((300, 300), 0.5).tolist())
+    assert dijkstra.cheapest_path(inst, 4.0, Deadline(0)) is None
+    r = solve(inst, "dijkstra", time_limit=1e-3)
+    assert r.status == status.TIME_LIMIT and r.path is None

@@ -94,3 +94,59 @@ def test_a_crash_in_the_ga_is_still_an_error(monkeypatch, method):
     r = solve(make_instance(5, 5, eps_length=12), method, seed=0)
     assert r.status == status.ERROR and r.path is None
     assert "ZeroDivisionError: in the generation loop" in r.message
+
+
+# --- issue 13: ranges are checked when the parameters are made; the deadline holds in every phase --
+
+@pytest.mark.parametrize("method", ["abe", "nbe"])
+@pytest.mark.parametrize("field,value", [("p_min", 5.0), ("p_min", 1 / 7), ("p_min", -0.01),
+                                         ("alpha", 0.0), ("alpha", 1.5), ("beta", -1.0),
+                                         ("C_l", -1.0), ("C_s", float("nan")), ("pop", 0),
+                                         ("n_offspring", -1)])
+def test_out_of_range_ga_parameters_are_input_errors_naming_the_field(method, field, value):
+    from cbpp_opt.errors import InputError
+    from cbpp_opt.registry import get, resolve_params
+
+    params_cls = get(method).load().Params
+    with pytest.raises(InputError) as exc:
+        params_cls(**{field: value})
+    assert exc.value.field == f"param.{field}"
+    if value == value:  # NaN is refused by the value check of resolve_params already
+        with pytest.raises(InputError) as exc:
+            resolve_params(params_cls, {field: str(value)})
+        assert exc.value.field == f"param.{field}"
+
+
+class _SlowProblem:
+    """Scores take 0.05 s a batch: a generation is several batches of SCORE_BATCH."""
+
+    def key(self, c):
+        return bytes(c)
+
+    def cost(self, c):
+        return ga.SCORE_BATCH // 4
+
+    def score(self, chroms):
+        import time
+
+        time.sleep(0.05)
+        f = np.array([float(sum(c)) for c in chroms])
+        return f, f, np.ones(len(chroms), dtype=bool)
+
+    def path(self, c):
+        return [[0, 0]]
+
+
+def test_evolve_stops_between_scoring_batches_and_keeps_what_was_scored():
+    import time
+
+    from cbpp_opt.registry import Deadline
+
+    rng = np.random.default_rng(0)
+    init = [bytes(rng.integers(0, 9, size=4).astype(np.uint8)) for _ in range(40)]
+    ops = ga.registry(ga.Operator("same", lambda ctx, parents, rng: [[parents[0]]]))
+    params = ga.GAParams(pop=40, g_max=100, p_min=0.0)
+    t0 = time.perf_counter()
+    out = ga.evolve(_SlowProblem(), None, init, ops, params, rng, Deadline(0.12))
+    assert time.perf_counter() - t0 < 0.5  # 40 chromosomes = 10 batches of 0.05 s, stopped early
+    assert out.stopped_by_limit and out.generations == 0 and out.best_feasible is not None

@@ -116,3 +116,21 @@ def test_cli_solve_with_a_base(capsys):
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["method"] == "refine" and out["feasible"]
     assert out["params"]["base"] == "dijkstra"
+
+
+def test_the_base_and_its_parameters_are_checked_when_the_parameters_are_made():
+    for kwargs, field in [({"base": "nope"}, "param.base"), ({"base": "refine"}, "param.base"),
+                          ({"base_params": "pop=0"}, "param.base_params"),
+                          ({"base_params": "garbage"}, "param.base_params"),
+                          ({"base": "apf", "base_params": "C=2"}, "param.base_params")]:
+        with pytest.raises(InputError) as exc:
+            refine.Params(**kwargs)
+        assert exc.value.field == field
+
+
+def test_a_model_too_large_for_the_time_left_is_not_built():
+    inst = make_instance(11, 11, pattern="squarel", eps_length=28, eps_smoothness=math.pi / 2)
+    x0 = np.array([[0, 0], [10, 0], [10, 10]], dtype=float)
+    x, st, iters = refine._solve_stage(inst, x0, refine.Params(), 4.0, 1e-4)
+    assert st.startswith(refine.TOO_LARGE) and "time left" in st and iters == 0
+    assert np.array_equal(x, x0)

@@ -48,3 +48,45 @@ def test_start_equals_goal():
     inst = make_instance(3, 3, start=(1, 1), goal=(1, 1), eps_length=0)
     r = solve(inst, "shortest")
     assert r.feasible and r.length == 0 and r.coverage == 9.0
+
+
+def test_the_search_is_networkx_dijkstra_and_the_written_walk_is_as_short():
+    import networkx as nx
+    import numpy as np
+
+    from cbpp_opt.evaluate import evaluate
+    from cbpp_opt.methods import shortest
+
+    rng = np.random.default_rng(0)
+    for _ in range(150):
+        w, h = (int(v) for v in rng.integers(1, 8, size=2))
+        s, g = (int(rng.integers(w)), int(rng.integers(h))), (int(rng.integers(w)), int(rng.integers(h)))
+        if s == g:
+            continue
+        inst = make_instance(w, h, start=s, goal=g, moves=int(rng.choice([4, 8])), eps_length=100,
+                             eps_smoothness=float(rng.choice([0, math.pi / 4, math.pi / 2, math.pi])))
+        try:
+            L, states = nx.single_source_dijkstra(shortest.state_graph(inst), "S", "G", weight="weight")
+            ref = [list(inst.start)] + [[st[0], st[1]] for st in states[1:-1]]
+        except nx.NetworkXNoPath:
+            L, ref = math.inf, None
+        assert shortest.dijkstra_walk(inst) == (L, ref)
+        walk = shortest.straight_walk(inst)
+        assert (walk is None) == (ref is None)
+        if walk is not None:
+            m = evaluate(inst, walk)
+            assert m.length == pytest.approx(L) and m.smoothness <= inst.eps_smoothness + 1e-9
+
+
+def test_large_grids_get_the_written_walk_at_once():
+    import time
+
+    import numpy as np
+
+    from cbpp_opt.instance import instance_from_dict
+
+    inst = instance_from_dict({"weights": np.ones((1000, 1000)), "start": [0, 0], "goal": [999, 500],
+                               "eps_length": 1499, "eps_smoothness": math.pi / 2})
+    t0 = time.perf_counter()
+    r = solve(inst, "shortest", time_limit=1)
+    assert r.status == "feasible" and r.length == 1499 and time.perf_counter() - t0 < 1

@@ -47,11 +47,18 @@ class Bound:
     lagrangian: float = math.inf  #: inf when not computed
 
 
-def _rect_sums(W: np.ndarray, x0, x1, y0, y1) -> np.ndarray:
-    """Sum of ``W`` over the rectangles [x0, x1] x [y0, y1] (inclusive, clipped to the grid)."""
-    h, w = W.shape
-    P = np.zeros((h + 1, w + 1))
+def _prefix(W: np.ndarray) -> np.ndarray:
+    P = np.zeros((W.shape[0] + 1, W.shape[1] + 1))
     P[1:, 1:] = W.cumsum(0).cumsum(1)
+    return P
+
+
+def _rect_sums(W: np.ndarray, x0, x1, y0, y1, P: np.ndarray | None = None) -> np.ndarray:
+    """Sum of ``W`` over the rectangles [x0, x1] x [y0, y1] (inclusive, clipped to the grid);
+    ``P``: :func:`_prefix` of ``W``, if already made. The bounds broadcast (``x`` bounds of shape
+    ``(1, w)`` and ``y`` bounds of shape ``(h, 1)`` give the grid's rectangles cheaply)."""
+    h, w = W.shape
+    P = _prefix(W) if P is None else P
     cx0, cx1 = np.clip(x0, 0, w), np.clip(x1 + 1, 0, w)
     cy0, cy1 = np.clip(y0, 0, h), np.clip(y1 + 1, 0, h)
     s = P[cy1, cx1] - P[cy0, cx1] - P[cy1, cx0] + P[cy0, cx0]
@@ -68,69 +75,122 @@ def step_rewards(instance: Instance, weights: np.ndarray | None = None) -> dict[
     """``r[d][y, x]``: the weight a step along heading ``d`` into cell ``(x, y)`` can newly cover
     (with the instance's weights, or ``weights``)."""
     W, m = (instance.weights if weights is None else weights), instance.m
-    ys, xs = np.mgrid[0: instance.height, 0: instance.width]
-    block = _rect_sums(W, *block_rect(xs, ys, m))
+    P = _prefix(W)
+    x1d, y1d = np.arange(instance.width)[None, :], np.arange(instance.height)[:, None]
+    block = _rect_sums(W, *block_rect(x1d, y1d, m), P=P)
     out = {}
     for d in headings(instance.moves):
         dx, dy = DIRECTIONS[d]
-        r = block - _rect_sums(W, *block_rect(xs, ys, m, dx, dy))  # B(v) less B(v) ∩ B(v - d)
+        r = block - _rect_sums(W, *block_rect(x1d, y1d, m, dx, dy), P=P)  # B(v) less B(v) ∩ B(v - d)
         if dx and dy:  # the two half cells of a diagonal step from u = v - d
-            (c1x, c1y, _, _), (c2x, c2y, _, _) = half_cells(xs - dx, ys - dy, dx, dy, m)
-            r = r + 0.5 * (_weight_at(W, c1x, c1y) + _weight_at(W, c2x, c2y))
+            # (each at a fixed offset from v: the weights shifted, 0 beyond the area)
+            (c1x, c1y, _, _), (c2x, c2y, _, _) = half_cells(-dx, -dy, dx, dy, m)
+            r = r + 0.5 * (_shifted(W, int(c1x), int(c1y)) + _shifted(W, int(c2x), int(c2y)))
         out[d] = r
     return out
 
 
+def _shifted(W: np.ndarray, ox: int, oy: int) -> np.ndarray:
+    """``out[y, x] = W[y + oy, x + ox]``, 0 where that lies outside the area (:func:`_weight_at`
+    at a fixed offset)."""
+    h, w = W.shape
+    if abs(ox) >= w or abs(oy) >= h:
+        return np.zeros_like(W)
+    return shift(W, -ox, -oy, 0.0)
+
+
+def _axis_distances(instance: Instance, target):
+    """``|x - tx|`` of shape (1, width) and ``|y - ty|`` of shape (height, 1): they broadcast."""
+    return (np.abs(np.arange(instance.width) - target[0])[None, :],
+            np.abs(np.arange(instance.height) - target[1])[:, None])
+
+
 def _steps_to(instance: Instance, target) -> np.ndarray:
-    ys, xs = np.mgrid[0: instance.height, 0: instance.width]
-    ax, ay = np.abs(xs - target[0]), np.abs(ys - target[1])
+    ax, ay = _axis_distances(instance, target)
     return ax + ay if instance.moves == 4 else np.maximum(ax, ay)
 
 
-def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool):
+#: most entries (layers x headings x cells, one byte each) of the walk DP's back pointers; a DP
+#: that would need more tracks no walk (:func:`lagrangian_bound` is then not computed)
+TRACK_MAX = 1 << 28
+
+
+def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool, deadline=None,
+             stop_at: float = math.inf, rewards: dict | None = None):
     """Longest entering-line walk (module docstring) with the cell weights ``weights``.
 
     Returns ``(value, walk)``: the bound ``lam eps_l + max_P sum (r - lam len)`` (-inf when no
     smooth walk of at most ``floor(eps_l)`` steps reaches G) and, with ``track``, a walk that attains
     it (points, (k+1, 2) int), else None.
+
+    The DP runs layer by layer (one per step). It stops early, with a value that is still a valid
+    bound but no walk, when the deadline passes, when ``track`` would need more than
+    :data:`TRACK_MAX` back pointers (it then does not track), or once the walks that reached G
+    already score ``stop_at`` (the caller has a bound that good): after ``t`` of ``T`` layers, every
+    walk longer than ``t`` steps is worth at most the best value of a ``t``-step state plus the
+    largest step reward for each of the ``T - t`` steps left.
     """
     T = int(math.floor(instance.eps_length + TOL))
     hs = headings(instance.moves)
+    h, w = weights.shape
+    if track and T * len(hs) * h * w > TRACK_MAX:
+        track = False
+    if deadline is not None and deadline.expired():
+        return math.inf, None  # not computed: the trivial bound
     turns = allowed_turns(instance.moves, instance.eps_smoothness)
-    r = step_rewards(instance, weights)
+    r = step_rewards(instance, weights) if rewards is None else rewards  # (they do not depend on lam)
     gx, gy = instance.goal
     sx, sy = instance.start
     m = instance.m
     to_goal = _steps_to(instance, instance.goal)
     start_val = float(_rect_sums(weights, *block_rect(np.array(sx), np.array(sy), m)))
     best, best_at = (start_val, (0, None)) if (sx, sy) == (gx, gy) else (-np.inf, None)
+    r_max = max(float(r[b].max()) - lam * STEP_LENGTH[b] for b in hs)  # the most one step adds
     V = None  # V[b]: best value of a walk standing on each cell after t steps, last heading b
-    came: list[dict] = []  # came[t-1][b][v]: the heading of the step before (index in hs), -1: none
+    came: list[dict] = []  # came[t-1][b][v]: the heading of the step before, -1: none
+    def partial(done: int):
+        """The valid bound after ``done`` complete layers (docstring)."""
+        top = start_val if V is None else max(float(V[b].max()) for b in hs)
+        rest = T - done
+        value = max(best, top + (rest * r_max if r_max >= 0 else r_max))
+        return (value + lam * instance.eps_length if np.isfinite(value) else -math.inf), None
+
     for t in range(1, T + 1):
+        if (deadline is not None and deadline.expired()) or best + lam * instance.eps_length >= stop_at:
+            return partial(t - 1)
         reach = to_goal <= T - t  # a state that cannot still reach G in time is useless
         new, arg = {}, {}
         for b in hs:
+            if deadline is not None and deadline.expired():  # a layer of a large grid: stop in it
+                return partial(t - 1)
             dx, dy = DIRECTIONS[b]
             if V is None:
                 src = np.full(weights.shape, -np.inf)
                 src[sy, sx] = start_val
-                which = np.full(weights.shape, -1)
+                which = np.full(weights.shape, -1, dtype=np.int8)
             else:
                 preds = [a for a in hs if b in turns[a]]
                 if not preds:
                     new[b] = np.full(weights.shape, -np.inf)
-                    arg[b] = np.full(weights.shape, -1)
+                    arg[b] = np.full(weights.shape, -1, dtype=np.int8)
                     continue
-                stack = np.stack([V[a] for a in preds])
-                k = np.argmax(stack, axis=0)
-                src = np.take_along_axis(stack, k[None], 0)[0]
-                which = np.asarray(preds)[k]
+                if track:
+                    stack = np.stack([V[a] for a in preds])
+                    k = np.argmax(stack, axis=0)
+                    src = np.take_along_axis(stack, k[None], 0)[0]
+                    del stack
+                    which = np.asarray(preds, dtype=np.int8)[k]
+                else:  # the same maxima, without a stack of grids (8 of them on 8 moves)
+                    src = V[preds[0]].copy()
+                    for a in preds[1:]:
+                        np.maximum(src, V[a], out=src)
             val = shift(src, dx, dy, -np.inf) + r[b] - lam * STEP_LENGTH[b]
             new[b] = np.where(reach, val, -np.inf)
             if track:
-                arg[b] = shift(which.astype(np.float64), dx, dy, -np.inf)
+                arg[b] = shift(which, dx, dy, -1)
         V = new
-        came.append(arg)
+        if track:
+            came.append(arg)
         b_best = max(hs, key=lambda b: V[b][gy, gx])
         if V[b_best][gy, gx] > best:
             best, best_at = float(V[b_best][gy, gx]), (t, b_best)
@@ -152,10 +212,14 @@ def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool):
     return value, np.asarray(pts[::-1], dtype=np.int64)
 
 
-def walk_bound(instance: Instance, lam: float = 0.0) -> float:
+def walk_bound(instance: Instance, lam: float = 0.0, deadline=None, stop_at: float = math.inf,
+               rewards: dict | None = None) -> float:
     """The entering-line walk bound for one multiplier ``lam`` (module docstring); -inf if no
-    smooth walk of at most ``floor(eps_l)`` steps reaches G."""
-    return _walk_dp(instance, instance.weights, lam, track=False)[0]
+    smooth walk of at most ``floor(eps_l)`` steps reaches G. With a ``deadline`` or ``stop_at``
+    (:func:`_walk_dp`) it may be a weaker, still valid bound. ``rewards``: :func:`step_rewards`
+    of the instance, if already made."""
+    return _walk_dp(instance, instance.weights, lam, track=False, deadline=deadline,
+                    stop_at=stop_at, rewards=rewards)[0]
 
 
 def entries(instance: Instance, walk: np.ndarray) -> np.ndarray:
@@ -208,14 +272,20 @@ def lagrangian_bound(instance: Instance, lam: float = 0.0, iterations: int = 150
     W = np.asarray(instance.weights, dtype=np.float64)
     mu = np.zeros_like(W)
     best_u, lower = math.inf, float(incumbent)
+    T = int(math.floor(instance.eps_length + TOL))
+    if T * len(headings(instance.moves)) * W.size > TRACK_MAX:  # the DP cannot track its walks
+        return best_u, lower
     theta, stall, since_best = theta0, 0, 0
     for _ in range(iterations):
         if deadline is not None and deadline.expired():
             break
-        val, walk = _walk_dp(instance, W - mu, lam, track=True)
+        val, walk = _walk_dp(instance, W - mu, lam, track=True, deadline=deadline)
         if not np.isfinite(val):
             return -math.inf, lower
         u = float(mu.sum()) + val
+        if walk is None:  # the deadline stopped the DP: its value is still a valid bound
+            best_u = min(best_u, u)
+            break
         if u < best_u - 1e-9:
             best_u, stall, since_best = u, 0, 0
         else:
@@ -242,14 +312,14 @@ def cell_bound(instance: Instance) -> float:
     fov, m = instance.fov, instance.m
     T = math.floor(instance.eps_length + TOL)
     mass = fov * fov + (fov * T if instance.moves == 4 else math.sqrt(2) * fov * instance.eps_length)
-    from_s = _steps_to(instance, instance.start).astype(float)
-    from_g = _steps_to(instance, instance.goal).astype(float)
     if instance.moves == 8:  # octile distances for the length test
         def octile(target):
-            ys, xs = np.mgrid[0: instance.height, 0: instance.width]
-            ax, ay = np.abs(xs - target[0]), np.abs(ys - target[1])
+            ax, ay = _axis_distances(instance, target)
             return np.maximum(ax, ay) + (math.sqrt(2) - 1) * np.minimum(ax, ay)
         from_s, from_g = octile(instance.start), octile(instance.goal)
+    else:
+        from_s = _steps_to(instance, instance.start).astype(float)
+        from_g = _steps_to(instance, instance.goal).astype(float)
     reach = (from_s + from_g <= instance.eps_length + TOL).astype(np.int32)
     r = sweep_reach(m, instance.moves)  # the cells within Chebyshev r of a reachable point
     c = np.pad(reach, r).cumsum(0).cumsum(1)
@@ -264,14 +334,20 @@ def cell_bound(instance: Instance) -> float:
 def upper_bound(instance: Instance, lams: tuple[float, ...] | None = None, lagrangian: bool = True,
                 incumbent: float = 0.0, deadline=None) -> Bound:
     """The smallest of the bounds; on 8 moves the walk bound is minimised over ``lams`` and the
-    Lagrangian search starts from the best of them."""
+    Lagrangian search starts from the best of them.
+
+    Every DP stops at the deadline with a valid but weaker value (:func:`_walk_dp`), and the
+    Lagrangian search runs only where the DP can track its walks (:data:`TRACK_MAX`; else
+    ``lagrangian`` is inf)."""
+    cells = cell_bound(instance)  # first: cheap, and then the DPs may use the time to the deadline
     if instance.moves == 4:
-        lam, walk = 0.0, walk_bound(instance, 0.0)
+        lam, walk = 0.0, walk_bound(instance, 0.0, deadline=deadline)
     else:
         fov = instance.fov
         grid = lams if lams is not None else (0.0, 0.25 * fov, 0.5 * fov, 0.75 * fov, fov, 1.5 * fov)
-        walk, lam = min((walk_bound(instance, lam), lam) for lam in grid)
-    cells = cell_bound(instance)
+        r = step_rewards(instance)
+        walk, lam = min((walk_bound(instance, lam, deadline=deadline, rewards=r), lam) for lam in grid)
+        del r
     lag = math.inf
     if lagrangian and np.isfinite(walk):
         lag = lagrangian_bound(instance, lam, incumbent=incumbent, deadline=deadline)[0]

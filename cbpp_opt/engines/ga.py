@@ -50,6 +50,7 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
+from ..errors import InputError
 from ..registry import Deadline, MethodOutput
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
 
@@ -73,13 +74,28 @@ class GAParams:
 
     #: integer fields that must be at least 1 (a subclass extends the tuple)
     positive = ("pop", "g_max", "tournament", "improvement_tries")
+    #: the number K of operators Adaptive Pursuit chooses among (ABE's and NBE's seven), which
+    #: bounds ``p_min < 1 / K``
+    n_operators = 7
 
     def __post_init__(self):
+        """Every range is checked here, when the parameters are made (``solve``, ``--param``, a
+        study file), so that a bad value is bad input (exit 2), never an ``error`` result."""
         for name in self.positive:
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+                raise InputError(f"param.{name}", f"must be at least 1, got {getattr(self, name)}")
         if self.n_offspring < 0:
-            raise ValueError(f"n_offspring must be >= 0, got {self.n_offspring}")
+            raise InputError("param.n_offspring", f"must be >= 0, got {self.n_offspring}")
+        k = self.n_operators
+        if not (0 <= self.p_min and (k == 1 or self.p_min < 1.0 / k)):
+            raise InputError("param.p_min", f"must lie in [0, 1/K) = [0, {1.0 / k:.4g}) with K = {k} "
+                             f"operators, got {self.p_min}")
+        for name in ("alpha", "beta"):
+            if not 0 < getattr(self, name) <= 1:
+                raise InputError(f"param.{name}", f"must lie in (0, 1], got {getattr(self, name)}")
+        for name in ("C_l", "C_s"):
+            if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
+                raise InputError(f"param.{name}", f"must be a finite number >= 0, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -194,6 +210,15 @@ class Outcome:
     generations: int = 0
 
 
+#: most work units (:func:`evolve`'s ``problem.cost``: path points by default) scored in one batch;
+#: the deadline is checked between batches, so a generation on a large grid stops in time
+SCORE_BATCH = 50_000
+
+
+class _Stopped(Exception):
+    """The deadline passed between two scoring batches of :func:`evolve`."""
+
+
 def _tournament(fit: np.ndarray, k: int, size: int, rng: np.random.Generator) -> list[int]:
     picks = rng.integers(0, len(fit), size=(k, size))
     return [int(row[np.argmax(fit[row])]) for row in picks]
@@ -201,31 +226,60 @@ def _tournament(fit: np.ndarray, k: int, size: int, rng: np.random.Generator) ->
 
 def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator], params: Any,
            rng: np.random.Generator, deadline: Deadline) -> Outcome:
-    """Run the GA. ``params`` needs ``pop, g_max, p_min, alpha, beta, tournament, n_offspring``."""
+    """Run the GA. ``params`` needs ``pop, g_max, p_min, alpha, beta, tournament, n_offspring``.
+
+    The deadline is checked before every generation and between the scoring batches of one
+    (``SCORE_BATCH``; ``problem.cost(chrom)``, if the problem has it, is a chromosome's work, else
+    its length): a generation the deadline interrupts is dropped, the initial population is cut
+    to what was scored. The offspring of one generation are made before its scoring, which is
+    cheap (operators are linear in the chromosome)."""
     ops = list(operators.values())
     ap = AdaptivePursuit([o.name for o in ops], params.p_min, params.alpha, params.beta)
     cache: dict[bytes, tuple[float, float, bool]] = {}
     best_feas: list = [None, -math.inf]  # chromosome, fitness (= coverage)
     nevals = [0]
 
+    cost = getattr(problem, "cost", None) or (lambda c: len(c) + 1)
+
     def score(chroms: list) -> np.ndarray:
+        """Fitness of ``chroms``, scored in batches of at most ``SCORE_BATCH`` work units (one
+        batch on small instances); raises :class:`_Stopped` between batches once the deadline has
+        passed (what was scored stays in the cache)."""
         keys = [problem.key(c) for c in chroms]
         todo, seen = [], set()
         for c, k in zip(chroms, keys):
             if k not in cache and k not in seen:
                 seen.add(k)
                 todo.append((k, c))
-        if todo:
-            f, cov, feas = problem.score([c for _, c in todo])
-            nevals[0] += len(todo)
-            for (k, c), fi, ci, ok in zip(todo, f, cov, feas):
+        batches, batch, work = [], [], 0
+        for item in todo:
+            w = cost(item[1])
+            if batch and work + w > SCORE_BATCH:
+                batches.append(batch)
+                batch, work = [], 0
+            batch.append(item)
+            work += w
+        if batch:
+            batches.append(batch)
+        for n, batch in enumerate(batches):
+            if n and deadline.expired():
+                raise _Stopped
+            f, cov, feas = problem.score([c for _, c in batch])
+            nevals[0] += len(batch)
+            for (k, c), fi, ci, ok in zip(batch, f, cov, feas):
                 cache[k] = (float(fi), float(ci), bool(ok))
                 if ok and fi > best_feas[1]:
                     best_feas[0], best_feas[1] = c, float(fi)
         return np.array([cache[k][0] for k in keys])
 
+    stopped = False
     pop = list(init)
-    fit = score(pop)
+    try:
+        fit = score(pop)
+    except _Stopped:  # the initial population was too large to score in time: keep what was
+        stopped = True
+        pop = [c for c in pop if problem.key(c) in cache]
+        fit = np.array([cache[problem.key(c)][0] for c in pop])
     history: list[dict] = []
     best_curve: list[float] = []
 
@@ -239,15 +293,17 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
                         "probabilities": ap.probabilities()})
 
     record(0)
-    stopped = False
     n_off = params.n_offspring if params.n_offspring else params.pop
     gen = 0
     for gen in range(1, params.g_max + 1):
-        if deadline.expired():
+        if stopped or deadline.expired():
             stopped, gen = True, gen - 1
             break
         groups, meta = [], []
         for _ in range(n_off):
+            if deadline.expired():
+                stopped = True
+                break
             i = ap.select(rng)
             op = ops[i]
             idx = _tournament(fit, op.arity, params.tournament, rng)
@@ -255,8 +311,15 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
             for grp in op.fn(ctx, [pop[j] for j in idx], rng):
                 groups.append(grp)
                 meta.append((i, parent_f))
+        if stopped:  # the deadline passed while the offspring were made: drop the generation
+            gen -= 1
+            break
         flat = [c for grp in groups for c in grp]
-        flat_f = score(flat)
+        try:
+            flat_f = score(flat)
+        except _Stopped:  # the generation is dropped; its scored candidates may still be the
+            stopped, gen = True, gen - 1  # best feasible ones
+            break
         offspring, off_f, credits = [], [], {}
         pos = 0
         for grp, (i, parent_f) in zip(groups, meta):

@@ -78,8 +78,26 @@ class TimeGraph:
                              shape=(n, self.n_arcs))
 
 
+class GraphTooLarge(ValueError):
+    """The time graph would exceed the size :func:`build_time_graph` was allowed (``max_states``,
+    ``max_arcs``): nothing is allocated beyond it."""
+
+
+#: default cap on the dense state arrays of :func:`build_time_graph` (``(T + 1) x cells x
+#: headings`` entries, about 25 bytes each): 16.8 million, about 420 MB
+MAX_STATES = 1 << 24
+
+
+def time_graph_states(instance: Instance) -> int:
+    """``(T + 1) x cells x headings``: the entries of the dense arrays :func:`build_time_graph`
+    allocates (``T = floor(eps_l)``), before any pruning."""
+    T = int(math.floor(instance.eps_length + TOL))
+    return (T + 1) * instance.width * instance.height * len(headings(instance.moves))
+
+
 def build_time_graph(instance: Instance, *, start_heading: int | None = None,
-                     end_headings=None, mask: np.ndarray | None = None) -> TimeGraph:
+                     end_headings=None, mask: np.ndarray | None = None, deadline=None,
+                     max_states: int | None = MAX_STATES, max_arcs: int | None = None) -> TimeGraph:
     """The pruned time-expanded state graph of ``instance`` (see the module docstring).
 
     The keywords restrict the walks to those of a sub-walk between two kept parts of a longer walk
@@ -90,7 +108,21 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
     - ``end_headings``: the headings the last step into G may have (None: any); the empty walk
       (S = G) is allowed only if ``start_heading`` is None or in this set;
     - ``mask``: (height, width) bool, the cells the walk may stand on after S (None: all).
+
+    And the limits of the set-up (the graph of ``eps_l = 1e6`` on 5x5 has a million layers):
+
+    - ``deadline`` (a :class:`cbpp_opt.registry.Deadline`): checked at every layer of the three
+      passes; :class:`cbpp_opt.registry.DeadlineExpired` when it has passed;
+    - ``max_states``: :class:`GraphTooLarge` before anything is allocated when
+      :func:`time_graph_states` exceeds it (None: no cap);
+    - ``max_arcs``: :class:`GraphTooLarge` as soon as the arcs built exceed it (None: no cap).
     """
+    if max_states is not None and time_graph_states(instance) > max_states:
+        raise GraphTooLarge(f"the time graph would hold {time_graph_states(instance):,} states "
+                            f"(T = {int(math.floor(instance.eps_length + TOL))} layers of "
+                            f"{instance.width}x{instance.height} cells x headings), more than "
+                            f"{max_states:,}")
+    check = (lambda what: None) if deadline is None else deadline.check
     w, h = instance.width, instance.height
     hs = headings(instance.moves)
     nh = len(hs)
@@ -115,6 +147,7 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
         if T >= 1 and 0 <= x < w and 0 <= y < h and allowed[y, x]:
             f[1, y, x, hidx[b]] = STEP_LENGTH[b]
     for t in range(1, T):
+        check("building the time graph (forward pass)")
         for b in hs:
             best = np.min(f[t][..., [hidx[a] for a in pred[b]]], axis=-1) if pred[b] else \
                 np.full((h, w), inf)
@@ -126,6 +159,7 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
     # backward: g[t][y, x, i] least length of a continuation to G (ending there or passing by)
     g = np.full((T + 2, h, w, nh), inf)
     for t in range(T, 0, -1):
+        check("building the time graph (backward pass)")
         g[t, gy, gx, last_i] = 0.0
         for a in hs:
             for b in turns[a]:
@@ -149,8 +183,13 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
     node_heading = np.concatenate([[START, START], hs_arr[iis]])
 
     cols = defaultdict(list)
+    n_arcs = [0]
 
     def add(tail, head, t, frm, to, prev, dirn, length, is_end):
+        n_arcs[0] += int(np.size(tail))
+        if max_arcs is not None and n_arcs[0] > max_arcs:
+            raise GraphTooLarge(f"the time graph has more than {max_arcs:,} arcs "
+                                f"(T = {T} layers of {w}x{h} cells)")
         for k, v in zip(("tail", "head", "t", "frm", "to", "prev", "dirn", "length", "is_end"),
                         (tail, head, t, frm, to, prev, dirn, length, is_end)):
             cols[k].append(np.broadcast_to(np.asarray(v), np.shape(tail)).copy())
@@ -165,6 +204,7 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
                     y * w + x, -1, b, STEP_LENGTH[b], False)
     yy, xx = np.mgrid[0:h, 0:w]
     for t in range(1, T + 1):
+        check("building the time graph (arcs)")
         for a in hs:
             ia = hidx[a]
             for b in turns[a] if t < T else []:
@@ -195,6 +235,13 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
 
 # --- coverage incidence ---------------------------------------------------------------------------
 
+def _grid_radius(instance: Instance, m: int) -> int:
+    """The block radius worth listing around a cell of the grid: ``m``, but no more than the grid
+    is wide, since every cell of the grid lies within ``max(w, h) - 1`` of any other (a field of
+    view larger than the grid would otherwise list ``fov^2`` cells per arc, nearly all outside)."""
+    return min(m, max(instance.width, instance.height) - 1)
+
+
 def entry_matrix(instance: Instance, frm, to, prev) -> sp.csr_matrix:
     """``E`` (n_cells x n_moves): ``E[c, j] = 1`` when move ``j`` enters the block ``B(c)``.
 
@@ -209,7 +256,7 @@ def entry_matrix(instance: Instance, frm, to, prev) -> sp.csr_matrix:
     fx, fy = frm % w, frm // w
     has_p = prev >= 0
     px, py = np.where(has_p, prev % w, 10 ** 6), np.where(has_p, prev // w, 10 ** 6)
-    cx, cy = block_cells(tx, ty, m)
+    cx, cy = block_cells(tx, ty, _grid_radius(instance, m))
     ok = ((cx >= 0) & (cx < w) & (cy >= 0) & (cy < h) & ~in_block(cx, cy, fx[:, None], fy[:, None], m)
           & ~in_block(cx, cy, px[:, None], py[:, None], m))
     r, c = (cy * w + cx)[ok], np.nonzero(ok)[0]
@@ -231,7 +278,7 @@ def exit_matrix(instance: Instance, frm, to) -> tuple[sp.csr_matrix, np.ndarray]
     frm, to = np.asarray(frm, dtype=np.int64), np.asarray(to, dtype=np.int64)
     j = np.flatnonzero(to >= 0)
     fx, fy, tx, ty = frm[j] % w, frm[j] // w, to[j] % w, to[j] // w
-    cx, cy = block_cells(fx, fy, m)
+    cx, cy = block_cells(fx, fy, _grid_radius(instance, m))
     ok = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h) & ~in_block(cx, cy, tx[:, None], ty[:, None], m)
     r, c = (cy * w + cx)[ok], j[np.nonzero(ok)[0]]
     X = sp.csr_matrix((np.ones(len(r)), (r, c)), shape=(w * h, len(to)))

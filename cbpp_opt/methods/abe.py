@@ -11,8 +11,8 @@ generation); selection, Adaptive Pursuit (eq. 14-15) and the rise ``f_R`` (eq. 1
 
 Initial population (section 3.1, "random organised paths"): the net moves to G plus ``k`` random
 opposite pairs, ``k`` uniform in ``0 .. floor((eps_l - d_min) / 2)`` (the pairs the length budget
-allows; ``init_pairs_max`` caps it), each pair U/D or R/L with probability 1/2. The paper does not
-say how the actions are ordered; here they are drawn one by one from the multiset, avoiding an
+allows, at most the number of cells, see :func:`initial_population`; ``init_pairs_max`` caps it),
+each pair U/D or R/L with probability 1/2. The paper does not say how the actions are ordered; here they are drawn one by one from the multiset, avoiding an
 immediate reversal (which breaks any ``eps_s < pi``) whenever another action remains. A draw that
 leaves the area is retried ``max_tries`` times, then replaced by a random shortest walk (a shuffle of
 the net moves, which never leaves the S-G bounding box).
@@ -46,6 +46,7 @@ import numpy as np
 
 from ..evaluate import lattice_batch
 from ..instance import Instance
+from ..errors import InputError
 from ..registry import Deadline, MethodOutput
 from ..status import FEASIBLE
 from ..engines import ga
@@ -66,6 +67,12 @@ class Params(ga.GAParams):
     init_pairs_max: int = -1  #: cap on initial opposite pairs; -1 means what eps_l allows
 
     positive = ga.GAParams.positive + ("max_tries",)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.init_pairs_max < -1:
+            raise InputError("param.init_pairs_max", f"must be -1 (what eps_l allows) or >= 0, "
+                             f"got {self.init_pairs_max}")
 
 
 @dataclass(frozen=True)
@@ -132,18 +139,29 @@ def net_moves(ctx: Context) -> list[int]:
 
 
 def random_organised(ctx: Context, n_pairs: int, rng: np.random.Generator) -> np.ndarray:
-    """Net moves plus ``n_pairs`` random opposite pairs, ordered avoiding immediate reversals."""
-    counts = np.bincount(np.array(net_moves(ctx), dtype=np.int64), minlength=4)
+    """Net moves plus ``n_pairs`` random opposite pairs, ordered avoiding immediate reversals.
+
+    Each action is drawn as ``rng.choice(4, p=allowed / allowed.sum())`` would draw it (one
+    ``rng.random()`` against the normalised cumulative sums, the same floating-point steps), in
+    plain Python: the same walks for a seed, ten times faster on long chromosomes."""
+    counts = [int(c) for c in np.bincount(np.array(net_moves(ctx), dtype=np.int64), minlength=4)]
     for _ in range(n_pairs):
         a = R if rng.random() < 0.5 else U
         counts[a] += 1
         counts[a + 2] += 1
     out, last = [], -1
-    for _ in range(int(counts.sum())):
-        allowed = counts.copy()
-        if last >= 0 and allowed.sum() > allowed[(last + 2) % 4]:
+    for _ in range(sum(counts)):
+        allowed = list(counts)
+        total = sum(allowed)
+        if last >= 0 and total > allowed[(last + 2) % 4]:
+            total -= allowed[(last + 2) % 4]
             allowed[(last + 2) % 4] = 0
-        a = int(rng.choice(4, p=allowed / allowed.sum()))
+        cdf, acc = [], 0.0
+        for c in allowed:
+            acc += c / total
+            cdf.append(acc)
+        u = rng.random()
+        a = sum(1 for c in cdf if c / acc <= u)
         counts[a] -= 1
         out.append(a)
         last = a
@@ -151,20 +169,29 @@ def random_organised(ctx: Context, n_pairs: int, rng: np.random.Generator) -> np
 
 
 def initial_population(ctx: Context, instance: Instance, params: Params,
-                       rng: np.random.Generator) -> list[np.ndarray]:
+                       rng: np.random.Generator, deadline: Deadline | None = None) -> list[np.ndarray]:
+    """The initial population (module docstring). The pairs are at most the number of cells: a
+    walk of ``d_min + 2 cells`` steps can visit every cell (a depth-first tour of a spanning tree
+    and back, then to G), so a longer initial walk cannot cover more, and an absurd budget
+    (``eps_l = 1e6`` on 5x5) costs nothing. Stops early at the deadline (at least one chromosome)."""
     d_min = int(abs(ctx.goal - ctx.start).sum())
     spare = instance.eps_length - d_min
-    k_max = (instance.width + instance.height) if not math.isfinite(spare) else int(spare // 2)
+    cells = instance.width * instance.height
+    k_max = (instance.width + instance.height) if not math.isfinite(spare) else int(min(spare // 2, cells))
     if params.init_pairs_max >= 0:
         k_max = min(k_max, params.init_pairs_max)
     pop = []
     for _ in range(params.pop):
+        if pop and deadline is not None and deadline.expired():
+            break
         k = int(rng.integers(0, k_max + 1))
         chrom = None
         for _ in range(params.max_tries):
             c = random_organised(ctx, k, rng)
             if inside(ctx, c):
                 chrom = c
+                break
+            if deadline is not None and deadline.expired():
                 break
         if chrom is None:
             chrom = rng.permutation(np.array(net_moves(ctx), dtype=np.int8))
@@ -308,6 +335,6 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         return MethodOutput(FEASIBLE, [list(instance.start)], rise=1.0)
     ctx = Context.of(instance, params)
     problem = ABEProblem(instance, ctx, params)
-    init = initial_population(ctx, instance, params, rng)
+    init = initial_population(ctx, instance, params, rng, deadline)
     out = ga.evolve(problem, ctx, init, OPERATORS, params, rng, deadline)
     return ga.to_output(problem, out)

@@ -44,6 +44,7 @@ import numpy as np
 
 from ..evaluate import drop_repeats, is_feasible, path_length, path_smoothness
 from ..instance import Instance
+from ..errors import InputError
 from ..registry import Deadline, MethodOutput
 from ..engines.ga import NO_FEASIBLE
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
@@ -61,15 +62,15 @@ class Params:
 
     def __post_init__(self):
         if not 0.0 <= self.C < 1.0:
-            raise ValueError(f"C must lie in [0, 1), got {self.C}")
+            raise InputError("param.C", f"must lie in [0, 1), got {self.C}")
         if self.radius < 1:
-            raise ValueError(f"radius must be at least 1, got {self.radius}")
+            raise InputError("param.radius", f"must be at least 1, got {self.radius}")
         if not self.step > 0:
-            raise ValueError(f"step must be positive, got {self.step}")
+            raise InputError("param.step", f"must be positive, got {self.step}")
         if not 0.0 <= self.seen_discount <= 1.0:
-            raise ValueError(f"seen_discount must lie in [0, 1], got {self.seen_discount}")
+            raise InputError("param.seen_discount", f"must lie in [0, 1], got {self.seen_discount}")
         if self.max_steps < 0:
-            raise ValueError(f"max_steps must be >= 0, got {self.max_steps}")
+            raise InputError("param.max_steps", f"must be >= 0, got {self.max_steps}")
 
 
 def _half_offsets(radius: int) -> np.ndarray:
@@ -111,11 +112,17 @@ def fly(instance: Instance, params: Params, deadline: Deadline | None = None) ->
     goal = np.array(instance.goal, dtype=np.float64)
     u = np.array(instance.start, dtype=np.float64)
     half_fov = instance.fov / 2.0
-    ys, xs = np.mgrid[0:h, 0:w]
 
     def see(p):
+        # the cells whose centres lie in the field of view, tested on the window around it only
+        x0, x1 = max(int(math.floor(p[0] - half_fov)) - 1, 0), min(int(math.ceil(p[0] + half_fov)) + 2, w)
+        y0, y1 = max(int(math.floor(p[1] - half_fov)) - 1, 0), min(int(math.ceil(p[1] + half_fov)) + 2, h)
+        if x0 >= x1 or y0 >= y1:
+            return
+        xs = np.arange(x0, x1)[None, :]
+        ys = np.arange(y0, y1)[:, None]
         seen = (np.abs(xs - p[0]) <= half_fov) & (np.abs(ys - p[1]) <= half_fov)
-        weights[seen] *= params.seen_discount
+        weights[y0:y1, x0:x1][seen] *= params.seen_discount
 
     max_steps = params.max_steps or int(math.ceil(4 * (w + h) / params.step))
     pts = [u.copy()]

@@ -6,7 +6,9 @@ search stops at the time limit with the best bound it has); the incumbent is the
 so the result's ``gap`` is the room the bound leaves above it. ``cbpp compare`` runs it on every
 instance variant larger than its exact-solver limit, and measures every heuristic against it
 (``gap_kind = bound``). Status ``feasible`` (a feasible walk, the optimum not proven), or
-``infeasible`` when no smooth walk fits the budget (proven by ``shortest``).
+``infeasible`` when no smooth walk fits the budget (proven by ``shortest``), or ``time_limit`` when
+the deadline stopped a bound's dynamic programme (every DP layer checks it): the bound given is
+then still valid, only weaker.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from dataclasses import dataclass
 from ..engines.bounds import upper_bound
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
-from ..status import FEASIBLE, INFEASIBLE
+from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT
 from . import shortest
 
 
@@ -32,6 +34,9 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     from ..evaluate import evaluate
 
     b = upper_bound(instance, incumbent=evaluate(instance, base.path).coverage, deadline=deadline)
-    return MethodOutput(FEASIBLE, base.path, bound=b.value,
+    limited = base.status == TIME_LIMIT or deadline.expired()
+    return MethodOutput(TIME_LIMIT if limited else FEASIBLE, base.path, bound=b.value,
                         message=f"walk bound {b.walk:.6g}, distinct-cell bound {b.cells:.6g}, "
-                                f"Lagrangian walk bound {b.lagrangian:.6g}")
+                                f"Lagrangian walk bound {b.lagrangian:.6g}"
+                                + ("; stopped by the time limit (the bounds are valid, maybe weaker)"
+                                   if limited else ""))

@@ -196,8 +196,8 @@ def start_walk(instance: Instance, params: Params, rng, deadline: Deadline):
             continue
         module = spec.load()
         # only the GA needs a share of the limit; the other start methods take milliseconds
-        share = params.start_share * max(deadline.remaining(), 0.0) if name == "abe" else math.inf
-        sub = Deadline(share if math.isfinite(share) else None)
+        rem = max(deadline.remaining(), 0.0)  # every start method keeps to the solve's limit
+        sub = Deadline(params.start_share * rem if name == "abe" else rem)
         out = module.run(target, module.Params(), rng, sub)
         if out.status == INFEASIBLE and spec.name == "shortest":
             proof = out.message

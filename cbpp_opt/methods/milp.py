@@ -17,6 +17,13 @@ Maximise the coverage ``f_c`` (eq. 3) of a walk S -> G on the 4- or 8-lattice su
 
 Solved by HiGHS through cvxpy by default (``solver``): the result carries the incumbent, HiGHS's
 dual bound (``mip_dual_bound``) and the status ``optimal`` / ``time_limit`` / ``infeasible``.
+
+The set-up honours the time limit too: the time graph checks the deadline at every layer, the model
+is compiled before the solver starts (so HiGHS gets the time that is left), a graph beyond
+:data:`MAX_STATES` dense states or :data:`MAX_ARCS` arcs (``eps_l = 1e6`` on 5x5, any large
+grid) is not built, nor a model whose build and presolve (which does not watch the limit) would
+not fit in the time left (:data:`SECONDS_PER_ARC`). In each case the status is ``time_limit``, with the ``shortest`` walk as the
+incumbent and no bound.
 """
 
 from __future__ import annotations
@@ -29,9 +36,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..instance import Instance
-from ..registry import Deadline, MethodOutput
+from ..errors import InputError
+from ..registry import Deadline, DeadlineExpired, MethodOutput
 from ..status import FEASIBLE, INFEASIBLE, OPTIMAL, TIME_LIMIT
-from ..engines.lattice_model import TimeGraph, TrailError, build_time_graph
+from ..engines.lattice_model import GraphTooLarge, TimeGraph, TrailError, build_time_graph
 from ..engines.walk_model import COL_BLOCKS, ROW_BLOCKS, WalkModel, build_walk_model, walk_of
 
 
@@ -52,6 +60,14 @@ class Params:
     threads: int = 1
     exit_links: bool | None = None
     verbose: bool = False
+
+    def __post_init__(self):
+        if not 0.0 <= self.mip_gap <= 1.0:
+            raise InputError("param.mip_gap", f"must lie in [0, 1], got {self.mip_gap}")
+        if self.threads < 0:
+            raise InputError("param.threads", f"must be >= 0, got {self.threads}")
+        if not str(self.solver).strip():
+            raise InputError("param.solver", "must be a cvxpy solver name such as HIGHS")
 
 
 @dataclass
@@ -145,18 +161,51 @@ def walk_from_solution(graph: TimeGraph | WalkModel, xval) -> list[list[int]]:
     return walk_of(graph, xval)
 
 
+#: most arcs of a time graph the MILP is built on (about 1 GB with the cvxpy model); a larger one
+#: is not built: it could not be solved in any practical time anyway
+MAX_ARCS = 400_000
+#: most dense states (:func:`~cbpp_opt.engines.lattice_model.time_graph_states`) of the graph
+MAX_STATES = 1 << 23
+#: seconds per arc that building the model, compiling it and HiGHS's presolve take together
+#: (measured about 55 microseconds; the presolve does not watch the time limit): a model that would
+#: not get through them in the time left is not built
+SECONDS_PER_ARC = 5e-5
+
+
+def _stopped(instance: Instance, why: str, deadline: Deadline) -> MethodOutput:
+    """The set-up could not finish (too large, or the deadline): ``time_limit`` with the shortest
+    walk as incumbent (a feasible one, or none if none exists) and no bound."""
+    path = shortest_walk(instance, Deadline(max(deadline.remaining(), 0.0) + 0.5))
+    return MethodOutput(TIME_LIMIT, path, message=f"{why}; incumbent: "
+                                                  f"{'the shortest walk' if path else 'none'}")
+
+
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
     import cvxpy as cp
 
-    tg = build_time_graph(instance)
+    try:
+        tg = build_time_graph(instance, deadline=deadline, max_states=MAX_STATES, max_arcs=MAX_ARCS)
+    except GraphTooLarge as exc:
+        return _stopped(instance, f"model too large to build: {exc}", deadline)
+    except DeadlineExpired as exc:
+        return _stopped(instance, str(exc), deadline)
     if not tg.feasible:
         return MethodOutput(INFEASIBLE, None,
                             message="no eps_s-smooth walk from S to G within eps_length")
+    need = tg.n_arcs * SECONDS_PER_ARC
+    if need > deadline.remaining():
+        return _stopped(instance, f"the model ({tg.n_arcs:,} arcs) would take about {need:.2g} s to "
+                                  f"build and presolve, {max(deadline.remaining(), 0):.2g} s are left",
+                        deadline)
     model = build_model(instance, params, tg)
+    if deadline.expired():
+        return _stopped(instance, "time limit reached while building the model", deadline)
+    with warnings.catch_warnings():  # compile once now, so that the solver gets the time left
+        warnings.simplefilter("ignore", UserWarning)
+        model.problem.get_problem_data(params.solver.upper())
     seconds = deadline.remaining()
     if seconds <= 0:
-        return MethodOutput(TIME_LIMIT, shortest_walk(instance),
-                            message="time limit reached while building the model")
+        return _stopped(instance, "time limit reached while building the model", deadline)
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():  # a stop by the time limit is a status here, not a warning
@@ -165,7 +214,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
                                 **_solver_options(params, seconds))
     except cp.error.SolverError as exc:
         if deadline.expired():
-            return MethodOutput(TIME_LIMIT, shortest_walk(instance), message=f"solver stopped: {exc}")
+            return _stopped(instance, f"solver stopped: {exc}", deadline)
         raise
     status = model.problem.status
     stats = model.problem.solver_stats
@@ -189,17 +238,17 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         bound = float(obj) if bound is None else max(bound, float(obj))
         return MethodOutput(OPTIMAL if params.mip_gap == 0.0 else FEASIBLE, path, bound=bound,
                             message=msg)
-    if path is None:
-        path = shortest_walk(instance)  # a feasible incumbent even when the solver found none
+    if path is None:  # a feasible incumbent even when the solver found none
+        path = shortest_walk(instance, Deadline(max(deadline.remaining(), 0.0) + 0.5))
         msg += "; incumbent: the shortest walk"
     elif bound is not None:
         bound = max(bound, float(obj))
     return MethodOutput(TIME_LIMIT, path, bound=bound, message=msg)
 
 
-def shortest_walk(instance: Instance):
+def shortest_walk(instance: Instance, deadline: Deadline | None = None):
     """A shortest feasible walk (the ``shortest`` baseline), or None."""
     from . import shortest
 
-    out = shortest.run(instance, shortest.Params(), None, Deadline(None))
+    out = shortest.run(instance, shortest.Params(), None, Deadline.of(deadline))
     return out.path

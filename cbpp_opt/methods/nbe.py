@@ -123,14 +123,18 @@ def _sharpest(c: np.ndarray) -> int:
 # --- initial population ------------------------------------------------------------------------------
 
 def initial_population(ctx: Context, instance: Instance, params: Params,
-                       rng: np.random.Generator) -> list[np.ndarray]:
+                       rng: np.random.Generator, deadline: Deadline | None = None) -> list[np.ndarray]:
+    """The initial population (module docstring); stops early at the deadline (at least one)."""
     ys, xs = np.mgrid[0: ctx.height, 0: ctx.width]
     nodes = np.stack([xs.ravel(), ys.ravel()], axis=1)
     detour = np.hypot(*(nodes - ctx.start).T) + np.hypot(*(nodes - ctx.goal).T)
     allowed = nodes[detour <= instance.eps_length + 1e-9]
     axis = (ctx.goal - ctx.start).astype(np.float64)
+    del ys, xs, nodes, detour  # a grid's worth each
     pop = []
     for _ in range(params.pop):
+        if pop and deadline is not None and deadline.expired():
+            break
         k = int(rng.integers(1, params.n_nodes_max + 1))
         mid = allowed[rng.integers(0, len(allowed), size=k)]
         proj = (mid - ctx.start) @ axis
@@ -223,6 +227,11 @@ class NBEProblem:
     def key(self, chrom) -> bytes:
         return np.asarray(chrom, dtype=np.int64).tobytes()
 
+    def cost(self, chrom) -> int:
+        """The scoring work of a chromosome (:func:`ga.evolve` batches by it), at most: its nodes
+        times the longest a segment can be in cells (the sweep's pieces grow with the length)."""
+        return len(chrom) * (1 + max(self.instance.width, self.instance.height))
+
     def score(self, chroms):
         inst, p = self.instance, self.params
         bm = evaluate_batch(inst, chroms)
@@ -237,6 +246,6 @@ class NBEProblem:
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
     ctx = Context.of(instance, params)
     problem = NBEProblem(instance, params)
-    init = initial_population(ctx, instance, params, rng)
+    init = initial_population(ctx, instance, params, rng, deadline)
     out = ga.evolve(problem, ctx, init, OPERATORS, params, rng, deadline)
     return ga.to_output(problem, out)

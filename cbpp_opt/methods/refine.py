@@ -42,6 +42,7 @@ status through.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,15 @@ from ..status import FEASIBLE, NOT_FOUND, PROVEN, TIME_LIMIT
 LENGTH_MARGIN = 1e-6  # cells, kept off eps_l so IPOPT's tolerance cannot break the exact check
 ANGLE_MARGIN = 1e-6  # radians, likewise for eps_s
 DELTA = 1e-10  # |u|_delta = sqrt(u.u + DELTA): differentiable at u = 0
+#: grids with more quadrature points than this list only the cells near the path in
+#: :func:`interacting_pairs` (the same pairs; the whole grid's points would cost a grid's memory)
+QUAD_NEAR = 1 << 16
+#: most point-sample pairs of one IPOPT stage's model, and most per second of the time left: the
+#: build is uninterruptible (casadi, about 10 microseconds a pair) and each iteration evaluates
+#: them all (about 1 microsecond a pair); a stage that would need more is not run
+MAX_PAIRS = 1_000_000
+PAIRS_PER_SECOND = 100_000
+TOO_LARGE = "model too large"
 
 
 @dataclass(frozen=True)
@@ -79,16 +89,32 @@ class Params:
     def __post_init__(self):
         for name in ("samples", "sharpness", "min_segment", "split_length", "trust"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+                raise InputError(f"param.{name}", f"must be positive, got {getattr(self, name)}")
         for name in ("quad", "rounds", "max_iter", "starts"):
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+                raise InputError(f"param.{name}", f"must be at least 1, got {getattr(self, name)}")
         if self.extra_waypoints < 0:
-            raise ValueError(f"extra_waypoints must be >= 0, got {self.extra_waypoints}")
+            raise InputError("param.extra_waypoints", f"must be >= 0, got {self.extra_waypoints}")
         if not 0 < self.base_share < 1:
-            raise ValueError(f"base_share must lie in (0, 1), got {self.base_share}")
+            raise InputError("param.base_share", f"must lie in (0, 1), got {self.base_share}")
         if self.jitter < 0:
-            raise ValueError(f"jitter must be >= 0, got {self.jitter}")
+            raise InputError("param.jitter", f"must be >= 0, got {self.jitter}")
+        # the base and its parameters are checked here too, so that a bad one is bad input
+        from ..registry import get, resolve_params
+
+        if self.base == "refine":
+            raise InputError("param.base", "the base must be another method than refine")
+        try:
+            spec = get(self.base)
+        except InputError as exc:
+            raise InputError("param.base", exc.message) from None
+        try:
+            resolve_params(spec.load().Params, parse_base_params(self.base_params))
+        except InputError as exc:
+            if exc.field == "param.base_params":
+                raise
+            raise InputError("param.base_params", f"{exc.field.removeprefix('param.')}: "
+                                                  f"{exc.message}") from None
 
 
 def parse_base_params(text: str) -> dict[str, str]:
@@ -168,26 +194,49 @@ def sample_matrix(pts: np.ndarray, samples: float) -> np.ndarray:
     return np.array(rows)
 
 
-def quadrature(instance: Instance, quad: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def quadrature(instance: Instance, quad: int, near: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cells that can matter (W > 0, within reach of a path of length eps_l) and their points.
 
+    ``near``: only these cells (sorted flat indices) are considered, None: all of the grid.
     Returns ``cells`` (C,) flat indices, ``Wq`` (C*quad^2,) the cell weight over quad^2 per point,
     and ``Q`` (C*quad^2, 2) the points.
     """
     h, w = instance.height, instance.width
-    ys, xs = np.mgrid[0:h, 0:w]
-    c = np.stack([xs.ravel(), ys.ravel()], axis=1).astype(np.float64)
-    W = instance.weights.ravel()
+    idx = np.arange(h * w) if near is None else np.asarray(near, dtype=np.int64)
+    c = np.stack([idx % w, idx // w], axis=1).astype(np.float64)
+    W = instance.weights.ravel()[idx]
     reach = instance.fov / 2.0 * math.sqrt(2) + math.sqrt(0.5) + 1e-9
     s, g = np.asarray(instance.start, float), np.asarray(instance.goal, float)
     ell = np.hypot(*(c - s).T) + np.hypot(*(c - g).T)
-    cells = np.flatnonzero((W > 0) & (ell <= instance.eps_length + 2 * reach))
+    keep = np.flatnonzero((W > 0) & (ell <= instance.eps_length + 2 * reach))
+    cells, c, W = idx[keep], c[keep], W[keep]
     off = (np.arange(quad) + 0.5) / quad - 0.5
     ox, oy = np.meshgrid(off, off)
     o = np.stack([ox.ravel(), oy.ravel()], axis=1)
-    Q = (c[cells][:, None, :] + o[None]).reshape(-1, 2)
-    Wq = np.repeat(W[cells] / len(o), len(o))
+    Q = (c[:, None, :] + o[None]).reshape(-1, 2)
+    Wq = np.repeat(W / len(o), len(o))
     return cells, Wq, Q
+
+
+def cells_near(instance: Instance, pts: np.ndarray, radius: float) -> np.ndarray:
+    """The cells (sorted flat indices) with a point within ``radius`` (per axis) of a point of
+    ``pts``, plus half a cell: those whose quadrature points can be that close."""
+    h, w = instance.height, instance.width
+    R = radius + 0.5
+    k = int(math.ceil(2 * R)) + 2
+    lo = np.floor(np.asarray(pts, dtype=np.float64) - R).astype(np.int64)
+    off = np.arange(k)
+    out = []
+    for i in range(0, len(lo), 4096):  # bounded memory on long paths
+        p, b = np.asarray(pts[i: i + 4096], dtype=np.float64), lo[i: i + 4096]
+        cx = b[:, 0:1] + off[None]
+        cy = b[:, 1:2] + off[None]
+        okx = (cx >= 0) & (cx < w) & (np.abs(cx - p[:, 0:1]) <= R)
+        oky = (cy >= 0) & (cy < h) & (np.abs(cy - p[:, 1:2]) <= R)
+        keys = cy[:, :, None] * w + cx[:, None, :]
+        out.append(np.unique(keys[oky[:, :, None] & okx[:, None, :]]))
+    return np.unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.int64)
 
 
 def _sig(z):
@@ -220,8 +269,11 @@ def interacting_pairs(instance: Instance, P0: np.ndarray, params: Params, beta: 
     """
     from scipy.spatial import cKDTree
 
-    _, Wq, Q = quadrature(instance, params.quad)
     radius = instance.fov / 2.0 + params.trust + 6.0 / beta
+    near = None
+    if instance.width * instance.height * params.quad ** 2 > QUAD_NEAR:  # large grids
+        near = cells_near(instance, P0, radius)
+    _, Wq, Q = quadrature(instance, params.quad, near)
     pairs = cKDTree(Q).sparse_distance_matrix(cKDTree(P0), radius, p=np.inf,
                                               output_type="ndarray")
     qi, kj = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
@@ -231,13 +283,28 @@ def interacting_pairs(instance: Instance, P0: np.ndarray, params: Params, beta: 
 
 def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float,
                  seconds: float) -> tuple[np.ndarray, str, int]:
-    """One IPOPT solve from ``x0``; returns (point, IPOPT return status, iterations)."""
+    """One IPOPT solve from ``x0`` within ``seconds`` (the model's build included); returns
+    (point, IPOPT return status, iterations). A model of more pairs than :data:`MAX_PAIRS`, or
+    than :data:`PAIRS_PER_SECOND` times ``seconds``, is not built (status :data:`TOO_LARGE`)."""
     import casadi as ca
     import scipy.sparse as sp
 
+    t0 = time.perf_counter()
     n = len(x0)
     M = sample_matrix(x0, params.samples)
+    # a cheap estimate first (samples x points in reach of each): the pair search is one C call
+    reach = (2 * (instance.fov / 2.0 + params.trust + 6.0 / beta) + 1) ** 2
+    est = len(M) * min(reach, instance.width * instance.height) * params.quad ** 2
+    if est > 2 * min(MAX_PAIRS, PAIRS_PER_SECOND * seconds):
+        return x0.copy(), (f"{TOO_LARGE}{' for the time left' if est <= 2 * MAX_PAIRS else ''}: "
+                           f"about {est:,.0f} point-sample pairs"), 0
     Wq, Q, qi, kj = interacting_pairs(instance, M @ x0, params, beta)
+    if len(qi) > MAX_PAIRS:
+        return x0.copy(), f"{TOO_LARGE}: {len(qi):,} point-sample pairs (at most {MAX_PAIRS:,})", 0
+    left = max(seconds - (time.perf_counter() - t0), 0.0)
+    if len(qi) > PAIRS_PER_SECOND * left:
+        return x0.copy(), (f"{TOO_LARGE} for the time left: {len(qi):,} point-sample pairs in "
+                           f"{left:.3g} s"), 0
     r = instance.fov / 2.0
     l_min = min(params.min_segment, 0.999 * float(np.min(np.hypot(*np.diff(x0, axis=0).T))))
 
@@ -277,7 +344,7 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
     opti.set_initial(X, x0)
     opti.solver("ipopt", {"print_time": False, "error_on_fail": False},
                 {"print_level": 0, "sb": "yes", "max_iter": params.max_iter,
-                 "max_wall_time": max(float(seconds), 1e-3), "tol": 1e-6,
+                 "max_wall_time": max(float(seconds) - (time.perf_counter() - t0), 1e-3), "tol": 1e-6,
                  "constr_viol_tol": 1e-9, "hessian_approximation": "limited-memory"})
     try:
         sol = opti.solve_limited()
@@ -301,7 +368,8 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     except InputError as exc:
         raise InputError("param.base", exc.message) from None
     base_params = parse_base_params(params.base_params)
-    share = params.base_share * deadline.remaining() if deadline.seconds is not None else None
+    share = (max(params.base_share * deadline.remaining(), 1e-3) if deadline.seconds is not None
+             else None)
     try:
         base = solve(instance, params.base, seed=_seed(rng), time_limit=share, params=base_params)
     except InputError as exc:  # name the refine parameter that caused it
@@ -318,7 +386,10 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     x_start = add_waypoints(simplify(base_pts), params.extra_waypoints, params.split_length)
     best, best_cov = None, -math.inf
     history = []
+    too_large = None
     for s in range(params.starts):
+        if too_large:
+            break
         if deadline.expired():
             limited = True
             break
@@ -336,6 +407,10 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                 break
             beta = params.sharpness * 2.0 ** j
             x, ipopt_status, iters = _solve_stage(instance, x, params, beta, deadline.remaining())
+            if ipopt_status.startswith(TOO_LARGE):
+                too_large = ipopt_status
+                limited |= "time left" in ipopt_status
+                break
             limited |= "Wall" in ipopt_status or "CPU" in ipopt_status
             m = evaluate(instance, x.tolist())
             pulled = False
@@ -359,7 +434,8 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         return MethodOutput(status, best, rise=1.0, history=history,
                             message=f"refined {params.base} path: coverage {base_m.coverage:.6g} -> "
                                     f"{best_cov:.6g} ({gain:+.6g}) in {stages} IPOPT stages")
-    why = ("no stage ran before the time limit" if stages == 0 else
+    why = (f"the NLP is too large ({too_large})" if too_large and stages == 0 else
+           "no stage ran before the time limit" if stages == 0 else
            "no refined path was feasible" if best is None else
            f"no refined path beat the base coverage {base_m.coverage:.6g} (best {best_cov:.6g})")
     return MethodOutput(status, base.path, rise=1.0, history=history, message=f"base {params.base} path kept: {why}")

@@ -1,22 +1,41 @@
 """``shortest``: a shortest feasible lattice walk from S to G, the baseline (SPEC section 6).
 
-Dijkstra (networkx) on the state graph ``(x, y, heading)``: an arc follows one 4- or 8-neighbour
-step whose turn from the incoming heading is within ``eps_s`` (paper eq. 7), costing the step's
-length (eq. 5). The first step may take any heading. If even the shortest smooth walk is longer
-than ``eps_l`` no feasible walk exists and the status is ``infeasible`` (a proof: it is shortest).
-Among equally short walks the one networkx finds first is returned (deterministic).
+Dijkstra on the state graph ``(x, y, heading)``: an arc follows one 4- or 8-neighbour step whose
+turn from the incoming heading is within ``eps_s`` (paper eq. 7), costing the step's length
+(eq. 5). The first step may take any heading. If even the shortest smooth walk is longer than
+``eps_l`` no feasible walk exists and the status is ``infeasible`` (a proof: it is shortest).
+Among equally short walks the one networkx's Dijkstra finds first on :func:`state_graph` is
+returned (deterministic): :func:`dijkstra_walk` runs that search without building the graph.
+
+On grids of more than :data:`SEARCH_MAX_CELLS` cells the walk is written down instead
+(:func:`straight_walk`): the area has no obstacles, so a shortest walk is a lattice-distance walk
+with at most one turn, when one exists. Proof: every walk is at least the lattice distance long
+(Manhattan for 4 moves, octile for 8); on 4 moves the walk along x, then along y, has that length
+and one 90-degree turn, on 8 moves the diagonal steps, then the axis steps, have it and one
+45-degree turn; both stay in the S-G bounding box, inside the area. If that turn exceeds ``eps_s``,
+no turn at all is allowed (every turn is at least that large), so only a straight walk exists,
+and only when S and G lie on one line of the lattice. The same length either way, so the status
+is the same; only the choice among equally short walks differs. Either way the solve is bounded:
+the search checks the deadline every 4096 states, and if the deadline stops it the written-down
+walk is returned with status ``time_limit``.
 """
 
 from __future__ import annotations
 
+import heapq
+import math
 from dataclasses import dataclass
 
 import networkx as nx
 
-from ..instance import TOL, Instance
+from ..instance import TOL, Instance, lattice_distance
 from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings, in_area
 from ..registry import Deadline, MethodOutput
-from ..status import FEASIBLE, INFEASIBLE
+from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT
+
+#: grids up to this many cells are searched (:func:`dijkstra_walk`, under a second); larger ones
+#: get :func:`straight_walk`, which is as short
+SEARCH_MAX_CELLS = 40_000
 
 
 @dataclass(frozen=True)
@@ -46,16 +65,111 @@ def state_graph(instance: Instance) -> nx.DiGraph:
     return g
 
 
+class _Stopped(Exception):
+    pass
+
+
+def dijkstra_walk(instance: Instance, deadline: Deadline | None = None):
+    """``(length, points)`` of the shortest smooth walk, or ``(inf, None)`` when there is none.
+
+    networkx's ``single_source_dijkstra`` on :func:`state_graph` step for step (the heap of
+    ``(distance, counter, state)``, the successors in the graph's order, a state's predecessor the
+    first one to reach its final distance), so the same walk, without the graph. Raises
+    :class:`_Stopped` when the deadline passes (checked every 4096 states)."""
+    deadline = Deadline.of(deadline)
+    w, h = instance.width, instance.height
+    hs = headings(instance.moves)
+    turns = allowed_turns(instance.moves, instance.eps_smoothness)
+    sx, sy = instance.start
+    gx, gy = instance.goal
+    S, G = 8 * w * h, 8 * w * h + 1
+
+    def successors(v):
+        if v == S:
+            x, y, nxt, out = sx, sy, hs, []
+        else:
+            c, a = divmod(v, 8)
+            y, x = divmod(c, w)
+            nxt = turns[a]
+            out = [(G, 0.0)] if (x, y) == (gx, gy) else []
+        for b in nxt:
+            u, t = x + int(DIRECTIONS[b][0]), y + int(DIRECTIONS[b][1])
+            if 0 <= u < w and 0 <= t < h:
+                out.append(((t * w + u) * 8 + b, float(STEP_LENGTH[b])))
+        return out
+
+    seen, pred, done = {S: 0}, {}, set()
+    heap, counter, pops = [(0, 0, S)], 1, 0
+    while heap:
+        d, _, v = heapq.heappop(heap)
+        if v in done:
+            continue
+        done.add(v)
+        if v == G:
+            break
+        pops += 1
+        if not pops & 4095 and deadline.expired():
+            raise _Stopped
+        for u, cost in successors(v):
+            if u in done:
+                continue
+            vu = d + cost
+            if u not in seen or vu < seen[u]:
+                seen[u] = vu
+                heapq.heappush(heap, (vu, counter, u))
+                counter += 1
+                pred[u] = v
+    if G not in done:
+        return math.inf, None
+    states, v = [], pred[G]
+    while v != S:
+        states.append(v)
+        v = pred[v]
+    path = [list(instance.start)] + [[(v // 8) % w, (v // 8) // w] for v in reversed(states)]
+    return float(seen[G]), path
+
+
+def straight_walk(instance: Instance):
+    """A shortest smooth walk S -> G with at most one turn (module docstring), or None if none
+    exists; S != G."""
+    (sx, sy), (gx, gy) = instance.start, instance.goal
+    dx, dy = gx - sx, gy - sy
+    ux, uy = (dx > 0) - (dx < 0), (dy > 0) - (dy < 0)
+    turn = math.pi / 2 if instance.moves == 4 else math.pi / 4
+    aligned = dx == 0 or dy == 0 or (instance.moves == 8 and abs(dx) == abs(dy))
+    if not aligned and turn > instance.eps_smoothness + TOL:
+        return None
+    pts = [[sx, sy]]
+    if instance.moves == 8:
+        for _ in range(min(abs(dx), abs(dy))):
+            pts.append([pts[-1][0] + ux, pts[-1][1] + uy])
+    while pts[-1][0] != gx:
+        pts.append([pts[-1][0] + ux, pts[-1][1]])
+    while pts[-1][1] != gy:
+        pts.append([pts[-1][0], pts[-1][1] + uy])
+    return pts
+
+
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
     if tuple(instance.start) == tuple(instance.goal):
         return MethodOutput(FEASIBLE, [list(instance.start)])
-    g = state_graph(instance)
-    try:
-        length, states = nx.single_source_dijkstra(g, "S", "G", weight="weight")
-    except (nx.NetworkXNoPath, nx.NodeNotFound):
+    stopped = False
+    if instance.width * instance.height <= SEARCH_MAX_CELLS:
+        try:
+            length, path = dijkstra_walk(instance, deadline)
+        except _Stopped:
+            stopped = True
+    if stopped or instance.width * instance.height > SEARCH_MAX_CELLS:
+        path = straight_walk(instance)
+        length = math.inf if path is None else lattice_distance(instance.start, instance.goal,
+                                                                instance.moves)
+    if path is None:
         return MethodOutput(INFEASIBLE, None, message="no eps_s-smooth walk from S to G")
-    path = [list(instance.start)] + [[s[0], s[1]] for s in states[1:-1]]
     if length > instance.eps_length + TOL:
         return MethodOutput(INFEASIBLE, None,
                             message=f"shortest eps_s-smooth walk has length {length:.6g} > eps_length")
+    if stopped:
+        return MethodOutput(TIME_LIMIT, path, message="time limit reached in the search; the walk "
+                                                      "given is a shortest one written down")
     return MethodOutput(FEASIBLE, path)
+
