@@ -14,13 +14,12 @@ import json
 import os
 import signal
 import sys
-from pathlib import Path
 
 from . import __version__
-from .console import stdout_to_stderr
+from .console import check_writable_file, stdout_to_stderr, write_output_file
 from .errors import InputError
 from .evaluate import as_path, evaluate
-from .instance import atomic_write_text, load_instance, read_json
+from .instance import load_instance, read_json
 from . import export as _export, maps as _maps
 from .registry import get, methods, solve
 
@@ -76,36 +75,18 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _check_writable_file(path: str, field: str = "out") -> None:
-    """Refuse, before any work, an output file that could not be written: a folder, or a path under
-    a regular file or in a folder without write permission. Nothing is created."""
-    p = Path(path)
-    if p.is_dir():
-        raise InputError(field, f"{path!r} is a folder, not a file")
-    parent = p.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise InputError(field, f"cannot write {path!r}: {str(parent)!r} is not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError(field, f"cannot write {path!r}: no write permission in {str(parent)!r}")
-
-
 def _cmd_solve(args) -> int:
     instance = load_instance(args.instance)
     get(args.method)
     params = dict(args.param)
     if args.out:
-        _check_writable_file(args.out)
+        check_writable_file(args.out)
     with stdout_to_stderr():
         result = solve(instance, args.method, seed=args.seed, time_limit=args.time_limit,
                        params=params)
     text = result.to_json()
     if args.out:
-        try:
-            atomic_write_text(args.out, text + "\n")
-        except OSError as exc:
-            raise InputError("out", f"cannot write {args.out!r}: {exc.strerror or exc}") from None
+        write_output_file(args.out, text + "\n")
     print(text)
     return 0
 

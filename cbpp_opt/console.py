@@ -1,10 +1,15 @@
-"""Console hygiene: stdout carries only a command's own output (SPEC section 6)."""
+"""Console hygiene: stdout carries only a command's own output, and an ``--out`` file is either
+refused before any work or written whole (SPEC section 6)."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import sys
+from pathlib import Path
+
+from .errors import InputError
+from .instance import atomic_write_text
 
 
 @contextlib.contextmanager
@@ -25,3 +30,34 @@ def stdout_to_stderr():
         sys.stdout.flush()
         os.dup2(saved, 1)
         os.close(saved)
+
+
+def check_writable_file(path: str, field: str = "out") -> None:
+    """Refuse, before any work, an output file that could not be written: a folder, or a path under
+    a regular file or in a folder without write permission. Nothing is created.
+
+    Raises
+    ------
+    InputError
+        Naming ``field``, when ``path`` could not be written.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(field, f"{path!r} is a folder, not a file")
+    parent = p.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(field, f"cannot write {path!r}: {str(parent)!r} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(field, f"cannot write {path!r}: no write permission in {str(parent)!r}")
+
+
+def write_output_file(path: str, text: str, field: str = "out") -> None:
+    """Write a command's output at ``path`` atomically (:func:`~cbpp_opt.instance.atomic_write_text`),
+    a failure becoming an :class:`InputError` naming ``field``. Check the path first with
+    :func:`check_writable_file`, before the work that makes ``text``."""
+    try:
+        atomic_write_text(path, text)
+    except OSError as exc:
+        raise InputError(field, f"cannot write {path!r}: {exc.strerror or exc}") from None

@@ -29,9 +29,10 @@ from typing import Any
 
 import numpy as np
 
+from .console import check_writable_file, write_output_file
 from .errors import InputError
 from .evaluate import as_path
-from .instance import Instance, atomic_write_text, load_instance, parse_crs, read_json
+from .instance import Instance, load_instance, parse_crs, read_json
 from .result import Result
 
 FORMATS = ("geojson", "csv")
@@ -231,9 +232,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     """``cbpp export``: the GeoJSON or CSV on stdout, or at ``--out`` (written atomically; nothing
     written on error)."""
     if args.out:
-        from .cli import _check_writable_file
-
-        _check_writable_file(args.out)
+        check_writable_file(args.out)
     instance = load_instance(args.instance)
     data = read_json(args.result, "result")
     if not isinstance(data, Mapping):
@@ -243,10 +242,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     else:
         text = to_waypoints_csv(data, instance)
     if args.out:
-        try:
-            atomic_write_text(args.out, text)
-        except OSError as exc:
-            raise InputError("out", f"cannot write {args.out!r}: {exc.strerror or exc}") from None
+        write_output_file(args.out, text)
     else:
         print(text, end="")
     return 0

@@ -58,8 +58,9 @@ from typing import Any
 
 import numpy as np
 
+from .console import check_writable_file, write_output_file
 from .errors import InputError
-from .instance import Instance, atomic_write_text, eps_length_for, instance_from_dict
+from .instance import Instance, eps_length_for, instance_from_dict
 
 #: the default length slack: eps_l = (1 + N_l) d_min
 DEFAULT_N_L = 0.5
@@ -537,9 +538,7 @@ def cmd_instance(args: argparse.Namespace) -> int:
     """``cbpp instance``: the instance JSON on stdout, or at ``--out`` (written atomically; nothing
     written on error)."""
     if args.out:
-        from .cli import _check_writable_file
-
-        _check_writable_file(args.out)
+        check_writable_file(args.out)
     inst = instance_from_raster(
         args.raster, start=args.start, goal=args.goal, start_world=args.start_world,
         goal_world=args.goal_world, fov=args.fov, n_l=args.n_l, eps_length=args.eps_length,
@@ -547,10 +546,7 @@ def cmd_instance(args: argparse.Namespace) -> int:
         normalise=args.normalise, name=args.name)
     text = json.dumps(inst.to_dict(), indent=1) + "\n"
     if args.out:
-        try:
-            atomic_write_text(args.out, text)
-        except OSError as exc:
-            raise InputError("out", f"cannot write {args.out!r}: {exc.strerror or exc}") from None
+        write_output_file(args.out, text)
     else:
         print(text, end="")
     return 0

@@ -243,7 +243,9 @@ register(MethodSpec("apf", "cbpp_opt.methods.apf", "any-angle", (4, 8), False,
 register(MethodSpec("dijkstra", "cbpp_opt.methods.dijkstra", "lattice", (4,), False,
                     "Dijkstra on the grid with coverage edge weights K - W^dir (paper section 6)"))
 register(MethodSpec("milp", "cbpp_opt.methods.milp", "lattice", (4, 8), True,
-                    "exact time-expanded MILP (cvxpy, HiGHS by default): proven optimum, bound and gap"))
+                    "exact time-expanded MILP (cvxpy, HiGHS by default): proven optimum, bound and gap; the plain "
+                    "model of formulations/milp.md (studies prove with `exact`)",
+                    in_default_study=False))
 register(MethodSpec("lns", "cbpp_opt.methods.lns", "lattice", (4, 8), False,
                     "large-neighbourhood search: windows of the walk re-optimised exactly (branch and bound, or a sub-MILP)",
                     default_time_limit=15.0, stochastic=True))
@@ -260,7 +262,7 @@ register(MethodSpec("refine", "cbpp_opt.methods.refine", "any-angle", (4, 8), Fa
 register(MethodSpec("exact", "cbpp_opt.methods.exact", "lattice", (4, 8), True,
                     "fast exact solver: beam/lns incumbent, Lagrangian arc fixing, layered branch and bound, "
                     "HiGHS on the reduced graph; proven optimum, bound and gap",
-                    default_time_limit=120.0, in_default_study=False))
+                    default_time_limit=120.0))
 
 
 # --- parameters ---------------------------------------------------------------------------------

@@ -120,9 +120,11 @@ def test_execute_records_instance_size(instances):
     assert row["cells"] == 36 and row["status"] == "feasible" and row["d_min"] == 10
 
 
-def test_gap_column_against_exhaustively_proven_optima(tmp_path):
+@pytest.mark.parametrize("prover", ["milp", "auto"])
+def test_gap_column_against_exhaustively_proven_optima(tmp_path, prover):
     """Every heuristic row's gap is (optimum - coverage) / optimum for the optimum that an
-    independent enumeration of all walks proves (tests/exhaustive.py)."""
+    independent enumeration of all walks proves (tests/exhaustive.py), with the plain MILP and
+    with the default prover (``exact``)."""
     from exact_cases import CASES, make_case
     from exhaustive import best_walk
 
@@ -131,19 +133,42 @@ def test_gap_column_against_exhaustively_proven_optima(tmp_path):
     for i, case in enumerate(picked):
         save_instance(make_case(case, name=f"c{i}"), d / f"c{i}.json")
     s = make_study({"instances": [str(d)], "methods": ["shortest", "apf", "abe"], "seeds": 2,
-                    "exact": "milp", "out": str(tmp_path / "o"),
+                    "exact": prover, "out": str(tmp_path / "o"),
                     "params": {"abe": {"pop": 8, "g_max": 5}}})
     df = read_results(run_study(s, jobs=1, progress=False))
+    solver = "exact" if prover == "auto" else prover
     for i, case in enumerate(picked):
         ref, _ = best_walk(make_case(case))
         rows = df[df["instance"] == f"c{i}"]
-        assert set(rows["method"]) >= {"milp", "shortest", "apf"}
+        assert set(rows["method"]) >= {solver, "shortest", "apf"}
         assert rows["optimum"].dropna().unique() == pytest.approx([ref], abs=1e-6)
         assert (rows["gap_kind"] == "proven").all()
         for _, r in rows.iterrows():
             assert r["gap"] == pytest.approx((ref - r["coverage"]) / ref, abs=1e-9)
-        lattice = rows[rows["method"].isin(["shortest", "abe", "milp"])]
+        lattice = rows[rows["method"].isin(["shortest", "abe", solver])]
         assert (lattice["gap"] >= -1e-9).all()  # nothing on the lattice beats the lattice optimum
+
+
+def test_default_prover_is_exact_on_every_variant_with_its_time_limit(tmp_path):
+    """exact = "auto" means the ``exact`` method, on every variant whatever its size (its time
+    limit is the rule; no ``bound`` run is needed beside it), and ``milp`` is no default method;
+    the optional exact_max_cells brings back a size rule, with ``bound`` beyond it."""
+    from cbpp_opt.study.runner import plan
+
+    d = tmp_path / "inst"
+    save_instance(make_instance(6, 6, pattern="squarel", name="small"), d / "small.json")
+    save_instance(make_instance(40, 30, pattern="back_and_forth", name="big"), d / "big.json")
+    runs, skips = plan(make_study({"instances": [str(d)], "out": str(tmp_path / "o")}))
+    provers = sorted((r.method, r.instance["name"], r.time_limit) for r in runs if r.phase == 0)
+    assert provers == [("exact", "big", 120.0), ("exact", "small", 120.0)]
+    assert {r.method for r in runs if r.phase == 1}.isdisjoint({"exact", "milp", "bound"})
+    assert not skips
+    runs, skips = plan(make_study({"instances": [str(d)], "out": str(tmp_path / "o"),
+                                   "exact_max_cells": 144, "exact_time_limit": 30}))
+    provers = sorted((r.method, r.instance["name"], r.time_limit) for r in runs if r.phase == 0)
+    assert provers == [("bound", "big", 30.0), ("exact", "small", 30.0)]
+    assert [(k.instance, k.method) for k in skips] == [("big", "exact")]
+    assert "exact_max_cells = 144" in skips[0].reason
 
 
 def test_paper_protocol_small(tmp_path):
@@ -168,6 +193,8 @@ def test_paper_protocol_small(tmp_path):
     assert len(at) == 2 and (at["eps_length"] - dj["length"]).abs().max() < 1e-6
     assert len(equal_cost_table(df)) == 1 and set(dijkstra_table(df)["method"]) == {"dijkstra", "abe", "nbe"}
     assert "Table II" in protocol_sections(df, notes)
+    ga = df[df["method"].isin(["abe", "nbe"]) & df["feasible"].astype(bool)]
+    assert not ga.empty and (ga["gap_kind"] == "proven").all()  # stage 2 and 4 variants too
     n_rows = len(df)
     run_paper_protocol(s, opts, jobs=1, progress=False)  # resumes: nothing new
     assert len(read_results(path)) == n_rows

@@ -13,6 +13,7 @@
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -45,6 +46,9 @@ ROUTES = {
     "bnb": {"beam": 0},                       # lns incumbent, fixing, branch and bound
     "highs": {"beam": 0, "bnb": False},       # lns incumbent, fixing, HiGHS on the reduced graph
     "walk-fixing": {"beam": 0, "bnb": False, "lp": False},  # no LP: walk-bound multipliers only
+    # the harder incumbent search on every graph: wide beam, the reversed instance's fixing and beam
+    "harder": {"beam": 0, "hard_arcs": 1, "bnb_probe_rows": 1, "wide_beam": 50},
+    "reversed-fixing": {"beam": 0, "bnb": False, "hard_arcs": 1},  # fixing on the reversed graph
 }
 
 
@@ -145,6 +149,74 @@ def _random_multipliers(model, rng):
 
 SETTINGS = settings(max_examples=40, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+
+
+@SETTINGS
+@given(inst=small_instances())
+def test_the_reversed_instance_has_the_same_optimum_and_reversed_walks(inst):
+    """The reversal rule (``formulations/exact.md`` section 1, step 6): S and G swapped, the same
+    optimum (exhaustive enumeration of each), and a walk reversed keeps its measures."""
+    rev = exact.reversed_instance(inst)
+    assert rev.start == inst.goal and rev.goal == inst.start
+    a, walk = best_walk(inst)
+    b, _ = best_walk(rev)
+    if a is None:
+        assert b is None
+        return
+    assert b == pytest.approx(a, abs=1e-9)
+    m, mr = evaluate(inst, walk), evaluate(rev, walk[::-1])
+    assert mr.feasible and mr.coverage == pytest.approx(m.coverage, abs=1e-9)
+    assert mr.length == pytest.approx(m.length, abs=1e-9)
+    assert mr.smoothness == pytest.approx(m.smoothness, abs=1e-9)
+
+
+@SETTINGS
+@given(inst=small_instances())
+def test_the_optimum_with_and_without_the_reversed_search_is_the_same(inst):
+    """``exact`` with the harder incumbent search forced on every graph (the reversed instance's
+    fixing may end the proof, its beam may give the incumbent) and without it: the same optimum,
+    the exhaustive one."""
+    ref, _ = best_walk(inst)
+    plain = solve(inst, "exact", seed=0, time_limit=60, params={"beam": 0, "reverse": False,
+                                                                 "wide_beam": 0})
+    forced = solve(inst, "exact", seed=0, time_limit=60,
+                   params={"beam": 0, "hard_arcs": 1, "bnb_probe_rows": 1, "wide_beam": 20})
+    if ref is None:
+        assert plain.status == forced.status == status.INFEASIBLE
+        return
+    for r in (plain, forced):
+        assert r.status == status.OPTIMAL, r.message
+        assert r.coverage == pytest.approx(ref, abs=1e-6), r.message
+
+
+@SETTINGS
+@given(inst=small_instances(), below=st.floats(1e-4, 2.0))
+def test_the_reversed_search_proves_nothing_false_and_keeps_its_bound(inst, below):
+    """The reversed instance's fixing and beam (``_Closure._reversed``) at a target below the
+    optimum: no proof unless it found an optimal walk, a bound not below the optimum, any walk it hands back feasible and between
+    the target and the optimum; at the optimum (the incumbent optimal): no better walk, the bound
+    still at least the optimum."""
+    from cbpp_opt.registry import Deadline
+
+    tg = build_time_graph(inst)
+    if not tg.feasible:
+        return
+    opt, walk = best_walk(inst)
+    params = exact.Params(wide_beam=50)
+    for L, path in ((opt - below, None), (opt, [list(map(int, p)) for p in walk])):
+        st_ = exact._State(path, L, notes=[])
+        cl = exact._Closure(inst, tg, params, Deadline(30.0), st_)
+        found = []
+        proof = cl._reversed(found)
+        assert st_.U >= opt - 1e-7, found
+        if L < opt - 1e-6:
+            if proof:  # only with the optimum in hand (the beam found it, the bound met it)
+                assert st_.path is not None and st_.L == pytest.approx(opt, abs=1e-6), found
+            if st_.path is not None:
+                m = evaluate(inst, st_.path)
+                assert m.feasible and L < m.coverage <= opt + 1e-9
+        else:
+            assert st_.L == opt and st_.path == path
 
 
 @SETTINGS
@@ -314,6 +386,25 @@ def test_a_tiny_time_limit_still_gives_a_status_and_a_path(limit, which):
         assert r.bound >= r.coverage - 1e-9
 
 
+@pytest.mark.parametrize("limit", [0.5, 1.5, 4.0])
+def test_the_harder_incumbent_search_keeps_the_deadline(limit):
+    """The harder incumbent search forced (``hard_arcs = 1``) on a scenario that reaches it: the
+    solve ends within its limit (plus the 2 s of ``tests/test_deadlines.py``), with a status, a
+    feasible path and a bound not below it."""
+    import time
+
+    inst = next(i for i in paper_instances() if i.name == "paper-sq-fig4")
+    t0 = time.perf_counter()
+    r = solve(inst, "exact", seed=0, time_limit=limit,
+              params={"hard_arcs": 1, "bnb_probe_rows": 1})
+    assert time.perf_counter() - t0 <= limit + 2.0, r.message
+    assert r.status in (status.OPTIMAL, status.TIME_LIMIT), r.message
+    assert r.path is not None and r.feasible
+    assert r.bound is not None and r.bound >= r.coverage - 1e-9
+    if r.status == status.OPTIMAL:
+        assert r.coverage == pytest.approx(80.53571428571428, abs=1e-6)  # milp's optimum
+
+
 def test_a_graph_too_large_falls_back_to_lns_and_the_bounds():
     inst = make_instance(5, 5, weights=np.random.default_rng(0).random((5, 5)).round(3).tolist(),
                          eps_length=1e6, eps_smoothness=math.pi / 2)
@@ -328,3 +419,25 @@ def test_params_are_checked():
         exact.Params(incumbent_share=1.5)
     with pytest.raises(ValueError):
         exact.Params(bnb_max_rows=0)
+    with pytest.raises(ValueError):
+        exact.Params(hard_arcs=0)
+    with pytest.raises(ValueError):
+        exact.Params(wide_beam=-1)
+    with pytest.raises(ValueError):
+        exact.Params(bnb_probe_rows=0)
+
+
+def test_where_the_limit_stops_it_its_bound_is_as_tight_as_the_bound_method():
+    """On the bundled 40x30 map the time graph's walk bound is no better than the distinct-cell
+    bound (163.6), while bounds.upper_bound (the ``bound`` method's) gives about 151: a run that
+    the limit stops reports a bound within 1% of the latter (its Lagrangian search depends on the
+    incumbent it is given), and never below its walk."""
+    from cbpp_opt.engines.bounds import cell_bound, upper_bound
+    from cbpp_opt.instance import load_instance
+
+    inst = load_instance(Path(__file__).parents[1] / "data" / "maps" / "lost-person.json")
+    ref = upper_bound(inst).value
+    assert ref < cell_bound(inst) - 10
+    r = solve(inst, "exact", seed=0, time_limit=10, params={"bounds_share": 1.0})
+    assert r.status in (status.OPTIMAL, status.TIME_LIMIT) and r.feasible, r.message
+    assert r.coverage - 1e-9 <= r.bound <= 1.01 * ref, r.message

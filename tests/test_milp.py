@@ -98,3 +98,15 @@ def test_tiny_time_limit_returns_a_status(limit):
 def test_run_with_expired_deadline():
     out = milp.run(_large(), milp.Params(), None, Deadline(0.0))
     assert out.status == "time_limit"
+
+
+@pytest.mark.parametrize("solver", ["HIHGS", "OSQP"])
+def test_a_solver_that_is_no_installed_milp_solver_is_bad_input(solver):
+    """A misspelt name, or a solver that cannot do integers, is an InputError naming
+    param.solver before any model is built (and so exit 2 from the CLI)."""
+    from cbpp_opt.errors import InputError
+
+    with pytest.raises(InputError) as exc:
+        solve(make_instance(5, 5, pattern="squarel", eps_length=10), "milp",
+              params={"solver": solver})
+    assert exc.value.field == "param.solver" and "HIGHS" in exc.value.message

@@ -185,3 +185,44 @@ def test_zero_weights_and_the_empty_walk():
     out = solve_highs(model, time_limit=10)
     assert out.status == "optimal" and out.objective == pytest.approx(0.0)
     assert evaluate(flat, walk_of(model, out.x)).feasible
+
+
+@pytest.mark.parametrize("case", [CASES[0], CASES[4], CASES[12]], ids=case_id)
+def test_solve_lp_is_the_lp_relaxation_with_usable_duals(case):
+    """``solve_lp`` (the one LP set-up beside ``solve_highs``'s): its value is the LP relaxation's
+    (the same by interior point and by simplex, and scipy's HiGHS on the same matrices agrees),
+    at least the optimum; its point is feasible; its duals of the ``<=`` rows are ``>= 0`` and give
+    the LP value back by weak duality (``lam hi + max(red lo, red hi)`` summed over the columns)."""
+    from scipy.optimize import linprog
+
+    from cbpp_opt.engines.walk_model import solve_lp
+
+    inst = make_case(case)
+    ref, _ = best_walk(inst)
+    model = build_walk_model(inst)
+    out = solve_lp(model, time_limit=60)
+    assert out.usable and out.status == "optimal"
+    assert out.value >= ref - 1e-6
+    assert _feasible_point(model, out.x, tol=1e-6)
+    assert out.value == pytest.approx(model.objective(out.x), abs=1e-6)
+    simplex = solve_lp(model, time_limit=60, ipm=False)
+    assert simplex.value == pytest.approx(out.value, abs=1e-6)
+    eq = model.row_lo == model.row_hi
+    A = model.A.tocsr()
+    sp_ = linprog(-model.c, A_ub=A[~eq], b_ub=model.row_hi[~eq], A_eq=A[eq], b_eq=model.row_hi[eq],
+                  bounds=list(zip(model.col_lo, model.col_hi)), method="highs")
+    assert -sp_.fun == pytest.approx(out.value, abs=1e-6)
+    dual = simplex.row_dual
+    assert (dual[~eq] >= -1e-7).all()
+    red = model.c - model.A.T @ dual
+    weak = (float(dual @ model.row_hi)
+            + float(np.maximum(red * model.col_lo, red * model.col_hi).sum()))
+    assert weak == pytest.approx(simplex.value, abs=1e-6)
+
+
+def test_solve_lp_tiny_limit_gives_a_status():
+    from cbpp_opt.engines.walk_model import solve_lp
+
+    out = solve_lp(build_walk_model(make_case(CASES[6])), time_limit=1e-4)
+    assert isinstance(out.status, str)
+    assert out.usable == (out.x is not None) == (out.row_dual is not None)

@@ -233,6 +233,63 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
                      length=cat("length", np.float64), is_end=cat("is_end", bool))
 
 
+#: most arcs of the time graph an exact MILP (``milp``, ``milp-casadi``) is built on (about 1 GB
+#: with the cvxpy model); a larger one is not built: it could not be solved in any practical time
+MILP_MAX_ARCS = 400_000
+#: most dense states (:func:`time_graph_states`) of an exact MILP's time graph
+MILP_MAX_STATES = 1 << 23
+#: seconds per arc that building the model, compiling it and HiGHS's presolve take together
+#: (measured about 55 microseconds on ``milp``'s cvxpy model; the presolve does not watch the time
+#: limit): a model that would not get through them in the time left is not built
+SECONDS_PER_ARC = 5e-5
+
+
+def guarded_time_graph(instance: Instance, deadline, *, max_states: int | None = MILP_MAX_STATES,
+                       max_arcs: int | None = MILP_MAX_ARCS,
+                       seconds_per_arc: float = SECONDS_PER_ARC,
+                       **restrict) -> tuple[TimeGraph | None, str]:
+    """The time graph of an exact MILP on ``instance``, if the MILP's set-up fits its limits.
+
+    :func:`build_time_graph` with ``deadline``, ``max_states`` and ``max_arcs``; then, when some
+    walk exists, the model must get through its build and presolve (``n_arcs * seconds_per_arc``
+    seconds) in the time ``deadline`` leaves.
+
+    Parameters
+    ----------
+    instance : Instance
+    deadline : cbpp_opt.registry.Deadline
+    max_states, max_arcs : int or None
+        The caps of :func:`build_time_graph` (None: no cap).
+    seconds_per_arc : float
+        Predicted set-up seconds per arc (:data:`SECONDS_PER_ARC`).
+    **restrict
+        ``start_heading``, ``end_headings``, ``mask`` of :func:`build_time_graph` (a window of
+        ``lns``).
+
+    Returns
+    -------
+    (graph, "")
+        The graph fits (``graph.feasible`` False: no walk exists, whatever the time left).
+    (None, why)
+        It was not built (too large, or the deadline passed) or would not fit in the time left;
+        ``why`` says which in one line.
+    """
+    from ..registry import DeadlineExpired
+
+    try:
+        tg = build_time_graph(instance, deadline=deadline, max_states=max_states, max_arcs=max_arcs,
+                              **restrict)
+    except GraphTooLarge as exc:
+        return None, f"model too large to build: {exc}"
+    except DeadlineExpired as exc:
+        return None, str(exc)
+    need = tg.n_arcs * seconds_per_arc
+    if tg.feasible and need > deadline.remaining():
+        return None, (f"the model ({tg.n_arcs:,} arcs) would take about {need:.2g} s to build and "
+                      f"presolve, {max(deadline.remaining(), 0):.2g} s are left")
+    return tg, ""
+
+
 # --- coverage incidence ---------------------------------------------------------------------------
 
 def _grid_radius(instance: Instance, m: int) -> int:

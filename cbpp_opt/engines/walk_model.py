@@ -8,7 +8,10 @@ here instead of writing the coverage links again:
 - ``lns`` (:func:`cbpp_opt.methods.lns.solve_window`) builds it with the window's marginal weights
   and a length tie-break, and solves it with :func:`solve_highs` (highspy) under an objective cutoff;
 - an exact solver can hand it to :func:`solve_highs` with a start (:func:`arcs_of` a heuristic's
-  walk), a cutoff and fixed columns (:meth:`WalkModel.with_bounds`).
+  walk), a cutoff and fixed columns (:meth:`WalkModel.with_bounds`), and take the row duals of
+  its LP relaxation from :func:`solve_lp` (``exact``'s Lagrangian multipliers).
+
+The HiGHS set-up (the model as a ``HighsLp``) has one owner, :func:`_pass_model`, used by both.
 
 Columns, in this order (``WalkModel.cols``):
 
@@ -255,6 +258,32 @@ def _status_name(status) -> str:
     return "".join("_" + ch.lower() if ch.isupper() else ch for ch in name).lstrip("_")
 
 
+def _pass_model(h, model: WalkModel, highspy, *, integer: bool, maximise: bool = False) -> None:
+    """Hand ``model`` to the HiGHS instance ``h`` (the one place that builds a ``HighsLp``):
+    ``integer`` keeps the integrality of the arc columns (else the LP relaxation); HiGHS minimises
+    ``-c v`` unless ``maximise``, when it maximises ``c v`` (then the duals of the ``<=`` rows are
+    ``>= 0``)."""
+    A = model.A if model.A.format == "csc" else sp.csc_matrix(model.A)
+    inf = highspy.kHighsInf
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
+    lp.col_cost_ = np.asarray(model.c if maximise else -model.c, dtype=np.float64)
+    lp.col_lower_ = np.where(np.isfinite(model.col_lo), model.col_lo, -inf)
+    lp.col_upper_ = np.where(np.isfinite(model.col_hi), model.col_hi, inf)
+    lp.row_lower_ = np.where(np.isfinite(model.row_lo), model.row_lo, -inf)
+    lp.row_upper_ = np.where(np.isfinite(model.row_hi), model.row_hi, inf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = A.indptr
+    lp.a_matrix_.index_ = A.indices
+    lp.a_matrix_.value_ = A.data
+    if maximise:
+        lp.sense_ = highspy.ObjSense.kMaximize
+    if integer:
+        lp.integrality_ = [highspy.HighsVarType.kInteger if i else highspy.HighsVarType.kContinuous
+                           for i in model.integrality]
+    h.passModel(lp)
+
+
 def solve_highs(model: WalkModel, *, time_limit: float, objective_bound: float | None = None,
                 start=None, threads: int = 1, mip_rel_gap: float = 0.0,
                 mip_abs_gap: float | None = None, verbose: bool = False) -> HighsOutcome:
@@ -283,22 +312,7 @@ def solve_highs(model: WalkModel, *, time_limit: float, objective_bound: float |
             opts.append(("objective_bound", cutoff))
         for key, value in opts:
             h.setOptionValue(key, value)
-        A = model.A if model.A.format == "csc" else sp.csc_matrix(model.A)
-        inf = highspy.kHighsInf
-        lp = highspy.HighsLp()
-        lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
-        lp.col_cost_ = cost
-        lp.col_lower_ = np.where(np.isfinite(model.col_lo), model.col_lo, -inf)
-        lp.col_upper_ = np.where(np.isfinite(model.col_hi), model.col_hi, inf)
-        lp.row_lower_ = np.where(np.isfinite(model.row_lo), model.row_lo, -inf)
-        lp.row_upper_ = np.where(np.isfinite(model.row_hi), model.row_hi, inf)
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = A.indptr
-        lp.a_matrix_.index_ = A.indices
-        lp.a_matrix_.value_ = A.data
-        lp.integrality_ = [highspy.HighsVarType.kInteger if i else highspy.HighsVarType.kContinuous
-                           for i in model.integrality]
-        h.passModel(lp)
+        _pass_model(h, model, highspy, integer=True)
         if start is not None:
             v = np.asarray(start, dtype=np.float64)
             if len(v) != model.n_cols:
@@ -332,6 +346,61 @@ def solve_highs(model: WalkModel, *, time_limit: float, objective_bound: float |
     return HighsOutcome(status=name, finished=finished, x=x,
                         objective=None if x is None else model.objective(x), dual_bound=dual,
                         runtime_s=time.perf_counter() - t0, model_status=status)
+
+
+@dataclass(frozen=True, eq=False)
+class LpOutcome:
+    """What :func:`solve_lp` found.
+
+    ``status``: HiGHS's model status as ``optimal``, ``time_limit``, ... (``model_status``: its own
+    enum); ``usable``: the solve ended optimal or at its time or iteration limit, so ``x`` and
+    ``row_dual`` are a point and a dual vector of the right sizes (an interior point stopped early
+    is not optimal, but its duals are still multipliers: any ``>= 0`` give a valid Lagrangian
+    bound). ``value``: ``c x`` as HiGHS reports it; ``row_dual``: one dual per row, ``>= 0`` (up
+    to solver precision) on the ``<=`` rows because the LP is solved maximising.
+    """
+
+    status: str
+    usable: bool
+    value: float | None
+    x: np.ndarray | None
+    row_dual: np.ndarray | None
+    runtime_s: float
+    model_status: object = None
+
+
+def solve_lp(model: WalkModel, *, time_limit: float, threads: int = 1, ipm: bool = True,
+             crossover: bool = False) -> LpOutcome:
+    """The LP relaxation of ``model`` (all columns continuous), maximising ``c v`` with HiGHS:
+    by default its interior point method without crossover (on the walk model of a 20x20 grid 5-10
+    times faster than the simplex, and the duals are as good multipliers). Whatever HiGHS prints
+    goes to stderr."""
+    import highspy
+
+    from ..console import stdout_to_stderr
+
+    t0 = time.perf_counter()
+    with stdout_to_stderr():
+        h = highspy.Highs()
+        opts = [("output_flag", False), ("threads", int(threads)), ("random_seed", 0),
+                ("time_limit", max(float(time_limit), 0.01))]
+        if ipm:
+            opts += [("solver", "ipm"), ("run_crossover", "on" if crossover else "off")]
+        for key, value in opts:
+            h.setOptionValue(key, value)
+        _pass_model(h, model, highspy, integer=False, maximise=True)
+        h.run()
+        status = h.getModelStatus()
+        sol = h.getSolution()
+        x = np.asarray(sol.col_value, dtype=np.float64)
+        duals = np.asarray(sol.row_dual, dtype=np.float64)
+        value = float(h.getInfo().objective_function_value)
+    MS = highspy.HighsModelStatus
+    usable = (status in (MS.kOptimal, MS.kTimeLimit, MS.kIterationLimit)
+              and len(duals) == model.n_rows and len(x) == model.n_cols)
+    return LpOutcome(status=_status_name(status), usable=usable, value=value if usable else None,
+                     x=x if usable else None, row_dual=duals if usable else None,
+                     runtime_s=time.perf_counter() - t0, model_status=status)
 
 
 def walk_of(model: WalkModel | TimeGraph, x) -> list[list[int]]:

@@ -13,12 +13,19 @@ by an incumbent, Lagrangian bounds and a branch and bound instead of a MILP solv
    (:func:`~cbpp_opt.engines.walk_model.build_walk_model`) priced with the walk-bound multipliers;
    every arc whose best walk cannot beat ``L + tol`` is dropped; no arc left: ``L`` is optimal;
 4. ``lns`` (a share of the time left, the solve's own rng) when no walk is known or the reduced
-   graph is large (its LP costly), then free fixing again;
+   graph is large (its LP costly), then the ``bound`` method's bounds
+   (:func:`cbpp_opt.engines.bounds.upper_bound`, a share ``bounds_share`` of the time left; on
+   large grids often tighter than the walk bound on the time graph, and a proof when ``L`` reaches
+   them), then free fixing again;
 5. LP rounds: the row duals of the LP relaxation of the reduced model (HiGHS interior point, no
    crossover; any multipliers ``>= 0`` are valid) price the fixing, and a beam search with them
    improves the incumbent; repeated while a round removes at least ``fixing_min_gain`` of the arcs;
-6. the layered branch and bound on the reduced graph (4 and 8 moves; a proof when it ends);
-7. if it stopped at its row limit: HiGHS on the walk model of the reduced graph
+6. a large reduced graph (more than ``hard_arcs`` arcs): a short branch and bound (at most
+   ``bnb_probe_rows`` rows a layer), then the incumbent searched harder, by a wide beam on the last
+   LP's multipliers and by the same steps on the reversed instance
+   (:func:`reversed_instance`: S and G swapped, the same optimum; its fixing may end the proof);
+7. the layered branch and bound on the reduced graph (4 and 8 moves; a proof when it ends);
+8. if it stopped at its row limit: HiGHS on the walk model of the reduced graph
    (:func:`~cbpp_opt.engines.walk_model.solve_highs`) with the incumbent as a start and the
    objective bound ``L + tol``.
 
@@ -33,6 +40,7 @@ dense states or ``max_arcs`` arcs is not built: then ``lns`` and the bounds of
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -46,7 +54,8 @@ from ..status import INFEASIBLE, OPTIMAL, TIME_LIMIT
 from ..engines.closure import (TOL, Multipliers, arc_layers, branch_and_bound, fixing_keep,
                                lagrangian, restrict, through_bounds)
 from ..engines.lattice_model import GraphTooLarge, TrailError, build_time_graph
-from ..engines.walk_model import WalkModel, arcs_of, build_walk_model, solve_highs, walk_of
+from ..engines.walk_model import (WalkModel, arcs_of, build_walk_model, solve_highs, solve_lp,
+                                  walk_of)
 
 #: most dense states of the time graph (:func:`~cbpp_opt.engines.lattice_model.time_graph_states`)
 MAX_STATES = 1 << 23
@@ -67,7 +76,15 @@ class Params:
     rows (memory: about 100-200 bytes a row at 20x20), then HiGHS takes over; ``bnb_leaders``: the
     rows each row is compared with for dominance. ``threads``: HiGHS threads. ``exit_links``: the
     model's exit rows (None: 4 moves only, as ``milp``). ``max_arcs``: a larger time graph is not
-    built.
+    built. ``hard_arcs``: when the LP rounds leave more arcs than this, a branch and bound of at most
+    ``bnb_probe_rows`` rows a layer runs first, and if it does not end, the incumbent is searched
+    harder before the full branch and bound (``formulations/exact.md`` section 1, step 6): a beam
+    search of width ``wide_beam`` priced with the last LP's multipliers and, with ``reverse``, the
+    same pipeline on the reversed instance (S and G swapped, the same optimum). ``bounds_share``:
+    on a graph that still has more than ``lns_min_arcs`` arcs after the free fixing, the bounds of
+    ``bounds.py`` (:func:`cbpp_opt.engines.bounds.upper_bound`, the ``bound`` method's; on large
+    grids often tighter than the time graph's walk bound) may take this share of the time left
+    (0: not run).
     """
 
     incumbent_share: float = 0.25
@@ -84,17 +101,23 @@ class Params:
     threads: int = 1
     exit_links: bool | None = None
     max_arcs: int = 400_000
+    hard_arcs: int = 5_000
+    bnb_probe_rows: int = 100_000
+    wide_beam: int = 4_000
+    reverse: bool = True
+    bounds_share: float = 0.1
 
     def __post_init__(self):
-        for name in ("incumbent_share", "lp_share", "fixing_min_gain"):
+        for name in ("incumbent_share", "lp_share", "fixing_min_gain", "bounds_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
         if not self.incumbent_max_s >= 0:
             raise ValueError(f"incumbent_max_s must be >= 0, got {self.incumbent_max_s}")
-        for name in ("fixing_rounds", "bnb_leaders", "beam"):
+        for name in ("fixing_rounds", "bnb_leaders", "beam", "wide_beam"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("bnb_max_rows", "threads", "max_arcs", "lns_min_arcs"):
+        for name in ("bnb_max_rows", "threads", "max_arcs", "lns_min_arcs", "hard_arcs",
+                     "bnb_probe_rows"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
 
@@ -130,54 +153,25 @@ def incumbent(instance: Instance, params: Params, rng, deadline: Deadline):
 
 
 def lp_multipliers(model: WalkModel, time_limit: float, threads: int = 1):
-    """``(Multipliers, value)`` from the row duals of the LP relaxation of ``model`` (HiGHS interior
-    point without crossover, maximising), or ``(None, None)`` when HiGHS gave none.
+    """``(Multipliers, value)`` from the row duals of the LP relaxation of ``model``
+    (:func:`~cbpp_opt.engines.walk_model.solve_lp`: HiGHS interior point without crossover,
+    maximising), or ``(None, None)`` when HiGHS gave none.
 
     An LP stopped by its time limit still gives duals: any multipliers ``>= 0`` give a valid
     Lagrangian bound (:func:`cbpp_opt.engines.closure.lagrangian`), only a weaker one."""
-    import highspy
-
-    from ..console import stdout_to_stderr
-
     if time_limit < 0.05:
         return None, None
-    with stdout_to_stderr():
-        h = highspy.Highs()
-        for key, value in (("output_flag", False), ("solver", "ipm"), ("run_crossover", "off"),
-                           ("threads", int(threads)), ("time_limit", float(time_limit)),
-                           ("random_seed", 0)):
-            h.setOptionValue(key, value)
-        A = model.A.tocsc()
-        inf = highspy.kHighsInf
-        lp = highspy.HighsLp()
-        lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
-        lp.col_cost_ = np.asarray(model.c, dtype=np.float64)
-        lp.col_lower_ = np.where(np.isfinite(model.col_lo), model.col_lo, -inf)
-        lp.col_upper_ = np.where(np.isfinite(model.col_hi), model.col_hi, inf)
-        lp.row_lower_ = np.where(np.isfinite(model.row_lo), model.row_lo, -inf)
-        lp.row_upper_ = np.where(np.isfinite(model.row_hi), model.row_hi, inf)
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = A.indptr
-        lp.a_matrix_.index_ = A.indices
-        lp.a_matrix_.value_ = A.data
-        lp.sense_ = highspy.ObjSense.kMaximize  # then the duals of the <= rows are >= 0
-        h.passModel(lp)
-        h.run()
-        status = h.getModelStatus()
-        sol = h.getSolution()
-        duals = np.asarray(sol.row_dual, dtype=np.float64)
-        value = float(h.getInfo().objective_function_value)
-    MS = highspy.HighsModelStatus
+    out = solve_lp(model, time_limit=time_limit, threads=threads)
+    if not out.usable:
+        return None, None
     # duals of an unfinished or failed solve may be huge: valid in exact arithmetic, but their
     # Lagrangian sums would cancel in floating point, so only moderate ones are used
     # (the flow rows' duals are not used: the walks satisfy those rows exactly)
     scale = 1e4 * max(1.0, float(np.abs(model.c).max(initial=0.0)))
-    used = duals[model.rows["flow"].stop:] if len(duals) == model.n_rows else duals
-    if (status not in (MS.kOptimal, MS.kTimeLimit, MS.kIterationLimit)
-            or len(duals) != model.n_rows or not np.isfinite(used).all()
-            or np.abs(used).max(initial=0.0) > scale):
+    used = out.row_dual[model.rows["flow"].stop:]
+    if not np.isfinite(used).all() or np.abs(used).max(initial=0.0) > scale:
         return None, None
-    return Multipliers.from_rows(model, duals), value
+    return Multipliers.from_rows(model, out.row_dual), out.value
 
 
 def walk_bound_multipliers(model: WalkModel) -> Multipliers:
@@ -213,6 +207,14 @@ def walk_bound_multipliers(model: WalkModel) -> Multipliers:
             fd = value(d)
     best = min([(vals[i], grid[i]), (fc, c), (fd, d)])
     return Multipliers.walk_bound(model, best[1])
+
+
+def reversed_instance(instance: Instance) -> Instance:
+    """The instance with S and G swapped. Reversing a walk's points maps the walks of one onto the
+    walks of the other with the same coverage (the swept area of a segment does not depend on its
+    direction), length and smoothness (the same interior angles), so both have the same optimum and
+    every bound or fixing proof of one holds for the other."""
+    return dataclasses.replace(instance, start=instance.goal, goal=instance.start)
 
 
 @dataclass
@@ -282,6 +284,7 @@ class _Closure:
         self.lp_vals, self.lp_rounds, self.empty = [], 0, False
         self.fix_s = 0.0
         self.beam_gain = []
+        self.hard_note = None
 
     def fix(self, lp: bool = True) -> bool:
         """Fixing rounds (module docstring, step 3) at the current incumbent, with LP rounds
@@ -332,11 +335,79 @@ class _Closure:
             self.fix_s += time.perf_counter() - t0
 
     def note(self) -> str:
-        return (f"arcs {' -> '.join(map(str, self.sizes))} ({self.lp_rounds} LP rounds"
+        return ((f"{self.hard_note}; " if self.hard_note else "")
+                + f"arcs {' -> '.join(map(str, self.sizes))} ({self.lp_rounds} LP rounds"
                 + (f", LP {self.lp_vals[0]:.6g}" if self.lp_vals else "")
                 + (f", beam searches on the LP's multipliers: {', '.join(f'{v:.6g}' for v in self.beam_gain)}"
                    if self.beam_gain else "")
                 + f", bound {self.st.U:.6g}, {self.fix_s:.2f}s)")
+
+    def harder(self) -> bool:
+        """Search the incumbent harder (step 6 of ``formulations/exact.md`` section 1): a wide beam
+        priced with the last LP's multipliers, and with ``params.reverse`` the pipeline's own
+        steps on the reversed instance (free fixing, one LP, the same wide beam). True if that
+        proves the incumbent optimal (no arc of the reversed graph can be in a better walk)."""
+        p, st, dl = self.params, self.st, self.deadline
+        t0 = time.perf_counter()
+        found = []
+        if p.bnb and p.wide_beam > 0 and len(self.mults) > 1:
+            res = branch_and_bound(self.model, [self.mults[-1]], st.L, tol=TOL,
+                                   max_rows=p.bnb_max_rows, leaders=p.bnb_leaders,
+                                   beam=p.wide_beam, deadline=dl)
+            if res.path is not None and st.better(res.path, _score(self.instance, res.path)):
+                found.append(f"wide beam {st.L:.6g}")
+        proof = False
+        if p.reverse and not dl.expired():
+            proof = self._reversed(found)
+        self.hard_note = (f"harder incumbent search ({', '.join(found) or 'no better walk'}, "
+                          f"{time.perf_counter() - t0:.2f}s)")
+        return proof
+
+    def _reversed(self, found: list) -> bool:
+        """The reversed instance: its time graph, free fixing and one LP at the incumbent, a wide
+        beam priced by that LP; a walk it finds is reversed back. Its fixing and bounds are valid
+        for this instance too (reversal maps the walks of one onto the other's, coverage, length
+        and smoothness kept)."""
+        p, st, dl = self.params, self.st, self.deadline
+        rev = reversed_instance(self.instance)
+        try:
+            graph = build_time_graph(rev, deadline=dl, max_states=MAX_STATES, max_arcs=p.max_arcs)
+        except (GraphTooLarge, DeadlineExpired):
+            return False
+        if not graph.feasible:
+            return False
+        model = build_walk_model(rev, graph, exit_links=p.exit_links)
+        mults = [walk_bound_multipliers(model)]
+        for lp in (False, True):  # free fixing, then one LP-priced round
+            if lp:
+                if not p.lp:
+                    return False
+                m, _ = lp_multipliers(model, p.lp_share * dl.remaining(), p.threads)
+                if m is None:
+                    return False
+                mults.append(m)
+            keep, u = fixing_keep(graph, [lagrangian(model, m) for m in mults], st.L, TOL)
+            st.bound(u)
+            if not keep.any():
+                st.U = st.L
+                found.append("reversed graph: no arc left")
+                return True
+            graph, _ = restrict(graph, keep)
+            if not graph.feasible:
+                st.U = st.L
+                found.append("reversed graph: no arc left")
+                return True
+            model = build_walk_model(rev, graph, exit_links=p.exit_links)
+            if dl.expired():
+                return False
+        if p.bnb and p.wide_beam > 0:
+            res = branch_and_bound(model, [mults[-1]], st.L, tol=TOL, max_rows=p.bnb_max_rows,
+                                   leaders=p.bnb_leaders, beam=p.wide_beam, deadline=dl)
+            if res.path is not None:
+                back = res.path[::-1]
+                if st.better(back, _score(self.instance, back)):
+                    found.append(f"reversed wide beam {st.L:.6g}")
+        return st.proven
 
     def search(self, max_rows: int, beam: int | None = None):
         """The branch and bound (or, with ``beam``, the beam search) on the reduced graph."""
@@ -353,7 +424,7 @@ class _Closure:
 
 
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
-    from ..engines.bounds import cell_bound
+    from ..engines.bounds import cell_bound, upper_bound
 
     t0 = time.perf_counter()
     try:
@@ -400,6 +471,14 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         st.notes.append(f"lns {L:.6g} ({time.perf_counter() - t1:.2f}s)")
         if st.proven:
             return done(OPTIMAL, "the incumbent reaches a bound")
+        if params.bounds_share > 0:  # the bound method's bounds, on the grid (no time graph)
+            t1 = time.perf_counter()
+            b = upper_bound(instance, incumbent=st.L if st.path is not None else 0.0,
+                            deadline=Deadline(params.bounds_share * max(deadline.remaining(), 0)))
+            st.bound(b.value)
+            st.notes.append(f"bounds.upper_bound {b.value:.6g} ({time.perf_counter() - t1:.2f}s)")
+            if st.proven:
+                return done(OPTIMAL, "the incumbent reaches the bound of bounds.py")
         if better and cl.fix(lp=False):
             return done(OPTIMAL, "fixing (no arc can be in a better walk)" if cl.empty
                         else "the incumbent reaches the walk bound")
@@ -413,7 +492,30 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     if deadline.expired():
         return done(TIME_LIMIT)
 
-    # 6. the branch and bound
+    # 6. a large reduced graph: a short branch and bound first (often the proof), else search the
+    # incumbent harder (a wide beam, the reversed instance)
+    if cl.graph.n_arcs > params.hard_arcs:
+        if search:
+            res = cl.search(min(params.bnb_probe_rows, params.bnb_max_rows))
+            if res.complete or st.proven:
+                st.notes.append(f"branch and bound: complete, largest layer "
+                                f"{max(res.layers, default=0):,} rows, {res.seconds:.2f}s")
+                return done(OPTIMAL, "branch and bound")
+            st.notes.append(f"short branch and bound: {res.reason}, {res.seconds:.2f}s")
+            if deadline.expired():
+                return done(TIME_LIMIT)
+        L0 = st.L
+        if cl.harder():
+            return done(OPTIMAL, "fixing on the reversed instance (no arc can be in a better walk)")
+        if st.proven:
+            return done(OPTIMAL, "the incumbent reaches a bound")
+        if st.L > L0 and cl.fix(lp=False):
+            return done(OPTIMAL, "fixing (no arc can be in a better walk)" if cl.empty
+                        else "the incumbent reaches the Lagrangian bound")
+        if deadline.expired():
+            return done(TIME_LIMIT)
+
+    # 7. the branch and bound
     if search:
         res = cl.search(params.bnb_max_rows)
         st.notes.append(f"branch and bound: {'complete' if res.complete else res.reason}, "
@@ -423,7 +525,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         if deadline.expired():
             return done(TIME_LIMIT)
 
-    # 7. HiGHS on the reduced graph
+    # 8. HiGHS on the reduced graph
     model = cl.model
     start = arcs_of(model, st.path) if st.path is not None else None
     out = solve_highs(model, time_limit=deadline.remaining(),

@@ -34,8 +34,11 @@ The problem is paper eq. 11 on the lattice: maximise ``f_c`` (eq. 3) of a walk S
    - longer windows, and those it gave up: a MILP (HiGHS, through highspy) on the time-expanded
      model of ``formulations/milp.md`` restricted to the window
      (:func:`lattice_model.build_time_graph`'s ``start_heading``, ``end_headings`` and ``mask``),
-     at most ``sub_time_limit`` seconds and ``max_arcs`` arcs, with the current sub-walk's value as
-     objective bound so that a window that cannot be improved is proven so quickly.
+     at most ``sub_time_limit`` seconds (set-up included) and ``max_arcs`` arcs, with the current
+     sub-walk's value as objective bound so that a window that cannot be improved is proven so
+     quickly. A window whose model would not get through its build and HiGHS's presolve (which
+     keeps to the time limit only loosely) in those seconds
+     (:func:`lattice_model.guarded_time_graph`, ``SECONDS_PER_ARC``) is left unsolved.
 
    A new walk is accepted only if the evaluator finds it feasible and its coverage higher, or its
    coverage as high and its length shorter (that frees budget for other windows).
@@ -83,7 +86,7 @@ from ..instance import TOL, Instance
 from ..geometry import DIRECTIONS, allowed_turns, headings, sweep_reach
 from ..registry import Deadline, MethodOutput
 from ..status import FEASIBLE, INFEASIBLE, NOT_FOUND, TIME_LIMIT
-from ..engines.lattice_model import TrailError, build_time_graph, quarter_matrix
+from ..engines.lattice_model import MAX_STATES, TrailError, guarded_time_graph, quarter_matrix
 from ..engines.walk_model import build_walk_model, solve_highs, walk_of
 from ..engines.lns_window import TOO_BIG, enumerate_window
 
@@ -111,7 +114,8 @@ class Params:
     overflows the enumeration and the sub-MILP's second; see ``benchmarks/lns.py`` part (c)).
     ``enum_steps``: windows of at most this many steps go to the enumeration first.
     ``enum_states``: the enumeration gives up when a layer holds more partial walks.
-    ``sub_time_limit``: seconds per sub-MILP. ``max_arcs``: sub-MILPs on more arcs are not built.
+    ``sub_time_limit``: seconds per sub-MILP, its set-up included (about 20,000 arcs fit in 1 s).
+    ``max_arcs``: sub-MILPs on more arcs are not built.
     ``max_iters``: windows in all.
     ``kick_steps``, ``kick_rounds``, ``kick_patience``: the kicks (0 patience: none).
     """
@@ -306,8 +310,15 @@ def solve_window(win: Window, seconds: float, max_arcs: int, beat: float, proven
     None: nothing beats ``beat``).
     """
     sub = win.sub
-    tg = build_time_graph(sub, start_heading=win.start_heading, end_headings=win.end_headings,
-                          mask=win.mask)
+    # the window's seconds cover its set-up too: the graph, the model, and HiGHS's presolve, which
+    # keeps to the time limit only loosely (a graph it would not get through in time is left
+    # unsolved; measured: windows of 24,000 to 75,000 arcs overran 1 s by up to 0.8 s before)
+    deadline = Deadline(seconds)
+    tg, _ = guarded_time_graph(sub, deadline, max_states=MAX_STATES, max_arcs=None,
+                               start_heading=win.start_heading, end_headings=win.end_headings,
+                               mask=win.mask)
+    if tg is None:
+        return None
     if not tg.feasible:
         if proven is not None:
             proven.append(True)
@@ -315,7 +326,8 @@ def solve_window(win: Window, seconds: float, max_arcs: int, beat: float, proven
     if tg.n_arcs > max_arcs:
         return None
     model = build_walk_model(sub, tg, weights=win.wy, quarter_weights=win.wq, length_penalty=LAMBDA)
-    out = solve_highs(model, time_limit=seconds, objective_bound=beat + 1e-7, mip_abs_gap=1e-8)
+    out = solve_highs(model, time_limit=deadline.remaining(), objective_bound=beat + 1e-7,
+                      mip_abs_gap=1e-8)
     if out.x is not None:
         try:
             pts = np.asarray(walk_of(model, out.x), dtype=np.int64)

@@ -19,11 +19,12 @@ Solved by HiGHS through cvxpy by default (``solver``): the result carries the in
 dual bound (``mip_dual_bound``) and the status ``optimal`` / ``time_limit`` / ``infeasible``.
 
 The set-up honours the time limit too: the time graph checks the deadline at every layer, the model
-is compiled before the solver starts (so HiGHS gets the time that is left), a graph beyond
-:data:`MAX_STATES` dense states or :data:`MAX_ARCS` arcs (``eps_l = 1e6`` on 5x5, any large
-grid) is not built, nor a model whose build and presolve (which does not watch the limit) would
-not fit in the time left (:data:`SECONDS_PER_ARC`). In each case the status is ``time_limit``, with the ``shortest`` walk as the
-incumbent and no bound.
+is compiled before the solver starts (so HiGHS gets the time that is left), and
+:func:`cbpp_opt.engines.lattice_model.guarded_time_graph` builds no graph beyond
+``MILP_MAX_STATES`` dense states or ``MILP_MAX_ARCS`` arcs (``eps_l = 1e6`` on 5x5, any large grid)
+and keeps none whose model's build and presolve (which does not watch the limit) would not fit in
+the time left (``SECONDS_PER_ARC``). In each case the status is ``time_limit``, with the
+``shortest`` walk as the incumbent and no bound.
 """
 
 from __future__ import annotations
@@ -37,9 +38,9 @@ import numpy as np
 
 from ..instance import Instance
 from ..errors import InputError
-from ..registry import Deadline, DeadlineExpired, MethodOutput
+from ..registry import Deadline, MethodOutput
 from ..status import FEASIBLE, INFEASIBLE, OPTIMAL, TIME_LIMIT
-from ..engines.lattice_model import GraphTooLarge, TimeGraph, TrailError, build_time_graph
+from ..engines.lattice_model import TimeGraph, TrailError, guarded_time_graph
 from ..engines.walk_model import COL_BLOCKS, ROW_BLOCKS, WalkModel, build_walk_model, walk_of
 
 
@@ -68,6 +69,11 @@ class Params:
             raise InputError("param.threads", f"must be >= 0, got {self.threads}")
         if not str(self.solver).strip():
             raise InputError("param.solver", "must be a cvxpy solver name such as HIGHS")
+        from cvxpy.reductions.solvers.defines import INSTALLED_MI_SOLVERS
+
+        if str(self.solver).upper() not in INSTALLED_MI_SOLVERS:
+            raise InputError("param.solver", f"{self.solver!r} is no installed cvxpy MILP solver "
+                                             f"(installed: {', '.join(INSTALLED_MI_SOLVERS)})")
 
 
 @dataclass
@@ -161,51 +167,44 @@ def walk_from_solution(graph: TimeGraph | WalkModel, xval) -> list[list[int]]:
     return walk_of(graph, xval)
 
 
-#: most arcs of a time graph the MILP is built on (about 1 GB with the cvxpy model); a larger one
-#: is not built: it could not be solved in any practical time anyway
-MAX_ARCS = 400_000
-#: most dense states (:func:`~cbpp_opt.engines.lattice_model.time_graph_states`) of the graph
-MAX_STATES = 1 << 23
-#: seconds per arc that building the model, compiling it and HiGHS's presolve take together
-#: (measured about 55 microseconds; the presolve does not watch the time limit): a model that would
-#: not get through them in the time left is not built
-SECONDS_PER_ARC = 5e-5
-
-
-def _stopped(instance: Instance, why: str, deadline: Deadline) -> MethodOutput:
-    """The set-up could not finish (too large, or the deadline): ``time_limit`` with the shortest
-    walk as incumbent (a feasible one, or none if none exists) and no bound."""
+def setup_stopped(instance: Instance, why: str, deadline: Deadline) -> MethodOutput:
+    """The set-up of an exact MILP could not finish (too large, or the deadline): ``time_limit``
+    with the shortest walk as incumbent (a feasible one, or none if none exists) and no bound."""
     path = shortest_walk(instance, Deadline(max(deadline.remaining(), 0.0) + 0.5))
     return MethodOutput(TIME_LIMIT, path, message=f"{why}; incumbent: "
                                                   f"{'the shortest walk' if path else 'none'}")
 
 
+def time_graph_or_output(instance: Instance,
+                         deadline: Deadline) -> tuple[TimeGraph | None, MethodOutput | None]:
+    """``(graph, None)``: the time graph of an exact MILP (``milp``, ``milp-casadi``) within its
+    limits (:func:`cbpp_opt.engines.lattice_model.guarded_time_graph`); or ``(None, output)``, the
+    end of the solve: :func:`setup_stopped` when the set-up does not fit, ``infeasible`` when no
+    walk exists."""
+    tg, why = guarded_time_graph(instance, deadline)
+    if tg is None:
+        return None, setup_stopped(instance, why, deadline)
+    if not tg.feasible:
+        return None, MethodOutput(INFEASIBLE, None,
+                                  message="no eps_s-smooth walk from S to G within eps_length")
+    return tg, None
+
+
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
     import cvxpy as cp
 
-    try:
-        tg = build_time_graph(instance, deadline=deadline, max_states=MAX_STATES, max_arcs=MAX_ARCS)
-    except GraphTooLarge as exc:
-        return _stopped(instance, f"model too large to build: {exc}", deadline)
-    except DeadlineExpired as exc:
-        return _stopped(instance, str(exc), deadline)
-    if not tg.feasible:
-        return MethodOutput(INFEASIBLE, None,
-                            message="no eps_s-smooth walk from S to G within eps_length")
-    need = tg.n_arcs * SECONDS_PER_ARC
-    if need > deadline.remaining():
-        return _stopped(instance, f"the model ({tg.n_arcs:,} arcs) would take about {need:.2g} s to "
-                                  f"build and presolve, {max(deadline.remaining(), 0):.2g} s are left",
-                        deadline)
+    tg, out = time_graph_or_output(instance, deadline)
+    if out is not None:
+        return out
     model = build_model(instance, params, tg)
     if deadline.expired():
-        return _stopped(instance, "time limit reached while building the model", deadline)
+        return setup_stopped(instance, "time limit reached while building the model", deadline)
     with warnings.catch_warnings():  # compile once now, so that the solver gets the time left
         warnings.simplefilter("ignore", UserWarning)
         model.problem.get_problem_data(params.solver.upper())
     seconds = deadline.remaining()
     if seconds <= 0:
-        return _stopped(instance, "time limit reached while building the model", deadline)
+        return setup_stopped(instance, "time limit reached while building the model", deadline)
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():  # a stop by the time limit is a status here, not a warning
@@ -214,7 +213,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
                                 **_solver_options(params, seconds))
     except cp.error.SolverError as exc:
         if deadline.expired():
-            return _stopped(instance, f"solver stopped: {exc}", deadline)
+            return setup_stopped(instance, f"solver stopped: {exc}", deadline)
         raise
     status = model.problem.status
     stats = model.problem.solver_stats

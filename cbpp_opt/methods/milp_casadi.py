@@ -14,9 +14,10 @@ It cross-checks ``milp`` (cvxpy) with a *different* formulation on the same prun
 
 Solved with casadi's ``Opti('conic')``, integer domain, and the MILP plugin casadi ships
 (``highs`` by default, ``cbc`` also works). Meant for small instances (tests): every round is a
-full MILP solve. The set-up honours the deadline as ``milp``'s does (the time graph checks it at
-every layer; beyond :data:`MAX_STATES` or :data:`MAX_ARCS` it is not built): status
-``time_limit``, the shortest walk as incumbent.
+full MILP solve. The set-up honours the deadline as ``milp``'s does, by the same
+:func:`cbpp_opt.methods.milp.time_graph_or_output` (on
+:func:`cbpp_opt.engines.lattice_model.guarded_time_graph`: the time graph checks it at every layer;
+beyond its size caps it is not built): status ``time_limit``, the shortest walk as incumbent.
 """
 
 from __future__ import annotations
@@ -30,10 +31,11 @@ import scipy.sparse as sp
 
 from ..instance import TOL, Instance
 from ..errors import InputError
-from ..registry import Deadline, DeadlineExpired, MethodOutput
+from ..registry import Deadline, MethodOutput
 from ..status import ERROR, INFEASIBLE, OPTIMAL, TIME_LIMIT
-from ..engines.lattice_model import (GraphTooLarge, StateGraph, build_time_graph, coverage, euler_trail,
-                                     project_states, trail_path)
+from ..engines.lattice_model import (StateGraph, coverage, euler_trail, project_states,
+                                     trail_path)
+from .milp import setup_stopped, time_graph_or_output
 
 
 @dataclass(frozen=True)
@@ -51,11 +53,6 @@ class Params:
 
         if not (isinstance(self.plugin, str) and self.plugin.strip() and ca.has_conic(self.plugin)):
             raise InputError("param.plugin", f"must be a MILP plugin casadi has (highs, cbc), got {self.plugin!r}")
-
-
-#: the time graph's caps (as ``milp``'s): a larger model is not built
-MAX_ARCS = 400_000
-MAX_STATES = 1 << 23
 
 
 def _dm(a):
@@ -98,38 +95,16 @@ def start_component(sg: StateGraph, mult: np.ndarray) -> np.ndarray:
     return out
 
 
-def _stopped(instance: Instance, why: str, deadline: Deadline) -> MethodOutput:
-    """The set-up could not finish: ``time_limit``, the shortest walk as incumbent, no bound."""
-    from .milp import shortest_walk
-
-    path = shortest_walk(instance, Deadline(max(deadline.remaining(), 0.0) + 0.5))
-    return MethodOutput(TIME_LIMIT, path, message=f"{why}; incumbent: "
-                                                  f"{'the shortest walk' if path else 'none'}")
-
-
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
     import casadi as ca
 
-    try:
-        tg = build_time_graph(instance, deadline=deadline, max_states=MAX_STATES, max_arcs=MAX_ARCS)
-    except GraphTooLarge as exc:
-        return _stopped(instance, f"model too large to build: {exc}", deadline)
-    except DeadlineExpired as exc:
-        return _stopped(instance, str(exc), deadline)
-    if not tg.feasible:
-        return MethodOutput(INFEASIBLE, None,
-                            message="no eps_s-smooth walk from S to G within eps_length")
-    from .milp import SECONDS_PER_ARC
-
-    need = tg.n_arcs * SECONDS_PER_ARC
-    if need > deadline.remaining():
-        return _stopped(instance, f"the model ({tg.n_arcs:,} arcs) would take about {need:.2g} s to "
-                                  f"build and presolve, {max(deadline.remaining(), 0):.2g} s are left",
-                        deadline)
+    tg, out = time_graph_or_output(instance, deadline)
+    if out is not None:
+        return out
     sg = project_states(tg)
     cov = coverage(instance, sg.frm, sg.to, sg.prev)
     if deadline.expired():
-        return _stopped(instance, "time limit reached while building the model", deadline)
+        return setup_stopped(instance, "time limit reached while building the model", deadline)
     n = sg.n_arcs
     upper = np.where(sg.length > 0, np.floor((instance.eps_length + TOL) / np.maximum(sg.length, 1e-12)), 1.0)
     upper = np.maximum(upper, 1.0)
@@ -202,6 +177,6 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         return MethodOutput(ERROR, best, bound=bound,
                             message=f"max_rounds = {params.max_rounds} subtour rounds did not close")
     if best is None:
-        out = _stopped(instance, "stopped before the first solve ended", deadline)
+        out = setup_stopped(instance, "stopped before the first solve ended", deadline)
         return MethodOutput(TIME_LIMIT, out.path, bound=bound, message=out.message)
     return MethodOutput(TIME_LIMIT, best, bound=bound, message="stopped before the cuts closed")

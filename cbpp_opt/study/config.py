@@ -39,8 +39,11 @@ class Study:
     n_l: tuple[float, ...] = ()  # instance sweep; empty: the instance's own eps_length
     eps_s: tuple[float, ...] = ()  # instance sweep; empty: the instance's own eps_smoothness
     params: dict[str, dict[str, Any]] = field(default_factory=dict)  # method -> {param: value|list}
-    exact: str | None = "auto"  # method that proves optima; "auto": milp if registered, None: off
-    exact_max_cells: int = 144  # instance variants larger than this get no exact run
+    exact: str | None = "auto"  # method that proves optima; "auto": exact (else milp), None: off
+    # the rule for which variants the exact solver runs on is its time limit: it runs on every
+    # variant and, where it cannot prove the optimum in exact_time_limit, reports its bound.
+    # exact_max_cells (None: no size rule) adds a size rule for users who want one.
+    exact_max_cells: int | None = None
     exact_time_limit: float = 120.0
     bounds: bool = True  # variants beyond exact_max_cells get a `bound` run, so every row has a gap
     out: str = "reports/latest"
@@ -207,7 +210,7 @@ _CHECKS: dict[str, Callable[[str, Any], Any]] = {
     "eps_s": lambda n, v: _reals(n, v, 0.0, math.pi, "a number in [0, pi]"),
     "params": _params,
     "exact": _exact,
-    "exact_max_cells": lambda n, v: _int(n, v, 0),
+    "exact_max_cells": lambda n, v: None if v is None else _int(n, v, 0),
     "exact_time_limit": _seconds,
     "bounds": _bool,
     "out": _text,

@@ -5,7 +5,7 @@ file with ``protocol = "paper"`` (``studies/paper.toml``).
    each base instance; the exact solver proves the base optimum.
 2. **Their costs become the GAs' budgets.** For every APF and Dijkstra path, an instance variant
    ``NAME@METHOD`` with ``eps_l = f_l`` and ``eps_s = f_s`` of that path; ABE and NBE run on it
-   over seeds (Table III compares them with Dijkstra there). A variant whose ``f_l`` is below the
+   over seeds (Table III compares them with Dijkstra there), and the exact solver gives its gaps. A variant whose ``f_l`` is below the
    lattice ``d_min`` (APF flies diagonals) admits no lattice path and is skipped, and said so.
 3. **Sweeps** (Fig. 15-16): ABE over ``N_l`` x ``eps_s``, NBE over ``N_l`` (Table I's variable
    parameters), ``eps_l = (1 + N_l) d_min``; the exact solver on every point gives the
@@ -13,7 +13,8 @@ file with ``protocol = "paper"`` (``studies/paper.toml``).
 4. **Equal costs** (Table II, Fig. 19): at each ``N_l`` point with ``eps_s = pi/2``, NBE runs with
    ``eps_l`` and ``eps_s`` set to the largest ``f_l`` and ``f_s`` of ABE's feasible runs there
    ("first we get ABE results and then set eps_l and eps_s in NBE"), so that every ABE run fits
-   NBE's budget; ABE and NBE are then compared by Welch t-tests over seeds.
+   NBE's budget; ABE and NBE are then compared by Welch t-tests over seeds. The exact solver runs
+   on these variants too, so that every GA row of the protocol has a gap.
 
 Stages read the previous stages' rows from ``results.csv`` (those of the same instance content:
 column ``instance_hash``), so the protocol resumes like any study.
@@ -84,11 +85,11 @@ def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, param
 
 
 def _exact_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
-    from .runner import exact_method
+    from .runner import exact_method, within_exact_size
     from ..registry import get
 
     ex = exact_method(study)
-    if not ex or inst.width * inst.height > study.exact_max_cells or inst.moves not in get(ex).moves:
+    if not ex or not within_exact_size(inst, study) or inst.moves not in get(ex).moves:
         return []
     base = base or instance_hash(inst)
     vkey = variant_key(inst, base)
@@ -149,8 +150,7 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
                 notes.append(f"{b.name}@{tag}: f_l = {row['length']:.3f} is below the lattice "
                              f"d_min = {b.d_min:g}; no lattice path fits, the GAs were not run there.")
                 continue
-            if row["method"] == "dijkstra":
-                runs += _exact_run(v, study, h)
+            runs += _exact_run(v, study, h)  # every GA row gets its gap
             runs += _runs_for(v, ga, study, {"stage": 2, "costs_of": tag}, ga_params, notes=notes,
                               base=h)
     df = go(runs)
@@ -183,6 +183,7 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
                     continue
                 v = b.with_(name=f"{b.name}@abe-cost", eps_length=float(a["length"].max()) + 1e-9,
                             eps_smoothness=min(math.pi, float(a["smoothness"].max()) + 1e-9))
+                runs += _exact_run(v, study, hashes[id(b)])  # NBE's gap at ABE's costs
                 runs += _runs_for(v, ["nbe"], study, {"stage": 4, "n_l": n_l}, ga_params,
                                   notes=notes, base=hashes[id(b)])
     go(runs)

@@ -9,13 +9,15 @@ given and as resolved (the method's ``Params`` with defaults), and the package v
 instance, or a second file of the same name, is another variant and runs; its rows carry the
 instance's short hash (column ``instance_hash``).
 
-:func:`run_study` executes them in two phases: first the exact solver on every instance variant
-small enough to prove (its optimum is what every other row's ``gap`` refers to), then the rest.
+:func:`run_study` executes them in two phases: first the exact solver (``exact = "auto"``: the
+``exact`` method) on every instance variant, with ``exact_time_limit`` as the rule of how far it
+goes (its optimum, or where the limit stops it its bound, is what every other row's ``gap`` refers
+to; the optional ``exact_max_cells`` adds a size rule, with a ``bound`` run beyond it), then the rest.
 Each finished run is committed to the folder's results store at once
 (:class:`~cbpp_opt.study.store.ResultsStore`: SQLite, exported as ``results.csv``), so an
 interrupted study loses nothing, and a re-run skips every key already stored; the store locks the
 folder, so a second study on it is refused. A method that fails gives an ``error`` row and the
-study goes on. Runs go serially, over local worker processes (``jobs``, :class:`LocalPool`: a
+study goes on. Runs go serially, over local worker processes (``jobs``, :class:`~.pool.LocalPool`: a
 worker that dies takes only its run, retried once, then an ``error`` row; workers die with the
 study's process), or over a Dask distributed cluster (``scheduler``).
 
@@ -35,8 +37,8 @@ negative; it is never clipped):
 
 - ``optimum``: the proven optimum of the instance variant's lattice problem, when the exact solver
   proved it; ``gap = (optimum - coverage) / optimum`` and ``gap_kind = "proven"``.
-- Otherwise, where the exact solver stopped with a bound, or the variant is larger than
-  ``exact_max_cells`` and the ``bound`` method gave one (:mod:`cbpp_opt.engines.bounds`),
+- Otherwise, where the exact solver stopped at its limit with a bound, or the variant is larger
+  than a study's ``exact_max_cells`` and the ``bound`` method gave one (:mod:`cbpp_opt.engines.bounds`),
   ``gap = (bound - coverage) / bound`` (for a lattice method an upper bound on its true gap) and
   ``gap_kind = "bound"``; else both are empty.
 - ``method_gap`` keeps SPEC section 5's ``gap`` of the row itself (exact solvers: bound vs incumbent).
@@ -45,19 +47,13 @@ negative; it is never clipped):
 
 from __future__ import annotations
 
-import collections
 import contextlib
-import ctypes
 import dataclasses
 import itertools
 import json
-import multiprocessing
-import multiprocessing.connection
 import os
-import signal
 import sys
 import traceback
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator
@@ -68,6 +64,7 @@ from ..instance import Instance, instance_from_dict, lattice_distance, load_inst
 from ..registry import MethodSpec, get, methods as registered_methods, resolve_params, solve
 from ..result import CSV_FIELDS, Result, make_result
 from .config import Study
+from .pool import DaskPool, make_pool
 from .store import SHORT_HASH, ResultsStore, content_hash, run_key, variant_of
 
 #: ``solved_as`` of a run of a 4-move method on an 8-move instance (column of results.csv)
@@ -187,9 +184,16 @@ def exact_method(study: Study) -> str | None:
         return None
     names = {m.name for m in registered_methods()}
     if study.exact == "auto":
-        return "milp" if "milp" in names else None
+        return next((m for m in ("exact", "milp") if m in names), None)
     get(study.exact)
     return study.exact
+
+
+def within_exact_size(inst: Instance, study: Study) -> bool:
+    """Whether the study's exact solver runs on ``inst``: always, unless the study sets the
+    optional size rule ``exact_max_cells`` and ``inst`` has more cells (the default rule is the
+    exact solver's time limit: beyond it, its bound gives the gap)."""
+    return study.exact_max_cells is None or inst.width * inst.height <= study.exact_max_cells
 
 
 def how_to_run(spec: MethodSpec, inst: Instance) -> tuple[str | None, str]:
@@ -231,7 +235,7 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
                 skips.append(Skip(vkey, inst.name, method, reason, n_l, eps_s))
 
             prover = None
-            if exact and inst.width * inst.height <= study.exact_max_cells:
+            if exact and within_exact_size(inst, study):
                 prover = exact
             elif study.bounds and exact:
                 prover = "bound"
@@ -278,7 +282,10 @@ def _not_prover(name: str, exact: str | None, inst: Instance, study: Study) -> s
                 + ("; bound runs instead" if study.bounds else ""))
     if exact is None:
         return "bound runs only beside an exact solver (the study's exact is none)"
-    if cells <= study.exact_max_cells:
+    if within_exact_size(inst, study):
+        if study.exact_max_cells is None:
+            return (f"{exact} runs on every variant (its bound gives the gap where it stops at "
+                    "exact_time_limit); bound runs only beyond exact_max_cells, which is not set")
         return (f"{exact} proves this variant ({cells} cells, at most exact_max_cells = "
                 f"{study.exact_max_cells}); bound runs only on larger ones")
     return "bounds = false in the study"
@@ -392,274 +399,6 @@ def _optimum_of(row: dict) -> tuple[float | None, str | None]:
         return float(row["bound"]), "bound"
     return None, None
 
-# --- where runs go: this process, local worker processes, a Dask cluster ---------------------------
-
-#: seconds to wait for a Dask scheduler to answer
-SCHEDULER_TIMEOUT = 5.0
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
-
-
-def _die_with_parent(parent_pid: int) -> None:
-    """Have the kernel SIGKILL this process when its parent dies (Linux ``PR_SET_PDEATHSIG``; a
-    no-op elsewhere), and end now if the parent is already gone."""
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(ctypes.c_int(_PR_SET_PDEATHSIG), ctypes.c_ulong(signal.SIGKILL),
-                       ctypes.c_ulong(0), ctypes.c_ulong(0), ctypes.c_ulong(0))
-        except (OSError, AttributeError):  # pragma: no cover - no prctl
-            pass
-    if os.getppid() != parent_pid:  # the parent died before prctl took effect
-        os._exit(1)
-
-
-def _worker_init(parent_pid: int, close_fds: tuple[int, ...] = ()) -> None:
-    """Set up a worker process: it dies with its parent; Ctrl-C is the parent's to handle (it
-    ends the workers); SIGTERM has its default action again (the command line's handler, which
-    turns it into KeyboardInterrupt, is inherited over fork); the copy of the results store's lock
-    inherited over fork is closed, so that only the study's own process holds it."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _die_with_parent(parent_pid)
-    for fd in close_fds:
-        try:
-            os.close(fd)
-        except OSError:
-            pass
-
-
-def _worker_main(conn, parent_pid: int, close_fds: tuple[int, ...]) -> None:
-    """A worker process: runs arrive on ``conn`` one at a time, rows go back; None ends it."""
-    _worker_init(parent_pid, close_fds)
-    while True:
-        try:
-            run = conn.recv()
-        except (EOFError, OSError):
-            return
-        if run is None:
-            return
-        conn.send(_execute_safely(run))
-
-
-def _death(exitcode: int | None) -> str:
-    if exitcode is None:
-        return "it ended without a result"
-    if exitcode < 0:
-        try:
-            name = signal.Signals(-exitcode).name
-        except ValueError:
-            name = f"signal {-exitcode}"
-        return f"killed by {name} (signal {-exitcode})"
-    return f"exit status {exitcode}"
-
-
-class LocalPool:
-    """Worker processes that run one run at a time each (``jobs`` of them).
-
-    A worker that dies while it holds a run (SIGKILL, the OOM killer, a crash in C code) takes only
-    that run with it: the run is retried once in a fresh worker, and if that one dies too the run
-    becomes an ``error`` row (``"worker process died: ..."``); the other workers go on. Workers die
-    with the study's process (:func:`_die_with_parent`), and :meth:`close` after an interrupt or an
-    error kills them rather than waiting for their runs.
-    """
-
-    def __init__(self, jobs: int, close_fds: tuple[int, ...] = ()):
-        self.jobs = max(1, int(jobs))
-        self._ctx = multiprocessing.get_context()
-        # only a forked worker has copies of this process's descriptors to close
-        fork = self._ctx.get_start_method() == "fork"
-        self.close_fds = tuple(fd for fd in close_fds if fd is not None) if fork else ()
-        self._idle: list[tuple[Any, Any]] = []  # (connection, process)
-        self._busy: dict[Any, tuple[Any, Run]] = {}  # connection -> (process, run)
-        self._all: list[Any] = []
-
-    def _start(self):
-        parent, child = self._ctx.Pipe(duplex=True)
-        p = self._ctx.Process(target=_worker_main, args=(child, os.getpid(), self.close_fds),
-                              name="cbpp-worker")  # not daemonic: a method may start processes
-        p.start()
-        child.close()
-        self._all.append(p)
-        return parent, p
-
-    def _retire(self, conn, p) -> None:
-        try:
-            conn.close()
-        except OSError:
-            pass
-        p.join(timeout=5)
-        if p.is_alive():  # pragma: no cover - a dead worker that does not go
-            p.kill()
-            p.join(timeout=5)
-        self._all = [q for q in self._all if q is not p]
-
-    def map(self, runs: list[Run]) -> Iterator[dict]:
-        """The rows of ``runs``, as they finish."""
-        queue = collections.deque(runs)
-        died: dict[str, str] = {}  # run key -> how its first worker died
-        while queue or self._busy:
-            while queue and len(self._busy) < self.jobs:
-                reused = bool(self._idle)
-                conn, p = self._idle.pop() if reused else self._start()
-                run = queue.popleft()
-                try:
-                    if not p.is_alive():
-                        raise BrokenPipeError
-                    conn.send(run)
-                except (BrokenPipeError, EOFError, OSError):
-                    if reused:  # died idle, after an earlier run: this one never started
-                        self._retire(conn, p)
-                        queue.appendleft(run)
-                        continue
-                    self._busy[conn] = (p, run)  # a new worker that cannot start: a death
-                    continue
-                self._busy[conn] = (p, run)
-            sentinels = {p.sentinel: conn for conn, (p, _) in self._busy.items()}
-            ready = multiprocessing.connection.wait(list(self._busy) + list(sentinels))
-            for conn in {c if c in self._busy else sentinels[c] for c in ready}:
-                p, run = self._busy.pop(conn)
-                row = None
-                try:
-                    if conn.poll():
-                        row = conn.recv()
-                except (EOFError, OSError):
-                    row = None
-                if row is not None:
-                    self._idle.append((conn, p))
-                    yield row
-                    continue
-                self._retire(conn, p)
-                how = _death(p.exitcode)
-                if run.key in died:
-                    yield failed_row(run, f"worker process died: {died[run.key]}; retried once "
-                                          f"in a fresh process, which died too: {how}")
-                else:
-                    died[run.key] = how
-                    queue.appendleft(run)  # once more, in a fresh worker
-
-    def close(self, kill: bool = False) -> None:
-        """End the workers: ask idle ones to stop, or (``kill``: after an interrupt or an error, or
-        with runs still held) SIGKILL every one at once, without waiting for their runs."""
-        procs = list(self._all)
-        if kill or self._busy:
-            for p in procs:
-                try:
-                    p.kill()
-                except (OSError, ValueError, AttributeError):
-                    pass
-        else:
-            for conn, _ in self._idle:
-                try:
-                    conn.send(None)
-                except OSError:
-                    pass
-        for p in procs:
-            p.join(timeout=2 if kill else 10)
-            if p.is_alive():
-                p.kill()
-                p.join(timeout=2)
-        for conn in [c for c, _ in self._idle] + list(self._busy):
-            try:
-                conn.close()
-            except OSError:
-                pass
-        self._idle, self._busy, self._all = [], {}, []
-
-    def __enter__(self) -> "LocalPool":
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        self.close(kill=exc_type is not None)
-
-
-class SerialPool:
-    """Runs in this process, one after the other."""
-
-    def map(self, runs: list[Run]) -> Iterator[dict]:
-        for r in runs:
-            yield _execute_safely(r)
-
-    def __enter__(self) -> "SerialPool":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        return None
-
-
-class DaskPool:
-    """Runs on a Dask distributed cluster; connecting fails fast (:data:`SCHEDULER_TIMEOUT`) with
-    an :class:`InputError` naming ``scheduler``. A task whose workers keep dying (Dask's
-    ``KilledWorker``) becomes an ``error`` row."""
-
-    def __init__(self, address: str):
-        try:
-            from distributed import Client
-        except ImportError:
-            raise InputError("scheduler", "needs the 'distributed' package "
-                                          "(pip install distributed)") from None
-        _probe(address)
-        try:
-            self.client = Client(address, timeout=SCHEDULER_TIMEOUT)
-        except Exception as exc:  # noqa: BLE001 - e.g. a server that is no Dask scheduler
-            text = " ".join(str(exc).split())[:200] or type(exc).__name__
-            raise InputError("scheduler", f"cannot connect to a Dask scheduler at {address!r}: "
-                                          f"{text}") from None
-
-    def map(self, runs: list[Run]) -> Iterator[dict]:
-        from distributed import as_completed as dask_completed
-
-        tag = uuid.uuid4().hex[:8]
-        futures = {self.client.submit(_execute_safely, r, pure=False, key=f"cbpp-{tag}-{i}"): r
-                   for i, r in enumerate(runs)}
-        try:
-            for fut in dask_completed(list(futures)):
-                try:
-                    yield fut.result()
-                except Exception as exc:  # noqa: BLE001 - KilledWorker and the like
-                    yield failed_row(futures[fut], f"worker process died: {type(exc).__name__}: "
-                                                   f"{' '.join(str(exc).split())}")
-        finally:
-            self.client.cancel(list(futures))
-
-    def __enter__(self) -> "DaskPool":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.client.close()
-
-
-def _probe(address: str) -> None:
-    """Fail at once on a TCP scheduler address that refuses connections or does not answer within
-    :data:`SCHEDULER_TIMEOUT` (Dask's client would retry until its own timeout)."""
-    import socket
-    from urllib.parse import urlsplit
-
-    if "://" not in address:
-        address = "tcp://" + address
-    parts = urlsplit(address)
-    if parts.scheme not in ("tcp", "tls"):
-        return
-    try:
-        host, port = parts.hostname, parts.port
-    except ValueError as exc:
-        raise InputError("scheduler", f"bad address {address!r}: {exc}") from None
-    if not host:
-        raise InputError("scheduler", f"bad address {address!r}: no host")
-    try:
-        socket.create_connection((host, port or 8786), timeout=SCHEDULER_TIMEOUT).close()
-    except OSError as exc:
-        text = exc.strerror or str(exc) or type(exc).__name__
-        raise InputError("scheduler", f"cannot connect to {address!r}: {text}") from None
-
-
-def _pool(jobs: int, scheduler: str | None, n_runs: int, close_fds: tuple[int, ...]):
-    if scheduler:
-        return DaskPool(scheduler)
-    if jobs <= 1 or n_runs < 1:
-        return SerialPool()
-    return LocalPool(min(jobs, n_runs), close_fds)  # even one run: a crash takes only a worker
-
-
 def run_study(study: Study, jobs: int | None = None, scheduler: str | None = None,
               progress: bool = True, runs: list[Run] | None = None) -> Path:
     """Run (or resume) a study; returns the path of its results.csv. Without ``runs``, the study's
@@ -675,12 +414,14 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
         runs, skips = list({r.key: r for r in runs}.values()), []
     jobs = jobs or os.cpu_count() or 1
     with contextlib.ExitStack() as stack:
-        dask = stack.enter_context(DaskPool(scheduler)) if scheduler else None
+        dask = (stack.enter_context(DaskPool(scheduler, _execute_safely, failed_row))
+                if scheduler else None)
         store = stack.enter_context(ResultsStore(study.out))
         store.save_instances({r.variant: r.instance for r in runs})
         save_skipped(store, skips)
         todo = [r for r in runs if r.key not in store.done]
-        pool = dask or stack.enter_context(_pool(jobs, None, len(todo), (store.lock_fd,)))
+        pool = dask or stack.enter_context(make_pool(jobs, len(todo), _execute_safely, failed_row,
+                                                     (store.lock_fd,)))
         bar = stack.enter_context(contextlib.closing(_progress(len(runs), len(runs) - len(todo),
                                                                progress)))
         for phase in (0, 1):
