@@ -139,11 +139,17 @@ def test_gap_column_against_exhaustively_proven_optima(tmp_path):
         rows = df[df["instance"] == f"c{i}"]
         assert set(rows["method"]) >= {"milp", "shortest", "apf"}
         assert rows["optimum"].dropna().unique() == pytest.approx([ref], abs=1e-6)
-        assert (rows["gap_kind"] == "proven").all()
-        for _, r in rows.iterrows():
-            assert r["gap"] == pytest.approx((ref - r["coverage"]) / ref, abs=1e-9)
         lattice = rows[rows["method"].isin(["shortest", "abe", "milp"])]
+        assert (lattice["gap_kind"] == "proven").all()
+        for _, r in lattice.iterrows():
+            assert r["gap"] == pytest.approx((ref - r["coverage"]) / ref, abs=1e-9)
         assert (lattice["gap"] >= -1e-9).all()  # nothing on the lattice beats the lattice optimum
+        # apf solves the any-angle problem: measured against the any-angle bound (issue 12)
+        bound = float(rows[rows["method"] == "anyangle-bound"]["bound"].iloc[0])
+        assert bound >= ref - 1e-9
+        for _, r in rows[rows["method"] == "apf"].iterrows():
+            assert r["gap_kind"] == "anyangle-bound"
+            assert r["gap"] == pytest.approx((bound - r["coverage"]) / bound, abs=1e-9) and r["gap"] >= 0
 
 
 def test_paper_protocol_small(tmp_path):
@@ -470,3 +476,55 @@ def test_workers_die_with_the_main_process(instances, tmp_path, killer, sig):
 
     with ResultsStore(tmp_path / "o"):  # the lock went with the process
         pass
+
+
+# --- any-angle rows against the any-angle bound (issue 12, step 4) ------------------------------------
+
+def test_anyangle_rows_are_measured_against_the_anyangle_bound(instances, tmp_path):
+    s = make_study({"instances": [str(instances)], "methods": ["shortest", "nbe", "apf"], "seeds": 2,
+                    "exact": "milp", "out": str(tmp_path / "o"), "params": {"nbe": {"pop": 10, "g_max": 5}}})
+    df = read_results(run_study(s, jobs=1, progress=False))
+    ab = df[df["method"] == "anyangle-bound"]
+    assert len(ab) == 2 and (ab["phase"] == 0).all() and (ab["gap_kind"] == "anyangle-bound").all()
+    for inst, g in df.groupby("instance"):
+        bound = float(ab[ab["instance"] == inst]["bound"].iloc[0])
+        opt = float(g[g["method"] == "milp"]["coverage"].iloc[0])
+        assert bound >= opt - 1e-9  # a lattice walk is an any-angle path
+        for _, r in g[g["method"].isin(["nbe", "apf"])].iterrows():
+            assert r["gap_kind"] == "anyangle-bound" and r["optimum"] != r["optimum"]  # NaN: no proof
+            assert r["gap"] == pytest.approx((bound - r["coverage"]) / bound)
+            assert not r["feasible"] or r["gap"] >= -1e-12
+        lat = g[g["method"] == "shortest"].iloc[0]
+        assert lat["gap_kind"] == "proven" and lat["optimum"] == pytest.approx(opt)
+    feas = df[df["feasible"]]
+    assert (feas["gap"] >= -1e-12).all()  # no negative gap anywhere
+    text = write_report(tmp_path / "o", plots=False).read_text()
+    assert "anyangle-bound" in text and "| problem" in text
+    from cbpp_opt.study.report import method_summary
+
+    summ = method_summary(df)
+    assert summ.loc["nbe", "problem"] == "any-angle" and summ.loc["shortest", "problem"] == "lattice"
+    assert summ.loc["nbe", "gap_kind"] == "anyangle-bound" and summ.loc["milp", "gap_kind"] == "proven"
+
+
+def test_no_anyangle_bound_without_anyangle_methods(instances, tmp_path):
+    runs = expand(study(instances, tmp_path / "o", methods=["shortest", "dijkstra"], exact="milp"))
+    assert "anyangle-bound" not in {r.method for r in runs}
+    runs = expand(study(instances, tmp_path / "o1", methods=["shortest", "apf"], exact="milp"))
+    assert "anyangle-bound" in {r.method for r in runs}
+    for kw in ({"bounds": False, "exact": "milp"}, {}):  # bounds off, or no exact solver: only when named
+        runs = expand(study(instances, tmp_path / "o2", methods=["shortest", "apf"], **kw))
+        assert "anyangle-bound" not in {r.method for r in runs}
+    runs = expand(study(instances, tmp_path / "o3", methods=["shortest", "anyangle-bound"], bounds=False))
+    ab = [r for r in runs if r.method == "anyangle-bound"]
+    assert len(ab) == 4 and all(r.phase == 0 for r in ab)  # named: 2 instances x 2 N_l, phase 0
+
+
+def test_lattice_rows_fall_back_to_the_anyangle_bound(instances, tmp_path):
+    """No exact solver, so no lattice reference: with anyangle-bound named, the lattice rows take
+    the any-angle bound (an upper bound on the lattice optimum too), so every row has a gap."""
+    s = study(instances, tmp_path / "o", methods=["shortest", "apf", "anyangle-bound"], n_l=[0.5])
+    df = read_results(run_study(s, jobs=1, progress=False))
+    rows_ = df[df["phase"] == 1]
+    assert len(rows_) == 4 and (rows_["gap_kind"] == "anyangle-bound").all()
+    assert rows_["gap"].notna().all() and (rows_["gap"] >= 0).all()

@@ -40,15 +40,31 @@ def method_label(df: pd.DataFrame) -> pd.Series:
     return df["method"].astype(str) + how.map(lambda h: f" ({h})" if h else "")
 
 
+def problem_of(method: str) -> str:
+    """The problem a method solves (SPEC section 3): ``any-angle`` or ``lattice``; empty for a
+    method the registry does not know (e.g. from another process's ``register``)."""
+    from ..registry import get
+
+    try:
+        return get(str(method)).problem
+    except Exception:  # noqa: BLE001 - an unknown method is no reason to fail a report
+        return ""
+
+
 def method_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per method (and per way of solving, see :func:`method_label`): runs, feasibility rate, runs
-    that found no feasible path (``not_found``) and runs that failed (``errors``: a crash or a
-    solver failure) over all runs; mean/std/min of coverage and gap and the means of the rest over
-    the feasible runs."""
-    df = df.assign(method=method_label(df))
+    """Per method (and per way of solving, see :func:`method_label`): the problem it solves, runs,
+    feasibility rate, runs that found no feasible path (``not_found``) and runs that failed
+    (``errors``: a crash or a solver failure) over all runs; the gap kinds of its rows; mean/std/min
+    of coverage and gap and the means of the rest over the feasible runs."""
+    problem = df["method"].map(problem_of)
+    kinds = df["gap_kind"] if "gap_kind" in df else pd.Series("", index=df.index)
+    df = df.assign(method=method_label(df), _problem=problem,
+                   _kind=kinds.map(lambda v: "" if pd.isna(v) else str(v)))
     every = df.groupby("method", sort=True)
     g = feasible_runs(df).groupby("method", sort=True)
     out = pd.DataFrame({
+        "problem": every["_problem"].first(),
+        "gap_kind": every["_kind"].agg(lambda k: ", ".join(sorted(set(k) - {""}))),
         "runs": every.size(),
         "coverage_mean": g["coverage"].mean(), "coverage_std": g["coverage"].std(),
         "coverage_min": g["coverage"].min(),
@@ -77,7 +93,9 @@ def gap_table(df: pd.DataFrame) -> pd.DataFrame:
     if d.empty:
         return pd.DataFrame()
     t = d.pivot_table(index="variant", columns="method", values="gap", aggfunc="mean")
-    kind = d.groupby("variant")["gap_kind"].first().rename("gap_kind")
+    kind = (d.groupby("variant")["gap_kind"]
+            .agg(lambda k: ", ".join(sorted({str(v) for v in k if not pd.isna(v) and v != ""})))
+            .rename("gap_kind"))
     return pd.concat([kind, t], axis=1)
 
 
@@ -195,11 +213,14 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              "over all. A method marked `(4-move restriction)` is a 4-move method that solved an "
              "8-move instance's 4-move restriction (column `solved_as` of results.csv); its walk is "
              "scored on the 8-move instance as given, and its gap is against the 8-move optimum. "
-             "`gap = (optimum - coverage) / optimum` "
-             "against the proven optimum of the same **lattice** problem (`gap_kind = proven`), or "
-             "against the exact solver's bound where it stopped early (`gap_kind = bound`, an upper "
-             "bound on the true gap). Any-angle methods (`nbe`, `apf`) solve a larger problem, so "
-             "their gap can be negative; it is never clipped.\n",
+             "Column `problem` says which problem each method solves (SPEC section 3). For a "
+             "**lattice** method, `gap = (optimum - coverage) / optimum` against the proven optimum "
+             "of the same lattice problem (`gap_kind = proven`), or against the exact solver's or "
+             "the `bound` method's upper bound (`gap_kind = bound`, an upper bound on the true gap). "
+             "An **any-angle** method (`nbe`, `apf`, `refine`, `anyangle`, ...) solves a larger "
+             "problem, whose optimum can exceed the lattice one; its gap is measured against the "
+             "proven any-angle upper bound of `anyangle-bound` (`gap_kind = anyangle-bound`), so no "
+             "gap is negative. Gaps are never clipped.\n",
              "## Per method\n", _md(method_summary(df)),
              "## Mean coverage per instance\n", _md(instance_table(df)),
              "## Mean gap per instance\n", _md(gap_table(df)),
@@ -233,5 +254,5 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
     return path
 
 
-__all__ = ["feasible_runs", "method_label", "method_summary", "instance_table", "gap_table",
+__all__ = ["feasible_runs", "method_label", "problem_of", "method_summary", "instance_table", "gap_table",
            "t_tests", "welch_p", "pareto_front", "not_run_lines", "write_report"]

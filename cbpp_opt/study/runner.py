@@ -39,6 +39,14 @@ negative; it is never clipped):
   ``exact_max_cells`` and the ``bound`` method gave one (:mod:`cbpp_opt.engines.bounds`),
   ``gap = (bound - coverage) / bound`` (for a lattice method an upper bound on its true gap) and
   ``gap_kind = "bound"``; else both are empty.
+- Rows of **any-angle** methods (``MethodSpec.problem == "any-angle"``: ``nbe``, ``apf``,
+  ``refine``, ``anyangle``, ...) solve a larger problem than the lattice one, so the lattice optimum
+  is no reference for them. Phase 0 also runs ``anyangle-bound`` (:mod:`cbpp_opt.engines.anyangle_bound`,
+  a proven upper bound on the any-angle optimum) on every variant that any-angle methods of the
+  study run on (when ``bounds`` is on beside an exact solver, or when ``anyangle-bound`` is
+  named), and their rows get ``gap = (bound - coverage) / bound`` with
+  ``gap_kind = "anyangle-bound"``: never negative for a feasible path. A lattice row without a lattice optimum or bound falls back to it as well (every
+  lattice walk is an any-angle path).
 - ``method_gap`` keeps SPEC section 5's ``gap`` of the row itself (exact solvers: bound vs incumbent).
 """
 
@@ -74,6 +82,8 @@ from .store import SHORT_HASH, ResultsStore, content_hash, run_key, variant_of
 RESTRICTION_4 = "4-move restriction"
 #: the skipped (method, instance variant) pairs of a study, beside results.csv
 SKIPPED_FILE = "skipped.json"
+#: the method whose bound is the reference of the any-angle rows (``gap_kind`` of the same name)
+ANYANGLE_BOUND = "anyangle-bound"
 
 
 # --- expansion ----------------------------------------------------------------------------------
@@ -247,8 +257,16 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
                 else:
                     skip(prover, f"{why or 'only on the 4-move restriction'}: no proven optimum "
                                  "or bound for this variant, so no gap")
+            if _anyangle_reference(study, names, inst):
+                key = key_for(vkey, ANYANGLE_BOUND, None, {}, None)
+                if key not in seen:
+                    seen.add(key)
+                    runs.append(Run(key, 0, vkey, idict, ANYANGLE_BOUND, None, {}, None, n_l, eps_s,
+                                    {}, instance_hash=bhash))
             for name in names:
                 spec = get(name)
+                if name == ANYANGLE_BOUND:  # phase 0 runs it
+                    continue
                 if name in (exact, "bound"):  # phase 0 runs them, on the variants they suit
                     if name != prover:
                         skip(name, _not_prover(name, exact, inst, study))
@@ -268,6 +286,21 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
                         runs.append(Run(key, 1, vkey, idict, name, seed, params, study.time_limit,
                                         n_l, eps_s, swept, mode, bhash))
     return runs, skips
+
+
+def _anyangle_reference(study: Study, names: list[str], inst: Instance) -> bool:
+    """Whether phase 0 runs ``anyangle-bound`` on this variant: it is named, or (as ``bound``,
+    beside an exact solver) ``bounds`` is on, the study has an exact solver and some any-angle
+    method of the study runs on the variant."""
+    known = {m.name for m in registered_methods()}
+    if ANYANGLE_BOUND not in known:
+        return False
+    if ANYANGLE_BOUND in names:
+        return True
+    if not study.bounds or exact_method(study) is None:
+        return False
+    return any(get(n).problem == "any-angle" and how_to_run(get(n), inst)[0] is not None
+               for n in names if n in known and n != ANYANGLE_BOUND)
 
 
 def _not_prover(name: str, exact: str | None, inst: Instance, study: Study) -> str:
@@ -391,6 +424,29 @@ def _optimum_of(row: dict) -> tuple[float | None, str | None]:
     if row.get("bound") not in ("", None):
         return float(row["bound"]), "bound"
     return None, None
+
+def _anyangle_of(row: dict) -> tuple[float | None, str | None]:
+    """The any-angle bound of an ``anyangle-bound`` row."""
+    if row.get("bound") not in ("", None):
+        return float(row["bound"]), "anyangle-bound"
+    return None, None
+
+
+def _reference(run: Run, optimum: dict, anyangle: dict) -> tuple[float | None, str | None]:
+    """What a phase-1 row's gap refers to: the any-angle bound for an any-angle method (the lattice
+    optimum is no bound on its problem), else the lattice optimum or bound, or the any-angle bound
+    when the variant has neither."""
+    try:
+        problem = get(run.method).problem
+    except InputError:  # a method no longer registered: an error row anyway
+        problem = "lattice"
+    if problem == "any-angle":
+        return anyangle.get(run.variant, (None, None))
+    opt, kind = optimum.get(run.variant, (None, None))
+    if opt is None:
+        return anyangle.get(run.variant, (None, None))
+    return opt, kind
+
 
 # --- where runs go: this process, local worker processes, a Dask cluster ---------------------------
 
@@ -684,12 +740,17 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
         bar = stack.enter_context(contextlib.closing(_progress(len(runs), len(runs) - len(todo),
                                                                progress)))
         for phase in (0, 1):
-            optimum: dict[str, tuple[float | None, str | None]] = {}
+            optimum: dict[str, tuple[float | None, str | None]] = {}  # of the lattice problem
+            anyangle: dict[str, tuple[float | None, str | None]] = {}  # of the any-angle problem
             if phase == 1:
                 for row in store.rows:
                     if row.get("phase") == "0":
                         vkey = variant_of(row["key"])
-                        if vkey is not None:
+                        if vkey is None:
+                            continue
+                        if row.get("method") == ANYANGLE_BOUND:
+                            anyangle[vkey] = _anyangle_of(row)
+                        else:
                             optimum[vkey] = _optimum_of(row)
             batch = [r for r in todo if r.phase == phase]
             if not batch:
@@ -699,9 +760,9 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
             for row in rows:
                 run = by_key[row["key"]]
                 if phase == 0:
-                    opt, kind = _optimum_of(row)
+                    opt, kind = (_anyangle_of(row) if run.method == ANYANGLE_BOUND else _optimum_of(row))
                 else:
-                    opt, kind = optimum.get(run.variant, (None, None))
+                    opt, kind = _reference(run, optimum, anyangle)
                 row["optimum"] = opt if kind == "proven" else ""
                 row["gap_kind"] = kind or ""
                 cov = row.get("coverage")

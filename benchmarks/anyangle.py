@@ -1,0 +1,119 @@
+"""Benchmark of the any-angle planner and the any-angle bound (issue 12).
+
+Instances: the four paper scenarios (``data/paper``: 11x11 Back and Forth and Squarel, the two
+11x15 Fig. 4 ones; fov 3, eps_l = 28, eps_s = pi/2, 4 moves) and 30x30 Back and Forth and Squarel
+instances, corner to corner, fov 3, ``N_l = 0.5`` (``eps_l = 1.5 d_min = 87``), eps_s = pi/2,
+4 moves.
+
+Part ``planner``: for every instance and seed ``0 .. --seeds - 1``, ``refine`` from ``nbe`` (its
+default base) and ``anyangle``, both through ``registry.solve`` with the same ``--time-limit``
+(default 60 s). The table gives the mean coverages and runtimes over the seeds and their ratio;
+the last line the mean over instances of ``anyangle / refine`` (goal: at least 1.05). Every figure
+is the evaluator's; the script asserts that every path is feasible.
+
+Part ``bound``: ``anyangle-bound`` (``--bound-time`` seconds) on every instance, its mass and
+checkpoint components, and its ratio to the best path known (the best coverage of part planner,
+or of ``--known`` if given as NAME=VALUE). Goal: at most 1.10 on the 11x11 scenarios.
+
+    python benchmarks/anyangle.py [--seeds 1] [--time-limit 60] [--only planner|bound]
+                                  [--bound-time 120] [--param KEY=VALUE ...] [--instances A,B]
+
+Measured (``--seeds 1``, seed 0, 60 s each; a shared machine, load about 4 on 2 cores):
+
+| instance | refine (nbe) | anyangle | ratio | bound | bound / best |
+|:--|--:|--:|--:|--:|--:|
+| paper-bf-11x11 | 73.94 | 75.00 | 1.014 | 83.50 | 1.113 |
+| paper-bf-fig4 | 89.47 | 90.79 | 1.015 | 112.77 | 1.242 |
+| paper-sq-11x11 | 70.13 | 72.05 | 1.027 | 82.00 | 1.138 |
+| paper-sq-fig4 | 87.27 | 88.83 | 1.018 | 110.25 | 1.241 |
+| bf-30x30-nl0.5 | 299.15 | 306.23 | 1.024 | 352.65 | 1.152 |
+| sq-30x30-nl0.5 | 315.78 | 327.32 | 1.037 | 369.61 | 1.129 |
+
+The mean of ``anyangle / refine(nbe)`` is 1.022, short of the 1.05 goal. ``lns_share=0.5,
+nbe_share=0.1`` gave the same, within 0.002, on three of these instances. The bound is at most
+1.10 on none of them (formulations/anyangle_bound.md, 3, says why).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+
+from cbpp_opt.console import stdout_to_stderr
+from cbpp_opt.datasets import paper_instances
+from cbpp_opt.instance import eps_length_for, instance_from_dict
+from cbpp_opt.registry import solve as _solve
+
+
+def solve(*args, **kwargs):
+    """``registry.solve`` with whatever the solvers print sent to stderr: stdout is the table."""
+    with stdout_to_stderr():
+        return _solve(*args, **kwargs)
+
+
+def grid_instance(kind: str, n: int, n_l: float):
+    s, g = (0, 0), (n - 1, n - 1)
+    tag = "bf" if kind == "back_and_forth" else "sq"
+    return instance_from_dict({"name": f"{tag}-{n}x{n}-nl{n_l:g}", "pattern": {"kind": kind, "width": n, "height": n},
+                               "start": list(s), "goal": list(g), "fov": 3,
+                               "eps_length": eps_length_for(s, g, 4, n_l),
+                               "eps_smoothness": math.pi / 2, "moves": 4})
+
+
+def instances():
+    out = sorted(paper_instances(), key=lambda i: i.name)
+    return out + [grid_instance("back_and_forth", 30, 0.5), grid_instance("squarel", 30, 0.5)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--time-limit", type=float, default=60.0)
+    ap.add_argument("--bound-time", type=float, default=120.0)
+    ap.add_argument("--only", choices=["planner", "bound"])
+    ap.add_argument("--param", action="append", default=[], help="anyangle parameter KEY=VALUE")
+    ap.add_argument("--known", action="append", default=[], help="best known coverage NAME=VALUE")
+    ap.add_argument("--instances", default="", help="comma-separated instance names (default all)")
+    a = ap.parse_args(argv)
+    extra = dict(kv.split("=", 1) for kv in a.param)
+    known = {k: float(v) for k, v in (kv.split("=", 1) for kv in a.known)}
+    insts = [i for i in instances() if not a.instances or i.name in a.instances.split(",")]
+    if a.only != "bound":
+        print(f"anyangle params: {extra or 'defaults'}; time limit {a.time_limit:g} s; "
+              f"seeds {a.seeds}", flush=True)
+        print("| instance | refine (nbe) | s | anyangle | s | ratio | anyangle path from |")
+        print("|:--|--:|--:|--:|--:|--:|:--|")
+        ratios = []
+        for inst in insts:
+            rc, rt, ac, at, src = [], [], [], [], []
+            for seed in range(a.seeds):
+                r = solve(inst, "refine", seed=seed, time_limit=a.time_limit)
+                p = solve(inst, "anyangle", seed=seed, time_limit=a.time_limit, params=extra)
+                assert r.feasible and p.feasible, (inst.name, seed, r.message, p.message)
+                rc.append(r.coverage), rt.append(r.runtime_s), ac.append(p.coverage), at.append(p.runtime_s)
+                src.append(p.message.split(";")[0].removeprefix("best: ").split(" (")[0])
+                known[inst.name] = max(known.get(inst.name, 0.0), r.coverage, p.coverage)
+                print(f"  {inst.name} seed {seed}: refine {r.coverage:.3f}, anyangle {p.coverage:.3f} "
+                      f"({p.message[:160]})", file=sys.stderr, flush=True)
+            ratio = statistics.mean(ac) / statistics.mean(rc)
+            ratios.append(ratio)
+            print(f"| {inst.name} | {statistics.mean(rc):.2f} | {statistics.mean(rt):.1f} | "
+                  f"{statistics.mean(ac):.2f} | {statistics.mean(at):.1f} | {ratio:.3f} | "
+                  f"{', '.join(sorted(set(src)))} |", flush=True)
+        print(f"\nmean over instances of anyangle / refine(nbe): {statistics.mean(ratios):.3f} (goal >= 1.05)")
+    if a.only != "planner":
+        print("\n| instance | bound | mass | checkpoint | s | best known | bound / best |")
+        print("|:--|--:|--:|--:|--:|--:|--:|")
+        for inst in insts:
+            b = solve(inst, "anyangle-bound", time_limit=a.bound_time)
+            parts = dict(kv.split(" ", 1) for kv in b.message.split(", ") if " " in kv)
+            best = max(known.get(inst.name, 0.0), b.coverage)
+            print(f"| {inst.name} | {b.bound:.2f} | {parts.get('mass', '')} | {parts.get('checkpoint', '')} "
+                  f"| {b.runtime_s:.1f} | {best:.2f} | {b.bound / best:.3f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,611 @@
+"""Upper bounds on the any-angle optimum (SPEC sections 2-3; proofs in formulations/anyangle_bound.md).
+
+The any-angle problem: paths with real vertices anywhere in the area, from S to G, within the
+instance's ``eps_l`` and ``eps_s``; coverage ``f_c = sum_c W_c H_c`` with ``H_c`` the area of cell
+``c`` inside ``R = P (+) Q``, the path dilated by the ``fov x fov`` square ``Q`` (the union over
+segments of the convex hull of the squares at their ends). Three bounds, the smallest reported:
+
+- **Straight bound** (:func:`straight_bound`). With ``eps_s = 0`` no junction may turn, so the only
+  feasible path is the segment S-G; its coverage is the optimum.
+- **Mass bound** (:func:`mass_bound`). ``area(R) <= f^2 + sum_i f (|dx_i| + |dy_i|) <=
+  f^2 + sqrt2 f eps_l``; only cells within Chebyshev ``(f + 1)/2`` of a point ``p`` with
+  ``|S p| + |p G| <= eps_l`` can be touched. A fractional knapsack by weight over those cells.
+- **Checkpoint bound** (:func:`checkpoint_bound`). The path is cut at checkpoints ``q_0 = S,
+  q_1, ...``: ``q_{k+1}`` is the first point after ``q_k`` at Chebyshev distance ``g`` from it, so
+  every piece between checkpoints is at least ``g`` long, stays in the square of radius ``g`` around
+  its start, and ``R = (S (+) Q) U N_1 U N_2 ...`` with ``N_k`` what piece ``k`` sweeps beyond the
+  square at its start (the union telescopes). The checkpoints are rounded to a lattice of spacing
+  ``h`` (``g`` a multiple of ``h``), which makes consecutive rounded checkpoints exactly ``g`` apart
+  in Chebyshev distance; each piece's ``N_k`` lies in a region determined by the two rounded
+  checkpoints and by how much longer than its chord the piece is (an ellipse argument), and its
+  area is at most ``f`` times the piece's L1 length, itself at most ``l psi(g / l)``. Each step's
+  reward is a fractional knapsack of the cell weights over its region under that mass cap, with the
+  piece's length priced by ``lambda`` (the length budget dualised). A dynamic program over rounded
+  checkpoint walks maximises the sum of step rewards, which dominate every such piece; each cell's
+  double counting is priced by multipliers ``0 <= mu_c <= W_c`` as in
+  :func:`cbpp_opt.engines.bounds.lagrangian_bound`. Every ``(mu, lambda)`` gives a valid bound;
+  the bound is convex in them, and cutting planes in a trust region (:func:`minimise_convex`)
+  search for a small one.
+
+The smoothness limit is used only by the straight bound: a path may turn by up to ``eps_s`` at
+each of arbitrarily many junctions, so any ``eps_s > 0`` allows tight turns.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..instance import TOL, Instance
+
+SQRT2 = math.sqrt(2.0)
+#: the checkpoint bound is skipped (inf) beyond these: fields of view whose stencil windows would be
+#: huge, and dynamic programmes of more array operations than this (seconds each)
+MAX_FOV_CHECKPOINT = 41
+MAX_WORK = 2e9
+
+
+@dataclass(frozen=True)
+class AnyAngleBound:
+    """The any-angle bounds of one instance (``inf`` where not computed)."""
+
+    value: float  #: the smallest of the others
+    mass: float
+    checkpoint: float = math.inf
+    straight: float = math.inf
+    lower: float = 0.0  #: best feasible coverage seen (incumbent or a walk the search scored)
+    iterations: int = 0  #: checkpoint programs solved
+
+
+# --- the straight and mass bounds -----------------------------------------------------------------
+
+def straight_bound(instance: Instance) -> float:
+    """The coverage of the segment S-G when ``eps_s = 0`` (the only feasible path), else ``inf``."""
+    if instance.eps_smoothness > TOL:
+        return math.inf
+    from ..evaluate import evaluate
+
+    m = evaluate(instance, [list(instance.start), list(instance.goal)])
+    return m.coverage if m.feasible else -math.inf
+
+
+def _box_distance(px, py, cx, cy, r):
+    """Euclidean distance from the point ``(px, py)`` to the squares of half-side ``r`` at
+    ``(cx, cy)`` (arrays)."""
+    dx = np.maximum(np.abs(cx - px) - r, 0.0)
+    dy = np.maximum(np.abs(cy - py) - r, 0.0)
+    return np.hypot(dx, dy)
+
+
+def touchable_cells(instance: Instance) -> np.ndarray:
+    """Cells that some feasible path can sweep: within Chebyshev ``(f + 1)/2`` (open) of a point
+    ``p`` of the area with ``|S p| + |p G| <= eps_l``. Boolean (height, width)."""
+    ys, xs = np.mgrid[0: instance.height, 0: instance.width].astype(np.float64)
+    r = (instance.fov + 1) / 2.0
+    # p lies in the square of half-side r around the cell centre, clipped to the area; the sum of
+    # the distances to S and G over that box is at least the sum of the two box distances
+    x0, x1 = np.maximum(xs - r, 0.0), np.minimum(xs + r, instance.width - 1.0)
+    y0, y1 = np.maximum(ys - r, 0.0), np.minimum(ys + r, instance.height - 1.0)
+    cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2
+
+    def dist(p):
+        return np.hypot(np.maximum(np.abs(cx - p[0]) - hx, 0.0), np.maximum(np.abs(cy - p[1]) - hy, 0.0))
+
+    return dist(instance.start) + dist(instance.goal) <= instance.eps_length + TOL
+
+
+def mass_bound(instance: Instance, threshold: bool = False):
+    """``sum_c W_c H_c`` over ``sum_c H_c <= f^2 + sqrt2 f eps_l``, ``0 <= H_c <= 1``, ``H_c = 0``
+    off the touchable cells: the largest weights first (formulations/anyangle_bound.md, 1). With
+    ``threshold``, ``(bound, tau)``: ``tau`` the weight of the marginal cell (the knapsack's dual
+    price; 0 when every touchable cell fits)."""
+    f = instance.fov
+    mass = f * f + SQRT2 * f * instance.eps_length
+    w = np.sort(instance.weights[touchable_cells(instance)])[::-1]
+    n = int(math.floor(mass))
+    tau = float(w[n]) if n < len(w) else 0.0
+    value = float(w[:n].sum() + (mass - n) * tau)
+    return (value, tau) if threshold else value
+
+
+# --- the checkpoint bound: geometry ---------------------------------------------------------------
+
+def psi(m: float) -> float:
+    """Largest L1 length of a curve of Euclidean length 1 whose ends are ``m`` apart in Chebyshev
+    distance (formulations/anyangle_bound.md, 2.3): ``sqrt2`` for ``m <= 1/sqrt2``, else
+    ``m + sqrt(1 - m^2)``."""
+    if m <= 1.0 / SQRT2:
+        return SQRT2
+    return m + math.sqrt(max(0.0, 1.0 - m * m))
+
+
+def l1_cap(g: float, length: float) -> float:
+    """``length * psi(g / length)``: the largest L1 length of a piece of that length whose ends are
+    ``g`` apart in Chebyshev distance (``length >= g``)."""
+    return length * psi(g / length)
+
+
+def l1_tangent(g: float, length: float) -> tuple[float, float]:
+    """``(c, s)`` of the tangent of the concave ``l -> l1_cap(g, l)`` at ``length > g``:
+    ``l1_cap(g, l) <= c + s l`` for every ``l >= g``."""
+    if length <= g:
+        raise ValueError("the tangent at l = g is vertical")
+    if length >= SQRT2 * g:
+        return 0.0, SQRT2
+    slope = length / math.sqrt(length * length - g * g)
+    return l1_cap(g, length) - slope * length, slope
+
+
+@dataclass(frozen=True)
+class Stencils:
+    """The step regions of the checkpoint program for one ``(fov, 1/h, g/h, betas)``
+    (formulations/anyangle_bound.md, 2.4).
+
+    A lattice point is ``a = n + p h`` (``n`` its cell, ``p`` in ``0 .. sub - 1`` per axis). For a
+    move ``o`` (``|o|_inf = g``, in units of ``h``) and a length level ``j < J`` (``J = len(betas)``):
+    piece lengths in ``[ell[o, j], ell[o, j+1])``, region ``(hex(a, a + o, f/2 + h/2 + beta_j) ∩
+    Sq(a, f/2 + g + h/2)) \\ Sq(a, f/2 - h/2)``, mass cap ``cap[o, j]``. Level ``J``: lengths from
+    ``ell[o, J]`` on, region the frame ``Sq(a, f/2 + g + h/2) \\ Sq(a, f/2 - h/2)``, mass cap
+    ``sqrt2 f l``. In level ``j`` the mass cap ``f l1_cap(g, l)`` is replaced by its tangent at the
+    level's top, ``f (capc + caps l)``, which lets the length be optimised in the level. The areas
+    of the regions in the cells ``n + d``, ``d`` in ``lo .. hi`` per axis (``kk = k^2`` of them,
+    row-major, ``dy`` outer), are the columns of ``areas[py, px]`` and ``frame[py, px]``.
+    """
+
+    fov: int
+    sub: int  #: 1 / h
+    steps: int  #: g / h
+    betas: tuple[float, ...]
+    moves: np.ndarray  #: (n_moves, 2) int, in units of h
+    dmin: np.ndarray  #: (n_moves,) least chord of a piece whose rounded checkpoints differ by o
+    ell: np.ndarray  #: (n_moves, J + 1) lower ends of the length levels
+    capc: np.ndarray  #: (n_moves, J) intercept of the tangent of l1_cap at ell[:, j + 1]
+    caps: np.ndarray  #: (n_moves, J) its slope
+    lo: int
+    hi: int
+    areas: np.ndarray  #: (sub, sub, kk, n_moves * J)
+    frame: np.ndarray  #: (sub, sub, kk)
+
+    @property
+    def h(self) -> float:
+        return 1.0 / self.sub
+
+    @property
+    def g(self) -> float:
+        return self.steps / self.sub
+
+    @property
+    def k(self) -> int:
+        return self.hi - self.lo + 1
+
+
+@functools.lru_cache(maxsize=8)
+def stencils(fov: int, sub: int, steps: int, betas: tuple[float, ...]) -> Stencils:
+    """Build the step regions and their exact cell areas (shapely polygons, the evaluator's
+    :func:`cbpp_opt.evaluate.cell_areas`)."""
+    import shapely
+
+    from ..evaluate import cell_areas
+
+    if sub < 1 or steps < 1:
+        raise ValueError("sub and steps must be at least 1")
+    betas = tuple(sorted(float(b) for b in betas))
+    if not betas or betas[0] <= 0:
+        raise ValueError("betas must be positive")
+    h, g, half = 1.0 / sub, steps / sub, fov / 2.0
+    M = steps
+    moves = np.array([(x, y) for y in range(-M, M + 1) for x in range(-M, M + 1)
+                      if max(abs(x), abs(y)) == M], dtype=np.int64)
+    perp = np.minimum(np.abs(moves[:, 0]), np.abs(moves[:, 1])) * h
+    dmin = np.hypot(g, np.maximum(perp - h, 0.0))
+    J = len(betas)
+    ell = np.empty((len(moves), J + 1))
+    ell[:, 0] = dmin
+    for j, b in enumerate(betas):
+        ell[:, j + 1] = np.hypot(dmin, 2.0 * b)
+    tang = np.array([[l1_tangent(g, float(ell[i, j + 1])) for j in range(J)] for i in range(len(moves))])
+    capc, caps = tang[..., 0], tang[..., 1]
+    outer, inner = half + g + h / 2.0, half - h / 2.0
+    # cells n + d that a region of a point a in [n, n + 1 - h] can meet (positive area)
+    lo = int(math.floor(-outer - 0.5)) + 1
+    hi = int(math.ceil(1.5 - h + outer)) - 1
+    k = hi - lo + 1
+    polys, frames = [], []
+    for py in range(sub):
+        for px in range(sub):
+            ax, ay = px * h - lo, py * h - lo  # local frame: cell n + d has index d - lo
+            box = shapely.box(ax - outer, ay - outer, ax + outer, ay + outer)
+            hole = shapely.box(ax - inner, ay - inner, ax + inner, ay + inner)
+            frames.append(shapely.difference(box, hole))
+            for ox, oy in moves:
+                bx, by = ax + ox * h, ay + oy * h
+                for b in betas:
+                    R = half + h / 2.0 + b
+                    c = np.array([[-R, -R], [R, -R], [R, R], [-R, R]])
+                    hexa = shapely.convex_hull(shapely.multipoints(
+                        np.concatenate([c + (ax, ay), c + (bx, by)])))
+                    polys.append(shapely.difference(shapely.intersection(hexa, box), hole))
+    areas = cell_areas(polys, k, k)
+    frame = cell_areas(frames, k, k)
+    # the window must hold each region whole
+    assert np.allclose(areas.sum(axis=(1, 2)), shapely.area(np.asarray(polys)), atol=1e-7)
+    assert np.allclose(frame.sum(axis=(1, 2)), shapely.area(np.asarray(frames)), atol=1e-7)
+    areas = areas.reshape(sub, sub, len(moves) * J, k * k).transpose(0, 1, 3, 2).copy()
+    frame = frame.reshape(sub, sub, k * k)
+    return Stencils(fov, sub, steps, betas, moves, dmin, ell, capc, caps, lo, hi, areas, frame)
+
+
+class CheckpointProgram:
+    """The checkpoint relaxation of one instance (formulations/anyangle_bound.md, 2): :meth:`solve`
+    gives the bound ``U(mu, lam)`` and a walk attaining it, :meth:`claims` that walk's ``A_c``."""
+
+    def __init__(self, instance: Instance, sub: int = 4, steps: int = 2,
+                 betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4)):
+        self.inst = instance
+        self.st = st = stencils(instance.fov, int(sub), int(steps), tuple(betas))
+        self.W = np.asarray(instance.weights, dtype=np.float64)
+        H, Wd = self.W.shape
+        self.nx, self.ny = (Wd - 1) * st.sub + 1, (H - 1) * st.sub + 1
+        self.K = int(math.floor(instance.eps_length / st.g + TOL))
+        self.pad = max(-st.lo, st.hi) + 1
+        iy, ix = np.mgrid[0: self.ny, 0: self.nx]
+        self.cell_y, self.cell_x = iy // st.sub, ix // st.sub
+        self.off_y, self.off_x = iy % st.sub, ix % st.sub
+        ax, ay = ix / st.sub, iy / st.sub
+        h = st.h
+        (sx, sy), (gx, gy) = instance.start, instance.goal
+        self.dS = _box_distance(sx, sy, ax, ay, h / 2.0)
+        self.dG = _box_distance(gx, gy, ax, ay, h / 2.0)
+        self.s_idx = (sy * st.sub, sx * st.sub)
+        self.final_ok = np.maximum(np.abs(ax - gx), np.abs(ay - gy)) <= st.g + 1e-12
+        self.groups = []  # lattice points by sub-offset: (py, px, iy, ix, flat cell index)
+        for py in range(st.sub):
+            for px in range(st.sub):
+                sel = (self.off_y == py) & (self.off_x == px)
+                if sel.any():
+                    yy, xx = np.nonzero(sel)
+                    self.groups.append((py, px, yy, xx, self.cell_y[sel] * Wd + self.cell_x[sel]))
+        d = np.arange(st.lo, st.hi + 1)
+        cy, cx = np.mgrid[0:H, 0:Wd]
+        self._py = (cy.ravel()[:, None, None] + d[:, None] + self.pad)
+        self._px = (cx.ravel()[:, None, None] + d[None, :] + self.pad)
+        m = instance.m
+        self.block = (slice(sy - m + self.pad, sy + m + 1 + self.pad),
+                      slice(sx - m + self.pad, sx + m + 1 + self.pad))
+        el = instance.eps_length + 1e-9
+        self.masks = [np.maximum(k * st.g, self.dS) + self.dG <= el for k in range(self.K + 1)]
+
+    def _patches(self, Wm: np.ndarray) -> np.ndarray:
+        """(cells, kk): the weights of the cells ``n + d`` around every cell ``n``."""
+        Wp = np.pad(Wm, self.pad)
+        return Wp[self._py, self._px].reshape(self._py.shape[0], -1)
+
+    def _sorted(self, Wm: np.ndarray):
+        """The window weights of every cell, largest first, and their order (for the knapsacks)."""
+        P = self._patches(Wm)
+        order = np.argsort(-P, axis=1, kind="stable")
+        return np.take_along_axis(P, order, 1), order
+
+    def _priced(self, Ps, As, lam, c, slope, lo, hi):
+        """``max_{lo <= l <= hi} K(f (c + slope l)) - lam l`` per column, ``K`` the fractional
+        knapsack of the sorted weights ``Ps`` (n, kk) over the region areas ``As`` (n, kk, S);
+        ``c, slope, lo, hi`` broadcast to (n, S) (``hi`` may be inf). The function is concave in
+        ``l``: its maximiser is the length whose capacity holds the cells worth more than
+        ``lam / (f slope)``, clipped to ``[lo, hi]``. Returns (value, length, taken (n, kk, S))."""
+        f = self.inst.fov
+        c, slope, lo, hi = (np.atleast_2d(np.asarray(v, dtype=np.float64)) for v in (c, slope, lo, hi))
+        above = Ps[:, :, None] > (lam / (f * slope))[:, None, :]
+        cstar = (As * above).sum(axis=1)
+        ell = np.clip((cstar / f - c) / slope, lo, hi)
+        taken = _taken(Ps, As, f * (c + slope * ell))
+        return np.einsum("nk,nks->ns", Ps, taken) - lam * ell, ell, taken
+
+    def rewards(self, Wm: np.ndarray, lam: float):
+        """Step rewards for the cell weights ``Wm = W - mu >= 0`` and the length price ``lam``
+        (formulations/anyangle_bound.md, 2.5): ``best (ny, nx, n_moves)`` (the best level, the
+        length priced), the level chosen, the final pieces' rewards ``(ny, nx)`` and the start
+        square's weight. Every reward is a fractional knapsack of the cell weights over the level's
+        region under its mass cap, maximised over the level's lengths: convex in ``(mu, lam)``."""
+        st = self.st
+        J, nm = len(st.betas), len(st.moves)
+        Ps_all, order = self._sorted(Wm)
+        c = np.c_[st.capc, np.zeros(nm)].reshape(-1)
+        slope = np.c_[st.caps, np.full(nm, SQRT2)].reshape(-1)
+        lo = st.ell.reshape(-1)
+        hi = np.c_[st.ell[:, 1:], np.full(nm, np.inf)].reshape(-1)
+        best = np.full((self.ny, self.nx, nm), -np.inf)
+        level = np.zeros((self.ny, self.nx, nm), dtype=np.int8)
+        final = np.full((self.ny, self.nx), -np.inf)
+        for py, px, yy, xx, cells in self._chunks():
+            Ps, oc = Ps_all[cells], order[cells]
+            As = st.areas[py, px][oc]  # (n, kk, nm * J), rows in each cell's weight order
+            Fs = st.frame[py, px][oc]
+            As = np.concatenate([As.reshape(len(cells), -1, nm, J),
+                                 np.broadcast_to(Fs[:, :, None, None], (len(cells), Fs.shape[1], nm, 1))],
+                                axis=-1).reshape(len(cells), Fs.shape[1], nm * (J + 1))
+            v, _, _ = self._priced(Ps, As, lam, c, slope, lo, hi)
+            v = v.reshape(len(cells), nm, J + 1)
+            lv = np.argmax(v, axis=-1)
+            best[yy, xx] = np.take_along_axis(v, lv[..., None], -1)[..., 0]
+            level[yy, xx] = lv
+            fin, _, _ = self._priced(Ps, Fs[..., None], lam, np.zeros((1, 1)), np.full((1, 1), SQRT2),
+                                     self.dG[yy, xx][:, None], np.full((1, 1), np.inf))
+            final[yy, xx] = np.where(self.final_ok[yy, xx], fin[:, 0], -np.inf)
+        start = float(np.pad(Wm, self.pad)[self.block].sum())
+        return best, level, final, start
+
+    def _chunks(self, size: int = 1024):
+        """The groups of lattice points by sub-offset, in chunks of at most ``size`` points (the
+        knapsacks hold ``size * kk * n_moves * (J + 1)`` numbers at once)."""
+        for py, px, yy, xx, cells in self.groups:
+            for a in range(0, len(cells), size):
+                yield py, px, yy[a: a + size], xx[a: a + size], cells[a: a + size]
+
+    def work(self) -> float:
+        """Array operations of one dynamic program (steps x moves x lattice points)."""
+        return float(self.K) * len(self.st.moves) * self.nx * self.ny
+
+    def _step(self, y: int, x: int, i: int | None, lv: int | None, Wm: np.ndarray, lam: float):
+        """One step's claimed areas (k, k) in its window and its priced length; ``i`` None: the
+        final piece."""
+        st = self.st
+        J = len(st.betas)
+        cell = self.cell_y[y, x] * self.W.shape[1] + self.cell_x[y, x]
+        P = self._patches(Wm)[cell]
+        order = np.argsort(-P, kind="stable")
+        Ps = P[order][None]
+        py, px = self.off_y[y, x], self.off_x[y, x]
+        one = np.ones((1, 1))
+        if i is None or lv == J:
+            As = st.frame[py, px][order][None, :, None]
+            lo = (self.dG[y, x] if i is None else st.ell[i, J]) * one
+            args = (0.0 * one, SQRT2 * one, lo, np.inf * one)
+        else:
+            As = st.areas[py, px][:, i * J + lv][order][None, :, None]
+            args = (st.capc[i, lv] * one, st.caps[i, lv] * one, st.ell[i, lv] * one, st.ell[i, lv + 1] * one)
+        _, ell, taken = self._priced(Ps, As, lam, *args)
+        out = np.zeros(len(order))
+        out[order] = taken[0, :, 0]
+        return out.reshape(st.k, st.k), float(ell[0, 0])
+
+    def solve(self, mu: np.ndarray, lam: float, track: bool = True, others: int = 0):
+        """``(U(mu, lam), walk)``: the bound, valid for every ``0 <= mu <= W`` and ``lam >= 0``,
+        and (with ``track``) a maximising walk as a dict, else None. ``-inf`` if no rounded
+        checkpoint walk reaches G (then no feasible path exists either). With ``others``, the walk
+        dict also holds (key ``others``) up to that many further walks: the best ones with other
+        numbers of steps (each gives a cutting plane of the bound)."""
+        st = self.st
+        Wm = self.W - mu
+        best, level, final, start = self.rewards(Wm, lam)
+        ny, nx = self.ny, self.nx
+        V = np.full((ny, nx), -np.inf)
+        V[self.s_idx] = start
+        top = V + final
+        j = int(np.argmax(top))
+        best_val, best_at = float(top.flat[j]), (0, np.unravel_index(j, top.shape))
+        came, ends = [], [(best_val, 0, best_at[1])]
+        for k in range(1, self.K + 1):
+            new = np.full((ny, nx), -np.inf)
+            arg = np.zeros((ny, nx), dtype=np.int16) if track else None
+            live = np.isfinite(V)
+            for i, (ox, oy) in enumerate(st.moves):
+                cand = _shift(np.where(live, V + best[..., i], -np.inf), int(ox), int(oy))
+                better = cand > new
+                new = np.where(better, cand, new)
+                if track:
+                    arg[better] = i
+            new[~self.masks[k]] = -np.inf
+            V = new
+            if track:
+                came.append(arg)
+            top = V + final
+            j = int(np.argmax(top))
+            ends.append((float(top.flat[j]), k, np.unravel_index(j, top.shape)))
+            if top.flat[j] > best_val:
+                best_val, best_at = float(top.flat[j]), (k, np.unravel_index(j, top.shape))
+            if not np.isfinite(V).any():
+                break
+        if not np.isfinite(best_val):
+            return -math.inf, None
+        value = best_val + lam * self.inst.eps_length + float(mu.sum())
+        if not track:
+            return value, None
+
+        def back(k, end):
+            pos, mv = [(int(end[0]), int(end[1]))], []
+            while k >= 1:
+                i = int(came[k - 1][pos[-1]])
+                ox, oy = st.moves[i]
+                mv.append(i)
+                pos.append((pos[-1][0] - int(oy), pos[-1][1] - int(ox)))
+                k -= 1
+            pos, mv = pos[::-1], mv[::-1]
+            return {"pos": pos, "moves": mv, "levels": [int(level[p][i]) for p, i in zip(pos[:-1], mv)],
+                    "Wm": Wm, "lam": lam}
+
+        walk = back(*best_at)
+        if others:
+            rest = sorted((e for e in ends if np.isfinite(e[0]) and e[1] != best_at[0]),
+                          key=lambda e: -e[0])[:others]
+            walk["others"] = [back(k, end) for _, k, end in rest]
+        return value, walk
+
+    def claims(self, walk: dict) -> tuple[np.ndarray, float]:
+        """``(A, length)`` of a walk: ``A_c`` the area each cell gets from the start square, every
+        step's knapsack and the final piece's, and the length the steps stand for (the lower ends
+        of their levels, or the length a free piece buys). The walk's value is ``sum mu +
+        lam eps_l + sum (W - mu) A - lam length``, so ``1 - A`` and ``eps_l - length`` are
+        subgradients of the bound in ``mu`` and ``lam``."""
+        st, pad = self.st, self.pad
+        H, Wd = self.W.shape
+        A = np.zeros((H + 2 * pad, Wd + 2 * pad))
+        Wm, lam = walk["Wm"], walk["lam"]
+        d = np.arange(st.lo, st.hi + 1)
+        A[self.block] += 1.0
+        total = 0.0
+        steps = list(zip(walk["pos"][:-1], walk["moves"], walk["levels"])) + [(walk["pos"][-1], None, None)]
+        for (y, x), i, lv in steps:
+            taken, ell = self._step(y, x, i, lv, Wm, lam)
+            ys = self.cell_y[y, x] + d[:, None] + pad
+            xs = self.cell_x[y, x] + d[None, :] + pad
+            A[ys, xs] += taken
+            total += ell
+        return A[pad: pad + H, pad: pad + Wd], total
+
+    def path_of(self, walk: dict) -> list[list[float]]:
+        """The walk's rounded checkpoints, then G, as a polyline (a candidate incumbent)."""
+        pts = [[x / self.st.sub, y / self.st.sub] for y, x in walk["pos"]]
+        return pts + [[float(v) for v in self.inst.goal]]
+
+
+def _taken(Ps: np.ndarray, As: np.ndarray, cap: np.ndarray) -> np.ndarray:
+    """How much of each item a fractional knapsack takes: items sorted by weight (``Ps`` (n, kk),
+    largest first), sizes ``As`` (n, kk, S), capacities ``cap`` broadcast to (n, S)."""
+    before = np.cumsum(As, axis=1) - As
+    cap = np.asarray(cap, dtype=np.float64)
+    cap = cap[..., None, :] if cap.ndim > 1 else cap[None, None, :]
+    return np.clip(cap - before, 0.0, As)
+
+
+def _shift(arr: np.ndarray, dx: int, dy: int) -> np.ndarray:
+    """``out[y, x] = arr[y - dy, x - dx]``, ``-inf`` where nothing arrives."""
+    out = np.full_like(arr, -np.inf)
+    h, w = arr.shape
+    if abs(dx) >= w or abs(dy) >= h:
+        return out
+    ys, yd = (slice(0, h - dy), slice(dy, h)) if dy >= 0 else (slice(-dy, h), slice(0, h + dy))
+    xs, xd = (slice(0, w - dx), slice(dx, w)) if dx >= 0 else (slice(-dx, w), slice(0, w + dx))
+    out[yd, xd] = arr[ys, xs]
+    return out
+
+
+def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: int = 80,
+                    radius: float = 0.25, tol: float = 1e-4, deadline=None, max_cuts: int = 400):
+    """Minimise a convex function over the box ``[lo, hi]`` by cutting planes in a trust region
+    (Kelley's method stabilised around the best point): every ``oracle(x) -> (value, subgradient)``
+    adds a cut (an oracle may return a third item, further cuts ``(value at x, gradient)`` of
+    affine minorants); the next point minimises the cuts' maximum within ``radius * (hi - lo)`` of the best
+    point (an LP, HiGHS), the region growing after a step that improves the best value and
+    shrinking after one that does not. Stops when the model predicts no decrease beyond ``tol``
+    (relative), after ``iterations`` oracle calls, or at the deadline. Returns ``(best value, best
+    point, oracle calls)``; every value returned by the oracle is kept, so the result is the
+    smallest value met."""
+    from scipy.optimize import linprog
+
+    cuts_u, cuts_g, cuts_x = [], [], []
+    best_u, best_x, calls = math.inf, None, 0
+
+    def call(x):
+        nonlocal best_u, best_x, calls
+        u, g, *more = oracle(x)
+        calls += 1
+        if not np.isfinite(u):
+            return u
+        cuts_u.append(u), cuts_g.append(g), cuts_x.append(x.copy())
+        for v, gv in (more[0] if more else ()):  # further cutting planes at x
+            cuts_u.append(v), cuts_g.append(gv), cuts_x.append(x.copy())
+        if u < best_u:
+            best_u, best_x = u, x.copy()
+        return u
+
+    for x in starts:
+        if calls and deadline is not None and deadline.expired():
+            break
+        if call(np.clip(np.asarray(x, dtype=np.float64), lo, hi)) == -math.inf:
+            return -math.inf, None, calls
+    if best_x is None:
+        return best_u, best_x, calls
+    span = np.maximum(hi - lo, 1e-12)
+    r = radius
+    n = len(lo)
+    while calls < iterations and not (deadline is not None and deadline.expired()):
+        if len(cuts_u) > max_cuts:  # keep the best point's cut and the latest ones
+            keep = sorted(set([int(np.argmin(cuts_u))]) | set(range(len(cuts_u) - max_cuts + 1, len(cuts_u))))
+            cuts_u = [cuts_u[i] for i in keep]
+            cuts_g = [cuts_g[i] for i in keep]
+            cuts_x = [cuts_x[i] for i in keep]
+        G = np.array(cuts_g)
+        c0 = np.array(cuts_u) - np.einsum("ij,ij->i", G, np.array(cuts_x))
+        # min t  s.t.  G x - t <= -c0
+        A_ub = np.hstack([G, -np.ones((len(G), 1))])
+        bounds = [(max(lo[i], best_x[i] - r * span[i]), min(hi[i], best_x[i] + r * span[i]))
+                  for i in range(n)] + [(None, None)]
+        res = linprog(np.r_[np.zeros(n), 1.0], A_ub=A_ub, b_ub=-c0, bounds=bounds, method="highs")
+        if res.status != 0:
+            break
+        x, pred = res.x[:n], float(res.x[n])
+        gap = best_u - pred
+        if gap <= tol * max(1.0, abs(best_u)):
+            if r >= radius:  # no decrease predicted over a full region: optimal (convexity)
+                break
+            r = min(radius, 2.0 * r)
+            continue
+        before = best_u
+        u = call(x)
+        if u < before - 0.1 * gap:
+            r = min(1.0, 1.5 * r)
+        else:
+            r = max(1e-4, 0.6 * r)
+    return best_u, best_x, calls
+
+
+def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
+                     betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4), iterations: int = 80,
+                     incumbent: float = 0.0, others: int = 4, deadline=None):
+    """The Lagrangian checkpoint bound (formulations/anyangle_bound.md, 2.6): the smallest
+    ``U(mu, lam)`` that :func:`minimise_convex` meets, from the mass bound's dual point and from
+    ``mu = W, lam = 0`` (worth ``sum W``); ``inf`` (not computed) for fields of view beyond
+    :data:`MAX_FOV_CHECKPOINT` or programmes beyond :data:`MAX_WORK`.
+    Returns ``(bound, lower, oracle calls)``; ``lower`` is the best feasible coverage known
+    (``incumbent``, or a walk's checkpoint polyline the evaluator finds feasible)."""
+    from ..evaluate import evaluate
+
+    if instance.fov + 2 * steps / sub > MAX_FOV_CHECKPOINT:
+        return math.inf, float(incumbent), 0
+    prog = CheckpointProgram(instance, sub, steps, betas)
+    if prog.work() > MAX_WORK:
+        return math.inf, float(incumbent), 0
+    W = prog.W.ravel()
+    n = W.size
+    scale = instance.fov * (float(W.max()) if n else 0.0)
+    lo, hi = np.zeros(n + 1), np.r_[W, 2.0 * SQRT2 * max(scale, 1e-9)]
+    lower = float(incumbent)
+
+    def oracle(x):
+        nonlocal lower
+        mu, lam = x[:n].reshape(prog.W.shape), float(x[n])
+        u, walk = prog.solve(mu, lam, track=True, others=others)
+        if walk is None:
+            return u, None
+        cuts = []
+        for w in [walk] + walk.get("others", []):
+            met = evaluate(instance, prog.path_of(w))
+            if met.feasible:
+                lower = max(lower, met.coverage)
+            A, used = prog.claims(w)
+            v = float(mu.sum() + lam * instance.eps_length + ((prog.W - mu) * A).sum() - lam * used)
+            cuts.append((v, np.r_[(1.0 - A).ravel(), instance.eps_length - used]))
+        return u, cuts[0][1], cuts[1:]
+
+    # the mass bound's dual point (cell prices above its marginal weight tau, length priced at the
+    # mass it buys, sqrt2 f tau) is worth about the mass bound; mu = W, lam = 0 is worth sum W
+    _, tau = mass_bound(instance, threshold=True)
+    starts = [np.r_[np.maximum(W - tau, 0.0), SQRT2 * instance.fov * tau], np.r_[W, 0.0]]
+    best, _, calls = minimise_convex(oracle, starts, lo, hi, iterations=iterations, deadline=deadline)
+    return best, lower, calls
+
+
+def upper_bound(instance: Instance, checkpoint: bool = True, incumbent: float = 0.0, deadline=None,
+                **kwargs) -> AnyAngleBound:
+    """The smallest of the any-angle bounds (``kwargs`` go to :func:`checkpoint_bound`)."""
+    mass = mass_bound(instance)
+    straight = straight_bound(instance)
+    cp, lower, n = math.inf, float(incumbent), 0
+    if checkpoint and straight == math.inf:
+        cp, lower, n = checkpoint_bound(instance, incumbent=incumbent, deadline=deadline, **kwargs)
+        if not math.isfinite(cp):  # no rounded walk: impossible, the segment S-G is feasible
+            cp = math.inf
+    return AnyAngleBound(min(mass, cp, straight), mass, cp, straight, lower, n)

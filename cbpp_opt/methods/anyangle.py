@@ -1,0 +1,354 @@
+"""``anyangle``: the any-angle planner: lattice search, NBE, continuous refinement and exact polish
+in one time limit.
+
+The problem is SPEC section 3's any-angle problem (paper eq. 11 with real vertices): maximise
+``f_c`` over paths S -> G inside the area with ``f_l <= eps_l`` and ``f_s <= eps_s``. Every lattice
+walk is such a path, so the planner may start from the best lattice walk. In rounds, each with
+new seeds (``seed``, ``seed + 1``, ...):
+
+1. *Lattice search*: ``lns`` on the instance's 8-move copy ``instance.with_(moves=8)`` (same
+   weights, S, G, ``eps_l``, ``eps_s``; skipped if that copy is not valid), for ``lns_share`` of the
+   time limit. Its walk is scored by the evaluator on the instance as given: a 4-move instance
+   accepts any-angle paths, so an 8-move walk is one of its paths.
+2. *NBE*: ``nbe`` on the instance, for ``nbe_share`` of the time limit (the paper's any-angle GA).
+3. *Refinement*: the ``candidates`` best distinct feasible paths not refined yet are refined, best
+   first, with ``refine``'s machinery (:func:`refine_path`, from :mod:`cbpp_opt.methods.refine`:
+   simplify, midpoints, IPOPT stages on the smooth surrogate with continuation, the exact evaluator
+   and pull-back after each stage). The candidates include the segment S-G, which is always
+   feasible: no junction, and length ``|S G| <= d_min <= eps_l``. Each refinement uses the path
+   and ``starts - 1`` jittered copies, for at most ``refine_share`` of the limit.
+4. *Polish*: the refined path, or the candidate if refinement did not beat it, goes through an
+   exact local search on its vertices, scored by the evaluator itself (:func:`polish`), for at
+   most ``polish_share`` of the limit. The surrogate misses what exact coverage rewards, and the
+   polish finds it: on the paper's 11x11 Back and Forth scenario the 8-move ``lns`` walk (74.4) is
+   a local optimum of the surrogate, and the polish takes it to 75.3.
+
+A new round starts while at least ``round_min`` of the limit is left and the last round (from the
+second on) improved the best path (``rounds`` caps their number; 0: no cap). The rest of the time
+goes to an iterated local search on the best path: its interior vertices are kicked by Gaussian
+noise (``kick`` cells), the result is pulled back towards the best path until it is feasible, then
+polished, and it is kept if it covers more; it ends after ``kick_patience`` kicks in a row that
+fail, or at the time limit. Everything stops early once the best path is worth the mass bound of
+:mod:`cbpp_opt.engines.anyangle_bound` (then it is optimal, and the message says so).
+
+The result is the best feasible path met, scored by the evaluator on the instance as given; it is
+never worse than the best of 1.-2. Status ``feasible``, or ``time_limit`` when the limit cut one of
+stages 1.-4. short. ``not_found`` is possible only if no stage found a feasible path, and the
+segment S-G always is one. The message names the source of the path (e.g.
+``kicked polished refined lns (8-move copy)``) and the figures of every stage; ``history`` holds one
+record per stage and per IPOPT stage.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..evaluate import as_path, evaluate, is_feasible, path_length, path_smoothness
+from ..instance import Instance
+from ..registry import Deadline, MethodOutput
+from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
+from . import refine
+
+
+@dataclass(frozen=True)
+class Params:
+    """Planner parameters (none are the paper's)."""
+
+    lns_share: float = 0.3  #: share of the time limit for lns on the 8-move copy
+    nbe_share: float = 0.2  #: share of the time limit for nbe
+    lns_params: str = ""  #: lns parameters, "KEY=VALUE,KEY=VALUE"
+    nbe_params: str = ""  #: nbe parameters, likewise
+    refine_params: str = ""  #: refine parameters for the refinement stage (its base ones unused)
+    candidates: int = 2  #: distinct paths refined per round, best first
+    starts: int = 2  #: refinement starts per candidate: the path, then jittered copies
+    refine_share: float = 0.25  #: most of the time limit one candidate's refinement may take
+    polish_share: float = 0.15  #: most of the time limit one exact polish may take (0: none)
+    kick: float = 0.3  #: std dev (cells) of the kicks of the final iterated local search (0: none)
+    kick_patience: int = 20  #: the iterated local search ends after this many kicks in a row that fail
+    rounds: int = 0  #: rounds of (lns, nbe, refinement) with new seeds; 0: while time is left
+    round_min: float = 0.3  #: a new round starts only with at least this share of the limit left
+
+    def __post_init__(self):
+        for name in ("lns_share", "nbe_share"):
+            if not 0 <= getattr(self, name) < 1:
+                raise ValueError(f"{name} must lie in [0, 1), got {getattr(self, name)}")
+        if self.lns_share + self.nbe_share >= 1:
+            raise ValueError("lns_share + nbe_share must be below 1 (refinement needs time)")
+        if self.candidates < 1 or self.starts < 1:
+            raise ValueError("candidates and starts must be at least 1")
+        if not 0 < self.refine_share <= 1 or not 0 <= self.round_min < 1 or self.rounds < 0:
+            raise ValueError("refine_share must lie in (0, 1], round_min in [0, 1), rounds >= 0")
+        if not 0 <= self.polish_share <= 1:
+            raise ValueError(f"polish_share must lie in [0, 1], got {self.polish_share}")
+        if self.kick < 0 or self.kick_patience < 1:
+            raise ValueError("kick must be >= 0 and kick_patience at least 1")
+
+
+def refine_path(instance: Instance, path, params: refine.Params, rng: np.random.Generator,
+                deadline: Deadline, starts: int | None = None, seconds: float | None = None):
+    """Refine one feasible any-angle path with ``refine``'s machinery (its ``run`` after the base):
+    the simplified path with midpoints, then ``starts - 1`` jittered copies, each through the
+    continuation stages; every stage's point is clipped, scored by the evaluator and pulled back
+    towards the last feasible point if it breaks a constraint.
+
+    Returns ``(best path or None, best coverage, history, limited)``: the best feasible refined
+    point (None if none beat ``-inf``), its coverage, one record per IPOPT stage, and whether the
+    time (``seconds`` or the deadline) cut a stage short.
+    """
+    starts = params.starts if starts is None else starts
+    stop = deadline.elapsed() + (deadline.remaining() if seconds is None else min(seconds, deadline.remaining()))
+    x_start = refine.add_waypoints(refine.simplify(as_path(path)), params.extra_waypoints,
+                                   params.split_length)
+    too_large_tag = getattr(refine, "TOO_LARGE", None)
+    best, best_cov, history, limited = None, -math.inf, [], False
+    for s in range(starts):
+        if deadline.elapsed() >= stop:
+            limited = True
+            break
+        x = x_start.copy()
+        if s > 0 and len(x) > 2:
+            x[1:-1] += rng.normal(0.0, params.jitter, size=(len(x) - 2, 2))
+            x[1:-1, 0] = np.clip(x[1:-1, 0], 0, instance.width - 1)
+            x[1:-1, 1] = np.clip(x[1:-1, 1], 0, instance.height - 1)
+        if len(x) < 2 or np.min(np.hypot(*np.diff(x, axis=0).T)) <= 0:
+            continue
+        anchor = x if is_feasible(instance, x, path_length(x), path_smoothness(x)) else None
+        for j in range(params.rounds):
+            left = stop - deadline.elapsed()
+            if left <= 0:
+                limited = True
+                break
+            beta = params.sharpness * 2.0 ** j
+            x, status, iters = refine._solve_stage(instance, x, params, beta, left)
+            if too_large_tag and status.startswith(too_large_tag):
+                return best, best_cov, history, limited or "time left" in status
+            limited |= "Wall" in status or "CPU" in status
+            m = evaluate(instance, x.tolist())
+            pulled = False
+            if not m.feasible and anchor is not None:
+                x, pulled = refine.pull_back(instance, anchor, x), True
+                m = evaluate(instance, x.tolist())
+            if m.feasible:
+                anchor = x
+                if m.coverage > best_cov:
+                    best, best_cov = x.tolist(), m.coverage
+            history.append({"start": s, "stage": j, "beta": beta, "ipopt": status,
+                            "iterations": iters, "coverage": m.coverage, "feasible": m.feasible,
+                            "pulled_back": pulled, "elapsed_s": deadline.elapsed()})
+    return best, best_cov, history, limited
+
+
+_DIRS = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]], float)
+_DIRS = _DIRS / np.hypot(*_DIRS.T)[:, None]
+POLISH_STEPS = (1.0, 0.5, 0.25, 0.1, 0.05)  #: vertex moves of the polish (cells)
+POLISH_INSERT = (0.25, 0.5, 1.0)  #: offsets of inserted vertices from a segment's midpoint (cells)
+
+
+def polish(instance: Instance, path, deadline: Deadline, seconds: float | None = None,
+           rng: np.random.Generator | None = None):
+    """Exact local search on a feasible path's vertices, scored by the evaluator itself (the
+    surrogate of ``refine`` can miss what the exact coverage rewards).
+
+    For each interior vertex in turn (a random order per pass): every move by ``POLISH_STEPS`` in
+    the 8 compass directions (clipped to the area), every insertion of a vertex near the midpoint of
+    its two segments (``POLISH_INSERT`` in 8 directions) and its deletion, scored in one batch
+    (:func:`cbpp_opt.evaluate.evaluate_batch`); the best feasible candidate is taken if it covers
+    more, or else one that covers as much and is shorter (it frees budget). Passes repeat until one
+    changes nothing (a local optimum of these moves) or the time is up.
+
+    Returns ``(path, coverage, passes)``; the path returned is feasible, never worse than the input.
+    """
+    from ..evaluate import evaluate_batch
+
+    rng = rng if rng is not None else np.random.default_rng(0)
+    stop = deadline.elapsed() + (deadline.remaining() if seconds is None else min(seconds, deadline.remaining()))
+    P = refine.simplify(as_path(path))
+    m = evaluate(instance, P)
+    if not m.feasible:
+        raise ValueError("polish needs a feasible path")
+    cov, length = m.coverage, m.length
+    lo, hi = np.zeros(2), np.array([instance.width - 1.0, instance.height - 1.0])
+    passes = 0
+    while deadline.elapsed() < stop:
+        passes += 1
+        changed = False
+        for i in rng.permutation(np.arange(1, len(P) - 1)) if len(P) > 2 else [1]:
+            if deadline.elapsed() >= stop:
+                break
+            if i >= len(P):
+                continue
+            cands = []
+            if 0 < i < len(P) - 1:
+                for st in POLISH_STEPS:
+                    for d in _DIRS:
+                        Q = P.copy()
+                        Q[i] = np.clip(Q[i] + st * d, lo, hi)
+                        cands.append(Q)
+                cands.append(np.delete(P, i, axis=0))
+            for j in (i - 1, i):  # the segments before and after vertex i
+                if 0 <= j < len(P) - 1:
+                    mid = (P[j] + P[j + 1]) / 2
+                    for st in POLISH_INSERT:
+                        for d in _DIRS:
+                            cands.append(np.insert(P, j + 1, np.clip(mid + st * d, lo, hi), axis=0))
+            if not cands:
+                continue
+            bm = evaluate_batch(instance, cands)
+            ok = bm.feasible
+            if not ok.any():
+                continue
+            c = np.where(ok, bm.coverage, -np.inf)
+            k = int(np.argmax(c))
+            if c[k] > cov + 1e-9:
+                P, cov, length, changed = cands[k], float(c[k]), float(bm.length[k]), True
+                continue
+            same = ok & (bm.coverage >= cov - 1e-12) & (bm.length < length - 1e-6)
+            if same.any():
+                k = int(np.argmin(np.where(same, bm.length, np.inf)))
+                P, length, changed = cands[k], float(bm.length[k]), True
+        if not changed:
+            break
+    return P.tolist(), cov, passes
+
+
+def _params(text: str, field: str) -> dict[str, str]:
+    try:
+        return refine.parse_base_params(text)
+    except InputError as exc:
+        raise InputError(f"param.{field}", exc.message) from None
+
+
+def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
+    from ..registry import resolve_params, solve
+
+    seed = refine._seed(rng)
+    total = deadline.remaining() if deadline.seconds is not None else None
+    ref_over = {k: v for k, v in _params(params.refine_params, "refine_params").items()
+                if k not in ("base", "base_params", "base_share")}
+    try:
+        rparams = resolve_params(refine.Params, ref_over)
+    except InputError as exc:
+        raise InputError("param.refine_params", f"{exc.field}: {exc.message}") from None
+    found: dict[tuple, tuple[float, list, str]] = {}  # feasible paths: key -> (coverage, path, source)
+    refined: set[tuple] = set()
+    notes, history, limited = [], [], False
+
+    def key(path):
+        return tuple(map(tuple, np.round(np.asarray(path, dtype=np.float64), 9)))
+
+    def consider(path, source, note=True):
+        m = evaluate(instance, path)
+        if note:
+            notes.append(f"{source} {m.coverage:.6g}" + ("" if m.feasible else " (infeasible)"))
+        if m.feasible:
+            pts = [list(map(float, p)) for p in as_path(path)]
+            k = key(pts)
+            if k not in found or found[k][0] < m.coverage:
+                found[k] = (m.coverage, pts, source)
+        return m
+
+    def best():
+        return max(found.values(), key=lambda t: t[0]) if found else None
+
+    # a path worth the mass bound (formulations/anyangle_bound.md, 1) is optimal: stop there
+    from ..engines.anyangle_bound import mass_bound
+
+    ceiling = mass_bound(instance) - 1e-9
+
+    def done():
+        return deadline.expired() or (found and best()[0] >= ceiling)
+
+    consider([list(instance.start), list(instance.goal)], "segment S-G")
+    target8 = instance
+    if instance.moves != 8:
+        try:
+            target8 = instance.with_(moves=8)
+        except InputError as exc:  # the 8-move copy does not exist (cannot happen for SPEC budgets)
+            target8 = None
+            notes.append(f"lns skipped: 8-move copy invalid ({exc.field}: {exc.message})")
+    r = 0
+    while not done() and (params.rounds == 0 or r < params.rounds):
+        before = best()[0] if found else -math.inf
+        tag = "" if r == 0 else f" #{r + 1}"
+        rseed = None if seed is None else seed + r
+        for name, share, text, target in (("lns", params.lns_share, params.lns_params, target8),
+                                          ("nbe", params.nbe_share, params.nbe_params, instance)):
+            if share <= 0 or target is None:
+                continue
+            if deadline.expired():
+                limited = True
+                break
+            limit = (max(min(share * total, deadline.remaining()), 1e-3) if total is not None else None)
+            try:
+                res = solve(target, name, seed=rseed, time_limit=limit,
+                            params=_params(text, f"{name}_params"))
+            except InputError as exc:
+                raise InputError(f"param.{name}_params", f"{exc.field}: {exc.message}") from None
+            limited |= res.status == TIME_LIMIT and deadline.expired()
+            history.append({"stage": name + tag, "status": res.status, "coverage": res.coverage,
+                            "runtime_s": res.runtime_s, "elapsed_s": deadline.elapsed()})
+            if res.path is not None:
+                consider(res.path, name + (" (8-move copy)" if target is not instance else "") + tag)
+        # refine the best distinct paths not refined yet, best first
+        todo = [t for k, t in sorted(found.items(), key=lambda kv: -kv[1][0]) if k not in refined]
+        todo = todo[: params.candidates]
+        for i, (cov, path, source) in enumerate(todo):
+            if done():
+                limited |= deadline.expired()
+                break
+            refined.add(key(path))
+            left = deadline.remaining()
+            seconds = min(left / (len(todo) - i), params.refine_share * total) if total is not None else None
+            p, c, hist, lim = refine_path(instance, path, rparams, rng, deadline, params.starts, seconds)
+            limited |= lim and deadline.expired()
+            history += [{**h, "stage": f"refine {source}", "ipopt_stage": h["stage"]} for h in hist]
+            start, where = (p, f"refined {source}") if p is not None and c > cov else (path, source)
+            c0 = max(c, cov)
+            if params.polish_share > 0 and not deadline.expired():
+                pp, pc, passes = polish(instance, start, deadline, params.polish_share * total
+                                        if total is not None else None, rng)
+                history.append({"stage": f"polish {where}", "coverage": pc, "passes": passes,
+                                "elapsed_s": deadline.elapsed()})
+                if pc > c0 + 1e-9:
+                    start, where, c0 = pp, f"polished {where}", pc
+            notes.append(f"refined {source}: {cov:.6g} -> {c0:.6g}")
+            consider(start, where, note=False)
+            refined.add(key(start))
+        r += 1
+        if total is None or deadline.remaining() < params.round_min * total:
+            break
+        if r > 1 and best()[0] <= before + 1e-9:  # a round with new seeds found nothing better
+            break
+    # iterated local search on the best path: perturb its interior vertices, polish, keep if better
+    kicks = stale = 0
+    while (params.kick > 0 and total is not None and not done() and found
+           and stale < params.kick_patience):
+        cov, path, source = best()
+        P = np.asarray(path, dtype=np.float64)
+        if len(P) <= 2:
+            break
+        Q = P.copy()
+        Q[1:-1] += rng.normal(0.0, params.kick, size=(len(P) - 2, 2))
+        Q[1:-1, 0] = np.clip(Q[1:-1, 0], 0, instance.width - 1)
+        Q[1:-1, 1] = np.clip(Q[1:-1, 1], 0, instance.height - 1)
+        Q = refine.pull_back(instance, P, Q)  # back towards the best path until feasible
+        kicks += 1
+        qp, qc, _ = polish(instance, Q, deadline, None, rng)
+        stale += 1
+        if qc > cov + 1e-9:
+            consider(qp, source if source.startswith("kicked") else f"kicked {source}", note=False)
+            stale = 0
+    if kicks:
+        notes.append(f"{kicks} kicks")
+    b = best()
+    if b is not None and b[0] >= ceiling:
+        notes.append(f"the path is worth the mass bound {ceiling + 1e-9:.6g}: optimal")
+    if b is None:
+        return MethodOutput(TIME_LIMIT if limited else NOT_FOUND, None, history=history,
+                            message="no feasible path found: " + "; ".join(notes))
+    return MethodOutput(TIME_LIMIT if limited else FEASIBLE, b[1], rise=1.0, history=history,
+                        message=f"best: {b[2]} ({b[0]:.6g}) after {r} round(s); " + "; ".join(notes))

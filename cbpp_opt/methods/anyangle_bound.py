@@ -1,0 +1,61 @@
+"""``anyangle-bound``: a proven upper bound on the any-angle optimum (SPEC section 3).
+
+The bound is :func:`cbpp_opt.engines.anyangle_bound.upper_bound`: the smallest of the mass bound,
+the Lagrangian checkpoint relaxation (its cutting-plane search stops at the time limit or after
+``iterations`` relaxations, with the best bound met) and, when ``eps_s = 0``, the coverage of the
+segment S-G (formulations/anyangle_bound.md). It holds for every SPEC path: real vertices anywhere
+in the area, the instance's ``eps_l`` and ``eps_s``; so it also bounds every lattice optimum and
+NBE's class. ``cbpp compare`` measures the rows of any-angle methods against it
+(``gap_kind = anyangle-bound``).
+
+The incumbent is the ``shortest`` baseline walk, or the segment S-G (always a feasible any-angle
+path) when it covers more or no smooth lattice walk exists, so the result's ``gap`` is the room the
+bound leaves above it. Status ``feasible``, or ``time_limit`` when the time limit stopped the
+search (the bound given is valid, only weaker).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..engines.anyangle_bound import upper_bound
+from ..evaluate import evaluate
+from ..instance import Instance
+from ..registry import Deadline, MethodOutput
+from ..status import FEASIBLE, TIME_LIMIT
+from . import shortest
+
+
+@dataclass(frozen=True)
+class Params:
+    """The checkpoint relaxation's resolution and effort (formulations/anyangle_bound.md, 2)."""
+
+    checkpoint: bool = True  #: run the checkpoint relaxation (else the mass bound only)
+    sub: int = 4  #: 1 / h: checkpoints are rounded to a lattice of spacing h
+    steps: int = 2  #: g / h: consecutive checkpoints are g apart in Chebyshev distance
+    iterations: int = 60  #: most relaxations solved by the cutting-plane search
+
+    def __post_init__(self):
+        for name in ("sub", "steps", "iterations"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+
+
+def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
+    base = shortest.run(instance, shortest.Params(), rng, deadline)
+    seg = [list(instance.start), list(instance.goal)]
+    path, cov = seg, evaluate(instance, seg).coverage
+    if base.path is not None:
+        m = evaluate(instance, base.path)
+        if m.feasible and m.coverage >= cov:
+            path, cov = base.path, m.coverage
+    b = upper_bound(instance, checkpoint=params.checkpoint, incumbent=cov, deadline=deadline,
+                    sub=params.sub, steps=params.steps, iterations=params.iterations)
+    limited = deadline.expired()
+    fmt = lambda v: "not run" if v == math.inf else f"{v:.6g}"  # noqa: E731
+    return MethodOutput(TIME_LIMIT if limited else FEASIBLE, path, bound=b.value,
+                        message=f"mass {fmt(b.mass)}, checkpoint {fmt(b.checkpoint)}, "
+                                f"straight {fmt(b.straight)}, relaxations {b.iterations}"
+                                + ("; stopped by the time limit (the bound is valid, maybe weaker)"
+                                   if limited else ""))

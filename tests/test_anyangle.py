@@ -1,0 +1,87 @@
+"""The any-angle planner ``anyangle`` (cbpp_opt/methods/anyangle.py): lns on the 8-move copy, nbe,
+refinement of the best paths, within one time limit."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cbpp_opt.engines.anyangle_bound import upper_bound
+from cbpp_opt.errors import InputError
+from cbpp_opt.evaluate import evaluate
+from cbpp_opt.methods import refine
+from cbpp_opt.methods.anyangle import refine_path
+from cbpp_opt.registry import Deadline, get, solve
+from helpers import make_instance
+
+SMALL = {"nbe_params": "pop=20,g_max=10"}
+
+
+@pytest.fixture(scope="module")
+def inst():
+    return make_instance(8, 8, pattern="squarel", eps_length=21, eps_smoothness=math.pi / 2)
+
+
+@pytest.fixture(scope="module")
+def result(inst):
+    return solve(inst, "anyangle", seed=0, time_limit=20, params=SMALL)
+
+
+def test_planner_path_is_feasible_and_no_worse_than_its_stages(inst, result):
+    assert result.status in ("feasible", "time_limit") and result.feasible
+    assert result.coverage == pytest.approx(evaluate(inst, result.path).coverage)
+    stages = [h for h in result.history if h.get("stage", "").split(" #")[0] in ("lns", "nbe")]
+    assert {h["stage"] for h in stages} >= {"lns", "nbe"}
+    for h in stages:  # lns's walk scored on the 8-move copy: the same weights, the same coverage
+        assert result.coverage >= h["coverage"] - 1e-9
+    assert result.coverage >= evaluate(inst, [list(inst.start), list(inst.goal)]).coverage
+    assert result.runtime_s <= 20 + 5
+
+
+def test_planner_beats_the_lattice_optimum_and_stays_below_the_any_angle_bound(inst, result):
+    r8 = solve(inst.with_(moves=8), "lns", seed=0, time_limit=10)
+    assert result.coverage >= evaluate(inst, r8.path).coverage - 1e-9
+    assert result.coverage <= upper_bound(inst, sub=4, steps=2, iterations=5).value + 1e-9
+
+
+def test_planner_on_an_8_move_instance():
+    inst = make_instance(7, 6, pattern="back_and_forth", moves=8, eps_length=12,
+                         eps_smoothness=math.pi / 2)
+    r = solve(inst, "anyangle", seed=1, time_limit=10, params={**SMALL, "rounds": 1})
+    assert r.feasible and "lns (8-move copy)" not in r.message and "lns" in r.message
+
+
+def test_refine_path_returns_only_feasible_points(inst):
+    walk = solve(inst, "shortest").path
+    rng = np.random.default_rng(0)
+    p, c, hist, _ = refine_path(inst, walk, refine.Params(), rng, Deadline(15), starts=2)
+    assert hist
+    if p is not None:
+        m = evaluate(inst, p)
+        assert m.feasible and m.coverage == pytest.approx(c)
+
+
+def test_planner_parameters_are_checked(inst):
+    with pytest.raises(InputError):
+        solve(inst, "anyangle", params={"lns_share": 0.6, "nbe_share": 0.5})
+    with pytest.raises(InputError):
+        solve(inst, "anyangle", params={"nbe_params": "pop"})
+    with pytest.raises(InputError):
+        solve(inst, "anyangle", time_limit=5, params={"refine_params": "nonexistent=1"})
+
+
+def test_planner_is_registered_as_any_angle():
+    spec = get("anyangle")
+    assert spec.problem == "any-angle" and spec.stochastic and not spec.exact and spec.in_default_study is False
+
+
+def test_polish_is_exact_feasible_and_never_worse(inst):
+    from cbpp_opt.methods.anyangle import polish
+
+    walk = solve(inst, "shortest").path
+    before = evaluate(inst, walk).coverage
+    p, c, passes = polish(inst, walk, Deadline(10), rng=np.random.default_rng(0))
+    m = evaluate(inst, p)
+    assert m.feasible and m.coverage == pytest.approx(c) and c >= before - 1e-12 and passes >= 1
+    with pytest.raises(ValueError):  # an infeasible start is refused
+        polish(inst, [list(inst.start), [7, 0], [0, 7], [7, 7], [0, 0], list(inst.goal)], Deadline(1))

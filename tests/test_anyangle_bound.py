@@ -1,0 +1,218 @@
+"""The any-angle upper bound (cbpp_opt.engines.anyangle_bound, formulations/anyangle_bound.md):
+its lemmas one by one, then the bound against the exhaustive cell-centre reference, random feasible
+polylines and the any-angle methods' paths."""
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings, strategies as st
+
+from anyangle_exhaustive import best_centre_path
+from cbpp_opt.engines import anyangle_bound as ab
+from cbpp_opt.evaluate import cell_areas, evaluate, evaluate_batch, swept_region
+from cbpp_opt.instance import eps_length_for, instance_from_dict
+from cbpp_opt.registry import solve
+from helpers import make_instance
+
+FAST = dict(sub=4, steps=2, iterations=8)  # a few relaxations: every one is a valid bound
+
+
+def random_instance(rng, w, h, fov, moves, eps_s, n_l):
+    s = (int(rng.integers(w)), int(rng.integers(h)))
+    g = (int(rng.integers(w)), int(rng.integers(h)))
+    return instance_from_dict({"weights": rng.random((h, w)).round(3).tolist(), "start": list(s),
+                               "goal": list(g), "fov": fov, "moves": moves, "eps_smoothness": eps_s,
+                               "eps_length": max(eps_length_for(s, g, moves, n_l), 1.0)})
+
+
+def random_polylines(inst, rng, n=300, max_inner=5):
+    """Random polylines S -> G with real interior vertices in the area, shrunk towards the segment
+    S-G until they fit eps_l; those the evaluator finds feasible."""
+    s, g = np.asarray(inst.start, float), np.asarray(inst.goal, float)
+    out = []
+    for _ in range(n):
+        k = int(rng.integers(0, max_inner + 1))
+        mid = rng.random((k, 2)) * [inst.width - 1, inst.height - 1]
+        t = np.sort(rng.random(k))
+        base = s + t[:, None] * (g - s)
+        for shrink in (1.0, 0.6, 0.35, 0.2, 0.1):
+            pts = np.vstack([s, base + shrink * (mid - base), g])
+            if np.sum(np.hypot(*np.diff(pts, axis=0).T)) <= inst.eps_length:
+                out.append(pts)
+                break
+    bm = evaluate_batch(inst, out)
+    return [(p, c) for p, c, f in zip(out, bm.coverage, bm.feasible) if f]
+
+
+# --- lemmas ---------------------------------------------------------------------------------------
+
+def test_l1_length_of_a_curve_is_at_most_l_psi():
+    """formulations 2.3: a polyline of length l whose ends are m l apart (Chebyshev) has L1 length
+    at most l psi(m); the bound is attained (two segments)."""
+    rng = np.random.default_rng(0)
+    for _ in range(3000):
+        v = rng.normal(size=(int(rng.integers(1, 6)), 2)) * rng.random((1, 1)) ** 2
+        ell = float(np.hypot(*v.T).sum())
+        if ell < 1e-9:
+            continue
+        m = float(np.abs(v.sum(axis=0)).max()) / ell
+        l1 = float(np.abs(v).sum())
+        assert l1 <= ell * ab.psi(m) + 1e-9
+    for m in (0.75, 0.9, 0.99):  # (m, +s) then (m, -s) halves: L1 = m + s
+        s = math.sqrt(1 - m * m)
+        v = np.array([[m, s], [m, -s]]) / 2
+        assert np.abs(v).sum() == pytest.approx(ab.psi(m))
+    # the tangent of the concave l1_cap lies above it
+    for g in (0.5, 1.0):
+        for t in (1.001 * g, 1.01 * g, 1.2 * g, 1.5 * g):
+            c, sl = ab.l1_tangent(g, t)
+            for ell in np.linspace(g, 3 * g, 50):
+                assert ab.l1_cap(g, ell) <= c + sl * ell + 1e-9
+
+
+def _piece(rng, q, g):
+    """A random polyline from q that stays in Sq(q, g) and ends on its boundary: the piece of a path
+    between two checkpoints."""
+    pts = [q]
+    for _ in range(int(rng.integers(0, 4))):
+        pts.append(q + rng.uniform(-g, g, 2) * rng.random())
+    end = rng.uniform(-g, g, 2)
+    end[int(rng.integers(2))] = g * rng.choice([-1, 1])
+    pts.append(q + end)
+    return np.array(pts)
+
+
+@pytest.mark.parametrize("fov,sub,steps", [(3, 4, 2), (1, 4, 2), (3, 2, 2), (5, 4, 4)])
+def test_step_regions_and_caps_hold_every_piece(fov, sub, steps):
+    """formulations 2.2-2.5: for a piece from q to its next checkpoint q', the rounded move is a
+    move of the program with dmin <= chord <= length, and what the piece sweeps beyond the square at
+    q lies, cell by cell, in the region of its level, with area at most the level's mass cap."""
+    stc = ab.stencils(fov, sub, steps, (1 / 32, 1 / 8, 1 / 4))
+    h, g, J = stc.h, stc.g, len(stc.betas)
+    moves = {tuple(o): i for i, o in enumerate(stc.moves)}
+    rng = np.random.default_rng(1)
+    half = fov / 2
+    for _ in range(400):
+        q = rng.uniform(3, 6, 2)
+        piece = _piece(rng, q, g)
+        ell = float(np.hypot(*np.diff(piece, axis=0).T).sum())
+        a, a2 = (np.floor(p / h + 0.5) for p in (piece[0], piece[-1]))  # rounded, in units of h
+        i = moves[tuple((a2 - a).astype(int))]
+        assert stc.dmin[i] - 1e-12 <= np.hypot(*(piece[-1] - piece[0])) <= ell + 1e-12
+        lv = int(np.searchsorted(stc.ell[i], ell, side="right")) - 1
+        assert 0 <= lv <= J
+        n = np.floor(a * h + 1e-12)
+        p = np.rint((a * h - n) / h).astype(int)
+        N = shapely.difference(swept_region(piece, fov), shapely.box(*(q - half), *(q + half)))
+        local = shapely.affinity.translate(N, -(n[0] + stc.lo), -(n[1] + stc.lo))
+        got = cell_areas([local], stc.k, stc.k)[0].reshape(-1)
+        assert got.sum() == pytest.approx(N.area, abs=1e-7)  # the window holds N
+        region = stc.frame[p[1], p[0]] if lv == J else stc.areas[p[1], p[0]][:, i * J + lv]
+        assert np.all(got <= region + 1e-7)
+        cap = (math.sqrt(2) * ell if lv == J else stc.capc[i, lv] + stc.caps[i, lv] * ell) * fov
+        assert N.area <= cap + 1e-7
+
+
+def test_mass_bound_area_lemma():
+    """formulations 1: area(P (+) Q) <= f^2 + f * sum(|dx| + |dy|)."""
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        pts = rng.uniform(0, 8, (int(rng.integers(1, 7)), 2))
+        for fov in (1, 3):
+            l1 = float(np.abs(np.diff(pts, axis=0)).sum()) if len(pts) > 1 else 0.0
+            assert swept_region(pts, fov).area <= fov * fov + fov * l1 + 1e-9
+
+
+# --- the bound against paths ------------------------------------------------------------------------
+
+@settings(max_examples=60, deadline=None)
+@given(w=st.integers(3, 5), h=st.integers(3, 5), fov=st.sampled_from([1, 3]), moves=st.sampled_from([4, 8]),
+       eps_s=st.sampled_from([0.0, math.pi / 4, math.pi / 2, math.pi]), n_l=st.sampled_from([0.0, 0.3, 0.6]),
+       seed=st.integers(0, 10**6))
+def test_bound_is_at_least_the_exhaustive_reference_and_random_polylines(w, h, fov, moves, eps_s, n_l, seed):
+    rng = np.random.default_rng(seed)
+    inst = random_instance(rng, w, h, fov, moves, eps_s, n_l)
+    ref, _, _ = best_centre_path(inst, max_paths=60_000)
+    b = ab.upper_bound(inst, **FAST)
+    assert b.value == min(b.mass, b.checkpoint, b.straight)
+    best = max([c for _, c in random_polylines(inst, rng, n=150)] + [ref if ref is not None else 0.0])
+    for v in (b.value, b.mass, b.checkpoint):
+        assert v >= best - 1e-9
+
+
+@settings(max_examples=25, deadline=None)
+@given(w=st.integers(3, 5), h=st.integers(3, 5), fov=st.sampled_from([1, 3]),
+       eps_s=st.sampled_from([math.pi / 4, math.pi / 2, math.pi]), n_l=st.sampled_from([0.2, 0.6]),
+       seed=st.integers(0, 10**6))
+def test_every_multiplier_gives_a_valid_bound(w, h, fov, eps_s, n_l, seed):
+    """U(mu, lam) >= the reference for any 0 <= mu <= W and lam >= 0 (formulations 2.6), and the
+    walk's cutting plane lies below U everywhere (a subgradient)."""
+    rng = np.random.default_rng(seed)
+    inst = random_instance(rng, w, h, fov, 8, eps_s, n_l)
+    ref, _, _ = best_centre_path(inst, max_paths=60_000)
+    prog = ab.CheckpointProgram(inst, 4, 2)
+    W = prog.W
+    pts = [(W * rng.random(W.shape), float(rng.random() * 4)) for _ in range(4)] + [(0 * W, 0.0), (W, 0.0)]
+    vals = []
+    for mu, lam in pts:
+        u, walk = prog.solve(mu, lam)
+        assert ref is None or u >= ref - 1e-9
+        A, used = prog.claims(walk)
+        ident = mu.sum() + lam * inst.eps_length + ((W - mu) * A).sum() - lam * used
+        assert ident == pytest.approx(u, abs=1e-7)
+        vals.append((u, A, used, mu, lam))
+    for u, A, used, mu, lam in vals:
+        for u2, _, _, mu2, lam2 in vals:
+            cut = u + ((1 - A) * (mu2 - mu)).sum() + (inst.eps_length - used) * (lam2 - lam)
+            assert cut <= u2 + 1e-7
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_bound_is_at_least_what_the_any_angle_methods_reach(seed):
+    rng = np.random.default_rng(100 + seed)
+    inst = random_instance(rng, 6, 5, 3, 4, math.pi / 2, 0.5)
+    b = ab.upper_bound(inst, **FAST)
+    for method, params in (("nbe", {"pop": 20, "g_max": 15}), ("apf", {}), ("refine", {"base_params": "pop=20,g_max=10"}),
+                           ("anyangle", {"nbe_params": "pop=20,g_max=10"})):
+        r = solve(inst, method, seed=seed, time_limit=8, params=params)
+        if r.feasible:
+            assert b.value >= r.coverage - 1e-9, method
+
+
+def test_straight_bound_is_tight_with_no_turns():
+    inst = make_instance(6, 3, fov=1, start=(0, 1), goal=(5, 1), eps_length=7, eps_smoothness=0.0,
+                         weights=[[0.5] * 6, [1.0] * 6, [0.25] * 6])
+    b = ab.upper_bound(inst)
+    assert b.value == pytest.approx(evaluate(inst, [[0, 1], [5, 1]]).coverage) == pytest.approx(6.0)
+
+
+def test_mass_bound_counts_only_touchable_cells():
+    # a long thin budget: the far corners cannot be reached
+    inst = make_instance(9, 9, fov=1, start=(0, 4), goal=(8, 4), eps_length=8.2)
+    t = ab.touchable_cells(inst)
+    assert t[4].all() and not t[0, 0] and not t[8, 8]
+    assert ab.mass_bound(inst) <= t.sum() + 1e-9
+
+
+def test_bound_method_result():
+    inst = make_instance(8, 8, pattern="back_and_forth", eps_length=18, eps_smoothness=math.pi / 2)
+    r = solve(inst, "anyangle-bound", time_limit=20, params={"iterations": 10})
+    assert r.status == "feasible" and r.feasible and r.bound >= r.coverage and 0 <= r.gap < 1
+    assert "mass" in r.message and "checkpoint" in r.message
+    from cbpp_opt.registry import get
+
+    spec = get("anyangle-bound")
+    assert spec.problem == "any-angle" and not spec.exact and not spec.in_default_study
+
+
+def test_bound_dominates_the_lattice_optima():
+    """A lattice walk is an any-angle path: the bound is at least the 4- and 8-move optima."""
+    from exhaustive import best_walk
+
+    rng = np.random.default_rng(7)
+    for moves in (4, 8):
+        inst = random_instance(rng, 5, 5, 3, moves, math.pi / 2, 0.4)
+        opt, _ = best_walk(inst)
+        assert ab.upper_bound(inst, **FAST).value >= opt - 1e-9
