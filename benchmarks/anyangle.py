@@ -76,9 +76,14 @@ def main(argv=None) -> int:
     ap.add_argument("--param", action="append", default=[], help="anyangle parameter KEY=VALUE")
     ap.add_argument("--known", action="append", default=[], help="best known coverage NAME=VALUE")
     ap.add_argument("--instances", default="", help="comma-separated instance names (default all)")
+    ap.add_argument("--refine", action="append", default=[],
+                    help="mean coverage of refine (nbe) NAME=VALUE, measured already: refine is not run "
+                         "on that instance")
+    ap.add_argument("--no-anyangle", action="store_true", help="part planner runs refine only")
     a = ap.parse_args(argv)
     extra = dict(kv.split("=", 1) for kv in a.param)
     known = {k: float(v) for k, v in (kv.split("=", 1) for kv in a.known)}
+    given = {k: float(v) for k, v in (kv.split("=", 1) for kv in a.refine)}
     insts = [i for i in instances() if not a.instances or i.name in a.instances.split(",")]
     if a.only != "bound":
         print(f"anyangle params: {extra or 'defaults'}; time limit {a.time_limit:g} s; "
@@ -89,20 +94,35 @@ def main(argv=None) -> int:
         for inst in insts:
             rc, rt, ac, at, src = [], [], [], [], []
             for seed in range(a.seeds):
-                r = solve(inst, "refine", seed=seed, time_limit=a.time_limit)
+                if inst.name in given:
+                    rc.append(given[inst.name]), rt.append(math.nan)
+                else:
+                    r = solve(inst, "refine", seed=seed, time_limit=a.time_limit)
+                    assert r.feasible, (inst.name, seed, r.message)
+                    rc.append(r.coverage), rt.append(r.runtime_s)
+                    known[inst.name] = max(known.get(inst.name, 0.0), r.coverage)
+                if a.no_anyangle:
+                    print(f"  {inst.name} seed {seed}: refine {rc[-1]:.3f}", file=sys.stderr, flush=True)
+                    continue
                 p = solve(inst, "anyangle", seed=seed, time_limit=a.time_limit, params=extra)
-                assert r.feasible and p.feasible, (inst.name, seed, r.message, p.message)
-                rc.append(r.coverage), rt.append(r.runtime_s), ac.append(p.coverage), at.append(p.runtime_s)
+                assert p.feasible, (inst.name, seed, p.message)
+                ac.append(p.coverage), at.append(p.runtime_s)
                 src.append(p.message.split(";")[0].removeprefix("best: ").split(" (")[0])
-                known[inst.name] = max(known.get(inst.name, 0.0), r.coverage, p.coverage)
-                print(f"  {inst.name} seed {seed}: refine {r.coverage:.3f}, anyangle {p.coverage:.3f} "
+                known[inst.name] = max(known.get(inst.name, 0.0), p.coverage)
+                print(f"  {inst.name} seed {seed}: refine {rc[-1]:.3f}, anyangle {p.coverage:.3f} "
                       f"({p.message[:160]})", file=sys.stderr, flush=True)
+            if a.no_anyangle:
+                print(f"| {inst.name} | {statistics.mean(rc):.2f} | {statistics.mean(rt):.1f} | | | | |",
+                      flush=True)
+                continue
             ratio = statistics.mean(ac) / statistics.mean(rc)
             ratios.append(ratio)
             print(f"| {inst.name} | {statistics.mean(rc):.2f} | {statistics.mean(rt):.1f} | "
                   f"{statistics.mean(ac):.2f} | {statistics.mean(at):.1f} | {ratio:.3f} | "
                   f"{', '.join(sorted(set(src)))} |", flush=True)
-        print(f"\nmean over instances of anyangle / refine(nbe): {statistics.mean(ratios):.3f} (goal >= 1.05)")
+        if ratios:
+            print(f"\nmean over instances of anyangle / refine(nbe): {statistics.mean(ratios):.3f} "
+                  "(goal >= 1.05)")
     if a.only != "planner":
         print("\n| instance | bound | mass | checkpoint | s | best known | bound / best |")
         print("|:--|--:|--:|--:|--:|--:|--:|")

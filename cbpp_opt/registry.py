@@ -252,7 +252,7 @@ register(MethodSpec("milp-casadi", "cbpp_opt.methods.milp_casadi", "lattice", (4
                     in_default_study=False))
 register(MethodSpec("bound", "cbpp_opt.methods.bound", "lattice", (4, 8), False,
                     "proven upper bound for any size (entering-line walk relaxations, Lagrangian pricing), shortest walk as incumbent",
-                    in_default_study=False))
+                    default_time_limit=10.0, in_default_study=False))
 register(MethodSpec("refine", "cbpp_opt.methods.refine", "any-angle", (4, 8), False,
                     "continuous refinement of a base method's path (param base=nbe): IPOPT on a smooth "
                     "coverage surrogate under the exact length and smoothness constraints",
@@ -263,7 +263,7 @@ register(MethodSpec("exact", "cbpp_opt.methods.exact", "lattice", (4, 8), True,
                     default_time_limit=120.0, in_default_study=False))
 register(MethodSpec("anyangle-bound", "cbpp_opt.methods.anyangle_bound", "any-angle", (4, 8), False,
                     "proven upper bound on the any-angle optimum (mass bound, Lagrangian checkpoint relaxation), shortest walk as incumbent",
-                    in_default_study=False))
+                    default_time_limit=10.0, in_default_study=False))
 register(MethodSpec("anyangle", "cbpp_opt.methods.anyangle", "any-angle", (4, 8), False,
                     "any-angle planner: best of lns on the 8-move copy and nbe, then continuous refinement (refine's NLP) of the best paths",
                     default_time_limit=60.0, stochastic=True, in_default_study=False))

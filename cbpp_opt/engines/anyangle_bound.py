@@ -43,9 +43,11 @@ from ..instance import TOL, Instance
 
 SQRT2 = math.sqrt(2.0)
 #: the checkpoint bound is skipped (inf) beyond these: fields of view whose stencil windows would be
-#: huge, and dynamic programmes of more array operations than this (seconds each)
+#: huge, dynamic programmes of more array operations than this (seconds each), and programmes whose
+#: arrays would take more bytes than this (:func:`program_size`; checked before anything is built)
 MAX_FOV_CHECKPOINT = 41
 MAX_WORK = 2e9
+MAX_BYTES = 2 ** 30
 
 
 @dataclass(frozen=True)
@@ -83,18 +85,22 @@ def _box_distance(px, py, cx, cy, r):
 def touchable_cells(instance: Instance) -> np.ndarray:
     """Cells that some feasible path can sweep: within Chebyshev ``(f + 1)/2`` (open) of a point
     ``p`` of the area with ``|S p| + |p G| <= eps_l``. Boolean (height, width)."""
-    ys, xs = np.mgrid[0: instance.height, 0: instance.width].astype(np.float64)
     r = (instance.fov + 1) / 2.0
     # p lies in the square of half-side r around the cell centre, clipped to the area; the sum of
-    # the distances to S and G over that box is at least the sum of the two box distances
-    x0, x1 = np.maximum(xs - r, 0.0), np.minimum(xs + r, instance.width - 1.0)
-    y0, y1 = np.maximum(ys - r, 0.0), np.minimum(ys + r, instance.height - 1.0)
-    cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2, (y1 - y0) / 2
+    # the distances to S and G over that box is at least the sum of the two box distances. The box
+    # is a product of an x and a y interval, so each distance is hypot(x part, y part) (two rows)
+    def axis(n, s, g):
+        c = np.arange(n, dtype=np.float64)
+        lo, hi = np.maximum(c - r, 0.0), np.minimum(c + r, n - 1.0)
+        mid, half = (lo + hi) / 2, (hi - lo) / 2
+        return np.maximum(np.abs(mid - s) - half, 0.0), np.maximum(np.abs(mid - g) - half, 0.0)
 
-    def dist(p):
-        return np.hypot(np.maximum(np.abs(cx - p[0]) - hx, 0.0), np.maximum(np.abs(cy - p[1]) - hy, 0.0))
-
-    return dist(instance.start) + dist(instance.goal) <= instance.eps_length + TOL
+    (sx, sy), (gx, gy) = instance.start, instance.goal
+    xs, xg = axis(instance.width, sx, gx)
+    ys, yg = axis(instance.height, sy, gy)
+    d = np.hypot(xs[None, :], ys[:, None])
+    d += np.hypot(xg[None, :], yg[:, None])
+    return d <= instance.eps_length + TOL
 
 
 def mass_bound(instance: Instance, threshold: bool = False):
@@ -104,10 +110,14 @@ def mass_bound(instance: Instance, threshold: bool = False):
     price; 0 when every touchable cell fits)."""
     f = instance.fov
     mass = f * f + SQRT2 * f * instance.eps_length
-    w = np.sort(instance.weights[touchable_cells(instance)])[::-1]
+    w = instance.weights[touchable_cells(instance)]
     n = int(math.floor(mass))
-    tau = float(w[n]) if n < len(w) else 0.0
-    value = float(w[:n].sum() + (mass - n) * tau)
+    if n >= len(w):
+        tau, value = 0.0, float(w.sum())
+    else:  # the n largest weights and the next one, in linear time
+        part = -np.partition(-w, n)
+        tau = float(part[n])
+        value = float(part[:n].sum() + (mass - n) * tau)
     return (value, tau) if threshold else value
 
 
@@ -238,13 +248,31 @@ def stencils(fov: int, sub: int, steps: int, betas: tuple[float, ...]) -> Stenci
     return Stencils(fov, sub, steps, betas, moves, dmin, ell, capc, caps, lo, hi, areas, frame)
 
 
+def program_size(instance: Instance, sub: int = 4, steps: int = 2,
+                 betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4)) -> tuple[float, float]:
+    """``(work, bytes)`` of one :class:`CheckpointProgram` of ``instance``, from its dimensions
+    alone (nothing is allocated): the array operations of one dynamic programme (steps x moves x
+    lattice points) and the peak bytes of its arrays (per lattice point: the step rewards and levels
+    of every move, about 30 float64 and int64 arrays of the set-up and the DP, and one int16 back
+    pointer per step when a walk is tracked)."""
+    nx, ny = (instance.width - 1) * sub + 1, (instance.height - 1) * sub + 1
+    K = math.floor(instance.eps_length / (steps / sub) + TOL)
+    n_moves = 8 * steps
+    points = float(nx) * ny
+    return float(K) * n_moves * points, points * (n_moves * (9 + len(betas)) + 240 + 2 * min(K, 10 ** 9))
+
+
 class CheckpointProgram:
     """The checkpoint relaxation of one instance (formulations/anyangle_bound.md, 2): :meth:`solve`
-    gives the bound ``U(mu, lam)`` and a walk attaining it, :meth:`claims` that walk's ``A_c``."""
+    gives the bound ``U(mu, lam)`` and a walk attaining it, :meth:`claims` that walk's ``A_c``.
+    With a ``deadline``, :meth:`rewards` and :meth:`solve` raise
+    :class:`cbpp_opt.registry.DeadlineExpired` once it has passed (a dynamic programme cut short
+    proves nothing, so there is no partial value)."""
 
     def __init__(self, instance: Instance, sub: int = 4, steps: int = 2,
-                 betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4)):
+                 betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4), deadline=None):
         self.inst = instance
+        self.deadline = deadline
         self.st = st = stencils(instance.fov, int(sub), int(steps), tuple(betas))
         self.W = np.asarray(instance.weights, dtype=np.float64)
         H, Wd = self.W.shape
@@ -275,8 +303,18 @@ class CheckpointProgram:
         m = instance.m
         self.block = (slice(sy - m + self.pad, sy + m + 1 + self.pad),
                       slice(sx - m + self.pad, sx + m + 1 + self.pad))
-        el = instance.eps_length + 1e-9
-        self.masks = [np.maximum(k * st.g, self.dS) + self.dG <= el for k in range(self.K + 1)]
+        self._dSG = (self.dS, self.dG, instance.eps_length + 1e-9)
+
+    def mask(self, k: int) -> np.ndarray:
+        """The lattice points where checkpoint ``k`` may lie: ``max(k g, dist(S, a)) + dist(a, G)
+        <= eps_l`` (formulations/anyangle_bound.md, 2.6), computed per step (a list of them all
+        would take ``K`` grids)."""
+        dS, dG, el = self._dSG
+        return np.maximum(k * self.st.g, dS) + dG <= el
+
+    def _check(self, what: str) -> None:
+        if self.deadline is not None:
+            self.deadline.check(what)
 
     def _patches(self, Wm: np.ndarray) -> np.ndarray:
         """(cells, kk): the weights of the cells ``n + d`` around every cell ``n``."""
@@ -320,6 +358,7 @@ class CheckpointProgram:
         level = np.zeros((self.ny, self.nx, nm), dtype=np.int8)
         final = np.full((self.ny, self.nx), -np.inf)
         for py, px, yy, xx, cells in self._chunks():
+            self._check("pricing the checkpoint steps")
             Ps, oc = Ps_all[cells], order[cells]
             As = st.areas[py, px][oc]  # (n, kk, nm * J), rows in each cell's weight order
             Fs = st.frame[py, px][oc]
@@ -388,6 +427,7 @@ class CheckpointProgram:
         best_val, best_at = float(top.flat[j]), (0, np.unravel_index(j, top.shape))
         came, ends = [], [(best_val, 0, best_at[1])]
         for k in range(1, self.K + 1):
+            self._check("the checkpoint programme")
             new = np.full((ny, nx), -np.inf)
             arg = np.zeros((ny, nx), dtype=np.int16) if track else None
             live = np.isfinite(V)
@@ -397,7 +437,7 @@ class CheckpointProgram:
                 new = np.where(better, cand, new)
                 if track:
                     arg[better] = i
-            new[~self.masks[k]] = -np.inf
+            new[~self.mask(k)] = -np.inf
             V = new
             if track:
                 came.append(arg)
@@ -483,45 +523,61 @@ def _shift(arr: np.ndarray, dx: int, dy: int) -> np.ndarray:
 
 
 def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: int = 80,
-                    radius: float = 0.25, tol: float = 1e-4, deadline=None, max_cuts: int = 400):
+                    radius: float = 0.25, tol: float = 1e-4, deadline=None, max_cuts: int = 400,
+                    stall: int = 0):
     """Minimise a convex function over the box ``[lo, hi]`` by cutting planes in a trust region
     (Kelley's method stabilised around the best point): every ``oracle(x) -> (value, subgradient)``
     adds a cut (an oracle may return a third item, further cuts ``(value at x, gradient)`` of
     affine minorants); the next point minimises the cuts' maximum within ``radius * (hi - lo)`` of the best
     point (an LP, HiGHS), the region growing after a step that improves the best value and
     shrinking after one that does not. Stops when the model predicts no decrease beyond ``tol``
-    (relative), after ``iterations`` oracle calls, or at the deadline. Returns ``(best value, best
-    point, oracle calls)``; every value returned by the oracle is kept, so the result is the
-    smallest value met."""
+    (relative), after ``iterations`` oracle calls, after ``stall`` calls in a row (0: no such
+    stop) that did not lower the best value by ``tol`` (relative), or at the deadline: an oracle
+    that raises :class:`cbpp_opt.registry.DeadlineExpired` ends the search, its call not counted.
+    Returns ``(best value, best point, oracle calls)``; every value returned by the oracle is kept,
+    so the result is the smallest value met."""
     from scipy.optimize import linprog
 
+    from ..registry import DeadlineExpired
+
     cuts_u, cuts_g, cuts_x = [], [], []
-    best_u, best_x, calls = math.inf, None, 0
+    best_u, best_x, calls, stale = math.inf, None, 0, 0
+
+    class _Stop(Exception):
+        pass
 
     def call(x):
-        nonlocal best_u, best_x, calls
-        u, g, *more = oracle(x)
+        nonlocal best_u, best_x, calls, stale
+        try:
+            u, g, *more = oracle(x)
+        except DeadlineExpired:
+            raise _Stop from None
         calls += 1
         if not np.isfinite(u):
             return u
         cuts_u.append(u), cuts_g.append(g), cuts_x.append(x.copy())
         for v, gv in (more[0] if more else ()):  # further cutting planes at x
             cuts_u.append(v), cuts_g.append(gv), cuts_x.append(x.copy())
+        stale = 0 if u < best_u - tol * max(1.0, abs(best_u)) or best_x is None else stale + 1
         if u < best_u:
             best_u, best_x = u, x.copy()
         return u
 
-    for x in starts:
-        if calls and deadline is not None and deadline.expired():
-            break
-        if call(np.clip(np.asarray(x, dtype=np.float64), lo, hi)) == -math.inf:
-            return -math.inf, None, calls
+    try:
+        for x in starts:
+            if deadline is not None and deadline.expired():
+                break
+            if call(np.clip(np.asarray(x, dtype=np.float64), lo, hi)) == -math.inf:
+                return -math.inf, None, calls
+    except _Stop:
+        return best_u, best_x, calls
     if best_x is None:
         return best_u, best_x, calls
     span = np.maximum(hi - lo, 1e-12)
     r = radius
     n = len(lo)
-    while calls < iterations and not (deadline is not None and deadline.expired()):
+    while (calls < iterations and not (stall and stale >= stall)
+           and not (deadline is not None and deadline.expired())):
         if len(cuts_u) > max_cuts:  # keep the best point's cut and the latest ones
             keep = sorted(set([int(np.argmin(cuts_u))]) | set(range(len(cuts_u) - max_cuts + 1, len(cuts_u))))
             cuts_u = [cuts_u[i] for i in keep]
@@ -533,8 +589,11 @@ def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: 
         A_ub = np.hstack([G, -np.ones((len(G), 1))])
         bounds = [(max(lo[i], best_x[i] - r * span[i]), min(hi[i], best_x[i] + r * span[i]))
                   for i in range(n)] + [(None, None)]
-        res = linprog(np.r_[np.zeros(n), 1.0], A_ub=A_ub, b_ub=-c0, bounds=bounds, method="highs")
-        if res.status != 0:
+        options = ({} if deadline is None or deadline.seconds is None
+                   else {"time_limit": max(deadline.remaining(), 1e-3)})
+        res = linprog(np.r_[np.zeros(n), 1.0], A_ub=A_ub, b_ub=-c0, bounds=bounds, method="highs",
+                      options=options)
+        if res.status != 0:  # infeasible cannot happen; a time limit or a numerical failure
             break
         x, pred = res.x[:n], float(res.x[n])
         gap = best_u - pred
@@ -544,7 +603,10 @@ def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: 
             r = min(radius, 2.0 * r)
             continue
         before = best_u
-        u = call(x)
+        try:
+            u = call(x)
+        except _Stop:
+            break
         if u < before - 0.1 * gap:
             r = min(1.0, 1.5 * r)
         else:
@@ -554,19 +616,28 @@ def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: 
 
 def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
                      betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4), iterations: int = 80,
-                     incumbent: float = 0.0, others: int = 4, deadline=None):
+                     incumbent: float = 0.0, others: int = 4, deadline=None, stall: int = 6):
     """The Lagrangian checkpoint bound (formulations/anyangle_bound.md, 2.6): the smallest
     ``U(mu, lam)`` that :func:`minimise_convex` meets, from the mass bound's dual point and from
-    ``mu = W, lam = 0`` (worth ``sum W``); ``inf`` (not computed) for fields of view beyond
-    :data:`MAX_FOV_CHECKPOINT` or programmes beyond :data:`MAX_WORK`.
+    ``mu = W, lam = 0`` (worth ``sum W``), ending after ``iterations`` relaxations, ``stall`` in a
+    row without progress, or at the ``deadline``; ``inf`` (not computed) for fields of view beyond
+    :data:`MAX_FOV_CHECKPOINT`, programmes beyond :data:`MAX_WORK` or :data:`MAX_BYTES` (checked
+    before anything is allocated), or when the deadline passes before the first relaxation ends.
     Returns ``(bound, lower, oracle calls)``; ``lower`` is the best feasible coverage known
     (``incumbent``, or a walk's checkpoint polyline the evaluator finds feasible)."""
     from ..evaluate import evaluate
+    from ..registry import DeadlineExpired
 
     if instance.fov + 2 * steps / sub > MAX_FOV_CHECKPOINT:
         return math.inf, float(incumbent), 0
-    prog = CheckpointProgram(instance, sub, steps, betas)
-    if prog.work() > MAX_WORK:
+    work, size = program_size(instance, sub, steps, betas)
+    if work > MAX_WORK or size > MAX_BYTES:
+        return math.inf, float(incumbent), 0
+    if deadline is not None and deadline.expired():
+        return math.inf, float(incumbent), 0
+    try:
+        prog = CheckpointProgram(instance, sub, steps, betas, deadline=deadline)
+    except DeadlineExpired:
         return math.inf, float(incumbent), 0
     W = prog.W.ravel()
     n = W.size
@@ -594,14 +665,16 @@ def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
     # mass it buys, sqrt2 f tau) is worth about the mass bound; mu = W, lam = 0 is worth sum W
     _, tau = mass_bound(instance, threshold=True)
     starts = [np.r_[np.maximum(W - tau, 0.0), SQRT2 * instance.fov * tau], np.r_[W, 0.0]]
-    best, _, calls = minimise_convex(oracle, starts, lo, hi, iterations=iterations, deadline=deadline)
+    best, _, calls = minimise_convex(oracle, starts, lo, hi, iterations=iterations, deadline=deadline,
+                                     stall=stall)
     return best, lower, calls
 
 
 def upper_bound(instance: Instance, checkpoint: bool = True, incumbent: float = 0.0, deadline=None,
-                **kwargs) -> AnyAngleBound:
-    """The smallest of the any-angle bounds (``kwargs`` go to :func:`checkpoint_bound`)."""
-    mass = mass_bound(instance)
+                mass: float | None = None, **kwargs) -> AnyAngleBound:
+    """The smallest of the any-angle bounds (``kwargs`` go to :func:`checkpoint_bound`; ``mass``, if
+    given, is :func:`mass_bound` of the instance, computed already)."""
+    mass = mass_bound(instance) if mass is None else float(mass)
     straight = straight_bound(instance)
     cp, lower, n = math.inf, float(incumbent), 0
     if checkpoint and straight == math.inf:

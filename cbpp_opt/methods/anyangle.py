@@ -32,8 +32,11 @@ fail, or at the time limit. Everything stops early once the best path is worth t
 :mod:`cbpp_opt.engines.anyangle_bound` (then it is optimal, and the message says so).
 
 The result is the best feasible path met, scored by the evaluator on the instance as given; it is
-never worse than the best of 1.-2. Status ``feasible``, or ``time_limit`` when the limit cut one of
-stages 1.-4. short. ``not_found`` is possible only if no stage found a feasible path, and the
+never worse than the best of 1.-2. Status ``time_limit`` when the time limit ended the search (it
+cut a stage short, or the iterated local search was still improving), ``feasible`` when a stopping
+rule of its own did (rounds, patience, the mass bound). Stages 1 and 2 are skipped when their share
+of the limit is below :data:`STAGE_SECONDS_PER_CELL` times the cells (their uninterruptible set-up
+would overrun it), so that the planner keeps its limit on grids up to the size cap. ``not_found`` is possible only if no stage found a feasible path, and the
 segment S-G always is one. The message names the source of the path (e.g.
 ``kicked polished refined lns (8-move copy)``) and the figures of every stage; ``history`` holds one
 record per stage and per IPOPT stage.
@@ -47,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..evaluate import as_path, evaluate, is_feasible, path_length, path_smoothness
+from ..evaluate import as_path, evaluate
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
@@ -75,73 +78,51 @@ class Params:
     def __post_init__(self):
         for name in ("lns_share", "nbe_share"):
             if not 0 <= getattr(self, name) < 1:
-                raise ValueError(f"{name} must lie in [0, 1), got {getattr(self, name)}")
+                raise InputError(f"param.{name}", f"must lie in [0, 1), got {getattr(self, name)}")
         if self.lns_share + self.nbe_share >= 1:
-            raise ValueError("lns_share + nbe_share must be below 1 (refinement needs time)")
-        if self.candidates < 1 or self.starts < 1:
-            raise ValueError("candidates and starts must be at least 1")
-        if not 0 < self.refine_share <= 1 or not 0 <= self.round_min < 1 or self.rounds < 0:
-            raise ValueError("refine_share must lie in (0, 1], round_min in [0, 1), rounds >= 0")
+            raise InputError("param.nbe_share", "lns_share + nbe_share must be below 1 "
+                                                "(refinement needs time)")
+        for name in ("candidates", "starts", "kick_patience"):
+            if getattr(self, name) < 1:
+                raise InputError(f"param.{name}", f"must be at least 1, got {getattr(self, name)}")
+        if not 0 < self.refine_share <= 1:
+            raise InputError("param.refine_share", f"must lie in (0, 1], got {self.refine_share}")
+        if not 0 <= self.round_min < 1:
+            raise InputError("param.round_min", f"must lie in [0, 1), got {self.round_min}")
+        if self.rounds < 0:
+            raise InputError("param.rounds", f"must be >= 0, got {self.rounds}")
         if not 0 <= self.polish_share <= 1:
-            raise ValueError(f"polish_share must lie in [0, 1], got {self.polish_share}")
-        if self.kick < 0 or self.kick_patience < 1:
-            raise ValueError("kick must be >= 0 and kick_patience at least 1")
+            raise InputError("param.polish_share", f"must lie in [0, 1], got {self.polish_share}")
+        if self.kick < 0:
+            raise InputError("param.kick", f"must be >= 0, got {self.kick}")
 
 
 def refine_path(instance: Instance, path, params: refine.Params, rng: np.random.Generator,
                 deadline: Deadline, starts: int | None = None, seconds: float | None = None):
-    """Refine one feasible any-angle path with ``refine``'s machinery (its ``run`` after the base):
-    the simplified path with midpoints, then ``starts - 1`` jittered copies, each through the
-    continuation stages; every stage's point is clipped, scored by the evaluator and pulled back
-    towards the last feasible point if it breaks a constraint.
+    """Refine one feasible any-angle path with ``refine``'s machinery: the simplified path with
+    midpoints (:func:`cbpp_opt.methods.refine.simplify`, :func:`~cbpp_opt.methods.refine.add_waypoints`)
+    through :func:`cbpp_opt.methods.refine.refine_starts` (the path and ``starts - 1`` jittered
+    copies, each through the continuation stages; every stage's point scored by the evaluator and
+    pulled back towards the last feasible point if it breaks a constraint), within ``seconds``.
 
     Returns ``(best path or None, best coverage, history, limited)``: the best feasible refined
     point (None if none beat ``-inf``), its coverage, one record per IPOPT stage, and whether the
     time (``seconds`` or the deadline) cut a stage short.
     """
-    starts = params.starts if starts is None else starts
-    stop = deadline.elapsed() + (deadline.remaining() if seconds is None else min(seconds, deadline.remaining()))
     x_start = refine.add_waypoints(refine.simplify(as_path(path)), params.extra_waypoints,
                                    params.split_length)
-    too_large_tag = getattr(refine, "TOO_LARGE", None)
-    best, best_cov, history, limited = None, -math.inf, [], False
-    for s in range(starts):
-        if deadline.elapsed() >= stop:
-            limited = True
-            break
-        x = x_start.copy()
-        if s > 0 and len(x) > 2:
-            x[1:-1] += rng.normal(0.0, params.jitter, size=(len(x) - 2, 2))
-            x[1:-1, 0] = np.clip(x[1:-1, 0], 0, instance.width - 1)
-            x[1:-1, 1] = np.clip(x[1:-1, 1], 0, instance.height - 1)
-        if len(x) < 2 or np.min(np.hypot(*np.diff(x, axis=0).T)) <= 0:
-            continue
-        anchor = x if is_feasible(instance, x, path_length(x), path_smoothness(x)) else None
-        for j in range(params.rounds):
-            left = stop - deadline.elapsed()
-            if left <= 0:
-                limited = True
-                break
-            beta = params.sharpness * 2.0 ** j
-            x, status, iters = refine._solve_stage(instance, x, params, beta, left)
-            if too_large_tag and status.startswith(too_large_tag):
-                return best, best_cov, history, limited or "time left" in status
-            limited |= "Wall" in status or "CPU" in status
-            m = evaluate(instance, x.tolist())
-            pulled = False
-            if not m.feasible and anchor is not None:
-                x, pulled = refine.pull_back(instance, anchor, x), True
-                m = evaluate(instance, x.tolist())
-            if m.feasible:
-                anchor = x
-                if m.coverage > best_cov:
-                    best, best_cov = x.tolist(), m.coverage
-            history.append({"start": s, "stage": j, "beta": beta, "ipopt": status,
-                            "iterations": iters, "coverage": m.coverage, "feasible": m.feasible,
-                            "pulled_back": pulled, "elapsed_s": deadline.elapsed()})
+    best, best_cov, history, limited, _ = refine.refine_starts(instance, x_start, params, rng, deadline,
+                                                               starts, seconds)
     return best, best_cov, history, limited
 
 
+#: lns and nbe are not started with less than this many seconds per cell of the grid: their set-up
+#: (lns's start walk, a Dijkstra and beam search; nbe's initial population) is uninterruptible and
+#: takes about 0.4 (lns) and 0.5 (nbe) microseconds a cell, measured at the size cap
+STAGE_SECONDS_PER_CELL = 5e-7
+#: grids of more cells than this skip the mass-bound ceiling (0.6 s at the size cap, and a path
+#: worth it is found only on small grids)
+CEILING_CELLS = 250_000
 _DIRS = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-1, -1]], float)
 _DIRS = _DIRS / np.hypot(*_DIRS.T)[:, None]
 POLISH_STEPS = (1.0, 0.5, 0.25, 0.1, 0.05)  #: vertex moves of the polish (cells)
@@ -235,7 +216,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         raise InputError("param.refine_params", f"{exc.field}: {exc.message}") from None
     found: dict[tuple, tuple[float, list, str]] = {}  # feasible paths: key -> (coverage, path, source)
     refined: set[tuple] = set()
-    notes, history, limited = [], [], False
+    notes, history, limited, skipped = [], [], False, set()
 
     def key(path):
         return tuple(map(tuple, np.round(np.asarray(path, dtype=np.float64), 9)))
@@ -257,32 +238,42 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     # a path worth the mass bound (formulations/anyangle_bound.md, 1) is optimal: stop there
     from ..engines.anyangle_bound import mass_bound
 
-    ceiling = mass_bound(instance) - 1e-9
+    ceiling = mass_bound(instance) - 1e-9 if instance.width * instance.height <= CEILING_CELLS else math.inf
 
     def done():
         return deadline.expired() or (found and best()[0] >= ceiling)
 
     consider([list(instance.start), list(instance.goal)], "segment S-G")
-    target8 = instance
-    if instance.moves != 8:
-        try:
-            target8 = instance.with_(moves=8)
-        except InputError as exc:  # the 8-move copy does not exist (cannot happen for SPEC budgets)
-            target8 = None
-            notes.append(f"lns skipped: 8-move copy invalid ({exc.field}: {exc.message})")
+    target8 = instance if instance.moves == 8 else None  # the 8-move copy, made when lns first runs
+    cells = instance.width * instance.height
     r = 0
     while not done() and (params.rounds == 0 or r < params.rounds):
         before = best()[0] if found else -math.inf
         tag = "" if r == 0 else f" #{r + 1}"
         rseed = None if seed is None else seed + r
-        for name, share, text, target in (("lns", params.lns_share, params.lns_params, target8),
-                                          ("nbe", params.nbe_share, params.nbe_params, instance)):
-            if share <= 0 or target is None:
+        for name, share, text in (("lns", params.lns_share, params.lns_params),
+                                  ("nbe", params.nbe_share, params.nbe_params)):
+            if share <= 0 or name in skipped:
                 continue
             if deadline.expired():
                 limited = True
                 break
             limit = (max(min(share * total, deadline.remaining()), 1e-3) if total is not None else None)
+            if limit is not None and limit < STAGE_SECONDS_PER_CELL * cells:
+                # its set-up alone (uninterruptible, linear in the cells) would overrun the limit
+                skipped.add(name)
+                notes.append(f"{name} skipped: {limit:.3g} s is too little for {cells:,} cells")
+                continue
+            target = instance
+            if name == "lns" and instance.moves != 8:
+                if target8 is None:
+                    try:
+                        target8 = instance.with_(moves=8)
+                    except InputError as exc:  # no 8-move copy (cannot happen for SPEC budgets)
+                        skipped.add(name)
+                        notes.append(f"lns skipped: 8-move copy invalid ({exc.field}: {exc.message})")
+                        continue
+                target = target8
             try:
                 res = solve(target, name, seed=rseed, time_limit=limit,
                             params=_params(text, f"{name}_params"))
@@ -347,6 +338,8 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     b = best()
     if b is not None and b[0] >= ceiling:
         notes.append(f"the path is worth the mass bound {ceiling + 1e-9:.6g}: optimal")
+    elif deadline.expired():  # the time limit, not a stopping rule of its own, ended the search
+        limited = True
     if b is None:
         return MethodOutput(TIME_LIMIT if limited else NOT_FOUND, None, history=history,
                             message="no feasible path found: " + "; ".join(notes))

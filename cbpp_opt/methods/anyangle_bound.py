@@ -8,10 +8,14 @@ in the area, the instance's ``eps_l`` and ``eps_s``; so it also bounds every lat
 NBE's class. ``cbpp compare`` measures the rows of any-angle methods against it
 (``gap_kind = anyangle-bound``).
 
-The incumbent is the ``shortest`` baseline walk, or the segment S-G (always a feasible any-angle
-path) when it covers more or no smooth lattice walk exists, so the result's ``gap`` is the room the
-bound leaves above it. Status ``feasible``, or ``time_limit`` when the time limit stopped the
-search (the bound given is valid, only weaker).
+The mass bound comes first (one pass over the cells), so a valid bound exists whatever stops the
+rest. The incumbent is the segment S-G (always a feasible any-angle path), or the ``shortest``
+baseline walk (given at most ``shortest_share`` of the time left) when it covers more, so the
+result's ``gap`` is the room the bound leaves above it. The checkpoint relaxation ends after
+``iterations`` relaxations, after ``stall`` in a row that do not lower the bound, or at the time
+limit (the registry's default limit for it is 10 s, which is what ``cbpp compare`` gives it in
+phase 0; on the paper's scenarios it stalls well within that). Status ``feasible``, or ``time_limit`` when the time limit stopped a phase (the bound
+given is valid, only weaker).
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..engines.anyangle_bound import upper_bound
+from ..engines.anyangle_bound import mass_bound, upper_bound
+from ..errors import InputError
 from ..evaluate import evaluate
 from ..instance import Instance
 from ..registry import Deadline, MethodOutput
@@ -35,24 +40,34 @@ class Params:
     sub: int = 4  #: 1 / h: checkpoints are rounded to a lattice of spacing h
     steps: int = 2  #: g / h: consecutive checkpoints are g apart in Chebyshev distance
     iterations: int = 60  #: most relaxations solved by the cutting-plane search
+    stall: int = 6  #: the search ends after this many relaxations in a row that do not lower it
+    shortest_share: float = 0.2  #: most share of the time left for the shortest walk (incumbent)
 
     def __post_init__(self):
-        for name in ("sub", "steps", "iterations"):
+        for name in ("sub", "steps", "iterations", "stall"):
             if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+                raise InputError(f"param.{name}", f"must be at least 1, got {getattr(self, name)}")
+        if not 0 <= self.shortest_share <= 1:
+            raise InputError("param.shortest_share", f"must lie in [0, 1], got {self.shortest_share}")
 
 
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
-    base = shortest.run(instance, shortest.Params(), rng, deadline)
+    mass = mass_bound(instance)  # first: a valid bound whatever stops the rest
     seg = [list(instance.start), list(instance.goal)]
     path, cov = seg, evaluate(instance, seg).coverage
-    if base.path is not None:
-        m = evaluate(instance, base.path)
-        if m.feasible and m.coverage >= cov:
-            path, cov = base.path, m.coverage
+    limited = False
+    if params.shortest_share > 0 and not deadline.expired():
+        sub = Deadline(min(deadline.remaining(), params.shortest_share * deadline.remaining()))
+        base = shortest.run(instance, shortest.Params(), rng, sub)
+        limited |= base.status == TIME_LIMIT and sub.expired() and deadline.expired()
+        if base.path is not None:
+            m = evaluate(instance, base.path)
+            if m.feasible and m.coverage >= cov:
+                path, cov = base.path, m.coverage
     b = upper_bound(instance, checkpoint=params.checkpoint, incumbent=cov, deadline=deadline,
-                    sub=params.sub, steps=params.steps, iterations=params.iterations)
-    limited = deadline.expired()
+                    mass=mass, sub=params.sub, steps=params.steps, iterations=params.iterations,
+                    stall=params.stall)
+    limited |= deadline.expired()
     fmt = lambda v: "not run" if v == math.inf else f"{v:.6g}"  # noqa: E731
     return MethodOutput(TIME_LIMIT if limited else FEASIBLE, path, bound=b.value,
                         message=f"mass {fmt(b.mass)}, checkpoint {fmt(b.checkpoint)}, "

@@ -384,13 +384,45 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     limited = base.status == TIME_LIMIT
 
     x_start = add_waypoints(simplify(base_pts), params.extra_waypoints, params.split_length)
-    best, best_cov = None, -math.inf
-    history = []
-    too_large = None
-    for s in range(params.starts):
+    best, best_cov, history, lim, too_large = refine_starts(instance, x_start, params, rng, deadline)
+    limited |= lim
+    stages = len(history)
+    status = TIME_LIMIT if limited else FEASIBLE
+    if not base_m.feasible and best is None:
+        return MethodOutput(TIME_LIMIT if limited else NOT_FOUND, base.path,
+                            message=f"base {params.base} path infeasible and refinement found no feasible path")
+    if best is not None and (not base_m.feasible or best_cov > base_m.coverage + 1e-9):
+        gain = best_cov - base_m.coverage
+        return MethodOutput(status, best, rise=1.0, history=history,
+                            message=f"refined {params.base} path: coverage {base_m.coverage:.6g} -> "
+                                    f"{best_cov:.6g} ({gain:+.6g}) in {stages} IPOPT stages")
+    why = (f"the NLP is too large ({too_large})" if too_large and stages == 0 else
+           "no stage ran before the time limit" if stages == 0 else
+           "no refined path was feasible" if best is None else
+           f"no refined path beat the base coverage {base_m.coverage:.6g} (best {best_cov:.6g})")
+    return MethodOutput(status, base.path, rise=1.0, history=history, message=f"base {params.base} path kept: {why}")
+
+
+def refine_starts(instance: Instance, x_start: np.ndarray, params: Params, rng: np.random.Generator,
+                  deadline: Deadline, starts: int | None = None, seconds: float | None = None):
+    """The refinement proper: ``x_start`` (the simplified base path with its midpoints), then
+    ``starts - 1`` (default ``params.starts - 1``) copies with Gaussian noise (``jitter``) on the
+    interior points, each through the ``rounds`` continuation stages (``beta = sharpness 2^j``);
+    every stage's point is scored by the evaluator and pulled back towards the last feasible one if
+    it breaks a constraint. Within ``seconds`` (default: the deadline's time left).
+
+    Returns ``(best, best_cov, history, limited, too_large)``: the best feasible point as a list
+    (None if none), its coverage, one record per IPOPT stage, whether the time cut a stage short,
+    and the status of a stage whose model was too large (it ends the refinement), else None.
+    """
+    starts = params.starts if starts is None else starts
+    stop = deadline.elapsed() + (deadline.remaining() if seconds is None
+                                 else min(seconds, deadline.remaining()))
+    best, best_cov, history, limited, too_large = None, -math.inf, [], False, None
+    for s in range(starts):
         if too_large:
             break
-        if deadline.expired():
+        if deadline.elapsed() >= stop:
             limited = True
             break
         x = x_start.copy()
@@ -402,11 +434,12 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
             continue
         anchor = x if is_feasible(instance, x, path_length(x), path_smoothness(x)) else None
         for j in range(params.rounds):
-            if deadline.expired():
+            left = stop - deadline.elapsed()
+            if left <= 0:
                 limited = True
                 break
             beta = params.sharpness * 2.0 ** j
-            x, ipopt_status, iters = _solve_stage(instance, x, params, beta, deadline.remaining())
+            x, ipopt_status, iters = _solve_stage(instance, x, params, beta, left)
             if ipopt_status.startswith(TOO_LARGE):
                 too_large = ipopt_status
                 limited |= "time left" in ipopt_status
@@ -424,21 +457,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
             history.append({"start": s, "stage": j, "beta": beta, "ipopt": ipopt_status,
                             "iterations": iters, "coverage": m.coverage, "feasible": m.feasible,
                             "pulled_back": pulled, "elapsed_s": deadline.elapsed()})
-    stages = len(history)
-    status = TIME_LIMIT if limited else FEASIBLE
-    if not base_m.feasible and best is None:
-        return MethodOutput(TIME_LIMIT if limited else NOT_FOUND, base.path,
-                            message=f"base {params.base} path infeasible and refinement found no feasible path")
-    if best is not None and (not base_m.feasible or best_cov > base_m.coverage + 1e-9):
-        gain = best_cov - base_m.coverage
-        return MethodOutput(status, best, rise=1.0, history=history,
-                            message=f"refined {params.base} path: coverage {base_m.coverage:.6g} -> "
-                                    f"{best_cov:.6g} ({gain:+.6g}) in {stages} IPOPT stages")
-    why = (f"the NLP is too large ({too_large})" if too_large and stages == 0 else
-           "no stage ran before the time limit" if stages == 0 else
-           "no refined path was feasible" if best is None else
-           f"no refined path beat the base coverage {base_m.coverage:.6g} (best {best_cov:.6g})")
-    return MethodOutput(status, base.path, rise=1.0, history=history, message=f"base {params.base} path kept: {why}")
+    return best, best_cov, history, limited, too_large
 
 
 def _seed(rng: np.random.Generator) -> int | None:
