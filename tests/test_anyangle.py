@@ -68,6 +68,11 @@ def test_planner_parameters_are_checked(inst):
         solve(inst, "anyangle", params={"nbe_params": "pop"})
     with pytest.raises(InputError):
         solve(inst, "anyangle", time_limit=5, params={"refine_params": "nonexistent=1"})
+    for bad, field in (({"kick": -1}, "param.kick"), ({"lns_share": 1.0}, "param.lns_share"),
+                       ({"candidates": 0}, "param.candidates"), ({"polish_share": 2}, "param.polish_share")):
+        with pytest.raises(InputError) as exc:
+            solve(inst, "anyangle", params=bad)
+        assert exc.value.field == field
 
 
 def test_planner_is_registered_as_any_angle():

@@ -216,3 +216,88 @@ def test_bound_dominates_the_lattice_optima():
         inst = random_instance(rng, 5, 5, 3, moves, math.pi / 2, 0.4)
         opt, _ = best_walk(inst)
         assert ab.upper_bound(inst, **FAST).value >= opt - 1e-9
+
+
+# --- time and memory ------------------------------------------------------------------------------
+
+class _Countdown:
+    """A deadline that passes after ``n`` of its checks (``check`` and ``expired`` alike): it
+    stops the search in a chosen phase, deterministically."""
+
+    seconds = 1.0
+
+    def __init__(self, n):
+        self.n = n
+
+    def expired(self):
+        self.n -= 1
+        return self.n < 0
+
+    def remaining(self):
+        return 1.0 if self.n >= 0 else 0.0
+
+    def elapsed(self):
+        return 0.0
+
+    def check(self, what=""):
+        from cbpp_opt.registry import DeadlineExpired
+
+        if self.expired():
+            raise DeadlineExpired(what)
+
+
+def test_a_deadline_in_any_phase_leaves_a_valid_bound():
+    """Stopped after n deadline checks (in the pricing, the DP, between relaxations), the search
+    returns the smallest bound of the relaxations it finished (inf if none): never below a path."""
+    rng = np.random.default_rng(3)
+    inst = random_instance(rng, 5, 4, 3, 8, math.pi / 2, 0.5)
+    ref, _, _ = best_centre_path(inst, max_paths=60_000)
+    full, _, calls_full = ab.checkpoint_bound(inst, iterations=8)
+    seen = set()
+    for n in (0, 1, 5, 20, 60, 150, 400, 1000):
+        u, _, calls = ab.checkpoint_bound(inst, iterations=8, deadline=_Countdown(n))
+        assert u >= ref - 1e-9 and calls <= calls_full
+        assert u >= full - 1e-9 or calls == calls_full
+        seen.add(calls)
+    assert 0 in seen and len(seen) > 2  # some stops before the first relaxation, some later
+
+
+def test_a_programme_too_large_is_refused_before_anything_is_built(monkeypatch):
+    inst = make_instance(5, 5, eps_length=1e6)
+    work, size = ab.program_size(inst)
+    assert work > ab.MAX_WORK
+
+    def boom(*args, **kwargs):
+        raise AssertionError("built")
+
+    monkeypatch.setattr(ab.CheckpointProgram, "__init__", boom)
+    assert ab.checkpoint_bound(inst)[0] == math.inf
+    wide = make_instance(800, 800, start=(0, 0), goal=(1, 0), eps_length=1.0)  # few steps, many points
+    work, size = ab.program_size(wide)
+    assert work <= ab.MAX_WORK and size > ab.MAX_BYTES and ab.checkpoint_bound(wide)[0] == math.inf
+
+
+def test_program_size_matches_the_programme():
+    inst = random_instance(np.random.default_rng(0), 5, 4, 3, 4, math.pi / 2, 0.5)
+    prog = ab.CheckpointProgram(inst)
+    assert ab.program_size(inst)[0] == prog.work()
+
+
+def test_the_search_ends_when_it_stalls():
+    calls = []
+
+    def flat(x):
+        calls.append(1)
+        return 5.0, np.zeros_like(x)
+
+    u, _, n = ab.minimise_convex(flat, [np.ones(3)], np.zeros(3), np.full(3, 2.0), iterations=50, stall=3)
+    assert u == 5.0 and n == len(calls) <= 4
+
+
+def test_the_method_at_its_time_limit_gives_time_limit_and_a_valid_bound():
+    inst = make_instance(12, 12, pattern="squarel", eps_length=30, eps_smoothness=math.pi / 2)
+    r = solve(inst, "anyangle-bound", time_limit=0.4)
+    assert r.status == "time_limit" and r.feasible and r.bound >= r.coverage - 1e-9
+    assert r.bound <= ab.mass_bound(inst) + 1e-9 and r.runtime_s < 0.4 + 1.0
+    p = solve(inst, "nbe", seed=0, time_limit=5, params={"pop": 20, "g_max": 20})
+    assert r.bound >= p.coverage - 1e-9

@@ -387,13 +387,14 @@ class CheckpointProgram:
         """Array operations of one dynamic program (steps x moves x lattice points)."""
         return float(self.K) * len(self.st.moves) * self.nx * self.ny
 
-    def _step(self, y: int, x: int, i: int | None, lv: int | None, Wm: np.ndarray, lam: float):
+    def _step(self, y: int, x: int, i: int | None, lv: int | None, Wm: np.ndarray, lam: float,
+              patches: np.ndarray | None = None):
         """One step's claimed areas (k, k) in its window and its priced length; ``i`` None: the
-        final piece."""
+        final piece. ``patches``: :meth:`_patches` of ``Wm``, if computed already."""
         st = self.st
         J = len(st.betas)
         cell = self.cell_y[y, x] * self.W.shape[1] + self.cell_x[y, x]
-        P = self._patches(Wm)[cell]
+        P = (self._patches(Wm) if patches is None else patches)[cell]
         order = np.argsort(-P, kind="stable")
         Ps = P[order][None]
         py, px = self.off_y[y, x], self.off_x[y, x]
@@ -487,8 +488,9 @@ class CheckpointProgram:
         A[self.block] += 1.0
         total = 0.0
         steps = list(zip(walk["pos"][:-1], walk["moves"], walk["levels"])) + [(walk["pos"][-1], None, None)]
+        patches = self._patches(Wm)
         for (y, x), i, lv in steps:
-            taken, ell = self._step(y, x, i, lv, Wm, lam)
+            taken, ell = self._step(y, x, i, lv, Wm, lam, patches)
             ys = self.cell_y[y, x] + d[:, None] + pad
             xs = self.cell_x[y, x] + d[None, :] + pad
             A[ys, xs] += taken
