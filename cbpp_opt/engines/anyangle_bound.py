@@ -38,8 +38,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
+from scipy.optimize import linprog  # at import, not in a solve's time: about 0.3 s
 
+from ..evaluate import cell_areas, evaluate
 from ..instance import TOL, Instance
+from ..registry import DeadlineExpired
 
 SQRT2 = math.sqrt(2.0)
 #: the checkpoint bound is skipped (inf) beyond these: fields of view whose stencil windows would be
@@ -48,6 +52,8 @@ SQRT2 = math.sqrt(2.0)
 MAX_FOV_CHECKPOINT = 41
 MAX_WORK = 2e9
 MAX_BYTES = 2 ** 30
+#: most bytes of one array of the step pricing (:meth:`CheckpointProgram._chunks`)
+CHUNK_BYTES = 64 * 2 ** 20
 
 
 @dataclass(frozen=True)
@@ -68,8 +74,6 @@ def straight_bound(instance: Instance) -> float:
     """The coverage of the segment S-G when ``eps_s = 0`` (the only feasible path), else ``inf``."""
     if instance.eps_smoothness > TOL:
         return math.inf
-    from ..evaluate import evaluate
-
     m = evaluate(instance, [list(instance.start), list(instance.goal)])
     return m.coverage if m.feasible else -math.inf
 
@@ -196,10 +200,6 @@ class Stencils:
 def stencils(fov: int, sub: int, steps: int, betas: tuple[float, ...]) -> Stencils:
     """Build the step regions and their exact cell areas (shapely polygons, the evaluator's
     :func:`cbpp_opt.evaluate.cell_areas`)."""
-    import shapely
-
-    from ..evaluate import cell_areas
-
     if sub < 1 or steps < 1:
         raise ValueError("sub and steps must be at least 1")
     betas = tuple(sorted(float(b) for b in betas))
@@ -377,8 +377,12 @@ class CheckpointProgram:
         return best, level, final, start
 
     def _chunks(self, size: int = 1024):
-        """The groups of lattice points by sub-offset, in chunks of at most ``size`` points (the
-        knapsacks hold ``size * kk * n_moves * (J + 1)`` numbers at once)."""
+        """The groups of lattice points by sub-offset, in chunks of at most ``size`` points, fewer
+        for wide fields of view: the knapsacks hold ``size * kk * n_moves * (J + 1)`` float64 at
+        once, in a few arrays, kept under :data:`CHUNK_BYTES` each."""
+        st = self.st
+        per_point = 8 * st.k * st.k * len(st.moves) * (len(st.betas) + 1)
+        size = max(1, min(size, CHUNK_BYTES // per_point))
         for py, px, yy, xx, cells in self.groups:
             for a in range(0, len(cells), size):
                 yield py, px, yy[a: a + size], xx[a: a + size], cells[a: a + size]
@@ -538,10 +542,6 @@ def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: 
     that raises :class:`cbpp_opt.registry.DeadlineExpired` ends the search, its call not counted.
     Returns ``(best value, best point, oracle calls)``; every value returned by the oracle is kept,
     so the result is the smallest value met."""
-    from scipy.optimize import linprog
-
-    from ..registry import DeadlineExpired
-
     cuts_u, cuts_g, cuts_x = [], [], []
     best_u, best_x, calls, stale = math.inf, None, 0, 0
 
@@ -627,9 +627,6 @@ def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
     before anything is allocated), or when the deadline passes before the first relaxation ends.
     Returns ``(bound, lower, oracle calls)``; ``lower`` is the best feasible coverage known
     (``incumbent``, or a walk's checkpoint polyline the evaluator finds feasible)."""
-    from ..evaluate import evaluate
-    from ..registry import DeadlineExpired
-
     if instance.fov + 2 * steps / sub > MAX_FOV_CHECKPOINT:
         return math.inf, float(incumbent), 0
     work, size = program_size(instance, sub, steps, betas)

@@ -1,8 +1,7 @@
 """``anyangle-bound``: a proven upper bound on the any-angle optimum (SPEC section 3).
 
 The bound is :func:`cbpp_opt.engines.anyangle_bound.upper_bound`: the smallest of the mass bound,
-the Lagrangian checkpoint relaxation (its cutting-plane search stops at the time limit or after
-``iterations`` relaxations, with the best bound met) and, when ``eps_s = 0``, the coverage of the
+the Lagrangian checkpoint relaxation (the smallest bound its cutting-plane search meets) and, when ``eps_s = 0``, the coverage of the
 segment S-G (formulations/anyangle_bound.md). It holds for every SPEC path: real vertices anywhere
 in the area, the instance's ``eps_l`` and ``eps_s``; so it also bounds every lattice optimum and
 NBE's class. ``cbpp compare`` measures the rows of any-angle methods against it
@@ -14,8 +13,9 @@ baseline walk (given at most ``shortest_share`` of the time left) when it covers
 result's ``gap`` is the room the bound leaves above it. The checkpoint relaxation ends after
 ``iterations`` relaxations, after ``stall`` in a row that do not lower the bound, or at the time
 limit (the registry's default limit for it is 10 s, which is what ``cbpp compare`` gives it in
-phase 0; on the paper's scenarios it stalls well within that). Status ``feasible``, or ``time_limit`` when the time limit stopped a phase (the bound
-given is valid, only weaker).
+phase 0; on the paper's scenarios it stalls after 7 relaxations, in about 2 s). Status
+``feasible``, or ``time_limit`` when the time limit stopped a phase (the bound given is valid, only
+weaker: formulations/anyangle_bound.md, 2.8).
 """
 
 from __future__ import annotations
