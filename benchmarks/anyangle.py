@@ -17,21 +17,35 @@ or of ``--known`` if given as NAME=VALUE). Goal: at most 1.10 on the 11x11 scena
 
     python benchmarks/anyangle.py [--seeds 1] [--time-limit 60] [--only planner|bound]
                                   [--bound-time 120] [--param KEY=VALUE ...] [--instances A,B]
+                                  [--refine NAME=VALUE ...] [--no-anyangle] [--known NAME=VALUE ...]
 
-Measured (``--seeds 1``, seed 0, 60 s each; a shared machine, load about 4 on 2 cores):
+``--refine`` gives refine's mean coverage of an instance, measured already (a run of
+``--no-anyangle``), so that only the planner runs there.
 
-| instance | refine (nbe) | anyangle | ratio | bound | bound / best |
-|:--|--:|--:|--:|--:|--:|
-| paper-bf-11x11 | 73.94 | 75.00 | 1.014 | 83.50 | 1.113 |
-| paper-bf-fig4 | 89.47 | 90.79 | 1.015 | 112.77 | 1.242 |
-| paper-sq-11x11 | 70.13 | 72.05 | 1.027 | 82.00 | 1.138 |
-| paper-sq-fig4 | 87.27 | 88.83 | 1.018 | 110.25 | 1.241 |
-| bf-30x30-nl0.5 | 299.15 | 306.23 | 1.024 | 352.65 | 1.152 |
-| sq-30x30-nl0.5 | 315.78 | 327.32 | 1.037 | 369.61 | 1.129 |
+Measured on a 2-core machine shared with other jobs (load 2-5), 60 s each, seeds 0-2:
 
-The mean of ``anyangle / refine(nbe)`` is 1.022, short of the 1.05 goal. ``lns_share=0.5,
-nbe_share=0.1`` gave the same, within 0.002, on three of these instances. The bound is at most
-1.10 on none of them (formulations/anyangle_bound.md, 3, says why).
+    python benchmarks/anyangle.py --only planner --no-anyangle --seeds 3
+    python benchmarks/anyangle.py --only planner --seeds 3 --refine paper-bf-11x11=73.96 ...
+
+| instance | refine (nbe), seeds 0-2 | median | anyangle, seeds 0-2 | median | ratio of means |
+|:--|:--|--:|:--|--:|--:|
+| paper-bf-11x11 | 73.94, 73.97, 73.98 | 73.97 | 75.20, 75.16, 75.34 | 75.20 | 1.017 |
+| paper-bf-fig4 | 89.70, 89.29, 89.23 | 89.29 | 90.79, 90.94, 90.62 | 90.79 | 1.015 |
+| paper-sq-11x11 | 70.13, 71.68, 70.53 | 70.53 | 71.92, 71.91, 71.48 | 71.91 | 1.014 |
+| paper-sq-fig4 | 84.72, 87.34, 85.56 | 85.56 | 87.91, 89.11, 88.38 | 88.38 | 1.030 |
+| bf-30x30-nl0.5 | 299.15, 308.74, 287.28 | 299.15 | 306.96, 311.27, 308.78 | 308.78 | 1.036 |
+| sq-30x30-nl0.5 | 315.78, 319.30, 318.17 | 318.17 | 325.78, 325.39, 326.71 | 325.78 | 1.026 |
+
+The mean of ``anyangle / refine(nbe)`` is 1.023, short of the 1.05 goal (refine stops after 5-40 s;
+the planner uses its 60 s). Tried and measured no better (seed 0, same table): ``lns`` restarts
+with new seeds filling lns's share (1.020), ``lns_share=0.5, nbe_share=0.1`` (1.019),
+``candidates=1`` (1.020 on the paper scenarios), ``starts=1, kick_patience=40`` (1.020). The
+8-move lattice optimum is a bar too: on ``paper-bf-fig4`` it is 91.54 (``exact`` on the 8-move
+copy, 26-60 s), above every planner run.
+
+Part bound (``--only bound --bound-time 10``, the method's default limit), with the best paths
+known: see formulations/anyangle_bound.md, 3. The bound is at most 1.10 times the best known path
+on none of the instances (1.111 and 1.137 on the 11x11 scenarios).
 """
 
 from __future__ import annotations

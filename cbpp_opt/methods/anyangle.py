@@ -12,9 +12,10 @@ new seeds (``seed``, ``seed + 1``, ...):
    accepts any-angle paths, so an 8-move walk is one of its paths.
 2. *NBE*: ``nbe`` on the instance, for ``nbe_share`` of the time limit (the paper's any-angle GA).
 3. *Refinement*: the ``candidates`` best distinct feasible paths not refined yet are refined, best
-   first, with ``refine``'s machinery (:func:`refine_path`, from :mod:`cbpp_opt.methods.refine`:
-   simplify, midpoints, IPOPT stages on the smooth surrogate with continuation, the exact evaluator
-   and pull-back after each stage). The candidates include the segment S-G, which is always
+   first, with ``refine``'s machinery (:func:`refine_path`: ``refine``'s simplify and midpoints,
+   then :func:`cbpp_opt.methods.refine.refine_starts`, the same start loop as ``refine`` itself:
+   IPOPT stages on the smooth surrogate with continuation, the exact evaluator and pull-back after
+   each stage). The candidates include the segment S-G, which is always
    feasible: no junction, and length ``|S G| <= d_min <= eps_l``. Each refinement uses the path
    and ``starts - 1`` jittered copies, for at most ``refine_share`` of the limit.
 4. *Polish*: the refined path, or the candidate if refinement did not beat it, goes through an
