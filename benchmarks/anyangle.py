@@ -22,30 +22,33 @@ or of ``--known`` if given as NAME=VALUE). Goal: at most 1.10 on the 11x11 scena
 ``--refine`` gives refine's mean coverage of an instance, measured already (a run of
 ``--no-anyangle``), so that only the planner runs there.
 
-Measured on a 2-core machine shared with other jobs (load 2-5), 60 s each, seeds 0-2:
+Measured on a 2-core machine shared with other jobs (load 2-5), 60 s each, seeds 0-2; the
+planner with its defaults (``lns_params = "window_max_8=12"``):
 
     python benchmarks/anyangle.py --only planner --no-anyangle --seeds 3
-    python benchmarks/anyangle.py --only planner --seeds 3 --refine paper-bf-11x11=73.96 ...
+    python benchmarks/anyangle.py --only planner --seeds 3 --refine paper-bf-11x11=73.96 \
+        --refine paper-bf-fig4=89.41 --refine paper-sq-11x11=70.78 --refine paper-sq-fig4=85.88 \
+        --refine bf-30x30-nl0.5=298.39 --refine sq-30x30-nl0.5=317.75
 
 | instance | refine (nbe), seeds 0-2 | median | anyangle, seeds 0-2 | median | ratio of means |
 |:--|:--|--:|:--|--:|--:|
-| paper-bf-11x11 | 73.94, 73.97, 73.98 | 73.97 | 75.20, 75.16, 75.34 | 75.20 | 1.017 |
-| paper-bf-fig4 | 89.70, 89.29, 89.23 | 89.29 | 90.79, 90.94, 90.62 | 90.79 | 1.015 |
-| paper-sq-11x11 | 70.13, 71.68, 70.53 | 70.53 | 71.92, 71.91, 71.48 | 71.91 | 1.014 |
-| paper-sq-fig4 | 84.72, 87.34, 85.56 | 85.56 | 87.91, 89.11, 88.38 | 88.38 | 1.030 |
-| bf-30x30-nl0.5 | 299.15, 308.74, 287.28 | 299.15 | 306.96, 311.27, 308.78 | 308.78 | 1.036 |
-| sq-30x30-nl0.5 | 315.78, 319.30, 318.17 | 318.17 | 325.78, 325.39, 326.71 | 325.78 | 1.026 |
+| paper-bf-11x11 | 73.94, 73.97, 73.98 | 73.97 | 75.56, 75.40, 75.34 | 75.40 | 1.020 |
+| paper-bf-fig4 | 89.70, 89.29, 89.23 | 89.29 | 91.82, 90.88, 91.19 | 91.19 | 1.021 |
+| paper-sq-11x11 | 70.13, 71.68, 70.53 | 70.53 | 72.18, 72.37, 71.66 | 72.18 | 1.018 |
+| paper-sq-fig4 | 84.72, 87.34, 85.56 | 85.56 | 89.03, 89.06, 88.77 | 89.03 | 1.036 |
+| bf-30x30-nl0.5 | 299.15, 308.74, 287.28 | 299.15 | 306.95, 308.76, 308.78 | 308.76 | 1.033 |
+| sq-30x30-nl0.5 | 315.78, 319.30, 318.17 | 318.17 | 325.78, 326.32, 327.55 | 326.32 | 1.028 |
 
-The mean of ``anyangle / refine(nbe)`` is 1.023, short of the 1.05 goal (refine stops after 5-40 s;
-the planner uses its 60 s). Tried and measured no better (seed 0, same table): ``lns`` restarts
-with new seeds filling lns's share (1.020), ``lns_share=0.5, nbe_share=0.1`` (1.019),
-``candidates=1`` (1.020 on the paper scenarios), ``starts=1, kick_patience=40`` (1.020). The
-8-move lattice optimum is a bar too: on ``paper-bf-fig4`` it is 91.54 (``exact`` on the 8-move
-copy, 26-60 s), above every planner run.
+The mean of ``anyangle / refine(nbe)`` is 1.026 (of the medians 1.027), short of the 1.05 goal
+(refine stops after 5-40 s; the planner uses its 60 s). With lns's own windows
+(``--param lns_params=``) the same run gave 1.023 (75.23, 90.78, 71.77, 88.47, 309.00, 325.96).
+Tried and measured no better (seed 0 unless said): ``lns`` restarts with new seeds filling lns's
+share (1.020), ``lns_share=0.5, nbe_share=0.1`` (1.019), ``candidates=1`` (1.020 on the paper
+scenarios), ``starts=1, kick_patience=40`` (1.020).
 
 Part bound (``--only bound --bound-time 10``, the method's default limit), with the best paths
 known: see formulations/anyangle_bound.md, 3. The bound is at most 1.10 times the best known path
-on none of the instances (1.111 and 1.137 on the 11x11 scenarios).
+on none of the instances (1.105 and 1.133 on the 11x11 scenarios).
 """
 
 from __future__ import annotations

@@ -64,7 +64,10 @@ class Params:
 
     lns_share: float = 0.3  #: share of the time limit for lns on the 8-move copy
     nbe_share: float = 0.2  #: share of the time limit for nbe
-    lns_params: str = ""  #: lns parameters, "KEY=VALUE,KEY=VALUE"
+    #: lns parameters, "KEY=VALUE,KEY=VALUE": on the 8-move copy, windows of up to 12 steps (lns's
+    #: own default is 9); measured on benchmarks/anyangle.py, seeds 0-2: better on 5 of its 6
+    #: instances, mean ratio to refine 1.026 against 1.023
+    lns_params: str = "window_max_8=12"
     nbe_params: str = ""  #: nbe parameters, likewise
     refine_params: str = ""  #: refine parameters for the refinement stage (its base ones unused)
     candidates: int = 2  #: distinct paths refined per round, best first
