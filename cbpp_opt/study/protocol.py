@@ -14,7 +14,8 @@ file with ``protocol = "paper"`` (``studies/paper.toml``).
    ``eps_l`` and ``eps_s`` set to the largest ``f_l`` and ``f_s`` of ABE's feasible runs there
    ("first we get ABE results and then set eps_l and eps_s in NBE"), so that every ABE run fits
    NBE's budget; ABE and NBE are then compared by Welch t-tests over seeds. The exact solver runs
-   on these variants too, so that every GA row of the protocol has a gap.
+   on these variants too, so that every GA row of the protocol has a gap: ABE's against the
+   lattice optimum, NBE's against the any-angle bound (``anyangle-bound``, run wherever NBE runs).
 
 Stages read the previous stages' rows from ``results.csv`` (those of the same instance content:
 column ``instance_hash``), so the protocol resumes like any study.
@@ -97,6 +98,21 @@ def _exact_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
                 None, {}, study.exact_time_limit, None, None, {}, instance_hash=base)]
 
 
+def _anyangle_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
+    """The any-angle bound's run (phase 0) on a variant where NBE runs, so that NBE's rows get
+    ``gap_kind = "anyangle-bound"`` (their problem is the any-angle one; the lattice optimum is no
+    bound on it); as in :func:`~cbpp_opt.study.runner.plan`, only beside an exact solver with
+    ``bounds`` on."""
+    from .runner import ANYANGLE_BOUND, exact_method
+
+    if ANYANGLE_BOUND not in _names() or not study.bounds or exact_method(study) is None:
+        return []
+    base = base or instance_hash(inst)
+    vkey = variant_key(inst, base)
+    return [Run(key_for(vkey, ANYANGLE_BOUND, None, {}, None), 0, vkey, inst.to_dict(),
+                ANYANGLE_BOUND, None, {}, None, None, None, {}, instance_hash=base)]
+
+
 def _cost_variant(base: Instance, row: pd.Series, tag: str) -> Instance | None:
     f_l, f_s = float(row["length"]), float(row["smoothness"])
     if f_l < base.d_min - TOL:
@@ -151,6 +167,8 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
                              f"d_min = {b.d_min:g}; no lattice path fits, the GAs were not run there.")
                 continue
             runs += _exact_run(v, study, h)  # every GA row gets its gap
+            if "nbe" in ga:
+                runs += _anyangle_run(v, study, h)
             runs += _runs_for(v, ga, study, {"stage": 2, "costs_of": tag}, ga_params, notes=notes,
                               base=h)
     df = go(runs)
@@ -165,6 +183,8 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
                             eps_smoothness=eps_s)
                 runs += _exact_run(v, study, h)  # the exact front, and the GAs' gaps on it
                 ms = [m for m in ga if m == "abe" or abs(eps_s - math.pi / 2) < 1e-9]
+                if "nbe" in ms:
+                    runs += _anyangle_run(v, study, h)
                 runs += _runs_for(v, ms, study, {"stage": 3, "n_l": n_l, "eps_s": eps_s}, ga_params,
                                   notes=notes, base=h)
     df = go(runs)
@@ -183,7 +203,8 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
                     continue
                 v = b.with_(name=f"{b.name}@abe-cost", eps_length=float(a["length"].max()) + 1e-9,
                             eps_smoothness=min(math.pi, float(a["smoothness"].max()) + 1e-9))
-                runs += _exact_run(v, study, hashes[id(b)])  # NBE's gap at ABE's costs
+                runs += _exact_run(v, study, hashes[id(b)])
+                runs += _anyangle_run(v, study, hashes[id(b)])  # NBE's gap at ABE's costs
                 runs += _runs_for(v, ["nbe"], study, {"stage": 4, "n_l": n_l}, ga_params,
                                   notes=notes, base=hashes[id(b)])
     go(runs)
