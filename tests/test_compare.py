@@ -206,6 +206,8 @@ def test_paper_protocol_small(tmp_path):
     assert set(ga["method"]) == set(kinds)
     assert (ga["gap_kind"] == ga["method"].map(kinds)).all()
     assert (ga[ga["method"] == "nbe"]["gap"] >= -1e-9).all()  # an any-angle bound bounds NBE
+    apf = df[df["method"] == "apf"]
+    assert len(apf) == 2 and (apf["gap_kind"] == "anyangle-bound").all() and (apf["gap"] >= 0).all()
     n_rows = len(df)
     run_paper_protocol(s, opts, jobs=1, progress=False)  # resumes: nothing new
     assert len(read_results(path)) == n_rows

@@ -99,7 +99,7 @@ def _exact_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
 
 
 def _anyangle_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
-    """The any-angle bound's run (phase 0) on a variant where NBE runs, so that NBE's rows get
+    """The any-angle bound's run (phase 0) on a variant where NBE or APF runs, so that their rows get
     ``gap_kind = "anyangle-bound"`` (their problem is the any-angle one; the lattice optimum is no
     bound on it); as in :func:`~cbpp_opt.study.runner.plan`, only beside an exact solver with
     ``bounds`` on."""
@@ -146,6 +146,8 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
     for b in bases:
         h = hashes[id(b)]
         runs += _exact_run(b, study, h)
+        if opts.apf_C and "apf" in _names():
+            runs += _anyangle_run(b, study, h)  # APF flies any-angle paths
         for c in opts.apf_C:
             runs += _runs_for(b, ["apf"], study, {"stage": 1, "C": c}, {"apf": {"C": c}},
                               notes=notes, base=h)
