@@ -40,3 +40,13 @@ def apply_operator_repeatedly(op, ctx, pop: list, rng, rounds: int):
         for grp in groups:
             yield from grp
         pop.append(groups[0][0])
+
+
+def run_cli(capsys, *argv):
+    """``cbpp ARGV...`` through the real entry point (:func:`cbpp_opt.cli.main`: InputError ->
+    one line and exit 2); returns (exit code, stdout, stderr)."""
+    from cbpp_opt.cli import main
+
+    code = main(list(map(str, argv)))
+    out, err = capsys.readouterr()
+    return code, out, err

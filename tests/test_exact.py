@@ -61,6 +61,15 @@ def _opt(inst, graph=None):
     return value, x
 
 
+def _modelled(inst):
+    """(time graph, walk model, optimum, an optimal walk's arc values), or None when no walk
+    exists (the shared set-up of the hypothesis tests below)."""
+    tg = build_time_graph(inst)
+    if not tg.feasible:
+        return None
+    return (tg, build_walk_model(inst, tg)) + _opt(inst, tg)
+
+
 # --- optima --------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("case", CASES, ids=case_id)
@@ -222,11 +231,10 @@ def test_the_reversed_search_proves_nothing_false_and_keeps_its_bound(inst, belo
 @SETTINGS
 @given(inst=small_instances(), seed=st.integers(0, 1000))
 def test_lagrangian_bounds_are_never_below_a_walk(inst, seed):
-    tg = build_time_graph(inst)
-    if not tg.feasible:
+    case = _modelled(inst)
+    if case is None:
         return
-    model = build_walk_model(inst, tg)
-    opt, x = _opt(inst, tg)
+    tg, model, opt, x = case
     walk = np.flatnonzero(x > 0)
     rng = np.random.default_rng(seed)
     sets = [C.Multipliers.walk_bound(model), C.Multipliers.walk_bound(model, rng.random() * 4),
@@ -248,11 +256,10 @@ def test_lagrangian_bounds_are_never_below_a_walk(inst, seed):
 @SETTINGS
 @given(inst=small_instances(), seed=st.integers(0, 1000), below=st.floats(1e-4, 2.0))
 def test_fixing_keeps_every_optimal_walk_and_the_optimum(inst, seed, below):
-    tg = build_time_graph(inst)
-    if not tg.feasible:
+    case = _modelled(inst)
+    if case is None:
         return
-    model = build_walk_model(inst, tg)
-    opt, x = _opt(inst, tg)
+    tg, model, opt, x = case
     rng = np.random.default_rng(seed)
     sets = [C.Multipliers.walk_bound(model), _random_multipliers(model, rng)]
     m, _ = exact.lp_multipliers(model, 10.0)
@@ -305,11 +312,10 @@ def test_restrict_keeps_exactly_the_start_end_paths(inst, seed):
 @SETTINGS
 @given(inst=small_instances(), seed=st.integers(0, 1000))
 def test_branch_and_bound_finds_the_optimum_with_any_multipliers(inst, seed):
-    tg = build_time_graph(inst)
-    if not tg.feasible:
+    case = _modelled(inst)
+    if case is None:
         return
-    model = build_walk_model(inst, tg)
-    opt, _ = _opt(inst, tg)
+    tg, model, opt, _ = case
     rng = np.random.default_rng(seed)
     mults = [[C.Multipliers.walk_bound(model)], [_random_multipliers(model, rng)],
              [C.Multipliers.zeros(inst.width * inst.height)]]

@@ -5,7 +5,6 @@ import csv
 import io
 import json
 import math
-import sys
 
 import numpy as np
 import pytest
@@ -14,14 +13,14 @@ from pyproj import Geod, Transformer
 from rasterio.transform import from_origin
 from shapely.geometry import LineString, Point, shape
 
-from cbpp_opt.cli import _Parser
 from cbpp_opt.errors import InputError
-from cbpp_opt.export import (add_parsers, lonlat_points, to_geojson, to_waypoints_csv,
+from cbpp_opt.export import (lonlat_points, to_geojson, to_waypoints_csv,
                              world_points)
 from cbpp_opt.instance import instance_from_dict, save_instance
 from cbpp_opt.maps import instance_from_raster
 from cbpp_opt.registry import solve
 from cbpp_opt.result import make_result
+from helpers import run_cli
 
 CRS = "EPSG:32633"
 TRANSFORM = from_origin(600123.5, 4999876.25, 20.0, 30.0)  # 20 m x 30 m cells
@@ -54,19 +53,7 @@ def cell_centres_by_rasterio(tif, path, height):
     return np.array([t @ (x + 0.5, (height - 1 - y) + 0.5) for x, y in path])
 
 
-def run(capsys, *argv):
-    """``cbpp export`` through a parser like cli.py's (its ``_Parser``, InputError -> exit 2)."""
-    p = _Parser(prog="cbpp")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    add_parsers(sub)
-    try:
-        args = p.parse_args(list(map(str, argv)))
-        code = args.handler(args)
-    except InputError as exc:
-        print(f"cbpp: error: {exc}", file=sys.stderr)
-        code = 2
-    out, err = capsys.readouterr()
-    return code, out, err
+run = run_cli  # ``cbpp export`` and the rest through cli.main
 
 
 # --- round trip: raster -> instance -> path -> GeoJSON -> world = the raster's cell centres -------

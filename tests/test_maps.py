@@ -11,12 +11,11 @@ import rasterio
 from rasterio.enums import Resampling
 from rasterio.transform import Affine, from_origin
 
-from cbpp_opt.cli import _Parser
 from cbpp_opt.errors import InputError
 from cbpp_opt.instance import eps_length_for, instance_from_dict, load_instance, save_instance
-from cbpp_opt.maps import (DEFAULT_EPS_SMOOTHNESS, DEFAULT_N_L, add_parsers, area_average,
+from cbpp_opt.maps import (DEFAULT_EPS_SMOOTHNESS, DEFAULT_N_L, area_average,
                            instance_from_raster, world_to_cell)
-from helpers import ROOT
+from helpers import ROOT, run_cli
 
 CRS = "EPSG:32633"
 # a non-trivial transform: 20 m x 30 m cells, an origin off any round number
@@ -36,19 +35,7 @@ def values(h=6, w=9, seed=0):
     return np.random.default_rng(seed).random((h, w))
 
 
-def run(capsys, *argv):
-    """``cbpp instance`` through a parser like cli.py's (its ``_Parser``, InputError -> exit 2)."""
-    p = _Parser(prog="cbpp")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    add_parsers(sub)
-    try:
-        args = p.parse_args(list(map(str, argv)))
-        code = args.handler(args)
-    except InputError as exc:
-        print(f"cbpp: error: {exc}", file=sys.stderr)
-        code = 2
-    out, err = capsys.readouterr()
-    return code, out, err
+run = run_cli  # ``cbpp instance`` and the rest through cli.main
 
 
 # --- row order and georeferencing ---------------------------------------------------------------

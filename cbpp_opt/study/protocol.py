@@ -98,14 +98,14 @@ def _exact_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
                 None, {}, study.exact_time_limit, None, None, {}, instance_hash=base)]
 
 
-def _anyangle_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
-    """The any-angle bound's run (phase 0) on a variant where NBE or APF runs, so that their rows get
-    ``gap_kind = "anyangle-bound"`` (their problem is the any-angle one; the lattice optimum is no
-    bound on it); as in :func:`~cbpp_opt.study.runner.plan`, only beside an exact solver with
-    ``bounds`` on."""
-    from .runner import ANYANGLE_BOUND, exact_method
+def _anyangle_run(inst: Instance, study: Study, base: str = "", methods=("nbe",)) -> list[Run]:
+    """The any-angle bound's run (phase 0) on a variant where the any-angle ``methods`` (NBE, APF)
+    run, so that their rows get ``gap_kind = "anyangle-bound"`` (their problem is the any-angle
+    one; the lattice optimum is no bound on it), by the rule of
+    :func:`~cbpp_opt.study.runner.anyangle_reference`."""
+    from .runner import ANYANGLE_BOUND, anyangle_reference
 
-    if ANYANGLE_BOUND not in _names() or not study.bounds or exact_method(study) is None:
+    if not anyangle_reference(study, list(methods), inst):
         return []
     base = base or instance_hash(inst)
     vkey = variant_key(inst, base)
@@ -147,7 +147,7 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
         h = hashes[id(b)]
         runs += _exact_run(b, study, h)
         if opts.apf_C and "apf" in _names():
-            runs += _anyangle_run(b, study, h)  # APF flies any-angle paths
+            runs += _anyangle_run(b, study, h, methods=("apf",))  # APF flies any-angle paths
         for c in opts.apf_C:
             runs += _runs_for(b, ["apf"], study, {"stage": 1, "C": c}, {"apf": {"C": c}},
                               notes=notes, base=h)

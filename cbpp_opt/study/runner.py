@@ -261,7 +261,7 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
                 else:
                     skip(prover, f"{why or 'only on the 4-move restriction'}: no proven optimum "
                                  "or bound for this variant, so no gap")
-            if _anyangle_reference(study, names, inst):
+            if anyangle_reference(study, names, inst):
                 key = key_for(vkey, ANYANGLE_BOUND, None, {}, None)
                 if key not in seen:
                     seen.add(key)
@@ -292,7 +292,7 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
     return runs, skips
 
 
-def _anyangle_reference(study: Study, names: list[str], inst: Instance) -> bool:
+def anyangle_reference(study: Study, names: list[str], inst: Instance) -> bool:
     """Whether phase 0 runs ``anyangle-bound`` on this variant: it is named, or (as ``bound``,
     beside an exact solver) ``bounds`` is on, the study has an exact solver and some any-angle
     method of the study runs on the variant."""
