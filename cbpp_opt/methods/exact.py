@@ -32,7 +32,8 @@ by an incumbent, Lagrangian bounds and a branch and bound instead of a MILP solv
 Statuses: ``optimal`` only with a proof (a bound equal to the incumbent, fixing, the branch and
 bound, HiGHS); ``time_limit`` when the limit stops it, with the best walk, the best bound and so
 the gap; ``infeasible`` when the time graph has no walk. Every phase honours the deadline: the time
-graph checks it at every layer, ``lns`` and the LPs get shares of what is left, the fixing and the
+graph checks it at every layer (a graph done as the limit runs out starts no phase: ``lns`` is
+skipped and the shortest walk is the incumbent), ``lns`` and the LPs get shares of what is left, the fixing and the
 searches check it between layers, HiGHS gets the rest. A time graph beyond :data:`MAX_STATES`
 dense states or ``max_arcs`` arcs is not built: then ``lns`` and the bounds of
 :func:`cbpp_opt.engines.bounds.upper_bound` give the answer (``optimal`` only if they meet).
@@ -133,6 +134,8 @@ def incumbent(instance: Instance, params: Params, rng, deadline: Deadline):
     seconds = min(params.incumbent_share * max(deadline.remaining(), 0.0), params.incumbent_max_s)
     best, L = None, -math.inf
     try:
+        if deadline.expired():  # no time for lns: the shortest walk
+            raise DeadlineExpired("time limit reached before lns")
         out = lns.run(instance, lns.Params(), rng, Deadline(max(seconds, 0.01)))
         cands = [out.path]
     except DeadlineExpired:
@@ -437,6 +440,9 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     if not tg.feasible:
         return MethodOutput(INFEASIBLE, None,
                             message="no eps_s-smooth walk from S to G within eps_length")
+    if deadline.expired():  # the graph took the whole limit: no phase on it can start
+        return _without_graph(instance, params, rng, deadline,
+                              "time limit reached just after building the time graph")
     st = _State(None, -math.inf, notes=[])
     st.bound(cell_bound(instance))
     cl = _Closure(instance, tg, params, deadline, st)
@@ -450,7 +456,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         return st.output(status, proof)
 
     # 2. incumbent: the beam search
-    if search and params.beam > 0:
+    if search and params.beam > 0 and not deadline.expired():
         res = cl.search(params.bnb_max_rows, beam=params.beam)
         st.notes.append(f"beam search {st.L:.6g} ({res.seconds:.2f}s)" if st.path is not None
                         else f"beam search: no walk ({res.reason}, {res.seconds:.2f}s)")
@@ -458,6 +464,11 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
             return done(OPTIMAL, "the beam search cut nothing (a complete branch and bound)")
     if st.proven:
         return done(OPTIMAL, "the incumbent reaches a bound (distinct-cell or the search's)")
+    if deadline.expired():  # the model set-up or the beam took the rest of the limit
+        if st.path is None:
+            return _without_graph(instance, params, rng, deadline,
+                                  "time limit reached before a walk was found on the time graph")
+        return done(TIME_LIMIT)
     # 3. the free fixing round (walk-bound multipliers): often a proof already
     if st.path is not None and cl.fix(lp=False):
         return done(OPTIMAL, "fixing (no arc can be in a better walk)" if cl.empty
