@@ -11,13 +11,18 @@ default base) and ``anyangle``, both through ``registry.solve`` with the same ``
 the last line the mean over instances of ``anyangle / refine`` (goal: at least 1.05). Every figure
 is the evaluator's; the script asserts that every path is feasible.
 
-Part ``bound``: ``anyangle-bound`` (``--bound-time`` seconds) on every instance, its mass and
+Part ``bound``: ``anyangle-bound`` (``--bound-time`` seconds) on every instance and on the bundled
+map (``data/maps/lost-person.json``), its mass and
 checkpoint components, and its ratio to the best path known (the best coverage of part planner,
 or of ``--known`` if given as NAME=VALUE). Goal: at most 1.10 on the 11x11 scenarios.
 
-    python benchmarks/anyangle.py [--seeds 1] [--time-limit 60] [--only planner|bound]
+    python benchmarks/anyangle.py [--seeds 1] [--time-limit 60] [--only planner|bound|relaxation]
                                   [--bound-time 120] [--param KEY=VALUE ...] [--instances A,B]
                                   [--refine NAME=VALUE ...] [--no-anyangle] [--known NAME=VALUE ...]
+
+Part ``relaxation``: a path per instance (``--path NAME=RESULT.json``, else ``anyangle`` at seed 0
+for ``--time-limit``) and its own value in the checkpoint relaxation at three lattices: how much
+the step model alone (no Lagrangian mixing) over-counts that path (formulations/anyangle_bound.md, 4).
 
 ``--refine`` gives refine's mean coverage of an instance, measured already (a run of
 ``--no-anyangle``), so that only the planner runs there.
@@ -47,7 +52,7 @@ share (1.020), ``lns_share=0.5, nbe_share=0.1`` (1.019), ``candidates=1`` (1.020
 scenarios), ``starts=1, kick_patience=40`` (1.020).
 
 Part bound (``--only bound --bound-time 10``, the method's default limit), with the best paths
-known: see formulations/anyangle_bound.md, 3. The bound is at most 1.10 times the best known path
+known: see formulations/anyangle_bound.md, 4. The bound is at most 1.10 times the best known path
 on none of the instances (1.105 and 1.133 on the 11x11 scenarios).
 """
 
@@ -84,12 +89,23 @@ def instances():
     return out + [grid_instance("back_and_forth", 30, 0.5), grid_instance("squarel", 30, 0.5)]
 
 
+def bundled_map():
+    """The bundled map (``data/maps/lost-person.json``, 40x30): part bound reports its ratio too."""
+    from pathlib import Path
+
+    from cbpp_opt.instance import load_instance
+
+    return load_instance(Path(__file__).resolve().parent.parent / "data" / "maps" / "lost-person.json")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--time-limit", type=float, default=60.0)
     ap.add_argument("--bound-time", type=float, default=120.0)
-    ap.add_argument("--only", choices=["planner", "bound"])
+    ap.add_argument("--only", choices=["planner", "bound", "relaxation"])
+    ap.add_argument("--path", action="append", default=[],
+                    help="part relaxation: a result JSON with the path of an instance, NAME=FILE")
     ap.add_argument("--param", action="append", default=[], help="anyangle parameter KEY=VALUE")
     ap.add_argument("--known", action="append", default=[], help="best known coverage NAME=VALUE")
     ap.add_argument("--instances", default="", help="comma-separated instance names (default all)")
@@ -102,6 +118,8 @@ def main(argv=None) -> int:
     known = {k: float(v) for k, v in (kv.split("=", 1) for kv in a.known)}
     given = {k: float(v) for k, v in (kv.split("=", 1) for kv in a.refine)}
     insts = [i for i in instances() if not a.instances or i.name in a.instances.split(",")]
+    if a.only == "relaxation":
+        return relaxation(insts, dict(kv.split("=", 1) for kv in a.path), a.time_limit)
     if a.only != "bound":
         print(f"anyangle params: {extra or 'defaults'}; time limit {a.time_limit:g} s; "
               f"seeds {a.seeds}", flush=True)
@@ -140,15 +158,48 @@ def main(argv=None) -> int:
         if ratios:
             print(f"\nmean over instances of anyangle / refine(nbe): {statistics.mean(ratios):.3f} "
                   "(goal >= 1.05)")
-    if a.only != "planner":
-        print("\n| instance | bound | mass | checkpoint | s | best known | bound / best |")
-        print("|:--|--:|--:|--:|--:|--:|--:|")
-        for inst in insts:
+    if a.only not in ("planner", "relaxation"):
+        print("\n| instance | bound | mass | slice | checkpoint | s | best known | bound / best |")
+        print("|:--|--:|--:|--:|--:|--:|--:|--:|")
+        lost = bundled_map()
+        for inst in insts + [lost] * (not a.instances or lost.name in a.instances.split(",")):
             b = solve(inst, "anyangle-bound", time_limit=a.bound_time)
             parts = dict(kv.split(" ", 1) for kv in b.message.split(", ") if " " in kv)
             best = max(known.get(inst.name, 0.0), b.coverage)
-            print(f"| {inst.name} | {b.bound:.2f} | {parts.get('mass', '')} | {parts.get('checkpoint', '')} "
+            print(f"| {inst.name} | {b.bound:.2f} | {parts.get('mass', '')} | {parts.get('slice', '')} "
+                  f"| {parts.get('checkpoint', '')} "
                   f"| {b.runtime_s:.1f} | {best:.2f} | {b.bound / best:.3f} |", flush=True)
+    return 0
+
+
+#: (1/h, g/h) of part relaxation: the default lattice, and finer ones with the same g = 1/2
+RELAXATION_GRIDS = ((4, 2), (8, 4), (16, 8))
+
+
+def relaxation(insts, paths: dict, time_limit: float) -> int:
+    """Part relaxation: one good path per instance (a result file, or ``anyangle`` with seed 0),
+    and its own value in the checkpoint relaxation (``CheckpointProgram.path_relaxation``) on each
+    lattice of :data:`RELAXATION_GRIDS`. An integral search over the relaxation's walks (no
+    Lagrangian mixing) could prove no bound below the largest of these values over all paths."""
+    import json
+
+    from cbpp_opt.engines.anyangle_bound import CheckpointProgram
+    from cbpp_opt.evaluate import evaluate
+
+    heads = " | ".join(f"h = 1/{s}, g = {t / s:g}" for s, t in RELAXATION_GRIDS)
+    print(f"| instance | path | {heads} | smallest / path |")
+    print("|:--|--:|" + "--:|" * len(RELAXATION_GRIDS) + "--:|")
+    for inst in insts:
+        if inst.name in paths:
+            with open(paths[inst.name]) as fh:
+                path = json.load(fh)["path"]
+        else:
+            path = solve(inst, "anyangle", seed=0, time_limit=time_limit).path
+        m = evaluate(inst, path)
+        assert m.feasible, inst.name
+        vals = [CheckpointProgram(inst, s, t).path_relaxation(path) for s, t in RELAXATION_GRIDS]
+        print(f"| {inst.name} | {m.coverage:.2f} | " + " | ".join(f"{v:.2f}" for v in vals)
+              + f" | {min(vals) / m.coverage:.3f} |", flush=True)
     return 0
 
 

@@ -264,7 +264,7 @@ register(MethodSpec("exact", "cbpp_opt.methods.exact", "lattice", (4, 8), True,
                     "HiGHS on the reduced graph; proven optimum, bound and gap",
                     default_time_limit=120.0))
 register(MethodSpec("anyangle-bound", "cbpp_opt.methods.anyangle_bound", "any-angle", (4, 8), False,
-                    "proven upper bound on the any-angle optimum (mass bound, Lagrangian checkpoint relaxation), shortest walk as incumbent",
+                    "proven upper bound on the any-angle optimum (mass bound, slice LP, Lagrangian checkpoint relaxation), shortest walk as incumbent",
                     default_time_limit=10.0, in_default_study=False))
 register(MethodSpec("anyangle", "cbpp_opt.methods.anyangle", "any-angle", (4, 8), False,
                     "any-angle planner: best of lns on the 8-move copy and nbe, then continuous refinement (refine's NLP) of the best paths",

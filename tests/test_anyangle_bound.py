@@ -136,9 +136,9 @@ def test_bound_is_at_least_the_exhaustive_reference_and_random_polylines(w, h, f
     inst = random_instance(rng, w, h, fov, moves, eps_s, n_l)
     ref, _, _ = best_centre_path(inst, max_paths=60_000)
     b = ab.upper_bound(inst, **FAST)
-    assert b.value == min(b.mass, b.checkpoint, b.straight)
+    assert b.value == min(b.mass, b.checkpoint, b.straight, b.slice)
     best = max([c for _, c in random_polylines(inst, rng, n=150)] + [ref if ref is not None else 0.0])
-    for v in (b.value, b.mass, b.checkpoint):
+    for v in (b.value, b.mass, b.checkpoint, b.slice):
         assert v >= best - 1e-9
 
 
@@ -169,6 +169,82 @@ def test_every_multiplier_gives_a_valid_bound(w, h, fov, eps_s, n_l, seed):
             assert cut <= u2 + 1e-7
 
 
+def lanes(inst, rng, n=60):
+    """Feasible lawnmower and comb paths (the shapes that cover most, and that cross a band's edges
+    many times): random lane directions, spacings and offsets, cut where the budget runs out."""
+    s, g = np.asarray(inst.start, float), np.asarray(inst.goal, float)
+    hi = np.array([inst.width - 1.0, inst.height - 1.0])
+    out = []
+    for _ in range(n):
+        axis = int(rng.integers(2))
+        gap = float(rng.uniform(0.2, 3.0))
+        lo_, hi_ = sorted(rng.uniform(0, hi[1 - axis], 2))
+        pts, t, flip = [s], lo_, False
+        while t <= hi_ + 1e-9:
+            a, b = (0.0, hi[axis]) if not flip else (hi[axis], 0.0)
+            for u in (a, b):
+                p = np.empty(2)
+                p[axis], p[1 - axis] = u * rng.uniform(0.6, 1.0) if u else u + rng.uniform(0, 0.4) * hi[axis], t
+                pts.append(np.clip(p, 0, hi))
+            t, flip = t + gap, not flip
+        pts.append(g)
+        P = np.array(pts)
+        while len(P) > 2 and np.sum(np.hypot(*np.diff(P, axis=0).T)) > inst.eps_length:
+            P = np.vstack([P[:-2], g])  # drop the last lane point until the budget holds
+        out.append(P)
+    bm = evaluate_batch(inst, out)
+    return [(p, c) for p, c, f in zip(out, bm.coverage, bm.feasible) if f]
+
+
+@settings(max_examples=40, deadline=None)
+@given(w=st.integers(2, 7), h=st.integers(2, 7), fov=st.sampled_from([1, 3, 5]),
+       sub=st.sampled_from([1, 2, 4]), n_l=st.sampled_from([0.0, 0.3, 1.0, 2.5]),
+       seed=st.integers(0, 10**6))
+def test_slice_bound_is_at_least_every_path_it_is_tested_on(w, h, fov, sub, n_l, seed):
+    """formulations 3: the slice bound, at every pixel size, is at least the coverage of random
+    polylines, of lawnmower and comb paths, and of the exhaustive cell-centre optimum."""
+    rng = np.random.default_rng(seed)
+    inst = random_instance(rng, w, h, fov, 8, math.pi, n_l)
+    bound = ab.slice_bound(inst, sub=sub)
+    assert math.isfinite(bound)
+    paths = random_polylines(inst, rng, n=60, max_inner=8) + lanes(inst, rng)
+    best = max(c for _, c in paths)
+    if w * h <= 16 and n_l <= 0.3:  # the exhaustive reference, where its enumeration is small
+        ref, _, _ = best_centre_path(inst, max_paths=30_000)
+        best = max(best, ref if ref is not None else 0.0)
+    assert bound >= best - 1e-7
+
+
+def test_slice_bound_cuts_below_the_mass_bound_on_the_paper_fig4_scenarios():
+    """On the paper's Fig. 4 scenarios (11x15, S and G inside) the slice bound is the tightest, and
+    still above the best paths the planner finds (benchmarks/anyangle.py)."""
+    from cbpp_opt.datasets import paper_instances
+
+    best_known = {"paper-bf-fig4": 91.82, "paper-sq-fig4": 89.11}
+    for inst in paper_instances():
+        if inst.name in best_known:
+            sl = ab.slice_bound(inst)
+            assert best_known[inst.name] <= sl < ab.mass_bound(inst) - 1.0
+
+
+@settings(max_examples=30, deadline=None)
+@given(w=st.integers(3, 7), h=st.integers(3, 7), fov=st.sampled_from([1, 3, 5]),
+       grid=st.sampled_from([(4, 2), (2, 2), (8, 4), (4, 1)]), n_l=st.sampled_from([0.2, 0.6, 1.5]),
+       seed=st.integers(0, 10**6))
+def test_path_relaxation_is_at_least_the_paths_coverage(w, h, fov, grid, n_l, seed):
+    """Every path's own relaxation (its rounded walk, each piece's region and mass cap) is at least
+    its coverage: the step model of 2.1-2.5 checked whole, path by path, and the moves of Lemma 1
+    found for every piece."""
+    rng = np.random.default_rng(seed)
+    inst = random_instance(rng, w, h, fov, 4, math.pi, n_l)
+    prog = ab.CheckpointProgram(inst, *grid)
+    for pts, cov in random_polylines(inst, rng, n=25, max_inner=8):
+        pieces = prog.pieces(pts)
+        assert pieces[0][:2] == (inst.start[1] * grid[0], inst.start[0] * grid[0])
+        assert sum(p[4] for p in pieces) == pytest.approx(evaluate(inst, pts).length, abs=1e-9)
+        assert prog.path_relaxation(pts) >= cov - 1e-7
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_bound_is_at_least_what_the_any_angle_methods_reach(seed):
     rng = np.random.default_rng(100 + seed)
@@ -194,6 +270,55 @@ def test_mass_bound_counts_only_touchable_cells():
     t = ab.touchable_cells(inst)
     assert t[4].all() and not t[0, 0] and not t[8, 8]
     assert ab.mass_bound(inst) <= t.sum() + 1e-9
+
+
+def test_end_squares():
+    """Both end squares are swept; with S and G at corners of an 11x11 grid and fov 3, 5 of each
+    square's 9 lies outside the cells."""
+    inst = make_instance(11, 11, fov=3, start=(0, 0), goal=(10, 10), eps_length=28)
+    inside, outside = ab.end_squares(inst)
+    assert inside.sum() == 8 and outside == pytest.approx(10.0)
+    assert inside[0, 0] and inside[1, 1] and inside[10, 10] and not inside[2, 2]
+    same = make_instance(5, 5, fov=3, start=(0, 2), goal=(0, 2), eps_length=3)
+    inside, outside = ab.end_squares(same)
+    assert inside.sum() == 6 and outside == pytest.approx(3.0)
+    near = make_instance(5, 5, fov=5, start=(0, 0), goal=(1, 0), eps_length=3)
+    inside, outside = ab.end_squares(near)  # union 5 x 6 = 30, of it 4 x 3 in the cells
+    assert inside.sum() == 12 and outside == pytest.approx(18.0)
+
+
+def _old_mass_bound(inst):
+    """The mass bound without the end squares (formulations/anyangle_bound.md, 1, first form)."""
+    mass = inst.fov ** 2 + math.sqrt(2) * inst.fov * inst.eps_length
+    w = np.sort(inst.weights[ab.touchable_cells(inst)])[::-1]
+    n = int(math.floor(mass))
+    return float(w.sum()) if n >= len(w) else float(w[:n].sum() + (mass - n) * w[n])
+
+
+def test_mass_bound_with_the_end_squares_is_valid_where_it_binds():
+    """S and G on the border (squares partly outside) and light weights around them, budgets where
+    the mass binds: the tighter mass bound stays above the exhaustive reference and random
+    polylines, and is below its first form on most of these instances."""
+    rng = np.random.default_rng(7)
+    tighter = 0
+    for _ in range(30):
+        w, h = int(rng.integers(4, 6)), int(rng.integers(4, 6))
+        fov = int(rng.choice([1, 3, 5]))
+        s = (int(rng.choice([0, w - 1])), int(rng.integers(h)))
+        g = (int(rng.integers(w)), int(rng.choice([0, h - 1])))
+        W = rng.random((h, w)).round(3)
+        ends, _ = ab.end_squares(make_instance(w, h, fov=fov, start=s, goal=g, eps_length=30))
+        W[ends] *= 0.1
+        inst = instance_from_dict({"weights": W.tolist(), "start": list(s), "goal": list(g), "fov": fov,
+                                   "moves": 8, "eps_smoothness": math.pi,
+                                   "eps_length": max(eps_length_for(s, g, 8, float(rng.choice([0.0, 0.2]))), 1.0)})
+        ref, _, _ = best_centre_path(inst, max_paths=60_000)
+        best = max([c for _, c in random_polylines(inst, rng, n=100)] + [ref if ref is not None else 0.0])
+        mass = ab.mass_bound(inst)
+        assert mass >= best - 1e-9
+        assert mass <= _old_mass_bound(inst) + 1e-9
+        tighter += mass < _old_mass_bound(inst) - 1e-6
+    assert tighter >= 15
 
 
 def test_bound_method_result():

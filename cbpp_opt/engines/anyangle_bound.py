@@ -3,13 +3,19 @@
 The any-angle problem: paths with real vertices anywhere in the area, from S to G, within the
 instance's ``eps_l`` and ``eps_s``; coverage ``f_c = sum_c W_c H_c`` with ``H_c`` the area of cell
 ``c`` inside ``R = P (+) Q``, the path dilated by the ``fov x fov`` square ``Q`` (the union over
-segments of the convex hull of the squares at their ends). Three bounds, the smallest reported:
+segments of the convex hull of the squares at their ends). Four bounds, the smallest reported:
 
 - **Straight bound** (:func:`straight_bound`). With ``eps_s = 0`` no junction may turn, so the only
   feasible path is the segment S-G; its coverage is the optimum.
 - **Mass bound** (:func:`mass_bound`). ``area(R) <= f^2 + sum_i f (|dx_i| + |dy_i|) <=
-  f^2 + sqrt2 f eps_l``; only cells within Chebyshev ``(f + 1)/2`` of a point ``p`` with
+  f^2 + sqrt2 f eps_l``, of which the part of the squares at S and G outside the cells is lost and
+  their cells are swept for sure; only cells within Chebyshev ``(f + 1)/2`` of a point ``p`` with
   ``|S p| + |p G| <= eps_l`` can be touched. A fractional knapsack by weight over those cells.
+- **Slice bound** (:func:`slice_bound`). On every horizontal line, ``R`` is the path's part within
+  ``f/2`` of the line, projected and dilated by ``f/2``: at most its x-variation there plus ``f/2``
+  per crossing of the band's two edges (and per end S, G inside the band), and likewise for
+  vertical lines and wider bands. An LP over pixel coverages and the path's x- and y-variation per
+  height and per abscissa slab, each slab's length at least the norm of its two variations.
 - **Checkpoint bound** (:func:`checkpoint_bound`). The path is cut at checkpoints ``q_0 = S,
   q_1, ...``: ``q_{k+1}`` is the first point after ``q_k`` at Chebyshev distance ``g`` from it, so
   every piece between checkpoints is at least ``g`` long, stays in the square of radius ``g`` around
@@ -43,7 +49,7 @@ from scipy.optimize import linprog  # at import, not in a solve's time: about 0.
 
 from ..evaluate import cell_areas, evaluate
 from ..instance import TOL, Instance
-from ..registry import DeadlineExpired
+from ..registry import Deadline, DeadlineExpired
 
 SQRT2 = math.sqrt(2.0)
 #: the checkpoint bound is skipped (inf) beyond these: fields of view whose stencil windows would be
@@ -66,6 +72,7 @@ class AnyAngleBound:
     straight: float = math.inf
     lower: float = 0.0  #: best feasible coverage seen (incumbent or a walk the search scored)
     iterations: int = 0  #: checkpoint programs solved
+    slice: float = math.inf
 
 
 # --- the straight and mass bounds -----------------------------------------------------------------
@@ -107,14 +114,31 @@ def touchable_cells(instance: Instance) -> np.ndarray:
     return d <= instance.eps_length + TOL
 
 
+def end_squares(instance: Instance) -> tuple[np.ndarray, float]:
+    """The cells inside ``Sq(S, f/2) ∪ Sq(G, f/2)`` (boolean (height, width); ``f`` odd and S, G cell
+    centres, so each square is a block of whole cells) and the area of that union outside the cells.
+    Every path sweeps both squares (formulations/anyangle_bound.md, 1)."""
+    f, m = instance.fov, instance.m
+    inside = np.zeros(instance.weights.shape, dtype=bool)
+    for x, y in (instance.start, instance.goal):
+        inside[max(0, y - m): y + m + 1, max(0, x - m): x + m + 1] = True
+    (sx, sy), (gx, gy) = instance.start, instance.goal
+    union = 2.0 * f * f - max(f - abs(sx - gx), 0) * max(f - abs(sy - gy), 0)
+    return inside, float(union - inside.sum())
+
+
 def mass_bound(instance: Instance, threshold: bool = False):
-    """``sum_c W_c H_c`` over ``sum_c H_c <= f^2 + sqrt2 f eps_l``, ``0 <= H_c <= 1``, ``H_c = 0``
-    off the touchable cells: the largest weights first (formulations/anyangle_bound.md, 1). With
-    ``threshold``, ``(bound, tau)``: ``tau`` the weight of the marginal cell (the knapsack's dual
-    price; 0 when every touchable cell fits)."""
+    """``sum_c W_c H_c`` over ``sum_c H_c <= f^2 + sqrt2 f eps_l - a_out``, ``H_c = 1`` on the cells of
+    the squares at S and G, ``0 <= H_c <= 1`` elsewhere, ``H_c = 0`` off the touchable cells; ``a_out``
+    the area of those two squares outside the cells (formulations/anyangle_bound.md, 1). The largest
+    weights first. With ``threshold``, ``(bound, tau)``: ``tau`` the weight of the marginal cell (the
+    knapsack's dual price; 0 when every touchable cell fits)."""
     f = instance.fov
-    mass = f * f + SQRT2 * f * instance.eps_length
-    w = instance.weights[touchable_cells(instance)]
+    ends, outside = end_squares(instance)
+    W = instance.weights
+    mass = max(f * f + SQRT2 * f * instance.eps_length - outside - float(ends.sum()), 0.0)
+    forced = float(W[ends].sum())
+    w = W[touchable_cells(instance) & ~ends]
     n = int(math.floor(mass))
     if n >= len(w):
         tau, value = 0.0, float(w.sum())
@@ -122,7 +146,124 @@ def mass_bound(instance: Instance, threshold: bool = False):
         part = -np.partition(-w, n)
         tau = float(part[n])
         value = float(part[:n].sum() + (mass - n) * tau)
-    return (value, tau) if threshold else value
+    return (forced + value, tau) if threshold else forced + value
+
+
+# --- the slice bound ------------------------------------------------------------------------------
+
+#: (1 / delta, most pixels): the slice bound's pixel size delta, finest first; the finest whose
+#: pixel count (cells / delta^2) is at most the second number is used, none beyond the last.
+#: Measured (2 cores): 10,560 pixels (11x15 at 1/8) 2.1 s, 3,600 (30x30 at 1/2) 0.9 s, but
+#: 14,400 (30x30 at 1/4) 23 s
+SLICE_GRIDS = ((8, 12_000), (4, 12_000), (2, 12_000))
+#: most share of the time left that the slice bound's LP may take (the checkpoint relaxation
+#: gets the rest)
+SLICE_SHARE = 0.3
+#: band widenings s (cells, multiples of 1/2) of the slice bound's line inequalities
+SLICE_WIDEN = (0.0, 0.5, 1.0, 2.0, 3.0)
+SLICE_ANGLES = 16  #: directions of the polyhedral lower bound on sqrt(a^2 + b^2)
+
+
+def slice_bound(instance: Instance, sub: int | None = None, widen: tuple[float, ...] = SLICE_WIDEN,
+                angles: int = SLICE_ANGLES, deadline=None) -> float:
+    """The slice bound (formulations/anyangle_bound.md, 3): an LP over the coverage of
+    ``delta x delta`` pixels (``delta = 1 / sub``) and the path's x- and y-variation per height
+    slab and per abscissa slab, whose line inequalities hold for every horizontal and vertical line
+    of the area and whose slab lengths are at least the Euclidean norm of their variations.
+    ``sub`` None: the finest of :data:`SLICE_GRIDS` that fits (``inf``, not computed, beyond them).
+    Also ``inf`` when the deadline passes or HiGHS does not prove the LP's optimum."""
+    from scipy.sparse import coo_matrix, vstack
+
+    W = np.asarray(instance.weights, dtype=np.float64)
+    H, Wd = W.shape
+    if sub is None:
+        sub = next((m for m, most in SLICE_GRIDS if H * Wd * m * m <= most), None)
+        if sub is None:
+            return math.inf
+    if deadline is not None and deadline.expired():
+        return math.inf
+    m, f = int(sub), instance.fov
+    r, d = f / 2.0, 1.0 / m
+    qs = sorted({int(round(w * m)) for w in widen if w >= 0 and abs(w * m - round(w * m)) < 1e-9})
+    touch = touchable_cells(instance)
+    ends, _ = end_squares(instance)
+    nx, ny = Wd * m, H * m  # pixel columns and rows
+    nsx, nsy = (Wd - 1) * m + 1, (H - 1) * m + 1  # abscissa and height slabs [j d, (j + 1) d)
+    npix = nx * ny
+    # variables: pixels v (row-major, y outer); per height slab: a (x-variation), b (y-variation),
+    # l (length); per abscissa slab: c (y-variation), e (x-variation), k (length)
+    o_a = npix
+    o_b, o_l = o_a + nsy, o_a + 2 * nsy
+    o_c = o_a + 3 * nsy
+    o_e, o_k = o_c + nsx, o_c + 2 * nsx
+    nvar = o_c + 3 * nsx
+    up, dn = (f + 1) // 2, (f - 1) // 2
+    rows, cols, vals, rhs = [], [], [], []
+
+    def lines(n_lines, n_pix_line, n_slabs, pixels, o_var, o_cross, s_c, g_c):
+        # line family: integral over the pixel row (column) k of the covered measure is at most
+        # delta a(window) + r (b(slab below) + b(slab above)) + r |k's rows within r + s of S, G|
+        for k in range(n_lines):
+            lo_y, hi_y = -0.5 + k * d, -0.5 + (k + 1) * d
+            for q in qs:
+                idx = len(rhs)
+                win = np.arange(max(k - m * up - q, 0), min(k + 1 + m * dn + q, n_slabs))
+                ends_ = [j for j in (k - m * up - q, k + m * dn + q) if 0 <= j < n_slabs]
+                c_ = np.r_[pixels(k), o_var + win, o_cross + np.asarray(ends_, dtype=np.int64)]
+                v_ = np.r_[np.full(n_pix_line, d * d), np.full(len(win), -d), np.full(len(ends_), -r)]
+                rows.append(np.full(len(c_), idx)), cols.append(c_), vals.append(v_)
+                rq = r + q * d
+                rhs.append(r * sum(max(0.0, min(hi_y, c + rq) - max(lo_y, c - rq)) for c in (s_c, g_c)))
+
+    (sx, sy), (gx, gy) = instance.start, instance.goal
+    lines(ny, nx, nsy, lambda k: k * nx + np.arange(nx), o_a, o_b, sy, gy)
+    lines(nx, ny, nsx, lambda i: np.arange(ny) * nx + i, o_c, o_e, sx, gx)
+    n_lines = len(rhs)
+    A_lines = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=(n_lines, nvar))
+    # slab lengths: a cos t + b sin t <= l for t in [0, pi/2], and the lengths sum to at most eps_l
+    th = np.linspace(0.0, math.pi / 2, max(int(angles), 2))
+    blocks = []
+    for o_x, o_y, o_len, n in ((o_a, o_b, o_l, nsy), (o_e, o_c, o_k, nsx)):
+        j = np.repeat(np.arange(n), len(th))
+        t = np.tile(th, n)
+        rr = np.arange(len(j))
+        blocks.append(coo_matrix((np.r_[np.cos(t), np.sin(t), -np.ones(len(j))],
+                                  (np.r_[rr, rr, rr], np.r_[o_x + j, o_y + j, o_len + j])),
+                                 shape=(len(j), nvar)))
+        blocks.append(coo_matrix((np.ones(n), (np.zeros(n, dtype=np.int64), o_len + np.arange(n))),
+                                 shape=(1, nvar)))
+    A_ub = vstack([A_lines] + blocks).tocsr()
+    b_ub = np.r_[rhs, np.zeros(nsy * len(th)), instance.eps_length, np.zeros(nsx * len(th)),
+                 instance.eps_length]
+    # the same path: its x-variation counted by heights and by abscissae, likewise y
+    A_eq = np.zeros((2, nvar))
+    A_eq[0, o_a: o_a + nsy], A_eq[0, o_e: o_e + nsx] = 1.0, -1.0
+    A_eq[1, o_b: o_b + nsy], A_eq[1, o_c: o_c + nsx] = 1.0, -1.0
+    bounds = np.zeros((nvar, 2))
+    bounds[:, 1] = np.inf
+    block = np.ones((m, m))
+    bounds[:npix, 0] = np.kron(ends.astype(np.float64), block).ravel()  # the end squares are swept
+    bounds[:npix, 1] = np.kron(touch.astype(np.float64), block).ravel()
+
+    def crossed(n, a0, a1):  # every height (abscissa) between S's and G's is crossed at least once
+        t = np.arange(n) * d
+        return np.clip(np.minimum(t + d, max(a0, a1)) - np.maximum(t, min(a0, a1)), 0.0, None)
+
+    bounds[o_b: o_b + nsy, 0] = crossed(nsy, sy, gy)
+    bounds[o_e: o_e + nsx, 0] = crossed(nsx, sx, gx)
+    cost = np.zeros(nvar)
+    cost[:npix] = -np.kron(W, block).ravel() * d * d
+    options = {}
+    if deadline is not None and deadline.seconds is not None:
+        if deadline.expired():
+            return math.inf
+        options["time_limit"] = max(deadline.remaining(), 1e-3)
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=np.zeros(2), bounds=bounds,
+                  method="highs", options=options)
+    if res.status != 0:  # not proven optimal (time limit, or numerical trouble): no bound
+        return math.inf
+    return float(-res.fun)
 
 
 # --- the checkpoint bound: geometry ---------------------------------------------------------------
@@ -506,6 +647,89 @@ class CheckpointProgram:
         pts = [[x / self.st.sub, y / self.st.sub] for y, x in walk["pos"]]
         return pts + [[float(v) for v in self.inst.goal]]
 
+    def pieces(self, path) -> list[tuple[int, int, int | None, int | None, float]]:
+        """A path's rounded checkpoint walk (formulations/anyangle_bound.md, 2.1-2.2): per piece
+        ``(y, x, move, level, length)``, ``(y, x)`` the lattice point of its rounded start (in units
+        of ``h``), ``move`` and ``level`` its step of the programme (None for the final piece to G).
+        Raises ValueError if a rounded move is no move of the programme (Lemma 1 says it always is)."""
+        st, g = self.st, self.st.g
+        pts = np.asarray(path, dtype=np.float64)
+        q, acc, out, rest = pts[0], 0.0, [], []
+        J = len(st.betas)
+
+        def rounded(p):
+            return np.floor(p * st.sub + 0.5).astype(np.int64)  # r(x) = h floor(x / h + 1/2)
+
+        for a, b in zip(pts[:-1], pts[1:]):
+            while True:
+                d = b - a
+                L = float(np.hypot(*d))
+                if L <= 0.0:
+                    break
+                ts = [(q[i] + sgn * g - a[i]) / d[i] for i in (0, 1) if d[i] != 0 for sgn in (1.0, -1.0)]
+                ts = [t for t in ts if 1e-12 < t <= 1.0]
+                if not ts:
+                    acc += L
+                    break
+                t = min(ts)
+                nxt = a + t * d
+                acc += t * L
+                rest.append((q, nxt, acc))
+                q, a, acc = nxt, nxt, 0.0
+        for q0, q1, length in rest:
+            (x0, y0), (x1, y1) = rounded(q0), rounded(q1)
+            hit = np.nonzero((st.moves[:, 0] == x1 - x0) & (st.moves[:, 1] == y1 - y0))[0]
+            if len(hit) != 1:
+                raise ValueError(f"rounded checkpoints {(x0, y0)} -> {(x1, y1)} are no move")
+            i = int(hit[0])
+            lv = int(np.searchsorted(st.ell[i, 1:], length, side="right"))  # J for the frame level
+            out.append((int(y0), int(x0), i, min(lv, J), length))
+        x, y = rounded(q)
+        out.append((int(y), int(x), None, None, acc))
+        return out
+
+    def path_relaxation(self, path) -> float:
+        """The relaxation's value for one path: the largest ``sum_c W_c min(1, A_c)`` over the claims
+        its rounded checkpoint walk allows (each piece's knapsack region and mass cap of 2.5, the
+        start square claimed whole), an LP (HiGHS). At least the path's coverage (the true areas
+        ``|c ∩ N_k|`` are such claims); what it exceeds the coverage by is the step model's own
+        looseness, which no search over walks can remove (formulations/anyangle_bound.md, 4)."""
+        from scipy.sparse import coo_matrix
+
+        st, f = self.st, self.inst.fov
+        H, Wd = self.W.shape
+        J = len(st.betas)
+        d = np.arange(st.lo, st.hi + 1)
+        base = np.zeros((H + 2 * self.pad, Wd + 2 * self.pad))
+        base[self.block] = 1.0
+        base = base[self.pad: self.pad + H, self.pad: self.pad + Wd].ravel()
+        rows, caps = [], []
+        for k, (y, x, i, lv, length) in enumerate(self.pieces(path)):
+            py, px = y % st.sub, x % st.sub
+            if i is None or lv == J:
+                area, cap = st.frame[py, px], SQRT2 * f * length
+            else:
+                area, cap = st.areas[py, px][:, i * J + lv], f * (st.capc[i, lv] + st.caps[i, lv] * length)
+            cy, cx = (y // st.sub) + d[:, None], (x // st.sub) + d[None, :]
+            inside = (cy >= 0) & (cy < H) & (cx >= 0) & (cx < Wd) & (area.reshape(st.k, st.k) > 0)
+            rows.append(np.c_[np.full(int(inside.sum()), k), (cy * Wd + cx)[inside],
+                              area.reshape(st.k, st.k)[inside]])
+            caps.append(cap)
+        z = np.concatenate(rows)
+        nz, nc, npieces = len(z), H * Wd, len(caps)
+        piece, cell = z[:, 0].astype(np.int64), z[:, 1].astype(np.int64)
+        # y_c - sum_k z_kc <= base_c ; sum_c z_kc <= cap_k ; 0 <= z <= area, 0 <= y <= 1
+        r = np.r_[cell, nc + piece, np.arange(nc)]
+        c = np.r_[np.arange(nz), np.arange(nz), nz + np.arange(nc)]
+        v = np.r_[-np.ones(nz), np.ones(nz), np.ones(nc)]
+        A = coo_matrix((v, (r, c)), shape=(nc + npieces, nz + nc)).tocsr()
+        bounds = np.c_[np.zeros(nz + nc), np.r_[z[:, 2], np.ones(nc)]]
+        res = linprog(np.r_[np.zeros(nz), -self.W.ravel()], A_ub=A, b_ub=np.r_[base, caps],
+                      bounds=bounds, method="highs")
+        if res.status != 0:
+            raise RuntimeError(f"path relaxation LP: {res.message}")
+        return float(-res.fun)
+
 
 def _taken(Ps: np.ndarray, As: np.ndarray, cap: np.ndarray) -> np.ndarray:
     """How much of each item a fractional knapsack takes: items sorted by weight (``Ps`` (n, kk),
@@ -670,14 +894,20 @@ def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
 
 
 def upper_bound(instance: Instance, checkpoint: bool = True, incumbent: float = 0.0, deadline=None,
-                mass: float | None = None, **kwargs) -> AnyAngleBound:
+                mass: float | None = None, slices: bool = True, **kwargs) -> AnyAngleBound:
     """The smallest of the any-angle bounds (``kwargs`` go to :func:`checkpoint_bound`; ``mass``, if
-    given, is :func:`mass_bound` of the instance, computed already)."""
+    given, is :func:`mass_bound` of the instance, computed already). The slice bound (one LP) runs
+    before the checkpoint relaxation, which gets the time left."""
     mass = mass_bound(instance) if mass is None else float(mass)
     straight = straight_bound(instance)
-    cp, lower, n = math.inf, float(incumbent), 0
-    if checkpoint and straight == math.inf:
-        cp, lower, n = checkpoint_bound(instance, incumbent=incumbent, deadline=deadline, **kwargs)
-        if not math.isfinite(cp):  # no rounded walk: impossible, the segment S-G is feasible
-            cp = math.inf
-    return AnyAngleBound(min(mass, cp, straight), mass, cp, straight, lower, n)
+    cp, sl, lower, n = math.inf, math.inf, float(incumbent), 0
+    if straight == math.inf:
+        if slices:
+            sub = (None if deadline is None or deadline.seconds is None
+                   else Deadline(max(min(deadline.remaining(), SLICE_SHARE * deadline.remaining()), 0.0)))
+            sl = slice_bound(instance, deadline=sub)
+        if checkpoint:
+            cp, lower, n = checkpoint_bound(instance, incumbent=incumbent, deadline=deadline, **kwargs)
+            if not math.isfinite(cp):  # no rounded walk: impossible, the segment S-G is feasible
+                cp = math.inf
+    return AnyAngleBound(min(mass, cp, straight, sl), mass, cp, straight, lower, n, sl)

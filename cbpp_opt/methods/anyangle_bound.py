@@ -1,8 +1,9 @@
 """``anyangle-bound``: a proven upper bound on the any-angle optimum (SPEC section 3).
 
 The bound is :func:`cbpp_opt.engines.anyangle_bound.upper_bound`: the smallest of the mass bound,
-the Lagrangian checkpoint relaxation (the smallest bound its cutting-plane search meets) and, when ``eps_s = 0``, the coverage of the
-segment S-G (formulations/anyangle_bound.md). It holds for every SPEC path: real vertices anywhere
+the slice bound (one LP), the Lagrangian checkpoint relaxation (the smallest bound its
+cutting-plane search meets) and, when ``eps_s = 0``, the coverage of the segment S-G
+(formulations/anyangle_bound.md). It holds for every SPEC path: real vertices anywhere
 in the area, the instance's ``eps_l`` and ``eps_s``; so it also bounds every lattice optimum and
 NBE's class. ``cbpp compare`` measures the rows of any-angle methods against it
 (``gap_kind = anyangle-bound``).
@@ -36,7 +37,8 @@ from . import shortest
 class Params:
     """The checkpoint relaxation's resolution and effort (formulations/anyangle_bound.md, 2)."""
 
-    checkpoint: bool = True  #: run the checkpoint relaxation (else the mass bound only)
+    checkpoint: bool = True  #: run the checkpoint relaxation
+    slices: bool = True  #: run the slice bound (one LP)
     sub: int = 4  #: 1 / h: checkpoints are rounded to a lattice of spacing h
     steps: int = 2  #: g / h: consecutive checkpoints are g apart in Chebyshev distance
     iterations: int = 60  #: most relaxations solved by the cutting-plane search
@@ -65,12 +67,13 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
             if m.feasible and m.coverage >= cov:
                 path, cov = base.path, m.coverage
     b = upper_bound(instance, checkpoint=params.checkpoint, incumbent=cov, deadline=deadline,
-                    mass=mass, sub=params.sub, steps=params.steps, iterations=params.iterations,
+                    mass=mass, slices=params.slices, sub=params.sub, steps=params.steps,
+                    iterations=params.iterations,
                     stall=params.stall)
     limited |= deadline.expired()
     fmt = lambda v: "not run" if v == math.inf else f"{v:.6g}"  # noqa: E731
     return MethodOutput(TIME_LIMIT if limited else FEASIBLE, path, bound=b.value,
-                        message=f"mass {fmt(b.mass)}, checkpoint {fmt(b.checkpoint)}, "
+                        message=f"mass {fmt(b.mass)}, slice {fmt(b.slice)}, checkpoint {fmt(b.checkpoint)}, "
                                 f"straight {fmt(b.straight)}, relaxations {b.iterations}"
                                 + ("; stopped by the time limit (the bound is valid, maybe weaker)"
                                    if limited else ""))

@@ -34,8 +34,9 @@ bound, HiGHS); ``time_limit`` when the limit stops it, with the best walk, the b
 the gap; ``infeasible`` when the time graph has no walk. Every phase honours the deadline: the time
 graph checks it at every layer (a graph done as the limit runs out starts no phase: ``lns`` is
 skipped and the shortest walk is the incumbent), ``lns`` and the LPs get shares of what is left, the fixing and the
-searches check it between layers, HiGHS gets the rest. A time graph beyond :data:`MAX_STATES`
-dense states or ``max_arcs`` arcs is not built: then ``lns`` and the bounds of
+searches check it between layers, HiGHS gets the rest. The time graph comes from the one guarded
+build of the exact models (:func:`cbpp_opt.engines.lattice_model.guarded_time_graph`): one beyond
+``MILP_MAX_STATES`` dense states or ``max_arcs`` arcs is not built, and then ``lns`` and the bounds of
 :func:`cbpp_opt.engines.bounds.upper_bound` give the answer (``optimal`` only if they meet).
 """
 
@@ -54,13 +55,9 @@ from ..registry import Deadline, DeadlineExpired, MethodOutput
 from ..status import INFEASIBLE, OPTIMAL, TIME_LIMIT
 from ..engines.closure import (TOL, Multipliers, arc_layers, branch_and_bound, fixing_keep,
                                lagrangian, restrict, through_bounds)
-from ..engines.lattice_model import GraphTooLarge, TrailError, build_time_graph
+from ..engines.lattice_model import TrailError, guarded_time_graph
 from ..engines.walk_model import (WalkModel, arcs_of, build_walk_model, solve_highs, solve_lp,
                                   walk_of)
-
-#: most dense states of the time graph (:func:`~cbpp_opt.engines.lattice_model.time_graph_states`)
-MAX_STATES = 1 << 23
-
 
 @dataclass(frozen=True)
 class Params:
@@ -373,11 +370,8 @@ class _Closure:
         and smoothness kept)."""
         p, st, dl = self.params, self.st, self.deadline
         rev = reversed_instance(self.instance)
-        try:
-            graph = build_time_graph(rev, deadline=dl, max_states=MAX_STATES, max_arcs=p.max_arcs)
-        except (GraphTooLarge, DeadlineExpired):
-            return False
-        if not graph.feasible:
+        graph, _ = guarded_time_graph(rev, dl, max_arcs=p.max_arcs, seconds_per_arc=0.0)
+        if graph is None or not graph.feasible:
             return False
         model = build_walk_model(rev, graph, exit_links=p.exit_links)
         mults = [walk_bound_multipliers(model)]
@@ -430,13 +424,10 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     from ..engines.bounds import cell_bound, upper_bound
 
     t0 = time.perf_counter()
-    try:
-        tg = build_time_graph(instance, deadline=deadline, max_states=MAX_STATES,
-                              max_arcs=params.max_arcs)
-    except GraphTooLarge as exc:
-        return _without_graph(instance, params, rng, deadline, f"model too large to build: {exc}")
-    except DeadlineExpired as exc:
-        return _without_graph(instance, params, rng, deadline, str(exc))
+    # exact's phases keep the deadline themselves: no set-up prediction (seconds_per_arc 0)
+    tg, why = guarded_time_graph(instance, deadline, max_arcs=params.max_arcs, seconds_per_arc=0.0)
+    if tg is None:
+        return _without_graph(instance, params, rng, deadline, why)
     if not tg.feasible:
         return MethodOutput(INFEASIBLE, None,
                             message="no eps_s-smooth walk from S to G within eps_length")
