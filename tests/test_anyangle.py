@@ -90,3 +90,14 @@ def test_polish_is_exact_feasible_and_never_worse(inst):
     assert m.feasible and m.coverage == pytest.approx(c) and c >= before - 1e-12 and passes >= 1
     with pytest.raises(ValueError):  # an infeasible start is refused
         polish(inst, [list(inst.start), [7, 0], [0, 7], [7, 7], [0, 0], list(inst.goal)], Deadline(1))
+
+
+def test_with_no_turns_allowed_the_segment_is_optimal_and_the_planner_stops():
+    """eps_s = 0: the segment S-G is the only path, so the straight bound is the optimum; the
+    planner stops on it (status feasible, not time_limit) instead of searching to its limit."""
+    rng = np.random.default_rng(4)
+    inst = make_instance(7, 7, weights=rng.random((7, 7)).round(3).tolist(), start=(0, 3), goal=(6, 3),
+                         eps_length=6.0, eps_smoothness=0.0)
+    r = solve(inst, "anyangle", seed=1, time_limit=30)
+    assert r.status == "feasible" and "optimal" in r.message
+    assert r.coverage == pytest.approx(evaluate(inst, [[0, 3], [6, 3]]).coverage)

@@ -29,6 +29,19 @@ def test_reaches_the_proven_optimum_on_small_cases(case):
 
 
 @pytest.mark.parametrize("moves", [4, 8])
+def test_a_round_trip_from_s_back_to_s_grows_from_the_empty_walk(moves):
+    """S = G: the start methods' walk never leaves S (0 steps, no window of one step); the one
+    window p_0 .. p_0 is the problem within its budget, and lns reaches the exhaustive optimum."""
+    rng = np.random.default_rng(3)
+    inst = make_instance(5, 4, weights=rng.random((4, 5)).round(3).tolist(), start=(2, 2), goal=(2, 2),
+                         moves=moves, eps_smoothness=math.pi, eps_length=8)
+    opt, _ = best_walk(inst)
+    r = solve(inst, "lns", seed=1, time_limit=20, params=QUICK)
+    assert r.feasible and len(r.path) > 1
+    assert r.coverage == pytest.approx(opt, abs=1e-9)
+
+
+@pytest.mark.parametrize("moves", [4, 8])
 def test_never_worse_than_its_start_and_feasible(moves):
     inst = make_instance(8, 7, pattern="squarel", moves=moves, eps_smoothness=math.pi / 2,
                          eps_length=1.3 * (13 if moves == 4 else 6 + 7 * (math.sqrt(2) - 1)))

@@ -90,6 +90,15 @@ def test_tiny_time_limit_returns_a_status():
         assert r.feasible
 
 
+def test_nothing_to_cover_keeps_the_base_path():
+    """All weights 0: no IPOPT stage has anything to gain (it used to fail in casadi with no
+    iterate); the base path is kept, feasible."""
+    inst = make_instance(6, 6, weights=[[0.0] * 6] * 6, start=(0, 0), goal=(5, 5), eps_length=14,
+                         eps_smoothness=math.pi)
+    r = solve(inst, "refine", seed=1, time_limit=10, params={"base_params": SMALL_GA})
+    assert r.status == "feasible" and r.feasible and r.coverage == 0.0
+
+
 def test_base_without_path_is_not_found_not_infeasible():
     # no straight lattice walk, so the lattice base proves "infeasible"; the any-angle problem that
     # refine solves has a feasible path (the straight diagonal), so refine claims no proof

@@ -29,7 +29,8 @@ second on) improved the best path (``rounds`` caps their number; 0: no cap). The
 goes to an iterated local search on the best path: its interior vertices are kicked by Gaussian
 noise (``kick`` cells), the result is pulled back towards the best path until it is feasible, then
 polished, and it is kept if it covers more; it ends after ``kick_patience`` kicks in a row that
-fail, or at the time limit. Everything stops early once the best path is worth the mass bound of
+fail, or at the time limit. Everything stops early once the best path is worth the mass bound (or,
+with ``eps_s = 0``, the straight bound: the segment S-G is then the only path) of
 :mod:`cbpp_opt.engines.anyangle_bound` (then it is optimal, and the message says so).
 
 The result is the best feasible path met, scored by the evaluator on the instance as given; it is
@@ -239,10 +240,12 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     def best():
         return max(found.values(), key=lambda t: t[0]) if found else None
 
-    # a path worth the mass bound (formulations/anyangle_bound.md, 1) is optimal: stop there
-    from ..engines.anyangle_bound import mass_bound
+    # a path worth the mass bound or the straight bound (formulations/anyangle_bound.md, 1) is
+    # optimal: stop there
+    from ..engines.anyangle_bound import mass_bound, straight_bound
 
-    ceiling = mass_bound(instance) - 1e-9 if instance.width * instance.height <= CEILING_CELLS else math.inf
+    ceiling = (min(mass_bound(instance), straight_bound(instance)) - 1e-9
+               if instance.width * instance.height <= CEILING_CELLS else math.inf)
 
     def done():
         return deadline.expired() or (found and best()[0] >= ceiling)
@@ -341,7 +344,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         notes.append(f"{kicks} kicks")
     b = best()
     if b is not None and b[0] >= ceiling:
-        notes.append(f"the path is worth the mass bound {ceiling + 1e-9:.6g}: optimal")
+        notes.append(f"the path is worth an upper bound ({ceiling + 1e-9:.6g}): optimal")
     elif deadline.expired():  # the time limit, not a stopping rule of its own, ended the search
         limited = True
     if b is None:

@@ -47,7 +47,9 @@ The problem is paper eq. 11 on the lattice: maximise ``f_c`` (eq. 3) of a walk S
    since a step has up to 5 smooth successors at eps_s = pi/2 and the enumeration of 12+ steps
    overflows ``enum_states``) (a whole-walk window is the full problem); at each length
    every window start, in a random order from the solve's rng (starts past the end of a walk that
-   got shorter are skipped); an accepted window does not end the pass. Passes repeat until one
+   got shorter are skipped); an accepted window does not end the pass. A walk that has not left S
+   (S = G, a round trip, whose start walks stay at S) has the one window ``p_0 .. p_0``: the
+   problem within that window's budget, from which the walk grows. Passes repeat until one
    accepts nothing: then the walk is a *proven* local optimum for all windows of up to the longest
    length (a shorter window lies in a longest one, whose problem contains its problem), provided
    every window of that pass was solved to the end (none given up or stopped by a limit).
@@ -430,8 +432,10 @@ class _Search:
         p = self.params
         while True:
             solved_all, moved = True, False
-            for L in (self.lengths() if first is None else first):
-                for i in self.rng.permutation(len(self.walk) - L):
+            # a walk that has not left S (S = G) has one window, p_0 .. p_0: the problem within the
+            # window's budget (its length 0 plus slack_max), from which the walk can grow
+            for L in ([0] if len(self.walk) == 1 else self.lengths() if first is None else first):
+                for i in self.rng.permutation(max(len(self.walk) - L, 1)):
                     i = int(i)
                     if i + L > len(self.walk) - 1:
                         continue

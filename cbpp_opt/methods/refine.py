@@ -299,6 +299,8 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
         return x0.copy(), (f"{TOO_LARGE}{' for the time left' if est <= 2 * MAX_PAIRS else ''}: "
                            f"about {est:,.0f} point-sample pairs"), 0
     Wq, Q, qi, kj = interacting_pairs(instance, M @ x0, params, beta)
+    if len(qi) == 0 or not np.any(Wq > 0):  # no weight the path could reach: nothing to refine
+        return x0.copy(), "no weight within reach", 0
     if len(qi) > MAX_PAIRS:
         return x0.copy(), f"{TOO_LARGE}: {len(qi):,} point-sample pairs (at most {MAX_PAIRS:,})", 0
     left = max(seconds - (time.perf_counter() - t0), 0.0)
@@ -350,7 +352,10 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
         sol = opti.solve_limited()
         x = np.asarray(sol.value(X), dtype=np.float64).reshape(n, 2)
     except RuntimeError:
-        x = np.asarray(opti.debug.value(X), dtype=np.float64).reshape(n, 2)
+        try:  # IPOPT's last iterate
+            x = np.asarray(opti.debug.value(X), dtype=np.float64).reshape(n, 2)
+        except RuntimeError:  # no iterate at all: the stage leaves the point as it was
+            return x0.copy(), "the solver returned no iterate", 0
     stats = opti.stats()
     x[:, 0] = np.clip(x[:, 0], 0, instance.width - 1)
     x[:, 1] = np.clip(x[:, 1], 0, instance.height - 1)
