@@ -59,6 +59,7 @@ from ..engines.lattice_model import TrailError, guarded_time_graph
 from ..engines.walk_model import (WalkModel, arcs_of, build_walk_model, solve_highs, solve_lp,
                                   walk_of)
 
+
 @dataclass(frozen=True)
 class Params:
     """Parameters of ``exact`` (none changes the answer, only how fast it is proven).
