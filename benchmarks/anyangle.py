@@ -49,7 +49,10 @@ The mean of ``anyangle / refine(nbe)`` is 1.026 (of the medians 1.027), short of
 (``--param lns_params=``) the same run gave 1.023 (75.23, 90.78, 71.77, 88.47, 309.00, 325.96).
 Tried and measured no better (seed 0 unless said): ``lns`` restarts with new seeds filling lns's
 share (1.020), ``lns_share=0.5, nbe_share=0.1`` (1.019), ``candidates=1`` (1.020 on the paper
-scenarios), ``starts=1, kick_patience=40`` (1.020).
+scenarios), ``starts=1, kick_patience=40`` (1.020); an extra first stage, ``exact`` on the
+4-move instance for 15% of the limit with its walk always refined (seed 0: 1.026, the same mean;
+75.30, 91.81, 72.42, 88.80, 306.95, 326.03; the exact walk refined by itself for 35 s reached
+312.15 on bf-30x30 and 320.17 on sq-30x30, but not within the planner's shares).
 
 Part bound (``--only bound --bound-time 10``, the method's default limit), with the best paths
 known: see formulations/anyangle_bound.md, 4. The bound is at most 1.10 times the best known path

@@ -211,7 +211,9 @@ def slice_bound(instance: Instance, sub: int | None = None, widen: tuple[float, 
                 ends_ = [j for j in (k - m * up - q, k + m * dn + q) if 0 <= j < n_slabs]
                 c_ = np.r_[pixels(k), o_var + win, o_cross + np.asarray(ends_, dtype=np.int64)]
                 v_ = np.r_[np.full(n_pix_line, d * d), np.full(len(win), -d), np.full(len(ends_), -r)]
-                rows.append(np.full(len(c_), idx)), cols.append(c_), vals.append(v_)
+                rows.append(np.full(len(c_), idx))
+                cols.append(c_)
+                vals.append(v_)
                 rq = r + q * d
                 rhs.append(r * sum(max(0.0, min(hi_y, c + rq) - max(lo_y, c - rq)) for c in (s_c, g_c)))
 
