@@ -143,3 +143,38 @@ def test_a_model_too_large_for_the_time_left_is_not_built():
     x, st, iters = refine._solve_stage(inst, x0, refine.Params(), 4.0, 1e-4)
     assert st.startswith(refine.TOO_LARGE) and "time left" in st and iters == 0
     assert np.array_equal(x, x0)
+
+
+def _tight_arc_path():
+    """S -> (5, 3), then a U-turn made of 18 segments of 1e-7 turning 10 degrees each (every
+    junction within eps_s = pi/2), then on to G."""
+    a = np.array([5.0, 3.0])
+    d = a - np.array([1.0, 1.0])
+    ang = math.atan2(d[1], d[0])
+    pts = [np.array([1.0, 1.0]), a]
+    for k in range(1, 19):
+        t = ang + math.radians(10 * k)
+        pts.append(pts[-1] + 1e-7 * np.array([math.cos(t), math.sin(t)]))
+    return np.vstack(pts + [np.array([1.0, 5.0])])
+
+
+def test_simplify_keeps_the_turns_of_nearly_repeated_points():
+    """A cluster of nearly repeated points turns for real: simplify keeps it (an absolute
+    collinearity test dropped it, leaving one 170-degree turn the instance forbids)."""
+    inst = make_instance(8, 8, start=(1, 1), goal=(1, 5), eps_length=20, eps_smoothness=math.pi / 2)
+    P = _tight_arc_path()
+    assert evaluate(inst, P).feasible
+    S = refine.simplify(P)
+    assert evaluate(inst, S).feasible and len(S) == len(P)
+    straight = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [2.0, 3.0]])
+    assert refine.simplify(straight).tolist() == [[0.0, 0.0], [2.0, 2.0], [2.0, 3.0]]
+
+
+def test_polish_takes_a_feasible_path_with_nearly_repeated_points():
+    from cbpp_opt.methods.anyangle import polish
+    from cbpp_opt.registry import Deadline
+
+    inst = make_instance(8, 8, start=(1, 1), goal=(1, 5), eps_length=20, eps_smoothness=math.pi / 2)
+    P = _tight_arc_path()
+    path, cov, _ = polish(inst, P, Deadline(5), 2.0, np.random.default_rng(0))
+    assert evaluate(inst, path).feasible and cov >= evaluate(inst, P).coverage - 1e-12

@@ -162,6 +162,7 @@ SLICE_SHARE = 0.3
 #: band widenings s (cells, multiples of 1/2) of the slice bound's line inequalities
 SLICE_WIDEN = (0.0, 0.5, 1.0, 2.0, 3.0)
 SLICE_ANGLES = 16  #: directions of the polyhedral lower bound on sqrt(a^2 + b^2)
+SLICE_MARGIN = 1e-6  #: added to the LP's optimum per unit of the total weight (tolerances)
 
 
 def slice_bound(instance: Instance, sub: int | None = None, widen: tuple[float, ...] = SLICE_WIDEN,
@@ -265,7 +266,9 @@ def slice_bound(instance: Instance, sub: int | None = None, widen: tuple[float, 
                   method="highs", options=options)
     if res.status != 0:  # not proven optimal (time limit, or numerical trouble): no bound
         return math.inf
-    return float(-res.fun)
+    # HiGHS proves the optimum to its tolerances (1e-7 on feasibility): a margin of 1e-6 per unit
+    # of the weights keeps the reported value above the LP's exact optimum
+    return float(-res.fun) + SLICE_MARGIN * (1.0 + float(W.sum()))
 
 
 # --- the checkpoint bound: geometry ---------------------------------------------------------------

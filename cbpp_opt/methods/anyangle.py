@@ -152,10 +152,14 @@ def polish(instance: Instance, path, deadline: Deadline, seconds: float | None =
 
     rng = rng if rng is not None else np.random.default_rng(0)
     stop = deadline.elapsed() + (deadline.remaining() if seconds is None else min(seconds, deadline.remaining()))
-    P = refine.simplify(as_path(path))
+    P = as_path(path)
     m = evaluate(instance, P)
     if not m.feasible:
         raise ValueError("polish needs a feasible path")
+    S = refine.simplify(P)
+    ms = evaluate(instance, S)
+    if ms.feasible and ms.coverage >= m.coverage:  # fewer vertices to move, the same path
+        P, m = S, ms
     cov, length = m.coverage, m.length
     lo, hi = np.zeros(2), np.array([instance.width - 1.0, instance.height - 1.0])
     passes = 0

@@ -130,14 +130,17 @@ def parse_base_params(text: str) -> dict[str, str]:
 # --- the starting waypoints ------------------------------------------------------------------------
 
 def simplify(pts: np.ndarray) -> np.ndarray:
-    """Drop repeated points and interior points where the path goes straight on (same swept area)."""
+    """Drop repeated points and interior points where the path goes straight on (same swept area,
+    length and turns). Straight on means the sine of the turn is below 1e-12: relative to the
+    two segments' lengths, so that a cluster of nearly repeated points, whose turns are real
+    however short the segments, is kept (dropping it could make a sharper turn than eps_s)."""
     pts = drop_repeats(np.asarray(pts, dtype=np.float64))
     if len(pts) < 3:
         return pts
     keep = [0]
     for i in range(1, len(pts) - 1):
         u, v = pts[i] - pts[keep[-1]], pts[i + 1] - pts[i]
-        if abs(u[0] * v[1] - u[1] * v[0]) > 1e-12 or u @ v < 0:
+        if abs(u[0] * v[1] - u[1] * v[0]) > 1e-12 * math.hypot(*u) * math.hypot(*v) or u @ v < 0:
             keep.append(i)
     keep.append(len(pts) - 1)
     return pts[keep]
