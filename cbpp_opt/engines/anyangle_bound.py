@@ -48,6 +48,7 @@ import shapely
 from scipy.optimize import linprog  # at import, not in a solve's time: about 0.3 s
 
 from ..evaluate import cell_areas, evaluate
+from ..geometry import in_block
 from ..instance import TOL, Instance
 from ..registry import Deadline, DeadlineExpired
 
@@ -119,10 +120,9 @@ def end_squares(instance: Instance) -> tuple[np.ndarray, float]:
     centres, so each square is a block of whole cells) and the area of that union outside the cells.
     Every path sweeps both squares (formulations/anyangle_bound.md, 1)."""
     f, m = instance.fov, instance.m
-    inside = np.zeros(instance.weights.shape, dtype=bool)
-    for x, y in (instance.start, instance.goal):
-        inside[max(0, y - m): y + m + 1, max(0, x - m): x + m + 1] = True
     (sx, sy), (gx, gy) = instance.start, instance.goal
+    cy, cx = np.mgrid[0: instance.height, 0: instance.width]
+    inside = in_block(cx, cy, sx, sy, m) | in_block(cx, cy, gx, gy, m)
     union = 2.0 * f * f - max(f - abs(sx - gx), 0) * max(f - abs(sy - gy), 0)
     return inside, float(union - inside.sum())
 

@@ -152,14 +152,10 @@ def polish(instance: Instance, path, deadline: Deadline, seconds: float | None =
 
     rng = rng if rng is not None else np.random.default_rng(0)
     stop = deadline.elapsed() + (deadline.remaining() if seconds is None else min(seconds, deadline.remaining()))
-    P = as_path(path)
+    P = refine.simplify(as_path(path))
     m = evaluate(instance, P)
     if not m.feasible:
         raise ValueError("polish needs a feasible path")
-    S = refine.simplify(P)
-    ms = evaluate(instance, S)
-    if ms.feasible and ms.coverage >= m.coverage:  # fewer vertices to move, the same path
-        P, m = S, ms
     cov, length = m.coverage, m.length
     lo, hi = np.zeros(2), np.array([instance.width - 1.0, instance.height - 1.0])
     passes = 0
@@ -246,9 +242,9 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
 
     # a path worth the mass bound or the straight bound (formulations/anyangle_bound.md, 1) is
     # optimal: stop there
-    from ..engines.anyangle_bound import mass_bound, straight_bound
+    from ..engines.anyangle_bound import upper_bound
 
-    ceiling = (min(mass_bound(instance), straight_bound(instance)) - 1e-9
+    ceiling = (upper_bound(instance, checkpoint=False, slices=False).value - 1e-9
                if instance.width * instance.height <= CEILING_CELLS else math.inf)
 
     def done():

@@ -360,9 +360,12 @@ class _Search:
         """Window lengths of one pass: ``window_min`` grown by ``window_grow`` up to the longest,
         ``self.top`` (``window_max`` at first) or half the walk if more than ``window_min`` (the
         whole walk once ``self.top`` has grown past ``window_max``); a walk of at most
-        ``window_min`` steps is one window (the full problem on its region)."""
+        ``window_min`` steps is one window (the full problem on its region), a walk of none the
+        window of length 0."""
         p = self.params
         n = len(self.walk) - 1
+        if n == 0:  # the walk has not left S (S = G): one window, p_0 .. p_0, the problem within its
+            return [0]  # budget (length 0 plus slack_max), from which the walk can grow
         w_min = self.w_min
         # the first passes stop at half the walk; growth past a proven local optimum may reach the
         # whole walk (on small instances, the full problem on the walk's region)
@@ -432,9 +435,7 @@ class _Search:
         p = self.params
         while True:
             solved_all, moved = True, False
-            # a walk that has not left S (S = G) has one window, p_0 .. p_0: the problem within the
-            # window's budget (its length 0 plus slack_max), from which the walk can grow
-            for L in ([0] if len(self.walk) == 1 else self.lengths() if first is None else first):
+            for L in (self.lengths() if first is None or len(self.walk) == 1 else first):
                 for i in self.rng.permutation(max(len(self.walk) - L, 1)):
                     i = int(i)
                     if i + L > len(self.walk) - 1:
