@@ -33,6 +33,10 @@ def _turn(a, b) -> float:
     return math.atan2(abs(cross), a[0] * b[0] + a[1] * b[1])
 
 
+class EnumerationTooLarge(AssertionError):
+    """More feasible centre paths than the caller's ``max_paths``: no reference for that instance."""
+
+
 def centre_paths(instance: Instance, max_paths: int = 400_000):
     """Yield every feasible cell-centre polyline S -> G (as lists of (x, y) int points)."""
     w, h = instance.width, instance.height
@@ -48,7 +52,7 @@ def centre_paths(instance: Instance, max_paths: int = 400_000):
         if p == goal:
             count += 1
             if count > max_paths:
-                raise AssertionError("reference enumeration too large for a test")
+                raise EnumerationTooLarge("reference enumeration too large for a test")
             yield list(path)
         for q in nodes:
             if q == p:

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, reject, settings, strategies as st
 
-from anyangle_exhaustive import best_centre_path
+from anyangle_exhaustive import EnumerationTooLarge, best_centre_path
 from cbpp_opt.engines import anyangle_bound as ab
 from cbpp_opt.evaluate import cell_areas, evaluate, evaluate_batch, swept_region
 from cbpp_opt.instance import eps_length_for, instance_from_dict
@@ -25,6 +25,15 @@ def random_instance(rng, w, h, fov, moves, eps_s, n_l):
     return instance_from_dict({"weights": rng.random((h, w)).round(3).tolist(), "start": list(s),
                                "goal": list(g), "fov": fov, "moves": moves, "eps_smoothness": eps_s,
                                "eps_length": max(eps_length_for(s, g, moves, n_l), 1.0)})
+
+
+def reference_or_reject(inst):
+    """The exhaustive cell-centre optimum of a hypothesis example, or the example rejected when
+    its enumeration is too large for a test (a budget of N_l 0.6 on 5x5 can be)."""
+    try:
+        return best_centre_path(inst, max_paths=60_000)[0]
+    except EnumerationTooLarge:
+        reject()
 
 
 def random_polylines(inst, rng, n=300, max_inner=5):
@@ -134,7 +143,7 @@ def test_mass_bound_area_lemma():
 def test_bound_is_at_least_the_exhaustive_reference_and_random_polylines(w, h, fov, moves, eps_s, n_l, seed):
     rng = np.random.default_rng(seed)
     inst = random_instance(rng, w, h, fov, moves, eps_s, n_l)
-    ref, _, _ = best_centre_path(inst, max_paths=60_000)
+    ref = reference_or_reject(inst)
     b = ab.upper_bound(inst, **FAST)
     assert b.value == min(b.mass, b.checkpoint, b.straight, b.slice)
     best = max([c for _, c in random_polylines(inst, rng, n=150)] + [ref if ref is not None else 0.0])
@@ -151,7 +160,7 @@ def test_every_multiplier_gives_a_valid_bound(w, h, fov, eps_s, n_l, seed):
     walk's cutting plane lies below U everywhere (a subgradient)."""
     rng = np.random.default_rng(seed)
     inst = random_instance(rng, w, h, fov, 8, eps_s, n_l)
-    ref, _, _ = best_centre_path(inst, max_paths=60_000)
+    ref = reference_or_reject(inst)
     prog = ab.CheckpointProgram(inst, 4, 2)
     W = prog.W
     pts = [(W * rng.random(W.shape), float(rng.random() * 4)) for _ in range(4)] + [(0 * W, 0.0), (W, 0.0)]
