@@ -5,6 +5,13 @@ A method is a module with a frozen ``Params`` dataclass (the paper's defaults) a
 creates the one ``numpy.random.default_rng(seed)`` of the solve, times the run, turns a crash into an
 ``error`` result and re-scores the returned path with the evaluator (via :func:`make_result`).
 Modules are imported lazily, so ``cbpp methods`` does not pay for cvxpy or casadi.
+:func:`instance_for` is the one rule of what a method solves when asked for an instance (as
+given, its 4-move restriction, or nothing).
+
+The run-time types (:class:`~cbpp_opt.runtime.Deadline`, :class:`~cbpp_opt.runtime.DeadlineExpired`,
+:class:`~cbpp_opt.runtime.MethodOutput`) live in :mod:`cbpp_opt.runtime` and are re-exported here.
+A ``Params`` whose fields declare their constraints (:class:`~cbpp_opt.runtime.CheckedParams`)
+checks them when it is made; :func:`resolve_params` converts the values to the fields' types first.
 
 A method from outside the package is added with :func:`register`: its :class:`MethodSpec` names the
 module by its full dotted path (``"mypkg.mymethod"``), like the built-in ones
@@ -16,7 +23,6 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
-import time
 import traceback
 import typing
 from dataclasses import dataclass
@@ -25,58 +31,15 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import InputError
-from .instance import Instance
+from .instance import Instance, lattice_distance
 from .result import Result, make_result
 from .status import ERROR, TIME_LIMIT
+# the run-time types, re-exported: a method may import them from here or from .runtime
+from .runtime import Deadline, DeadlineExpired, MethodOutput
 
-
-@dataclass(frozen=True)
-class MethodOutput:
-    """What a method hands back; the runner turns it into a :class:`Result`."""
-
-    status: str
-    path: Any = None  # sequence of [x, y] points, or None
-    bound: float | None = None  # proven upper bound on the optimum of the problem solved
-    rise: float | None = None  # f_R (paper eq. 13) for generational methods
-    history: list[dict] | None = None  # per-generation records
-    message: str | None = None
-
-
-class DeadlineExpired(Exception):
-    """Raised by :meth:`Deadline.check` in a phase that has nothing to hand back when the time is
-    up (a model half built). A method catches it to return its best path so far; one that does not
-    gets a ``time_limit`` result without a path from :func:`solve`."""
-
-
-class Deadline:
-    """Wall-clock budget of one solve; every method loop checks it, set-up phases included.
-
-    ``seconds=None`` is no limit. Phases that can stop anywhere call :meth:`expired` or
-    :meth:`check`; a phase that cannot be interrupted (one C call) bounds its size up front instead.
-    """
-
-    def __init__(self, seconds: float | None):
-        self.seconds = seconds
-        self.t0 = time.perf_counter()
-
-    def elapsed(self) -> float:
-        return time.perf_counter() - self.t0
-
-    def remaining(self) -> float:
-        return math.inf if self.seconds is None else self.seconds - self.elapsed()
-
-    def expired(self) -> bool:
-        return self.remaining() <= 0
-
-    def check(self, what: str = "") -> None:
-        """Raise :class:`DeadlineExpired` (naming ``what``, the phase) once the time is up."""
-        if self.expired():
-            raise DeadlineExpired(f"time limit reached{' while ' + what if what else ''}")
-
-    @staticmethod
-    def of(deadline: "Deadline | None") -> "Deadline":
-        """``deadline``, or an unlimited one for ``None`` (the ``deadline=None`` keywords)."""
-        return Deadline(None) if deadline is None else deadline
+__all__ = ["Deadline", "DeadlineExpired", "MethodOutput", "MethodSpec", "RunFn",
+           "four_move_restriction", "get", "instance_for", "methods", "register", "resolve_params",
+           "solve"]
 
 
 @dataclass(frozen=True)
@@ -230,6 +193,57 @@ def get(name: str) -> MethodSpec:
     return _REGISTRY[name]
 
 
+def instance_for(spec: MethodSpec, instance: Instance) -> tuple[Instance | None, str]:
+    """What ``spec`` solves when asked for ``instance``: the one rule of the 4-move restriction.
+
+    A method runs on ``instance`` as given when it solves the any-angle problem or the instance's
+    lattice (``instance.moves in spec.moves``). A 4-move lattice method on an 8-move instance runs
+    on its *4-move restriction* ``instance.with_(moves=4)`` (the same weights, S, G, ``eps_l`` and
+    ``eps_s``): every 4-move walk is an 8-move walk, so what it finds is a path of ``instance``,
+    but a proof about the restriction (``optimal``, ``infeasible``, a bound) is none about
+    ``instance``. Otherwise it cannot run: on a lattice it does not solve, or when the restriction
+    does not exist (``eps_l`` below the 4-move S-G distance).
+
+    :func:`solve` takes only the first case (it refuses the rest); a study runs the restriction
+    (:func:`cbpp_opt.study.runner.solve_restricted`), as ``lns`` does for its start walks.
+
+    Parameters
+    ----------
+    spec : MethodSpec
+        The method.
+    instance : Instance
+        The instance it is asked to solve.
+
+    Returns
+    -------
+    (Instance or None, str)
+        ``(instance, "")`` (the same object) as given, ``(restriction, "")`` on the 4-move
+        restriction, or ``(None, reason)`` when it cannot run; ``reason`` starts with
+        ``"solves ..."`` (the method's name goes before it).
+    """
+    if spec.problem != "lattice" or instance.moves in spec.moves:
+        return instance, ""
+    solves = f"solves {'/'.join(map(str, spec.moves))}-move lattice problems"
+    if instance.moves != 8 or 4 not in spec.moves:
+        return None, (f"{solves} and the instance has moves = {instance.moves}; no "
+                      f"{instance.moves}-move walk is such a walk")
+    restriction, why = four_move_restriction(instance)
+    return restriction, (f"{solves}, the instance has moves = 8 and {why}" if why else "")
+
+
+def four_move_restriction(instance: Instance) -> tuple[Instance | None, str]:
+    """``(instance.with_(moves=4), "")``, the 4-move restriction of an 8-move instance (the same
+    weights, S, G, ``eps_l``, ``eps_s``), or ``(None, why it does not exist)``: ``eps_l`` below the
+    4-move S-G distance. Which method runs on it is :func:`instance_for`'s rule."""
+    try:
+        return instance.with_(moves=4), ""
+    except InputError as exc:
+        d4 = lattice_distance(instance.start, instance.goal, 4)
+        why = (f"eps_l = {instance.eps_length:.6g} is below the 4-move S-G distance {d4:.6g}"
+               if exc.field == "eps_length" else f"{exc.field}: {exc.message}")
+        return None, f"its 4-move restriction does not exist: {why}"
+
+
 register(MethodSpec("shortest", "cbpp_opt.methods.shortest", "lattice", (4, 8), False,
                     "a shortest eps_s-smooth lattice walk S-G (Dijkstra on cell x heading); the baseline"))
 register(MethodSpec("abe", "cbpp_opt.methods.abe", "lattice", (4,), False,
@@ -357,25 +371,13 @@ def resolve_params(params_cls: type, overrides: Any = None) -> Any:
         raise InputError(f"param.{unknown[0]}", f"unknown parameter (known: {', '.join(names) or 'none'})")
     values = {k: _convert(v, hints[k], f"param.{k}") for k, v in overrides.items()}
     try:
+        # the ranges are checked here, by the Params' own __post_init__ (CheckedParams: each
+        # field's constraint stands beside it and names param.<field> when it fails)
         return params_cls(**values)
-    except (TypeError, ValueError) as exc:
-        if isinstance(exc, InputError):
-            raise
-        raise _param_error(str(exc), names) from None
-
-
-def _param_error(text: str, names: list[str]) -> InputError:
-    """The InputError of a ``Params.__post_init__`` check: it names ``param.<field>``, the first
-    parameter the message mentions (``"p_min must lie in ..."`` -> ``param.p_min``)."""
-    import re
-
-    words = re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text)
-    name = next((w for w in words if w in names), None)
-    if name is None:
-        return InputError("param", text)
-    if text.startswith(name + " "):
-        text = text[len(name) + 1:]
-    return InputError(f"param.{name}", text)
+    except InputError:
+        raise
+    except (TypeError, ValueError) as exc:  # a Params of another convention (a method of elsewhere)
+        raise InputError("params", f"{_qualname(params_cls)}: {exc}") from None
 
 
 def _check_seed(seed: Any) -> int | None:
@@ -466,9 +468,13 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         raise InputError("instance", f"must be an Instance (cbpp_opt.load_instance or "
                                      f"instance_from_dict), got {type(instance).__name__}")
     spec = get(method)
-    if spec.problem == "lattice" and instance.moves not in spec.moves:
-        raise InputError("moves", f"method {method!r} solves {'/'.join(map(str, spec.moves))}-move "
-                                  f"lattice problems, the instance has moves={instance.moves}")
+    target, why = instance_for(spec, instance)
+    if target is None:
+        raise InputError("moves", f"method {method!r} {why}")
+    if target is not instance:  # solve runs what it is given: the restriction is the caller's call
+        raise InputError("moves", f"method {method!r} solves 4-move lattice problems and the "
+                                  "instance has moves = 8; its 4-move restriction "
+                                  "instance.with_(moves=4) is one such problem")
     time_limit = _check_time_limit(time_limit)
     seed = _check_seed(seed)
     module = spec.load()

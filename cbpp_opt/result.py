@@ -98,6 +98,29 @@ def _plain_point(p) -> list:
     return [int(c) if float(c).is_integer() else float(c) for c in p]
 
 
+def gap(bound: float | None, coverage: float | None) -> float | None:
+    """The relative gap ``(bound - coverage) / bound`` of a coverage below a bound or an optimum
+    (SPEC section 5): the one rule of a result's ``gap`` and of a study's gap columns.
+
+    None when either is missing. A bound that is not positive leaves no room to measure: a
+    coverage that reaches it (a bound of 0 and a coverage of 0: the path is optimal) has gap 0.0;
+    a coverage above it has no relative gap (None). The gap is never clipped: a coverage above a
+    positive bound (an any-angle path against the lattice optimum) gives a negative gap.
+
+    Examples
+    --------
+    >>> gap(40.0, 30.0)
+    0.25
+    >>> gap(0.0, 0.0), gap(0.0, 1.0), gap(None, 3.0)
+    (0.0, None, None)
+    """
+    if bound is None or coverage is None:
+        return None
+    if bound > 0:
+        return (bound - coverage) / bound
+    return 0.0 if coverage <= bound else None
+
+
 def make_result(instance: Instance, method: str, status: str, path: Any, *,
                 bound: float | None = None, runtime_s: float = 0.0, seed: int | None = None,
                 rise: float | None = None, params: dict | None = None, message: str | None = None,
@@ -114,10 +137,7 @@ def make_result(instance: Instance, method: str, status: str, path: Any, *,
                                               metrics.smoothness, metrics.feasible)
     else:
         plain, coverage, length, smooth, feasible = None, None, None, None, False
-    gap = None
-    if bound is not None and coverage is not None:
-        gap = (bound - coverage) / bound if bound > 0 else 0.0
     return Result(instance=instance.name, method=method, status=status, path=plain,
                   coverage=coverage, length=length, smoothness=smooth, feasible=feasible,
-                  bound=bound, gap=gap, runtime_s=float(runtime_s), seed=seed, rise=rise,
-                  params=dict(params or {}), message=message, history=history)
+                  bound=bound, gap=gap(bound, coverage), runtime_s=float(runtime_s), seed=seed,
+                  rise=rise, params=dict(params or {}), message=message, history=history)

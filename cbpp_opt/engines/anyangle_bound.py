@@ -50,7 +50,7 @@ from scipy.optimize import linprog  # at import, not in a solve's time: about 0.
 from ..evaluate import cell_areas, evaluate
 from ..geometry import in_block
 from ..instance import TOL, Instance
-from ..registry import Deadline, DeadlineExpired
+from ..runtime import Deadline, DeadlineExpired
 
 SQRT2 = math.sqrt(2.0)
 #: the checkpoint bound is skipped (inf) beyond these: fields of view whose stencil windows would be
@@ -175,13 +175,14 @@ def slice_bound(instance: Instance, sub: int | None = None, widen: tuple[float, 
     Also ``inf`` when the deadline passes or HiGHS does not prove the LP's optimum."""
     from scipy.sparse import coo_matrix, vstack
 
+    deadline = Deadline.of(deadline)
     W = np.asarray(instance.weights, dtype=np.float64)
     H, Wd = W.shape
     if sub is None:
         sub = next((m for m, most in SLICE_GRIDS if H * Wd * m * m <= most), None)
         if sub is None:
             return math.inf
-    if deadline is not None and deadline.expired():
+    if deadline.expired():
         return math.inf
     m, f = int(sub), instance.fov
     r, d = f / 2.0, 1.0 / m
@@ -258,7 +259,7 @@ def slice_bound(instance: Instance, sub: int | None = None, widen: tuple[float, 
     cost = np.zeros(nvar)
     cost[:npix] = -np.kron(W, block).ravel() * d * d
     options = {}
-    if deadline is not None and deadline.seconds is not None:
+    if deadline.seconds is not None:
         if deadline.expired():
             return math.inf
         options["time_limit"] = max(deadline.remaining(), 1e-3)
@@ -412,13 +413,13 @@ class CheckpointProgram:
     """The checkpoint relaxation of one instance (formulations/anyangle_bound.md, 2): :meth:`solve`
     gives the bound ``U(mu, lam)`` and a walk attaining it, :meth:`claims` that walk's ``A_c``.
     With a ``deadline``, :meth:`rewards` and :meth:`solve` raise
-    :class:`cbpp_opt.registry.DeadlineExpired` once it has passed (a dynamic programme cut short
+    :class:`cbpp_opt.runtime.DeadlineExpired` once it has passed (a dynamic programme cut short
     proves nothing, so there is no partial value)."""
 
     def __init__(self, instance: Instance, sub: int = 4, steps: int = 2,
                  betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4), deadline=None):
         self.inst = instance
-        self.deadline = deadline
+        self.deadline = Deadline.of(deadline)
         self.st = st = stencils(instance.fov, int(sub), int(steps), tuple(betas))
         self.W = np.asarray(instance.weights, dtype=np.float64)
         H, Wd = self.W.shape
@@ -459,8 +460,7 @@ class CheckpointProgram:
         return np.maximum(k * self.st.g, dS) + dG <= el
 
     def _check(self, what: str) -> None:
-        if self.deadline is not None:
-            self.deadline.check(what)
+        self.deadline.check(what)
 
     def _patches(self, Wm: np.ndarray) -> np.ndarray:
         """(cells, kk): the weights of the cells ``n + d`` around every cell ``n``."""
@@ -768,9 +768,10 @@ def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: 
     shrinking after one that does not. Stops when the model predicts no decrease beyond ``tol``
     (relative), after ``iterations`` oracle calls, after ``stall`` calls in a row (0: no such
     stop) that did not lower the best value by ``tol`` (relative), or at the deadline: an oracle
-    that raises :class:`cbpp_opt.registry.DeadlineExpired` ends the search, its call not counted.
+    that raises :class:`cbpp_opt.runtime.DeadlineExpired` ends the search, its call not counted.
     Returns ``(best value, best point, oracle calls)``; every value returned by the oracle is kept,
     so the result is the smallest value met."""
+    deadline = Deadline.of(deadline)
     cuts_u, cuts_g, cuts_x = [], [], []
     best_u, best_x, calls, stale = math.inf, None, 0, 0
 
@@ -796,7 +797,7 @@ def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: 
 
     try:
         for x in starts:
-            if deadline is not None and deadline.expired():
+            if deadline.expired():
                 break
             if call(np.clip(np.asarray(x, dtype=np.float64), lo, hi)) == -math.inf:
                 return -math.inf, None, calls
@@ -808,7 +809,7 @@ def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: 
     r = radius
     n = len(lo)
     while (calls < iterations and not (stall and stale >= stall)
-           and not (deadline is not None and deadline.expired())):
+           and not deadline.expired()):
         if len(cuts_u) > max_cuts:  # keep the best point's cut and the latest ones
             keep = sorted(set([int(np.argmin(cuts_u))]) | set(range(len(cuts_u) - max_cuts + 1, len(cuts_u))))
             cuts_u = [cuts_u[i] for i in keep]
@@ -820,7 +821,7 @@ def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: 
         A_ub = np.hstack([G, -np.ones((len(G), 1))])
         bounds = [(max(lo[i], best_x[i] - r * span[i]), min(hi[i], best_x[i] + r * span[i]))
                   for i in range(n)] + [(None, None)]
-        options = ({} if deadline is None or deadline.seconds is None
+        options = ({} if deadline.seconds is None
                    else {"time_limit": max(deadline.remaining(), 1e-3)})
         res = linprog(np.r_[np.zeros(n), 1.0], A_ub=A_ub, b_ub=-c0, bounds=bounds, method="highs",
                       options=options)
@@ -856,12 +857,13 @@ def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
     before anything is allocated), or when the deadline passes before the first relaxation ends.
     Returns ``(bound, lower, oracle calls)``; ``lower`` is the best feasible coverage known
     (``incumbent``, or a walk's checkpoint polyline the evaluator finds feasible)."""
+    deadline = Deadline.of(deadline)
     if instance.fov + 2 * steps / sub > MAX_FOV_CHECKPOINT:
         return math.inf, float(incumbent), 0
     work, size = program_size(instance, sub, steps, betas)
     if work > MAX_WORK or size > MAX_BYTES:
         return math.inf, float(incumbent), 0
-    if deadline is not None and deadline.expired():
+    if deadline.expired():
         return math.inf, float(incumbent), 0
     try:
         prog = CheckpointProgram(instance, sub, steps, betas, deadline=deadline)
@@ -903,12 +905,13 @@ def upper_bound(instance: Instance, checkpoint: bool = True, incumbent: float = 
     """The smallest of the any-angle bounds (``kwargs`` go to :func:`checkpoint_bound`; ``mass``, if
     given, is :func:`mass_bound` of the instance, computed already). The slice bound (one LP) runs
     before the checkpoint relaxation, which gets the time left."""
+    deadline = Deadline.of(deadline)
     mass = mass_bound(instance) if mass is None else float(mass)
     straight = straight_bound(instance)
     cp, sl, lower, n = math.inf, math.inf, float(incumbent), 0
     if straight == math.inf:
         if slices:
-            sub = (None if deadline is None or deadline.seconds is None
+            sub = (None if deadline.seconds is None
                    else Deadline(max(min(deadline.remaining(), SLICE_SHARE * deadline.remaining()), 0.0)))
             sl = slice_bound(instance, deadline=sub)
         if checkpoint:

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..instance import TOL, Instance
+from ..runtime import Deadline
 from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_rect, half_cells, headings, shift,
                         sweep_reach)
 
@@ -130,12 +131,13 @@ def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool, d
     walk longer than ``t`` steps is worth at most the best value of a ``t``-step state plus the
     largest step reward for each of the ``T - t`` steps left.
     """
+    deadline = Deadline.of(deadline)
     T = int(math.floor(instance.eps_length + TOL))
     hs = headings(instance.moves)
     h, w = weights.shape
     if track and T * len(hs) * h * w > TRACK_MAX:
         track = False
-    if deadline is not None and deadline.expired():
+    if deadline.expired():
         return math.inf, None  # not computed: the trivial bound
     turns = allowed_turns(instance.moves, instance.eps_smoothness)
     r = step_rewards(instance, weights) if rewards is None else rewards  # (they do not depend on lam)
@@ -156,12 +158,12 @@ def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool, d
         return (value + lam * instance.eps_length if np.isfinite(value) else -math.inf), None
 
     for t in range(1, T + 1):
-        if (deadline is not None and deadline.expired()) or best + lam * instance.eps_length >= stop_at:
+        if deadline.expired() or best + lam * instance.eps_length >= stop_at:
             return partial(t - 1)
         reach = to_goal <= T - t  # a state that cannot still reach G in time is useless
         new, arg = {}, {}
         for b in hs:
-            if deadline is not None and deadline.expired():  # a layer of a large grid: stop in it
+            if deadline.expired():  # a layer of a large grid: stop in it
                 return partial(t - 1)
             dx, dy = DIRECTIONS[b]
             if V is None:
@@ -269,6 +271,7 @@ def lagrangian_bound(instance: Instance, lam: float = 0.0, iterations: int = 150
     """
     from ..evaluate import evaluate  # the one evaluator scores the DP's walks
 
+    deadline = Deadline.of(deadline)
     W = np.asarray(instance.weights, dtype=np.float64)
     mu = np.zeros_like(W)
     best_u, lower = math.inf, float(incumbent)
@@ -277,7 +280,7 @@ def lagrangian_bound(instance: Instance, lam: float = 0.0, iterations: int = 150
         return best_u, lower
     theta, stall, since_best = theta0, 0, 0
     for _ in range(iterations):
-        if deadline is not None and deadline.expired():
+        if deadline.expired():
             break
         val, walk = _walk_dp(instance, W - mu, lam, track=True, deadline=deadline)
         if not np.isfinite(val):

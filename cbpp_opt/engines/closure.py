@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import block_cells, half_cells, in_block
+from ..runtime import Deadline
 from .lattice_model import TimeGraph, trail_path
 from .walk_model import WalkModel
 
@@ -482,6 +483,7 @@ def branch_and_bound(model: WalkModel, multipliers, L: float, *, tol: float = TO
     the highest bound, and the result is never ``complete`` once a row was cut (its ``bound`` is
     then ``inf``); the walk it finds is still exact in value.
     """
+    deadline = Deadline.of(deadline)
     tg = model.graph
     inst = tg.instance
     t0 = time.perf_counter()
@@ -550,7 +552,7 @@ def branch_and_bound(model: WalkModel, multipliers, L: float, *, tol: float = TO
         now = time.perf_counter()
         if len(rep) > max_cand:
             return stop(f"layer {t + 1} would hold {len(rep):,} candidate rows")
-        if deadline is not None and (deadline.expired() or len(rep) * per_row > deadline.remaining()):
+        if deadline.expired() or len(rep) * per_row > deadline.remaining():
             return stop("time limit")
         pos = np.arange(len(rep)) - np.repeat(np.cumsum(deg) - deg, deg)
         arc = order[starts[node][rep] + pos]
@@ -624,7 +626,7 @@ def branch_and_bound(model: WalkModel, multipliers, L: float, *, tol: float = TO
         sizes.append(len(node))
         if len(node) > max_rows:
             return stop(f"layer {t + 1} holds {len(node):,} rows")
-        if deadline is not None and deadline.expired():
+        if deadline.expired():
             return stop("time limit")
     if trimmed:
         return SearchResult(None if best_ref is None else best_val, _path(), False, math.inf,

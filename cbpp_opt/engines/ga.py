@@ -50,52 +50,40 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
-from ..errors import InputError
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
 
 NO_FEASIBLE = "no feasible path found"
 
 
+#: the number K of operators Adaptive Pursuit chooses among (ABE's and NBE's seven), which bounds
+#: ``p_min < 1 / K``
+N_OPERATORS = 7
+
+
 @dataclass(frozen=True)
-class GAParams:
-    """The parameters ABE and NBE share; defaults are the paper's fixed parameters (Table I)."""
+class GAParams(CheckedParams):
+    """The parameters ABE and NBE share; defaults are the paper's fixed parameters (Table I).
 
-    pop: int = 50  #: n_pop
-    g_max: int = 100  #: g_max
-    p_min: float = 0.05  #: p_min of Adaptive Pursuit
-    alpha: float = 0.9  #: adaptation rate alpha (eq. 14)
-    beta: float = 0.9  #: learning rate beta (eq. 15)
-    C_l: float = 1000.0  #: length penalty factor (eq. 12)
-    C_s: float = 1000.0  #: smoothness penalty factor (eq. 12)
-    n_offspring: int = 0  #: operator applications per generation; 0 means ``pop``
-    tournament: int = 2  #: tournament size of parent selection
-    improvement_tries: int = 4  #: candidates tried by improvement (ABE: and deletion)
+    Every range stands beside its field and is checked when the parameters are made (``solve``,
+    ``--param``, a study file, ``abe.Params(...)``), so that a bad value is bad input (exit 2),
+    never an ``error`` result."""
 
-    #: integer fields that must be at least 1 (a subclass extends the tuple)
-    positive = ("pop", "g_max", "tournament", "improvement_tries")
-    #: the number K of operators Adaptive Pursuit chooses among (ABE's and NBE's seven), which
-    #: bounds ``p_min < 1 / K``
-    n_operators = 7
-
-    def __post_init__(self):
-        """Every range is checked here, when the parameters are made (``solve``, ``--param``, a
-        study file), so that a bad value is bad input (exit 2), never an ``error`` result."""
-        for name in self.positive:
-            if getattr(self, name) < 1:
-                raise InputError(f"param.{name}", f"must be at least 1, got {getattr(self, name)}")
-        if self.n_offspring < 0:
-            raise InputError("param.n_offspring", f"must be >= 0, got {self.n_offspring}")
-        k = self.n_operators
-        if not (0 <= self.p_min and (k == 1 or self.p_min < 1.0 / k)):
-            raise InputError("param.p_min", f"must lie in [0, 1/K) = [0, {1.0 / k:.4g}) with K = {k} "
-                             f"operators, got {self.p_min}")
-        for name in ("alpha", "beta"):
-            if not 0 < getattr(self, name) <= 1:
-                raise InputError(f"param.{name}", f"must lie in (0, 1], got {getattr(self, name)}")
-        for name in ("C_l", "C_s"):
-            if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
-                raise InputError(f"param.{name}", f"must be a finite number >= 0, got {getattr(self, name)}")
+    pop: int = param(50, Interval(1))  #: n_pop
+    g_max: int = param(100, Interval(1))  #: g_max
+    #: p_min of Adaptive Pursuit
+    p_min: float = param(0.05, Interval(0, 1.0 / N_OPERATORS, closed="left",
+                                        text=f"must lie in [0, 1/K) = [0, {1.0 / N_OPERATORS:.4g}) "
+                                             f"with K = {N_OPERATORS} operators"))
+    alpha: float = param(0.9, Interval(0, 1, closed="right"))  #: adaptation rate alpha (eq. 14)
+    beta: float = param(0.9, Interval(0, 1, closed="right"))  #: learning rate beta (eq. 15)
+    C_l: float = param(1000.0, Interval(0))  #: length penalty factor (eq. 12)
+    C_s: float = param(1000.0, Interval(0))  #: smoothness penalty factor (eq. 12)
+    #: operator applications per generation; 0 means ``pop``
+    n_offspring: int = param(0, Interval(0))
+    tournament: int = param(2, Interval(1))  #: tournament size of parent selection
+    #: candidates tried by improvement (ABE: and deletion)
+    improvement_tries: int = param(4, Interval(1))
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..instance import TOL, Instance
+from ..runtime import Deadline, DeadlineExpired
 from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_cells, half_cells, headings,
                         in_block, shift)
 
@@ -111,8 +112,8 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
 
     And the limits of the set-up (the graph of ``eps_l = 1e6`` on 5x5 has a million layers):
 
-    - ``deadline`` (a :class:`cbpp_opt.registry.Deadline`): checked at every layer of the three
-      passes; :class:`cbpp_opt.registry.DeadlineExpired` when it has passed;
+    - ``deadline`` (a :class:`cbpp_opt.runtime.Deadline`): checked at every layer of the three
+      passes; :class:`cbpp_opt.runtime.DeadlineExpired` when it has passed;
     - ``max_states``: :class:`GraphTooLarge` before anything is allocated when
       :func:`time_graph_states` exceeds it (None: no cap);
     - ``max_arcs``: :class:`GraphTooLarge` as soon as the arcs built exceed it (None: no cap).
@@ -122,7 +123,7 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
                             f"(T = {int(math.floor(instance.eps_length + TOL))} layers of "
                             f"{instance.width}x{instance.height} cells x headings), more than "
                             f"{max_states:,}")
-    check = (lambda what: None) if deadline is None else deadline.check
+    check = Deadline.of(deadline).check
     w, h = instance.width, instance.height
     hs = headings(instance.moves)
     nh = len(hs)
@@ -257,7 +258,7 @@ def guarded_time_graph(instance: Instance, deadline, *, max_states: int | None =
     Parameters
     ----------
     instance : Instance
-    deadline : cbpp_opt.registry.Deadline
+    deadline : cbpp_opt.runtime.Deadline
     max_states, max_arcs : int or None
         The caps of :func:`build_time_graph` (None: no cap).
     seconds_per_arc : float
@@ -274,8 +275,6 @@ def guarded_time_graph(instance: Instance, deadline, *, max_states: int | None =
         It was not built (too large, or the deadline passed) or would not fit in the time left;
         ``why`` says which in one line.
     """
-    from ..registry import DeadlineExpired
-
     try:
         tg = build_time_graph(instance, deadline=deadline, max_states=max_states, max_arcs=max_arcs,
                               **restrict)

@@ -46,8 +46,7 @@ import numpy as np
 
 from ..evaluate import lattice_batch
 from ..instance import Instance
-from ..errors import InputError
-from ..registry import Deadline, MethodOutput
+from ..runtime import Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE
 from ..engines import ga
 
@@ -63,16 +62,10 @@ LETTERS = "RULD"
 class Params(ga.GAParams):
     """ABE parameters: the shared GA ones (paper Table I defaults) and ABE's own."""
 
-    max_tries: int = 20  #: retries of an operator whose candidate leaves the area
-    init_pairs_max: int = -1  #: cap on initial opposite pairs; -1 means what eps_l allows
-
-    positive = ga.GAParams.positive + ("max_tries",)
-
-    def __post_init__(self):
-        super().__post_init__()
-        if self.init_pairs_max < -1:
-            raise InputError("param.init_pairs_max", f"must be -1 (what eps_l allows) or >= 0, "
-                             f"got {self.init_pairs_max}")
+    #: retries of an operator whose candidate leaves the area
+    max_tries: int = param(20, Interval(1))
+    #: cap on initial opposite pairs; -1 means what eps_l allows
+    init_pairs_max: int = param(-1, Interval(-1, text="must be -1 (what eps_l allows) or >= 0"))
 
 
 @dataclass(frozen=True)
@@ -174,6 +167,7 @@ def initial_population(ctx: Context, instance: Instance, params: Params,
     walk of ``d_min + 2 cells`` steps can visit every cell (a depth-first tour of a spanning tree
     and back, then to G), so a longer initial walk cannot cover more, and an absurd budget
     (``eps_l = 1e6`` on 5x5) costs nothing. Stops early at the deadline (at least one chromosome)."""
+    deadline = Deadline.of(deadline)
     d_min = int(abs(ctx.goal - ctx.start).sum())
     spare = instance.eps_length - d_min
     cells = instance.width * instance.height
@@ -182,7 +176,7 @@ def initial_population(ctx: Context, instance: Instance, params: Params,
         k_max = min(k_max, params.init_pairs_max)
     pop = []
     for _ in range(params.pop):
-        if pop and deadline is not None and deadline.expired():
+        if pop and deadline.expired():
             break
         k = int(rng.integers(0, k_max + 1))
         chrom = None
@@ -191,7 +185,7 @@ def initial_population(ctx: Context, instance: Instance, params: Params,
             if inside(ctx, c):
                 chrom = c
                 break
-            if deadline is not None and deadline.expired():
+            if deadline.expired():
                 break
         if chrom is None:
             chrom = rng.permutation(np.array(net_moves(ctx), dtype=np.int8))

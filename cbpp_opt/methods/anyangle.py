@@ -54,52 +54,43 @@ import numpy as np
 from ..errors import InputError
 from ..evaluate import as_path, evaluate
 from ..instance import Instance
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
 from . import refine
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """Planner parameters (none are the paper's)."""
 
-    lns_share: float = 0.3  #: share of the time limit for lns on the 8-move copy
-    nbe_share: float = 0.2  #: share of the time limit for nbe
+    #: share of the time limit for lns on the 8-move copy
+    lns_share: float = param(0.3, Interval(0, 1, closed="left"))
+    nbe_share: float = param(0.2, Interval(0, 1, closed="left"))  #: share of the time limit for nbe
     #: lns parameters, "KEY=VALUE,KEY=VALUE": on the 8-move copy, windows of up to 12 steps (lns's
     #: own default is 9); measured on benchmarks/anyangle.py, seeds 0-2: better on 5 of its 6
     #: instances, mean ratio to refine 1.026 against 1.023
     lns_params: str = "window_max_8=12"
     nbe_params: str = ""  #: nbe parameters, likewise
     refine_params: str = ""  #: refine parameters for the refinement stage (its base ones unused)
-    candidates: int = 2  #: distinct paths refined per round, best first
-    starts: int = 2  #: refinement starts per candidate: the path, then jittered copies
-    refine_share: float = 0.25  #: most of the time limit one candidate's refinement may take
-    polish_share: float = 0.15  #: most of the time limit one exact polish may take (0: none)
-    kick: float = 0.3  #: std dev (cells) of the kicks of the final iterated local search (0: none)
-    kick_patience: int = 20  #: the iterated local search ends after this many kicks in a row that fail
-    rounds: int = 0  #: rounds of (lns, nbe, refinement) with new seeds; 0: while time is left
-    round_min: float = 0.3  #: a new round starts only with at least this share of the limit left
+    candidates: int = param(2, Interval(1))  #: distinct paths refined per round, best first
+    #: refinement starts per candidate: the path, then jittered copies
+    starts: int = param(2, Interval(1))
+    #: most of the time limit one candidate's refinement may take
+    refine_share: float = param(0.25, Interval(0, 1, closed="right"))
+    #: most of the time limit one exact polish may take (0: none)
+    polish_share: float = param(0.15, Interval(0, 1))
+    #: std dev (cells) of the kicks of the final iterated local search (0: none)
+    kick: float = param(0.3, Interval(0))
+    #: the iterated local search ends after this many kicks in a row that fail
+    kick_patience: int = param(20, Interval(1))
+    #: rounds of (lns, nbe, refinement) with new seeds; 0: while time is left
+    rounds: int = param(0, Interval(0))
+    #: a new round starts only with at least this share of the limit left
+    round_min: float = param(0.3, Interval(0, 1, closed="left"))
 
-    def __post_init__(self):
-        for name in ("lns_share", "nbe_share"):
-            if not 0 <= getattr(self, name) < 1:
-                raise InputError(f"param.{name}", f"must lie in [0, 1), got {getattr(self, name)}")
+    def relations(self):
         if self.lns_share + self.nbe_share >= 1:
-            raise InputError("param.nbe_share", "lns_share + nbe_share must be below 1 "
-                                                "(refinement needs time)")
-        for name in ("candidates", "starts", "kick_patience"):
-            if getattr(self, name) < 1:
-                raise InputError(f"param.{name}", f"must be at least 1, got {getattr(self, name)}")
-        if not 0 < self.refine_share <= 1:
-            raise InputError("param.refine_share", f"must lie in (0, 1], got {self.refine_share}")
-        if not 0 <= self.round_min < 1:
-            raise InputError("param.round_min", f"must lie in [0, 1), got {self.round_min}")
-        if self.rounds < 0:
-            raise InputError("param.rounds", f"must be >= 0, got {self.rounds}")
-        if not 0 <= self.polish_share <= 1:
-            raise InputError("param.polish_share", f"must lie in [0, 1], got {self.polish_share}")
-        if self.kick < 0:
-            raise InputError("param.kick", f"must be >= 0, got {self.kick}")
+            yield "nbe_share", "lns_share + nbe_share must be below 1 (refinement needs time)"
 
 
 def refine_path(instance: Instance, path, params: refine.Params, rng: np.random.Generator,

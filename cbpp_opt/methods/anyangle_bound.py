@@ -25,32 +25,27 @@ import math
 from dataclasses import dataclass
 
 from ..engines.anyangle_bound import mass_bound, upper_bound
-from ..errors import InputError
 from ..evaluate import evaluate
 from ..instance import Instance
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, TIME_LIMIT
 from . import shortest
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """The checkpoint relaxation's resolution and effort (formulations/anyangle_bound.md, 2)."""
 
     checkpoint: bool = True  #: run the checkpoint relaxation
     slices: bool = True  #: run the slice bound (one LP)
-    sub: int = 4  #: 1 / h: checkpoints are rounded to a lattice of spacing h
-    steps: int = 2  #: g / h: consecutive checkpoints are g apart in Chebyshev distance
-    iterations: int = 60  #: most relaxations solved by the cutting-plane search
-    stall: int = 6  #: the search ends after this many relaxations in a row that do not lower it
-    shortest_share: float = 0.2  #: most share of the time left for the shortest walk (incumbent)
-
-    def __post_init__(self):
-        for name in ("sub", "steps", "iterations", "stall"):
-            if getattr(self, name) < 1:
-                raise InputError(f"param.{name}", f"must be at least 1, got {getattr(self, name)}")
-        if not 0 <= self.shortest_share <= 1:
-            raise InputError("param.shortest_share", f"must lie in [0, 1], got {self.shortest_share}")
+    sub: int = param(4, Interval(1))  #: 1 / h: checkpoints are rounded to a lattice of spacing h
+    #: g / h: consecutive checkpoints are g apart in Chebyshev distance
+    steps: int = param(2, Interval(1))
+    iterations: int = param(60, Interval(1))  #: most relaxations solved by the cutting-plane search
+    #: the search ends after this many relaxations in a row that do not lower it
+    stall: int = param(6, Interval(1))
+    #: most share of the time left for the shortest walk (incumbent)
+    shortest_share: float = param(0.2, Interval(0, 1))
 
 
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:

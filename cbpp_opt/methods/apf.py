@@ -44,33 +44,22 @@ import numpy as np
 
 from ..evaluate import drop_repeats, is_feasible, path_length, path_smoothness
 from ..instance import Instance
-from ..errors import InputError
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..engines.ga import NO_FEASIBLE
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """APF parameters: ``C`` is the paper's only one (Table I); the rest fix what it leaves open."""
 
-    C: float = 0.5  #: coverage parameter C in [0, 1) (eq. 22)
-    radius: int = 3  #: neighbourhood N is the (2 radius + 1)^2 square of cells around the UAV
-    step: float = 0.5  #: fixed step length along the force (cells)
-    seen_discount: float = 0.0  #: factor applied to the weights of cells the UAV has seen
-    max_steps: int = 0  #: bound on the steps; 0 means 4 (width + height) / step
-
-    def __post_init__(self):
-        if not 0.0 <= self.C < 1.0:
-            raise InputError("param.C", f"must lie in [0, 1), got {self.C}")
-        if self.radius < 1:
-            raise InputError("param.radius", f"must be at least 1, got {self.radius}")
-        if not self.step > 0:
-            raise InputError("param.step", f"must be positive, got {self.step}")
-        if not 0.0 <= self.seen_discount <= 1.0:
-            raise InputError("param.seen_discount", f"must lie in [0, 1], got {self.seen_discount}")
-        if self.max_steps < 0:
-            raise InputError("param.max_steps", f"must be >= 0, got {self.max_steps}")
+    C: float = param(0.5, Interval(0, 1, closed="left"))  #: coverage parameter C in [0, 1) (eq. 22)
+    #: neighbourhood N is the (2 radius + 1)^2 square of cells around the UAV
+    radius: int = param(3, Interval(1))
+    step: float = param(0.5, Interval(0, closed="neither"))  #: fixed step length along the force (cells)
+    #: factor applied to the weights of cells the UAV has seen
+    seen_discount: float = param(0.0, Interval(0, 1))
+    max_steps: int = param(0, Interval(0))  #: bound on the steps; 0 means 4 (width + height) / step
 
 
 def _half_offsets(radius: int) -> np.ndarray:
@@ -107,6 +96,7 @@ def priority_force(weights: np.ndarray, u: np.ndarray, radius: int) -> np.ndarra
 
 def fly(instance: Instance, params: Params, deadline: Deadline | None = None) -> tuple[np.ndarray, bool]:
     """The APF path from S to G, and whether the deadline cut the flight short."""
+    deadline = Deadline.of(deadline)
     weights = np.array(instance.weights, dtype=np.float64)
     h, w = weights.shape
     goal = np.array(instance.goal, dtype=np.float64)
@@ -133,7 +123,7 @@ def fly(instance: Instance, params: Params, deadline: Deadline | None = None) ->
         dist = float(np.hypot(*to_goal))
         if dist <= params.step:
             break
-        if deadline is not None and deadline.expired():
+        if deadline.expired():
             stopped = True
             break
         f_tg = to_goal / dist  # eq. 20-21

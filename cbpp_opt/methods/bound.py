@@ -17,13 +17,13 @@ from dataclasses import dataclass
 
 from ..engines.bounds import upper_bound
 from ..instance import Instance
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, MethodOutput
 from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT
 from . import shortest
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """No parameters: the bound is determined by the instance."""
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import InputError
 from ..evaluate import is_feasible, path_length, path_smoothness
 from ..instance import Instance
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..engines.ga import NO_FEASIBLE
 from ..geometry import shift
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
@@ -43,14 +43,10 @@ GATHER_MAX = 1 << 20
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """``K``, the constant of eq. 24; 0 means ``fov + 1`` (the paper only asks ``K > l_w``)."""
 
-    K: float = 0.0
-
-    def __post_init__(self):
-        if self.K < 0:
-            raise InputError("param.K", f"must be > fov (or 0 for fov + 1), got {self.K}")
+    K: float = param(0.0, Interval(0, text="must be > fov (or 0 for fov + 1)"))
 
 
 def direction_weights(instance: Instance) -> dict[str, np.ndarray]:

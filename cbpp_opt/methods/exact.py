@@ -51,7 +51,7 @@ import numpy as np
 
 from ..evaluate import evaluate
 from ..instance import Instance
-from ..registry import Deadline, DeadlineExpired, MethodOutput
+from ..runtime import CheckedParams, Deadline, DeadlineExpired, Interval, MethodOutput, param
 from ..status import INFEASIBLE, OPTIMAL, TIME_LIMIT
 from ..engines.closure import (TOL, Multipliers, arc_layers, branch_and_bound, fixing_keep,
                                lagrangian, restrict, through_bounds)
@@ -61,7 +61,7 @@ from ..engines.walk_model import (WalkModel, arcs_of, build_walk_model, solve_hi
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """Parameters of ``exact`` (none changes the answer, only how fast it is proven).
 
     ``incumbent_share``: share of the time left that ``lns`` may use (it ends earlier at its proven
@@ -86,39 +86,25 @@ class Params:
     (0: not run).
     """
 
-    incumbent_share: float = 0.25
-    incumbent_max_s: float = 20.0
+    incumbent_share: float = param(0.25, Interval(0, 1))
+    incumbent_max_s: float = param(20.0, Interval(0))
     lp: bool = True
-    fixing_rounds: int = 4
-    fixing_min_gain: float = 0.03
-    lp_share: float = 0.5
+    fixing_rounds: int = param(4, Interval(0))
+    fixing_min_gain: float = param(0.03, Interval(0, 1))
+    lp_share: float = param(0.5, Interval(0, 1))
     bnb: bool = True
-    beam: int = 1000
-    lns_min_arcs: int = 20_000
-    bnb_max_rows: int = 2_000_000
-    bnb_leaders: int = 16
-    threads: int = 1
+    beam: int = param(1000, Interval(0))
+    lns_min_arcs: int = param(20_000, Interval(1))
+    bnb_max_rows: int = param(2_000_000, Interval(1))
+    bnb_leaders: int = param(16, Interval(0))
+    threads: int = param(1, Interval(1))
     exit_links: bool | None = None
-    max_arcs: int = 400_000
-    hard_arcs: int = 5_000
-    bnb_probe_rows: int = 100_000
-    wide_beam: int = 4_000
+    max_arcs: int = param(400_000, Interval(1))
+    hard_arcs: int = param(5_000, Interval(1))
+    bnb_probe_rows: int = param(100_000, Interval(1))
+    wide_beam: int = param(4_000, Interval(0))
     reverse: bool = True
-    bounds_share: float = 0.1
-
-    def __post_init__(self):
-        for name in ("incumbent_share", "lp_share", "fixing_min_gain", "bounds_share"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
-        if not self.incumbent_max_s >= 0:
-            raise ValueError(f"incumbent_max_s must be >= 0, got {self.incumbent_max_s}")
-        for name in ("fixing_rounds", "bnb_leaders", "beam", "wide_beam"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("bnb_max_rows", "threads", "max_arcs", "lns_min_arcs", "hard_arcs",
-                     "bnb_probe_rows"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+    bounds_share: float = param(0.1, Interval(0, 1))
 
 
 # --- the pieces ---------------------------------------------------------------------------------------

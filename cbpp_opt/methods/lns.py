@@ -82,11 +82,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
 from ..evaluate import as_path, drop_repeats, evaluate, lattice_points, lattice_swept
 from ..instance import TOL, Instance
 from ..geometry import DIRECTIONS, allowed_turns, headings, sweep_reach
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, INFEASIBLE, NOT_FOUND, TIME_LIMIT
 from ..engines.lattice_model import MAX_STATES, TrailError, guarded_time_graph, quarter_matrix
 from ..engines.walk_model import build_walk_model, solve_highs, walk_of
@@ -100,7 +99,7 @@ _HEADING = {(int(dx), int(dy)): a for a, (dx, dy) in enumerate(DIRECTIONS)}
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """LNS parameters (not from the paper: the paper has no LNS).
 
     ``start_methods``: comma-separated fast methods whose best feasible walk is the start.
@@ -123,46 +122,34 @@ class Params:
     """
 
     start_methods: str = "abe,dijkstra,shortest"
-    start_share: float = 0.2
-    abe_min_cells: int = 400
-    window_min: int = 12
+    start_share: float = param(0.2, Interval(0, 1))
+    abe_min_cells: int = param(400, Interval(0))
+    window_min: int = param(12, Interval(1))
     window_max: int = 24
-    window_grow: float = 1.5
-    margin: int = 2
-    slack_max: float = 12.0
+    window_grow: float = param(1.5, Interval(1, closed="neither"))
+    margin: int = param(2, Interval(0))
+    slack_max: float = param(12.0, Interval(0, closed="neither"))
     window_top: int = 24
-    window_min_8: int = 6
+    window_min_8: int = param(6, Interval(1))
     window_max_8: int = 9
     window_top_8: int = 24
-    slack_max_8: float = 3.0
-    enum_steps: int = 24
-    enum_states: int = 200000
-    sub_time_limit: float = 1.0
-    max_arcs: int = 40000
-    max_iters: int = 1000000
-    kick_steps: int = 10
-    kick_rounds: int = 1000
-    kick_patience: int = 0
+    slack_max_8: float = param(3.0, Interval(0, closed="neither"))
+    enum_steps: int = param(24, Interval(0))
+    enum_states: int = param(200000, Interval(1))
+    sub_time_limit: float = param(1.0, Interval(0, closed="neither"))
+    max_arcs: int = param(40000, Interval(1))
+    max_iters: int = param(1000000, Interval(1))
+    kick_steps: int = param(10, Interval(1))
+    kick_rounds: int = param(1000, Interval(0))
+    kick_patience: int = param(0, Interval(0))
 
-    def __post_init__(self):
-        for sfx in ("", "_8"):
+    def relations(self):
+        for sfx in ("", "_8"):  # 1 <= window_min <= window_max <= window_top (on 4 and 8 moves)
             lo, hi, top = (getattr(self, f"window_{k}{sfx}") for k in ("min", "max", "top"))
-            if not 1 <= lo <= hi <= top:
-                raise ValueError(f"need 1 <= window_min{sfx} <= window_max{sfx} <= window_top{sfx}, "
-                                 f"got {lo}, {hi}, {top}")
-        if self.window_grow <= 1.0:
-            raise ValueError(f"window_grow must exceed 1, got {self.window_grow}")
-        if not 0.0 <= self.start_share <= 1.0:
-            raise ValueError(f"start_share must lie in [0, 1], got {self.start_share}")
-        for name in ("sub_time_limit", "slack_max", "slack_max_8"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        for name in ("margin", "abe_min_cells", "enum_steps", "kick_rounds", "kick_patience"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("max_iters", "max_arcs", "enum_states", "kick_steps"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+            for name, bad in ((f"window_max{sfx}", hi < lo), (f"window_top{sfx}", top < hi)):
+                if bad:
+                    yield name, (f"need 1 <= window_min{sfx} <= window_max{sfx} <= "
+                                 f"window_top{sfx}, got {lo}, {hi}, {top}")
 
     def windows(self, moves: int) -> tuple[int, int, int, float]:
         """``(window_min, window_max, window_top, slack_max)`` for a lattice of ``moves`` moves."""
@@ -181,23 +168,19 @@ def unit_walk(path) -> np.ndarray | None:
 
 
 def start_walk(instance: Instance, params: Params, rng, deadline: Deadline):
-    """``(points, coverage, note)`` of the best feasible start walk, or ``(None, None, note)``."""
-    from ..registry import get
+    """``(points, coverage, proof, notes)`` of the best feasible start walk, or ``(None, None,
+    proof, notes)``: ``proof`` is the message of ``shortest``'s ``infeasible`` (None when it gave
+    none), ``notes`` the coverage of each start that improved on the ones before."""
+    from ..registry import get, instance_for
 
     best, best_cov, notes, proof = None, -math.inf, [], None
     for name in [s.strip() for s in params.start_methods.split(",") if s.strip()]:
         spec = get(name)
-        target = instance
-        if spec.problem == "lattice" and instance.moves not in spec.moves:
-            if instance.moves != 8 or 4 not in spec.moves:
-                continue
-            # a 4-move walk is an 8-move lattice walk: solve the 4-move copy (same weights, S, G,
-            # eps_l, eps_s); the evaluator below checks the walk on the 8-move instance itself.
-            # Skipped when eps_l is below the 4-move S-G distance (no 4-move walk fits).
-            try:
-                target = instance.with_(moves=4)
-            except InputError:
-                continue
+        # a 4-move method on 8 moves solves the 4-move restriction (its walk is an 8-move walk;
+        # the evaluator below checks it on the instance itself); one that cannot run is skipped
+        target, _ = instance_for(spec, instance)
+        if target is None:
+            continue
         if name == "abe" and instance.width * instance.height < params.abe_min_cells:
             continue
         module = spec.load()

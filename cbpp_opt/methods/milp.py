@@ -37,15 +37,25 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..instance import Instance
-from ..errors import InputError
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, INFEASIBLE, OPTIMAL, TIME_LIMIT
 from ..engines.lattice_model import TimeGraph, TrailError, guarded_time_graph
 from ..engines.walk_model import COL_BLOCKS, ROW_BLOCKS, WalkModel, build_walk_model, walk_of
 
 
+def _installed_solver(name) -> str | None:
+    """What is wrong with ``name`` as the ``solver`` parameter (an installed cvxpy MILP solver)."""
+    if not str(name).strip():
+        return "must be a cvxpy solver name such as HIGHS"
+    from cvxpy.reductions.solvers.defines import INSTALLED_MI_SOLVERS
+
+    if str(name).upper() not in INSTALLED_MI_SOLVERS:
+        return f"{name!r} is no installed cvxpy MILP solver (installed: {', '.join(INSTALLED_MI_SOLVERS)})"
+    return None
+
+
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """Parameters of the exact MILP (paper eq. 11 in epsilon-constraint form).
 
     ``solver``: a cvxpy MILP solver name (HIGHS by default; SCIP, GUROBI, CBC, ... if installed).
@@ -56,24 +66,11 @@ class Params:
     ``verbose``: print the solver log.
     """
 
-    solver: str = "HIGHS"
-    mip_gap: float = 0.0
-    threads: int = 1
+    solver: str = param("HIGHS", _installed_solver)
+    mip_gap: float = param(0.0, Interval(0, 1))
+    threads: int = param(1, Interval(0))
     exit_links: bool | None = None
     verbose: bool = False
-
-    def __post_init__(self):
-        if not 0.0 <= self.mip_gap <= 1.0:
-            raise InputError("param.mip_gap", f"must lie in [0, 1], got {self.mip_gap}")
-        if self.threads < 0:
-            raise InputError("param.threads", f"must be >= 0, got {self.threads}")
-        if not str(self.solver).strip():
-            raise InputError("param.solver", "must be a cvxpy solver name such as HIGHS")
-        from cvxpy.reductions.solvers.defines import INSTALLED_MI_SOLVERS
-
-        if str(self.solver).upper() not in INSTALLED_MI_SOLVERS:
-            raise InputError("param.solver", f"{self.solver!r} is no installed cvxpy MILP solver "
-                                             f"(installed: {', '.join(INSTALLED_MI_SOLVERS)})")
 
 
 @dataclass

@@ -30,29 +30,29 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..instance import TOL, Instance
-from ..errors import InputError
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import ERROR, INFEASIBLE, OPTIMAL, TIME_LIMIT
 from ..engines.lattice_model import (StateGraph, coverage, euler_trail, project_states,
                                      trail_path)
 from .milp import setup_stopped, time_graph_or_output
 
 
+def _milp_plugin(name) -> str | None:
+    """What is wrong with ``name`` as the ``plugin`` parameter (a MILP plugin casadi has)."""
+    import casadi as ca
+
+    if not (isinstance(name, str) and name.strip() and ca.has_conic(name)):
+        return f"must be a MILP plugin casadi has (highs, cbc), got {name!r}"
+    return None
+
+
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """``plugin``: casadi MILP plugin (``highs`` or ``cbc``); ``max_rounds``: cut rounds (each a MILP
     solve of paper eq. 11 with the subtours found so far cut off)."""
 
-    plugin: str = "highs"
-    max_rounds: int = 200
-
-    def __post_init__(self):
-        if self.max_rounds < 1:
-            raise InputError("param.max_rounds", f"must be at least 1, got {self.max_rounds}")
-        import casadi as ca
-
-        if not (isinstance(self.plugin, str) and self.plugin.strip() and ca.has_conic(self.plugin)):
-            raise InputError("param.plugin", f"must be a MILP plugin casadi has (highs, cbc), got {self.plugin!r}")
+    plugin: str = param("highs", _milp_plugin)
+    max_rounds: int = param(200, Interval(1))
 
 
 def _dm(a):

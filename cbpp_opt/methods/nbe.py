@@ -47,7 +47,7 @@ import numpy as np
 
 from ..evaluate import evaluate_batch
 from ..instance import Instance
-from ..registry import Deadline, MethodOutput
+from ..runtime import Deadline, Interval, MethodOutput, param
 from ..engines import ga
 
 
@@ -55,11 +55,11 @@ from ..engines import ga
 class Params(ga.GAParams):
     """NBE parameters: the shared GA ones (paper Table I defaults) and NBE's own."""
 
-    improvement_tries: int = 3  #: candidates tried by improvement
-    radius: int = 2  #: largest node offset of mutation and improvement (cells)
-    n_nodes_max: int = 6  #: most intermediate nodes of an initial chromosome
-
-    positive = ga.GAParams.positive + ("radius", "n_nodes_max")
+    improvement_tries: int = 3  #: candidates tried by improvement (GAParams' range: >= 1)
+    #: largest node offset of mutation and improvement (cells)
+    radius: int = param(2, Interval(1))
+    #: most intermediate nodes of an initial chromosome
+    n_nodes_max: int = param(6, Interval(1))
 
 
 @dataclass(frozen=True)
@@ -125,6 +125,7 @@ def _sharpest(c: np.ndarray) -> int:
 def initial_population(ctx: Context, instance: Instance, params: Params,
                        rng: np.random.Generator, deadline: Deadline | None = None) -> list[np.ndarray]:
     """The initial population (module docstring); stops early at the deadline (at least one)."""
+    deadline = Deadline.of(deadline)
     ys, xs = np.mgrid[0: ctx.height, 0: ctx.width]
     nodes = np.stack([xs.ravel(), ys.ravel()], axis=1)
     detour = np.hypot(*(nodes - ctx.start).T) + np.hypot(*(nodes - ctx.goal).T)
@@ -133,7 +134,7 @@ def initial_population(ctx: Context, instance: Instance, params: Params,
     del ys, xs, nodes, detour  # a grid's worth each
     pop = []
     for _ in range(params.pop):
-        if pop and deadline is not None and deadline.expired():
+        if pop and deadline.expired():
             break
         k = int(rng.integers(1, params.n_nodes_max + 1))
         mid = allowed[rng.integers(0, len(allowed), size=k)]

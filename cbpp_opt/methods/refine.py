@@ -50,7 +50,7 @@ import numpy as np
 from ..errors import InputError
 from ..evaluate import as_path, drop_repeats, evaluate, is_feasible, path_length, path_smoothness
 from ..instance import Instance
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, PROVEN, TIME_LIMIT
 
 LENGTH_MARGIN = 1e-6  # cells, kept off eps_l so IPOPT's tolerance cannot break the exact check
@@ -67,54 +67,55 @@ PAIRS_PER_SECOND = 100_000
 TOO_LARGE = "model too large"
 
 
+def _base_method(name) -> str | None:
+    """What is wrong with ``name`` as refine's ``base`` (a registered method other than refine):
+    checked with the parameters, so that a bad base is bad input."""
+    from ..registry import get
+
+    if name == "refine":
+        return "the base must be another method than refine"
+    try:
+        get(name)
+    except InputError as exc:
+        return exc.message
+    return None
+
+
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """Refinement parameters (none are the paper's: section 4's NBE is the usual base)."""
 
-    base: str = "nbe"  #: the method whose path is refined
+    base: str = param("nbe", _base_method)  #: the method whose path is refined
     base_params: str = ""  #: its parameters, "KEY=VALUE,KEY=VALUE"
-    base_share: float = 0.5  #: share of the time limit the base may use
-    samples: float = 2.0  #: samples per unit length along the path
-    quad: int = 2  #: quadrature points per cell side
-    sharpness: float = 4.0  #: beta of the first stage (1 / cells)
-    rounds: int = 3  #: continuation stages, beta doubling each time
-    max_iter: int = 150  #: IPOPT iterations per stage
-    extra_waypoints: int = 4  #: most midpoints inserted on the longest segments
-    split_length: float = 2.0  #: only segments longer than this get a midpoint (cells)
-    min_segment: float = 0.25  #: l_min, shortest segment allowed (cells)
-    starts: int = 1  #: the base path plus starts - 1 perturbed copies
-    jitter: float = 0.5  #: std dev of the perturbation of interior points (cells)
-    trust: float = 3.0  #: trust region: per stage, each waypoint moves at most this far per axis
+    #: share of the time limit the base may use
+    base_share: float = param(0.5, Interval(0, 1, closed="neither"))
+    samples: float = param(2.0, Interval(0, closed="neither"))  #: samples per unit length along the path
+    quad: int = param(2, Interval(1))  #: quadrature points per cell side
+    sharpness: float = param(4.0, Interval(0, closed="neither"))  #: beta of the first stage (1 / cells)
+    rounds: int = param(3, Interval(1))  #: continuation stages, beta doubling each time
+    max_iter: int = param(150, Interval(1))  #: IPOPT iterations per stage
+    #: most midpoints inserted on the longest segments
+    extra_waypoints: int = param(4, Interval(0))
+    #: only segments longer than this get a midpoint (cells)
+    split_length: float = param(2.0, Interval(0, closed="neither"))
+    #: l_min, shortest segment allowed (cells)
+    min_segment: float = param(0.25, Interval(0, closed="neither"))
+    starts: int = param(1, Interval(1))  #: the base path plus starts - 1 perturbed copies
+    #: std dev of the perturbation of interior points (cells)
+    jitter: float = param(0.5, Interval(0))
+    #: trust region: per stage, each waypoint moves at most this far per axis
+    trust: float = param(3.0, Interval(0, closed="neither"))
 
-    def __post_init__(self):
-        for name in ("samples", "sharpness", "min_segment", "split_length", "trust"):
-            if not getattr(self, name) > 0:
-                raise InputError(f"param.{name}", f"must be positive, got {getattr(self, name)}")
-        for name in ("quad", "rounds", "max_iter", "starts"):
-            if getattr(self, name) < 1:
-                raise InputError(f"param.{name}", f"must be at least 1, got {getattr(self, name)}")
-        if self.extra_waypoints < 0:
-            raise InputError("param.extra_waypoints", f"must be >= 0, got {self.extra_waypoints}")
-        if not 0 < self.base_share < 1:
-            raise InputError("param.base_share", f"must lie in (0, 1), got {self.base_share}")
-        if self.jitter < 0:
-            raise InputError("param.jitter", f"must be >= 0, got {self.jitter}")
-        # the base and its parameters are checked here too, so that a bad one is bad input
+    def relations(self):
+        # the base's parameters are checked here too, so that a bad one is bad input
         from ..registry import get, resolve_params
 
-        if self.base == "refine":
-            raise InputError("param.base", "the base must be another method than refine")
         try:
-            spec = get(self.base)
+            resolve_params(get(self.base).load().Params, parse_base_params(self.base_params))
         except InputError as exc:
-            raise InputError("param.base", exc.message) from None
-        try:
-            resolve_params(spec.load().Params, parse_base_params(self.base_params))
-        except InputError as exc:
-            if exc.field == "param.base_params":
-                raise
-            raise InputError("param.base_params", f"{exc.field.removeprefix('param.')}: "
-                                                  f"{exc.message}") from None
+            inner = exc.field.removeprefix("param.")
+            yield "base_params", (exc.message if exc.field == "param.base_params"
+                                  else f"{inner}: {exc.message}")
 
 
 def parse_base_params(text: str) -> dict[str, str]:

@@ -30,7 +30,7 @@ import networkx as nx
 
 from ..instance import TOL, Instance, lattice_distance
 from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings, in_area
-from ..registry import Deadline, MethodOutput
+from ..runtime import CheckedParams, Deadline, MethodOutput
 from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT
 
 #: grids up to this many cells are searched (:func:`dijkstra_walk`, under a second); larger ones
@@ -39,7 +39,7 @@ SEARCH_MAX_CELLS = 40_000
 
 
 @dataclass(frozen=True)
-class Params:
+class Params(CheckedParams):
     """No parameters: the baseline is fully determined by the instance."""
 
 

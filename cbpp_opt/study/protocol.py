@@ -86,11 +86,13 @@ def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, param
 
 
 def _exact_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
+    """The exact solver's run (phase 0) on ``inst``, where it runs as given (a proof about the
+    4-move restriction is none about ``inst``: :func:`~cbpp_opt.study.runner.how_to_run`)."""
     from .runner import exact_method, within_exact_size
     from ..registry import get
 
     ex = exact_method(study)
-    if not ex or not within_exact_size(inst, study) or inst.moves not in get(ex).moves:
+    if not ex or not within_exact_size(inst, study) or how_to_run(get(ex), inst)[0] != "":
         return []
     base = base or instance_hash(inst)
     vkey = variant_key(inst, base)

@@ -68,9 +68,10 @@ from typing import Any, Iterable, Iterator
 
 from .. import __version__, status
 from ..errors import InputError
-from ..instance import Instance, instance_from_dict, lattice_distance, load_instance
-from ..registry import MethodSpec, get, methods as registered_methods, resolve_params, solve
-from ..result import CSV_FIELDS, Result, make_result
+from ..instance import Instance, instance_from_dict, load_instance
+from ..registry import (MethodSpec, four_move_restriction, get, instance_for,
+                        methods as registered_methods, resolve_params, solve)
+from ..result import CSV_FIELDS, Result, gap, make_result
 from .config import Study
 from .pool import DaskPool, make_pool
 from .store import SHORT_HASH, ResultsStore, content_hash, run_key, variant_of
@@ -208,22 +209,12 @@ def within_exact_size(inst: Instance, study: Study) -> bool:
 
 def how_to_run(spec: MethodSpec, inst: Instance) -> tuple[str | None, str]:
     """How ``spec`` runs on ``inst``: ``("", "")`` as given, ``(RESTRICTION_4, "")`` on its 4-move
-    restriction (a 4-move method on an 8-move instance), ``(None, reason)`` not at all."""
-    if spec.problem != "lattice" or inst.moves in spec.moves:
-        return "", ""
-    solves = f"solves {'/'.join(map(str, spec.moves))}-move lattice problems"
-    if inst.moves != 8 or 4 not in spec.moves:
-        return None, (f"{solves} and the instance has moves = {inst.moves}; no {inst.moves}-move "
-                      "walk is such a walk")
-    try:
-        inst.with_(moves=4)
-    except InputError as exc:
-        d4 = lattice_distance(inst.start, inst.goal, 4)
-        why = (f"eps_l = {inst.eps_length:.6g} is below the 4-move S-G distance {d4:.6g}"
-               if exc.field == "eps_length" else f"{exc.field}: {exc.message}")
-        return None, (f"{solves}, the instance has moves = 8 and its 4-move restriction does not "
-                      f"exist: {why}")
-    return RESTRICTION_4, ""
+    restriction (a 4-move method on an 8-move instance), ``(None, reason)`` not at all; the rule is
+    :func:`cbpp_opt.registry.instance_for`'s."""
+    target, why = instance_for(spec, inst)
+    if target is None:
+        return None, why
+    return ("" if target is inst else RESTRICTION_4), ""
 
 
 def plan(study: Study) -> tuple[list[Run], list[Skip]]:
@@ -411,8 +402,13 @@ def solve_restricted(inst: Instance, method: str, **kw: Any) -> Result:
     the one evaluator on ``inst`` as given (the result's figures are the 8-move instance's).
 
     A proof about the restriction is none about ``inst``: ``optimal`` becomes ``feasible``,
-    ``infeasible`` becomes ``not_found``, and a bound is dropped; the message says so."""
-    res = solve(inst.with_(moves=4), method, **kw)
+    ``infeasible`` becomes ``not_found``, and a bound is dropped; the message says so. The
+    restriction is :func:`cbpp_opt.registry.four_move_restriction`'s (an InputError where there
+    is none); which methods the study runs on it is :func:`how_to_run`'s rule."""
+    target, why = four_move_restriction(inst)
+    if target is None:
+        raise InputError("moves", why)
+    res = solve(target, method, **kw)
     st = res.status
     notes = [f"solved on the {RESTRICTION_4} (moves = 4) of this 8-move instance"]
     if st in status.PROVEN:
@@ -508,10 +504,8 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
                 row["optimum"] = opt if kind == "proven" else ""
                 row["gap_kind"] = kind or ""
                 cov = row.get("coverage")
-                if opt is not None and opt > 0 and cov not in ("", None):
-                    row["gap"] = (opt - float(cov)) / opt
-                else:
-                    row["gap"] = ""
+                g = gap(opt, None if cov in ("", None) else float(cov))
+                row["gap"] = "" if g is None else g
                 store.append(row)
                 bar.update(row)
         return store.path
