@@ -231,3 +231,118 @@ def test_same_name_needs_replace(clean_registry):
     register(spec(module="cbpp_ext_test.other"), replace=True)
     assert registry.get("lwalk").module == "cbpp_ext_test.other"
     assert registry.get("abe").module == "cbpp_opt.methods.abe"
+
+
+# --- the one convention of parameter checks ------------------------------------------------------
+
+def _outside(check):
+    """A value just outside ``check`` (an Interval), or None when it has no numeric end."""
+    from cbpp_opt.runtime import Interval
+
+    if not isinstance(check, Interval):
+        return None
+    if check.lo is not None:
+        return check.lo if check.closed in ("right", "neither") else check.lo - 1
+    if check.hi is not None:
+        return check.hi if check.closed in ("left", "neither") else check.hi + 1
+    return None
+
+
+def _declared_ranges():
+    """(method, field, bad value) for every Interval declared on a built-in method's Params."""
+    from cbpp_opt.runtime import _checks_of
+
+    out = []
+    for spec in registry.methods():
+        cls = spec.load().Params
+        for name, checks in _checks_of(cls).items():
+            for check in checks:
+                bad = _outside(check)
+                if bad is not None:
+                    out.append((spec.name, name, bad))
+    return out
+
+
+def test_every_builtin_params_declares_its_checks():
+    from cbpp_opt.runtime import CheckedParams
+
+    for spec in registry.methods():
+        cls = spec.load().Params
+        assert issubclass(cls, CheckedParams), spec.name
+        cls()  # the defaults pass their own checks
+    ranged = {(m, f) for m, f, _ in _declared_ranges()}
+    assert len(ranged) > 80 and ("nbe", "improvement_tries") in ranged  # a default redeclared
+
+
+@pytest.mark.parametrize("method,field,bad", _declared_ranges())
+def test_a_value_outside_a_declared_range_names_the_field(method, field, bad):
+    """Made directly or through resolve_params, the same InputError naming param.<field>."""
+    cls = registry.get(method).load().Params
+    with pytest.raises(InputError) as direct:
+        cls(**{field: bad})
+    assert direct.value.field == f"param.{field}"
+    with pytest.raises(InputError) as resolved:
+        resolve_params(cls, {field: str(bad)})
+    assert resolved.value.field == f"param.{field}"
+
+
+@pytest.mark.parametrize("method,params,field", [
+    ("lns", {"window_min": 10, "window_max": 8}, "param.window_max"),
+    ("lns", {"window_max_8": 30}, "param.window_top_8"),
+    ("anyangle", {"lns_share": 0.6, "nbe_share": 0.5}, "param.nbe_share"),
+    ("refine", {"base_params": "pop=0"}, "param.base_params"),
+    ("milp", {"solver": "NOPE"}, "param.solver")])
+def test_rules_between_fields_and_checks_by_code_name_the_field(method, params, field):
+    with pytest.raises(InputError) as e:
+        resolve_params(registry.get(method).load().Params, params)
+    assert e.value.field == field
+
+
+def test_params_of_another_convention_are_bad_input():
+    """A method of elsewhere whose Params raises ValueError: an InputError naming params."""
+    @dataclasses.dataclass(frozen=True)
+    class Params:
+        k: int = 1
+
+        def __post_init__(self):
+            if self.k < 0:
+                raise ValueError("k must be >= 0")
+
+    with pytest.raises(InputError) as e:
+        resolve_params(Params, {"k": -1})
+    assert e.value.field == "params" and "k must be >= 0" in e.value.message
+
+
+def test_runtime_types_reexported():
+    from cbpp_opt import runtime
+
+    assert registry.Deadline is runtime.Deadline and registry.MethodOutput is runtime.MethodOutput
+    assert registry.DeadlineExpired is runtime.DeadlineExpired
+
+
+# --- the one rule of the 4-move restriction --------------------------------------------------------
+
+def test_instance_for_as_given_restricted_or_not_at_all():
+    from cbpp_opt.registry import instance_for
+
+    i8 = make_instance(6, 6, pattern="back_and_forth", moves=8, eps_length=12)
+    i4 = make_instance(6, 6, pattern="back_and_forth", moves=4, eps_length=12)
+    assert instance_for(registry.get("nbe"), i8) == (i8, "")  # any-angle: as given
+    assert instance_for(registry.get("exact"), i8)[0] is i8
+    r, why = instance_for(registry.get("abe"), i8)  # 4 moves only: the restriction
+    assert why == "" and r.moves == 4 and (r.weights == i8.weights).all()
+    assert (r.start, r.goal, r.eps_length, r.eps_smoothness) == (i8.start, i8.goal, 12, i8.eps_smoothness)
+    only8 = dataclasses.replace(registry.get("shortest"), moves=(8,))
+    none, why = instance_for(only8, i4)
+    assert none is None and "solves 8-move" in why and "moves = 4" in why
+    short = make_instance(6, 6, moves=8, eps_length=8)  # octile 7.07 <= 8 < 10, the 4-move distance
+    none, why = instance_for(registry.get("abe"), short)
+    assert none is None and "below the 4-move S-G distance 10" in why
+
+
+def test_solve_refuses_what_instance_for_does_not_run_as_given(inst):
+    i8 = make_instance(6, 6, pattern="back_and_forth", moves=8, eps_length=12)
+    with pytest.raises(InputError) as e:
+        solve(i8, "dijkstra")
+    assert e.value.field == "moves" and "4-move restriction" in e.value.message
+    assert solve(i8.with_(moves=4), "dijkstra").feasible

@@ -62,3 +62,33 @@ def test_json_has_no_nan():
     inst = make_instance(5, 5)
     r = make_result(inst, "m", "feasible", [[0, 0]], params={"x": math.inf})
     assert json.loads(r.to_json())["params"]["x"] is None
+
+
+# --- the one gap rule ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("bound,coverage,expected", [
+    (40.0, 30.0, 0.25), (40.0, 40.0, 0.0),
+    (40.0, 50.0, -0.25),  # never clipped: an any-angle path above the lattice optimum
+    (0.0, 0.0, 0.0),  # nothing to cover and nothing covered: the path is optimal
+    (0.0, 1.0, None),  # above a zero bound: no relative gap
+    (None, 3.0, None), (3.0, None, None), (None, None, None)])
+def test_gap_rule(bound, coverage, expected):
+    from cbpp_opt.result import gap
+
+    got = gap(bound, coverage)
+    assert got == (pytest.approx(expected) if expected is not None else None)
+
+
+def test_result_and_study_share_the_gap_rule():
+    """make_result's gap is gap(); a zero bound with a zero coverage is 0.0, not a blank."""
+    from cbpp_opt.result import gap
+    from cbpp_opt.study import runner
+
+    inst = make_instance(5, 5, weights=[[0.0] * 5 for _ in range(5)], fov=1, start=(0, 0),
+                         goal=(2, 0), eps_length=2)
+    r = make_result(inst, "x", "optimal", [[0, 0], [1, 0], [2, 0]], bound=0.0)
+    assert r.coverage == 0.0 and r.gap == 0.0
+    r = make_result(make_instance(5, 5, fov=1, start=(0, 0), goal=(2, 0), eps_length=2), "x",
+                    "feasible", [[0, 0], [1, 0], [2, 0]], bound=0.0)
+    assert r.coverage == 3.0 and r.gap is None  # above the bound: no relative gap (was 0.0)
+    assert runner.gap is gap
