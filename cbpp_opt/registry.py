@@ -38,8 +38,8 @@ from .status import ERROR, TIME_LIMIT
 from .runtime import Deadline, DeadlineExpired, MethodOutput
 
 __all__ = ["Deadline", "DeadlineExpired", "MethodOutput", "MethodSpec", "RunFn",
-           "four_move_restriction", "get", "instance_for", "methods", "register", "resolve_params",
-           "solve"]
+           "four_move_restriction", "get", "instance_for", "methods", "nested_params", "register",
+           "resolve_params", "solve"]
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,8 @@ class MethodSpec:
     problem : str
         ``"lattice"`` or ``"any-angle"`` (SPEC section 3).
     moves : tuple of int
-        Lattice moves (4 and/or 8) the method accepts; any-angle methods take both.
+        Lattice moves (4 and/or 8) the method accepts; any-angle methods take both. What it runs
+        on for an instance of other moves is :func:`instance_for`'s rule.
     exact : bool
         Whether the method proves optima.
     summary : str
@@ -145,15 +146,18 @@ def register(spec: MethodSpec, *, replace: bool = False) -> MethodSpec:
     A module ``mypkg/straight.py`` (any importable module)::
 
         from dataclasses import dataclass
-        from cbpp_opt.registry import MethodOutput
+        from cbpp_opt.runtime import CheckedParams, Interval, MethodOutput, param
         from cbpp_opt.status import FEASIBLE
 
         @dataclass(frozen=True)
-        class Params:
-            pass
+        class Params(CheckedParams):  # checks each field's constraint when it is made
+            margin: float = param(0.0, Interval(0))  # a bad value: InputError("param.margin")
 
         def run(instance, params, rng, deadline):
             return MethodOutput(FEASIBLE, [list(instance.start), list(instance.goal)])
+
+    (``from cbpp_opt.registry import MethodOutput`` works too: the registry re-exports the
+    run-time types, and a plain frozen dataclass is a ``Params`` as well)
 
     is registered and solved with
 
@@ -378,6 +382,32 @@ def resolve_params(params_cls: type, overrides: Any = None) -> Any:
         raise
     except (TypeError, ValueError) as exc:  # a Params of another convention (a method of elsewhere)
         raise InputError("params", f"{_qualname(params_cls)}: {exc}") from None
+
+
+def nested_params(field: str, method: str, text: str, ignore: tuple[str, ...] = ()) -> Any:
+    """The ``Params`` of ``method`` from ``text``, the ``"KEY=VALUE,KEY=VALUE"`` value of the
+    parameter ``field`` of a method that runs ``method`` (refine's ``base_params``, anyangle's
+    ``lns_params``); keys in ``ignore`` are left out. Called from the outer ``Params``' checks,
+    so that a bad nested value is bad input when the parameters are made.
+
+    Raises
+    ------
+    InputError
+        (field ``param.<field>``) a malformed item, or ``"KEY: what is wrong"`` of ``method``'s
+        own check, or an unknown ``method``.
+    """
+    overrides = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        if "=" not in item:
+            raise InputError(f"param.{field}", f"expected KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        if k.strip() not in ignore:
+            overrides[k.strip()] = v.strip()
+    try:
+        return resolve_params(get(method).load().Params, overrides)
+    except InputError as exc:
+        raise InputError(f"param.{field}", f"{exc.field.removeprefix('param.')}: "
+                                           f"{exc.message}") from None
 
 
 def _check_seed(seed: Any) -> int | None:

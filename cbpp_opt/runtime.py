@@ -182,7 +182,8 @@ class CheckedParams:
 
     def relations(self) -> Iterable[tuple[str, str]]:
         """``(field, what is wrong)`` for each broken rule between fields (none by default);
-        runs after every field's own constraints hold."""
+        runs after every field's own constraints hold. A check that has its own InputError (the
+        parameters of a nested method, :func:`cbpp_opt.registry.nested_params`) may raise it."""
         return ()
 
 

@@ -91,6 +91,16 @@ class Params(CheckedParams):
     def relations(self):
         if self.lns_share + self.nbe_share >= 1:
             yield "nbe_share", "lns_share + nbe_share must be below 1 (refinement needs time)"
+        for stage in ("lns", "nbe", "refine"):  # checked here, so that a bad one is bad input
+            self.stage_params(stage)
+
+    def stage_params(self, stage: str):
+        """The ``Params`` of ``stage`` (lns, nbe or refine) from ``<stage>_params``; refine's base
+        ones are not used (the planner gives it its paths)."""
+        from ..registry import nested_params
+
+        ignore = ("base", "base_params", "base_share") if stage == "refine" else ()
+        return nested_params(f"{stage}_params", stage, getattr(self, f"{stage}_params"), ignore)
 
 
 def refine_path(instance: Instance, path, params: refine.Params, rng: np.random.Generator,
@@ -192,24 +202,12 @@ def polish(instance: Instance, path, deadline: Deadline, seconds: float | None =
     return P.tolist(), cov, passes
 
 
-def _params(text: str, field: str) -> dict[str, str]:
-    try:
-        return refine.parse_base_params(text)
-    except InputError as exc:
-        raise InputError(f"param.{field}", exc.message) from None
-
-
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
-    from ..registry import resolve_params, solve
+    from ..registry import solve
 
     seed = refine._seed(rng)
     total = deadline.remaining() if deadline.seconds is not None else None
-    ref_over = {k: v for k, v in _params(params.refine_params, "refine_params").items()
-                if k not in ("base", "base_params", "base_share")}
-    try:
-        rparams = resolve_params(refine.Params, ref_over)
-    except InputError as exc:
-        raise InputError("param.refine_params", f"{exc.field}: {exc.message}") from None
+    rparams = params.stage_params("refine")
     found: dict[tuple, tuple[float, list, str]] = {}  # feasible paths: key -> (coverage, path, source)
     refined: set[tuple] = set()
     notes, history, limited, skipped = [], [], False, set()
@@ -249,8 +247,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         before = best()[0] if found else -math.inf
         tag = "" if r == 0 else f" #{r + 1}"
         rseed = None if seed is None else seed + r
-        for name, share, text in (("lns", params.lns_share, params.lns_params),
-                                  ("nbe", params.nbe_share, params.nbe_params)):
+        for name, share in (("lns", params.lns_share), ("nbe", params.nbe_share)):
             if share <= 0 or name in skipped:
                 continue
             if deadline.expired():
@@ -274,7 +271,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                 target = target8
             try:
                 res = solve(target, name, seed=rseed, time_limit=limit,
-                            params=_params(text, f"{name}_params"))
+                            params=params.stage_params(name))
             except InputError as exc:
                 raise InputError(f"param.{name}_params", f"{exc.field}: {exc.message}") from None
             limited |= res.status == TIME_LIMIT and deadline.expired()

@@ -107,25 +107,11 @@ class Params(CheckedParams):
     trust: float = param(3.0, Interval(0, closed="neither"))
 
     def relations(self):
+        from ..registry import nested_params
+
         # the base's parameters are checked here too, so that a bad one is bad input
-        from ..registry import get, resolve_params
-
-        try:
-            resolve_params(get(self.base).load().Params, parse_base_params(self.base_params))
-        except InputError as exc:
-            inner = exc.field.removeprefix("param.")
-            yield "base_params", (exc.message if exc.field == "param.base_params"
-                                  else f"{inner}: {exc.message}")
-
-
-def parse_base_params(text: str) -> dict[str, str]:
-    out = {}
-    for item in filter(None, (s.strip() for s in text.split(","))):
-        if "=" not in item:
-            raise InputError("param.base_params", f"expected KEY=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        out[k.strip()] = v.strip()
-    return out
+        nested_params("base_params", self.base, self.base_params)  # raises the InputError
+        return ()
 
 
 # --- the starting waypoints ------------------------------------------------------------------------
@@ -368,7 +354,7 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
 
 
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
-    from ..registry import get, solve
+    from ..registry import get, nested_params, solve
 
     if params.base == "refine":
         raise InputError("param.base", "the base must be another method than refine")
@@ -376,7 +362,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         get(params.base)
     except InputError as exc:
         raise InputError("param.base", exc.message) from None
-    base_params = parse_base_params(params.base_params)
+    base_params = nested_params("base_params", params.base, params.base_params)
     share = (max(params.base_share * deadline.remaining(), 1e-3) if deadline.seconds is not None
              else None)
     try:
