@@ -56,7 +56,9 @@ from ..evaluate import as_path, evaluate
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
-from . import refine
+# the stages, imported with the planner: checking their parameters when the planner's are made
+# (Params.relations) then costs no solve time
+from . import lns, nbe, refine  # noqa: F401
 
 
 @dataclass(frozen=True)

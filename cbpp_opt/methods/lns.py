@@ -168,9 +168,7 @@ def unit_walk(path) -> np.ndarray | None:
 
 
 def start_walk(instance: Instance, params: Params, rng, deadline: Deadline):
-    """``(points, coverage, proof, notes)`` of the best feasible start walk, or ``(None, None,
-    proof, notes)``: ``proof`` is the message of ``shortest``'s ``infeasible`` (None when it gave
-    none), ``notes`` the coverage of each start that improved on the ones before."""
+    """``(points, coverage, note)`` of the best feasible start walk, or ``(None, None, note)``."""
     from ..registry import get, instance_for
 
     best, best_cov, notes, proof = None, -math.inf, [], None
