@@ -41,6 +41,8 @@ def _param(text: str) -> tuple[str, str]:
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="cbpp", description="Constrained coverage-based path planning (cbpp-opt).")
     p.add_argument("--version", action="version", version=f"cbpp-opt {__version__}")
+    # each sub-command names its own handler (set_defaults), so the commands that maps and export
+    # add dispatch as these do
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("solve", help="solve one instance with one method; prints the result JSON")
@@ -50,10 +52,12 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--time-limit", type=float, default=None, metavar="S")
     s.add_argument("--param", type=_param, action="append", default=[], metavar="KEY=VALUE")
     s.add_argument("--out", default=None, metavar="RESULT.json")
+    s.set_defaults(handler=_cmd_solve)
 
     e = sub.add_parser("evaluate", help="score a path: coverage, length, smoothness, feasible")
     e.add_argument("instance")
     e.add_argument("path", help="JSON list of [x, y] points")
+    e.set_defaults(handler=_cmd_evaluate)
 
     c = sub.add_parser("compare", help="run a study: every method on every instance, CSV + report")
     c.add_argument("--instances", nargs="+", default=None, metavar="FILE_OR_DIR",
@@ -67,9 +71,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="Dask distributed scheduler, e.g. tcp://HOST:8786")
     c.add_argument("--config", default=None, metavar="FILE", help="study description (TOML)")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    c.set_defaults(handler=_cmd_compare)
 
     m = sub.add_parser("methods", help="list the methods and what each solves")
     m.add_argument("--json", action="store_true", help="machine-readable output")
+    m.set_defaults(handler=_cmd_methods)
     _maps.add_parsers(sub)
     _export.add_parsers(sub)
     return p
@@ -236,9 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with _sigterm_as_interrupt():
             args = _parser().parse_args(argv)
-            code = {"solve": _cmd_solve, "evaluate": _cmd_evaluate, "compare": _cmd_compare,
-                    "methods": _cmd_methods, "instance": _maps.cmd_instance,
-                    "export": _export.cmd_export}[args.command](args)
+            code = args.handler(args)
             sys.stdout.flush()
             return code
     except InputError as exc:

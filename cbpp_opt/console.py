@@ -8,8 +8,8 @@ import os
 import sys
 from pathlib import Path
 
+from .atomicio import atomic_write
 from .errors import InputError
-from .instance import atomic_write_text
 
 
 @contextlib.contextmanager
@@ -54,10 +54,11 @@ def check_writable_file(path: str, field: str = "out") -> None:
 
 
 def write_output_file(path: str, text: str, field: str = "out") -> None:
-    """Write a command's output at ``path`` atomically (:func:`~cbpp_opt.instance.atomic_write_text`),
-    a failure becoming an :class:`InputError` naming ``field``. Check the path first with
-    :func:`check_writable_file`, before the work that makes ``text``."""
+    """Write a command's output at ``path`` whole, with the umask's mode
+    (:func:`~cbpp_opt.atomicio.atomic_write`), a failure becoming an :class:`InputError` naming
+    ``field``. Check the path first with :func:`check_writable_file`, before the work that makes
+    ``text``."""
     try:
-        atomic_write_text(path, text)
+        atomic_write(path, text)
     except OSError as exc:
         raise InputError(field, f"cannot write {path!r}: {exc.strerror or exc}") from None

@@ -24,13 +24,13 @@ import functools
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .atomicio import atomic_write
 from .errors import InputError
 from .patterns import PATTERN_KINDS, pattern_weights
 
@@ -368,20 +368,5 @@ def load_instance(path: str | os.PathLike) -> Instance:
     return instance_from_dict(read_json(path, "instance"), default_name=Path(path).stem)
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` so that ``path`` is either untouched or complete, never half-written."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def save_instance(instance: Instance, path: str | os.PathLike) -> None:
-    atomic_write_text(path, json.dumps(instance.to_dict(), indent=1) + "\n")
+    atomic_write(path, json.dumps(instance.to_dict(), indent=1) + "\n")

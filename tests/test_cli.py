@@ -354,3 +354,61 @@ def test_the_python_api_takes_numpy_and_raises_input_error():
     for bad in (np.array([["a", "b"]]), np.array([[True, False]]), [[0, 0], [np.nan, 1]]):
         with pytest.raises(InputError, match="path"):
             evaluate(inst, bad)
+
+
+# --- issue 19: files written whole, with the umask's mode ----------------------------------------
+
+@pytest.fixture
+def umask():
+    """Set the process umask for one test (``umask(0o022)``), restoring it afterwards."""
+    import os
+
+    saved = os.umask(0o022)
+    yield os.umask
+    os.umask(saved)
+
+
+def _modes(folder):
+    return {p.name: p.stat().st_mode & 0o777 for p in folder.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize("mask,mode", [(0o022, 0o644), (0o077, 0o600)])
+def test_out_files_get_the_umask_mode(capsys, tmp_path, umask, mask, mode):
+    import numpy as np
+
+    umask(mask)
+    np.save(tmp_path / "m.npy", np.arange(12.0).reshape(3, 4))
+    o = tmp_path / "o"
+    assert run(capsys, "solve", INST, "--method", "shortest", "--out", o / "r.json")[0] == 0
+    assert run(capsys, "export", o / "r.json", "--instance", INST, "--format", "csv",
+               "--out", o / "w.csv")[0] == 0
+    assert run(capsys, "instance", tmp_path / "m.npy", "--start", "0,0", "--goal", "3,2",
+               "--out", o / "m.json")[0] == 0
+    assert _modes(o) == {"r.json": mode, "w.csv": mode, "m.json": mode}
+
+
+@pytest.mark.parametrize("mask,mode", [(0o022, 0o644), (0o077, 0o600)])
+def test_study_files_get_the_umask_mode(capsys, tmp_path, umask, mask, mode):
+    umask(mask)
+    out = tmp_path / "study"
+    code, _, err = run(capsys, "compare", "--instances", SMALL, "--methods", "shortest,dijkstra",
+                       "--out", out, "--jobs", "1", "--no-progress")
+    assert code == 0, err
+    ours = {n: m for n, m in _modes(out).items() if not n.startswith("results.sqlite")}
+    assert {"results.csv", "report.md", "instances.json"} <= set(ours)
+    assert any(name.endswith(".png") for name in ours)  # the figures go through the writer too
+    assert set(ours.values()) == {mode}, ours
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_a_failed_out_write_leaves_no_file_and_no_temp(capsys, tmp_path, monkeypatch):
+    import errno
+
+    def full_disk(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr("os.fsync", full_disk)  # fails after the content went into the temp file
+    code, out, err = run(capsys, "solve", INST, "--method", "shortest", "--out", tmp_path / "r.json")
+    assert code == 2 and out == "" and err.startswith("cbpp: error: out: ")
+    assert "No space left" in err and len(err.splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []

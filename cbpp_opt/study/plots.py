@@ -25,6 +25,7 @@ from matplotlib.patches import Patch, PathPatch
 from matplotlib.path import Path as MplPath
 from matplotlib.ticker import MaxNLocator
 
+from ..atomicio import atomic_write
 from ..errors import InputError
 from ..evaluate import as_path, drop_repeats, evaluate, swept_region
 from ..instance import Instance, load_instance, read_json
@@ -46,8 +47,7 @@ def _slug(text: str) -> str:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=110)
-    return path
+    return atomic_write(path, lambda fh: fig.savefig(fh, dpi=110, format=path.suffix[1:] or None))
 
 
 def _variant(row) -> str:

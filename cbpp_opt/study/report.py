@@ -13,6 +13,7 @@ import pandas as pd
 from scipy import stats
 
 from .. import status
+from ..atomicio import atomic_write
 from .runner import read_skipped
 from .store import read_histories, read_results
 
@@ -250,7 +251,7 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
             lines.append("## Plots\n")
             lines += [f"![{p.stem}]({p.name})\n" for p in pngs]
     path = out / "report.md"
-    path.write_text("\n".join(x for x in lines if x), encoding="utf-8")
+    atomic_write(path, "\n".join(x for x in lines if x))
     return path
 
 

@@ -44,7 +44,6 @@ import json
 import os
 import sqlite3
 import sys
-import tempfile
 import time
 import zlib
 from pathlib import Path
@@ -52,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from ..atomicio import atomic_write
 from ..errors import InputError
 from ..instance import Instance, instance_from_dict
 from ..result import CSV_FIELDS
@@ -264,32 +264,6 @@ def _read_instance_export(path: Path, warn: bool = True) -> dict[str, dict]:
             _warn(f"{path} is damaged; it is rebuilt from the study")
         return {}
     return data if isinstance(data, dict) else {}
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _umask()
-
-
-def _atomic_write(path: Path, write) -> None:
-    """Write a file so that ``path`` is either untouched or complete, never half-written: into a
-    temporary file beside it (``write(binary file)``), then renamed over it; the file gets the
-    permissions of a newly created file (0666 less the umask), not the temporary file's 0600."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fchmod(fh.fileno(), 0o666 & ~_UMASK)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _pack(history) -> bytes | None:
@@ -559,7 +533,7 @@ class ResultsStore:
         """Write an export file of the folder atomically (only the lock holder writes the folder)."""
         self._need_open()
         try:
-            _atomic_write(self.out / name, lambda fh: fh.write(text.encode("utf-8")))
+            atomic_write(self.out / name, text)
         except OSError as exc:
             raise _disk_error(exc, self.out / name) from None
 
@@ -598,7 +572,7 @@ class ResultsStore:
                     gz.write(line.encode("utf-8"))
 
         try:
-            _atomic_write(path, write)
+            atomic_write(path, write)
         except OSError as exc:
             raise _disk_error(exc, path) from None
 
