@@ -15,6 +15,16 @@ for a geographic CRS, the geodesic length on the WGS84 ellipsoid (``pyproj.Geod`
 ``length_geodesic_m`` is always the latter: the ground distance between consecutive waypoints,
 which differs from the grid distance by the projection's scale factor (< 0.1% in UTM, but a factor
 ``1 / cos(latitude)`` in Web Mercator, EPSG:3857).
+
+Missions (SPEC section 9): :func:`to_plan` (a QGroundControl plan), :func:`to_waypoints` (QGC WPL
+110, ArduPilot and Mission Planner), :func:`to_kml` and :func:`to_gpx`, at ``altitude`` metres
+above the launch point S. Consecutive collinear waypoints are merged into one leg
+(:func:`mission_points`); the plan's geofence has one exclusion polygon per connected no-fly zone
+(:func:`zone_polygons`). Every export, GeoJSON and CSV included, refuses a result whose path is not
+a feasible S-G path of the instance it is exported on (a flight over the wrong map).
+
+The camera's footprint: :func:`camera_footprint` and :func:`fov_from_camera` set ``fov`` to the
+largest odd number of cells inside ``2 M tan(DEG / 2)`` (``cbpp instance --camera-fov``).
 """
 
 from __future__ import annotations
@@ -24,6 +34,7 @@ import csv
 import io
 import json
 import math
+import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from typing import Any
 
@@ -31,11 +42,30 @@ import numpy as np
 
 from .console import check_writable_file, write_output_file
 from .errors import InputError
-from .evaluate import as_path
-from .instance import Instance, load_instance, parse_crs, read_json
+from .evaluate import as_path, evaluate
+from .instance import TOL, Instance, load_instance, parse_crs, read_json
 from .result import Result
 
-FORMATS = ("geojson", "csv")
+MISSION_FORMATS = ("plan", "waypoints", "kml", "gpx")
+FORMATS = ("geojson", "csv") + MISSION_FORMATS
+#: the flight height in metres above the launch point S (SPEC section 9)
+DEFAULT_ALTITUDE = 50.0
+#: MAVLink: MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL (altitude above mean sea level) and
+#: MAV_FRAME_GLOBAL_RELATIVE_ALT (altitude above home)
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_FRAME_GLOBAL = 0
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+#: the plan's vehicle, as in QGroundControl's own plan example: MAV_AUTOPILOT_PX4 and
+#: MAV_TYPE_QUADROTOR (QGroundControl takes the connected vehicle's when it uploads the plan)
+PLAN_FIRMWARE_TYPE = 12
+PLAN_VEHICLE_TYPE = 2
+#: QGroundControl's AltitudeMode "Relative" (QGroundControlQmlGlobal::AltitudeModeRelative): frame 3
+QGC_ALTITUDE_RELATIVE = 1
+#: QGroundControl's default speeds (m/s): fixed wing, multirotor
+PLAN_CRUISE_SPEED = 15.0
+PLAN_HOVER_SPEED = 5.0
+KML_NS = "http://www.opengis.net/kml/2.2"
+GPX_NS = "http://www.topografix.com/GPX/1/1"
 CSV_COLUMNS = ("seq", "x", "y")
 CSV_GEO_COLUMNS = ("world_x", "world_y", "lon", "lat")
 
@@ -131,6 +161,39 @@ def _check_fits(pts: np.ndarray, instance: Instance, rec: dict) -> None:
                                               "result solved?")
 
 
+def _check_solves(pts: np.ndarray, instance: Instance, rec: dict) -> None:
+    """A path that does not run from S to G, or is infeasible on the instance (its budgets, its
+    no-fly zones: the evaluator's one rule), is not a flight of this instance: refuse it."""
+    of = f"instance {instance.name!r} (the result is of {rec.get('instance')!r})"
+    for word, p, q in (("starts", pts[0], instance.start), ("ends", pts[-1], instance.goal)):
+        if np.abs(p - np.asarray(q, dtype=float)).max() > TOL:
+            role = "S" if word == "starts" else "G"
+            raise InputError("result.path", f"{word} at {[_plain(v) for v in p]}, but {role} of "
+                                            f"{of} is {list(q)}: is it the instance this result "
+                                            "solved?")
+    m = evaluate(instance, pts)
+    if m.feasible:
+        return
+    why = []
+    if m.length > instance.eps_length + TOL:
+        why.append(f"length {m.length:.6g} > eps_length {instance.eps_length:.6g}")
+    if m.smoothness > instance.eps_smoothness + TOL:
+        why.append(f"smoothness {m.smoothness:.6g} > eps_smoothness "
+                   f"{instance.eps_smoothness:.6g}")
+    if not why:
+        why.append("it enters a no-fly cell" if getattr(instance, "no_fly", ()) else
+                   "the evaluator finds it infeasible")
+    raise InputError("result.path", f"is not a feasible path of {of}: {'; '.join(why)}")
+
+
+def _checked(result: Any, instance: Instance) -> dict:
+    """``result`` as a mapping whose path is a feasible S-G path of ``instance``."""
+    rec = _record(result)
+    _check_fits(rec["path"], instance, rec)
+    _check_solves(rec["path"], instance, rec)
+    return rec
+
+
 def _plain(v: float) -> int | float:
     v = float(v)
     return int(v) if v.is_integer() else v
@@ -153,11 +216,11 @@ def to_geojson(result: Any, instance: Instance) -> dict:
     ``world_x``, ``world_y``). A path of one point gives a LineString of that point twice.
 
     Raises :class:`InputError` naming ``instance.geo`` when the instance has no ``geo``, and
-    ``result.path`` when the result has no path or its path is off the instance's area."""
+    ``result.path`` when the result has no path or its path is not a feasible S-G path of the
+    instance (off its area, other ends, over its budgets or into a no-fly zone)."""
     geo = _require_geo(instance, "GeoJSON")
-    rec = _record(result)
+    rec = _checked(result, instance)
     pts = rec["path"]
-    _check_fits(pts, instance, rec)
     world = world_points(pts, instance)
     ll = _lonlat(world, instance)
     length_cells = rec.get("length")
@@ -191,10 +254,11 @@ def to_geojson(result: Any, instance: Instance) -> dict:
 
 def to_waypoints_csv(result: Any, instance: Instance) -> str:
     """The path's waypoints as CSV: ``seq, x, y`` (cells, ``seq`` from 0 at S) and, when the
-    instance has ``geo``, ``world_x, world_y`` (its CRS) and ``lon, lat`` (WGS84 degrees)."""
-    rec = _record(result)
+    instance has ``geo``, ``world_x, world_y`` (its CRS) and ``lon, lat`` (WGS84 degrees).
+
+    Raises :class:`InputError` naming ``result.path`` as :func:`to_geojson` does."""
+    rec = _checked(result, instance)
     pts = rec["path"]
-    _check_fits(pts, instance, rec)
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     if instance.geo is None:
@@ -211,36 +275,331 @@ def to_waypoints_csv(result: Any, instance: Instance) -> str:
     return buf.getvalue()
 
 
+# --- missions: QGroundControl plan, QGC WPL 110, KML, GPX (SPEC section 9) -----------------------
+
+def check_altitude(altitude: Any) -> float:
+    """The flight height in metres above S: a positive finite number, else an :class:`InputError`
+    naming ``altitude``."""
+    if isinstance(altitude, bool) or not isinstance(altitude, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(float(altitude)) or float(altitude) <= 0:
+        raise InputError("altitude", f"must be a positive number of metres above the launch point "
+                                     f"S, got {altitude!r}")
+    return float(altitude)
+
+
+def mission_points(result: Any, instance: Instance) -> np.ndarray:
+    """WGS84 longitude and latitude of a mission's waypoints, shape ``(n, 2)``: the result's path
+    with consecutive collinear waypoints merged into one leg (the same polyline, fewer waypoints:
+    a lattice path's runs of unit steps become single legs), S first and G last.
+
+    Raises :class:`InputError` as :func:`to_geojson` does."""
+    from .methods.refine import simplify  # the one rule of "goes straight on"
+
+    _require_geo(instance, "a mission")
+    return lonlat_points(simplify(_checked(result, instance)["path"]), instance)
+
+
+def zone_polygons(instance: Instance) -> list:
+    """The instance's connected no-fly zones (``instance.no_fly``, SPEC section 8), each the union
+    of its closed cells, as shapely polygons in path coordinates (cell ``(x, y)`` is the square
+    ``[x - 0.5, x + 0.5] x [y - 0.5, y + 0.5]``). Cells that share an edge are one zone; cells that
+    touch only at a corner are two (two polygons that share that corner). Collinear vertices are
+    dropped. An empty list when the instance has no zones."""
+    import shapely
+    from scipy.ndimage import label
+
+    cells = np.asarray(getattr(instance, "no_fly", ()) or (), dtype=int).reshape(-1, 2)
+    if not len(cells):
+        return []
+    mask = np.zeros((instance.height, instance.width), dtype=bool)
+    mask[cells[:, 1], cells[:, 0]] = True
+    labels, _ = label(mask)  # scipy's default structure: 4-connectivity
+    ys, xs = np.nonzero(mask)
+    lab = labels[ys, xs]
+    order = np.argsort(lab, kind="stable")
+    groups = np.split(order, np.flatnonzero(np.diff(lab[order])) + 1)
+    return [shapely.simplify(shapely.union_all(shapely.box(xs[g] - 0.5, ys[g] - 0.5, xs[g] + 0.5,
+                                                           ys[g] + 0.5)), 0.0) for g in groups]
+
+
+def _geofence(instance: Instance) -> dict:
+    """The plan's ``geoFence``: one exclusion polygon per zone, ``[lat, lon]`` vertices in clockwise
+    order on the map (QGroundControl's plan format), the closing vertex not repeated."""
+    from shapely.geometry import Point, Polygon
+    from shapely.geometry.polygon import orient
+
+    polygons = []
+    for k, zone in enumerate(zone_polygons(instance)):
+        outline = Polygon(zone.exterior)
+        if outline.covers(Point(instance.start)):
+            # a plan's polygon has no holes: its outline would fence the launch point in
+            raise InputError("instance.no_fly", f"zone {k} encloses the start {list(instance.start)}"
+                                                ": a QGroundControl geofence polygon has no holes")
+        ll = lonlat_points(np.asarray(outline.exterior.coords), instance)
+        ring = orient(Polygon(ll), sign=-1.0).exterior.coords[:-1]
+        polygons.append({"inclusion": False, "polygon": [[lat, lon] for lon, lat in ring],
+                         "version": 1})
+    return {"circles": [], "polygons": polygons, "version": 2}
+
+
+def to_plan(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) -> dict:
+    """A QGroundControl plan (the ``.plan`` JSON) flying the result's path at ``altitude`` metres
+    above S.
+
+    ``mission``: one ``SimpleItem`` per waypoint of :func:`mission_points` (S first, G last;
+    ``command`` 16 MAV_CMD_NAV_WAYPOINT, ``frame`` 3 relative to home, ``params``
+    ``[0, 0, 0, null, lat, lon, altitude]``: no hold, the default acceptance radius, fly through,
+    yaw unchanged), ``doJumpId`` 1..n, and ``plannedHomePosition`` ``[lat, lon, 0]`` at S (its
+    altitude above sea level is not known; the vehicle's own home replaces it, and the waypoints
+    are relative to it). No takeoff or landing items: the ground station adds what the vehicle
+    needs. ``geoFence``: one exclusion polygon per connected no-fly zone (:func:`zone_polygons`);
+    ``rallyPoints``: none.
+
+    Raises
+    ------
+    InputError
+        Naming ``instance.geo`` (no geo), ``altitude``, ``result.path`` (not a feasible S-G path of
+        the instance) or ``instance.no_fly`` (a zone that encloses S: a plan polygon has no holes).
+
+    Examples
+    --------
+    >>> plan = to_plan(result, inst, altitude=60)  # doctest: +SKIP
+    >>> json.dump(plan, open("search.plan", "w"), indent=2)  # doctest: +SKIP
+    """
+    alt = check_altitude(altitude)
+    ll = mission_points(result, instance)
+    items = [{"AMSLAltAboveTerrain": None, "Altitude": alt, "AltitudeMode": QGC_ALTITUDE_RELATIVE,
+              "autoContinue": True, "command": MAV_CMD_NAV_WAYPOINT, "doJumpId": i,
+              "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
+              "params": [0, 0, 0, None, float(lat), float(lon), alt], "type": "SimpleItem"}
+             for i, (lon, lat) in enumerate(ll, start=1)]
+    return {"fileType": "Plan", "geoFence": _geofence(instance), "groundStation": "cbpp-opt",
+            "mission": {"cruiseSpeed": PLAN_CRUISE_SPEED, "firmwareType": PLAN_FIRMWARE_TYPE,
+                        "globalPlanAltitudeMode": QGC_ALTITUDE_RELATIVE,
+                        "hoverSpeed": PLAN_HOVER_SPEED, "items": items,
+                        "plannedHomePosition": [float(ll[0, 1]), float(ll[0, 0]), 0.0],
+                        "vehicleType": PLAN_VEHICLE_TYPE, "version": 2},
+            "rallyPoints": {"points": [], "version": 2}, "version": 1}
+
+
+def _field(v: Any) -> str:
+    return str(v) if isinstance(v, int) else repr(float(v))
+
+
+def to_waypoints(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) -> str:
+    """The QGC WPL 110 waypoint file of ArduPilot and Mission Planner: the line ``QGC WPL 110``,
+    then tab-separated rows ``index current frame command p1 p2 p3 p4 lat lon alt autocontinue``.
+
+    Row 0 is the home position at S as Mission Planner writes it (``current`` 1, ``frame`` 0
+    absolute, altitude 0: the ground's height above sea level is not known, and ArduPilot replaces
+    row 0 with the vehicle's home); rows 1..n are the waypoints of :func:`mission_points`
+    (``frame`` 3 relative to home, ``command`` 16, altitude ``altitude``).
+
+    Raises :class:`InputError` as :func:`to_plan` does."""
+    alt = check_altitude(altitude)
+    ll = mission_points(result, instance)
+    rows = [[0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, ll[0, 1], ll[0, 0], 0.0, 1]]
+    rows += [[i, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, lat, lon, alt,
+              1] for i, (lon, lat) in enumerate(ll, start=1)]
+    return "QGC WPL 110\n" + "".join("\t".join(map(_field, r)) + "\n" for r in rows)
+
+
+def _xml(root: ET.Element) -> str:
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, "unicode") + "\n"
+
+
+def _sub(parent: ET.Element, tag: str, text: str | None = None, **attrib) -> ET.Element:
+    el = ET.SubElement(parent, tag, attrib)
+    el.text = text
+    return el
+
+
+def _summary(result: Any, instance: Instance, alt: float) -> str:
+    rec = _record(result)
+    cov = _num(rec.get("coverage"))
+    return (f"cbpp-opt {rec.get('method') or 'path'} ({rec.get('status') or 'no status'}) on "
+            f"{instance.name}: coverage {'-' if cov is None else f'{cov:.6g}'}, flown at "
+            f"{alt:g} m above the launch point S")
+
+
+def to_kml(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) -> str:
+    """KML 2.2: the path as a LineString of ``lon,lat,alt`` (``relativeToGround``: ``altitude``
+    metres above the ground under each point, which is the plan's height above S on flat ground)
+    of the waypoints of :func:`mission_points`, and S and G as Point Placemarks.
+
+    Raises :class:`InputError` as :func:`to_plan` does."""
+    alt = check_altitude(altitude)
+    ll = mission_points(result, instance)
+    kml = ET.Element("kml", xmlns=KML_NS)
+    doc = _sub(kml, "Document")
+    _sub(doc, "name", f"{instance.name}: {_record(result).get('method') or 'path'}")
+    _sub(doc, "description", _summary(result, instance, alt))
+
+    def placemark(name: str, kind: str, points: np.ndarray) -> None:
+        pm = _sub(doc, "Placemark")
+        _sub(pm, "name", name)
+        geom = _sub(pm, kind)
+        _sub(geom, "altitudeMode", "relativeToGround")
+        _sub(geom, "coordinates", " ".join(f"{lon!r},{lat!r},{alt!r}" for lon, lat in
+                                            points.tolist()))
+
+    placemark("path", "LineString", ll if len(ll) > 1 else np.vstack([ll, ll]))
+    placemark("S", "Point", ll[:1])
+    placemark("G", "Point", ll[-1:])
+    return _xml(kml)
+
+
+def to_gpx(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) -> str:
+    """GPX 1.1: one route (``rte``) with one ``rtept`` per waypoint of :func:`mission_points`,
+    named S, WP1, ..., G. No ``ele``: GPX's elevation is above sea level, the flight height is
+    relative to S (it is in the route's ``desc``).
+
+    Raises :class:`InputError` as :func:`to_plan` does."""
+    alt = check_altitude(altitude)
+    ll = mission_points(result, instance)
+    gpx = ET.Element("gpx", version="1.1", creator="cbpp-opt", xmlns=GPX_NS)
+    rte = _sub(gpx, "rte")
+    _sub(rte, "name", f"{instance.name}: {_record(result).get('method') or 'path'}")
+    _sub(rte, "desc", _summary(result, instance, alt))
+    n = len(ll)
+    for i, (lon, lat) in enumerate(ll.tolist()):
+        pt = _sub(rte, "rtept", lat=repr(lat), lon=repr(lon))
+        _sub(pt, "name", "S" if i == 0 else "G" if i == n - 1 else f"WP{i}")
+    return _xml(gpx)
+
+
+def export_text(result: Any, instance: Instance, fmt: str, altitude: float | None = None) -> str:
+    """The text of one export format (``FORMATS``) as ``cbpp export`` writes it; ``altitude`` (for
+    the mission formats only) defaults to :data:`DEFAULT_ALTITUDE`."""
+    if fmt not in FORMATS:
+        raise InputError("format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    if fmt not in MISSION_FORMATS:
+        if altitude is not None:
+            raise InputError("altitude", f"is a mission's flight height ({', '.join(MISSION_FORMATS)}"
+                                         f"), not part of {fmt}")
+        if fmt == "csv":
+            return to_waypoints_csv(result, instance)
+        return json.dumps(to_geojson(result, instance), allow_nan=False) + "\n"
+    alt = DEFAULT_ALTITUDE if altitude is None else altitude
+    if fmt == "plan":
+        return json.dumps(to_plan(result, instance, alt), indent=2, allow_nan=False) + "\n"
+    return {"waypoints": to_waypoints, "kml": to_kml, "gpx": to_gpx}[fmt](result, instance, alt)
+
+
+# --- the camera's footprint (SPEC section 9, cbpp instance --camera-fov) ---------------------------
+
+def camera_footprint(altitude: Any, camera_fov: Any) -> float:
+    """The side in metres of a camera's ground footprint, ``2 M tan(DEG / 2)``, at ``altitude``
+    ``M`` metres (> 0) with a field of view of ``camera_fov`` ``DEG`` degrees in (0, 180).
+
+    Raises :class:`InputError` naming ``altitude`` or ``camera_fov``."""
+    alt = check_altitude(altitude)
+    if isinstance(camera_fov, bool) or not isinstance(camera_fov, (int, float, np.integer,
+                                                                   np.floating)) \
+            or not 0 < float(camera_fov) < 180:
+        raise InputError("camera_fov", f"must be an angle in degrees in (0, 180), got "
+                                       f"{camera_fov!r}")
+    return 2.0 * alt * math.tan(math.radians(float(camera_fov)) / 2.0)
+
+
+def cell_size_m(instance: Instance) -> tuple[float, float]:
+    """The sides in metres of the instance's cells (along a column step, along a row step): through
+    the transform and the CRS's unit for a projected CRS; for a geographic one, the geodesic lengths
+    of the sides of the middle cell."""
+    from pyproj import Geod
+
+    geo = _require_geo(instance, "a cell size in metres")
+    a, b, c, d, e, f = geo["transform"]
+    crs = parse_crs(geo["crs"], "instance.geo.crs")
+    if crs.is_projected:
+        unit = crs.axis_info[0].unit_conversion_factor if crs.axis_info else 1.0
+        return math.hypot(a, d) * unit, math.hypot(b, e) * unit
+    cx, cy = (instance.width - 1) / 2, (instance.height - 1) / 2
+    ll = lonlat_points([[cx - 0.5, cy], [cx + 0.5, cy], [cx, cy - 0.5], [cx, cy + 0.5]], instance)
+    geod = Geod(ellps="WGS84")
+    return tuple(float(geod.inv(*ll[i], *ll[i + 1])[2]) for i in (0, 2))
+
+
+def fov_from_camera(instance: Instance, altitude: Any, camera_fov: Any,
+                    cell_size: Any = None) -> tuple[Instance, dict]:
+    """The instance with ``fov`` the largest odd number of cells whose square lies inside the
+    camera's footprint (:func:`camera_footprint`): ``fov * cell <= footprint``, with ``cell`` the
+    larger side of a cell (:func:`cell_size_m`), or ``cell_size`` metres when the instance has no
+    ``geo``.
+
+    Returns
+    -------
+    (Instance, dict)
+        The instance, and ``{"footprint_m", "cell_size_m": [along x, along y], "fov"}``.
+
+    Raises
+    ------
+    InputError
+        Naming ``altitude``, ``camera_fov``, ``cell_size`` (missing without geo, given with it, or
+        not a positive number), ``camera_fov`` again when the footprint is smaller than one cell,
+        or ``fov`` when it is more than an instance allows.
+    """
+    footprint = camera_footprint(altitude, camera_fov)
+    if instance.geo is not None:
+        if cell_size is not None:
+            raise InputError("cell_size", f"instance {instance.name!r} has geo: its cells are "
+                                          f"{' x '.join(f'{v:.6g}' for v in cell_size_m(instance))}"
+                                          " m; leave cell_size out")
+        sides = cell_size_m(instance)
+    else:
+        if cell_size is None:
+            raise InputError("cell_size", f"instance {instance.name!r} has no geo: give the cell "
+                                          "size in metres")
+        if isinstance(cell_size, bool) or not isinstance(cell_size, (int, float, np.integer,
+                                                                     np.floating)) \
+                or not math.isfinite(float(cell_size)) or float(cell_size) <= 0:
+            raise InputError("cell_size", f"must be a positive number of metres, got "
+                                          f"{cell_size!r}")
+        sides = (float(cell_size), float(cell_size))
+    # 1e-9: a footprint of exactly 3 cells, 74.99999999999999 m in floating point, is 3 cells
+    n = math.floor(footprint / max(sides) * (1 + 1e-9))
+    fov = n if n % 2 else n - 1
+    if fov < 1:
+        raise InputError("camera_fov", f"the footprint {footprint:.6g} m is smaller than one cell "
+                                       f"({' x '.join(f'{v:.6g}' for v in sides)} m): fly higher "
+                                       "or widen the camera")
+    info = {"footprint_m": footprint, "cell_size_m": list(sides), "fov": fov}
+    return instance.with_(fov=fov), info
+
+
 # --- the command: cbpp export ---------------------------------------------------------------------
 
 def add_parsers(subparsers) -> None:
     """Add ``cbpp export`` to the ``cbpp`` sub-command parsers."""
     p = subparsers.add_parser(
-        "export", help="a result's path as GeoJSON (WGS84) or CSV waypoints",
-        description="Export a result's path (SPEC section 7): GeoJSON needs an instance with geo; "
-                    "CSV carries cells, and world and lon/lat columns when the instance has geo. "
+        "export", help="a result's path as GeoJSON, CSV or a mission (QGroundControl plan, "
+                       "WPL 110, KML, GPX)",
+        description="Export a result's path (SPEC sections 7 and 9): GeoJSON and the missions need "
+                    "an instance with geo; CSV carries cells, and world and lon/lat columns when "
+                    "the instance has geo. The path must be a feasible S-G path of the instance. "
                     "Prints the document, or writes it to --out.")
     p.add_argument("result", help="result JSON file ('cbpp solve --out')")
     p.add_argument("--instance", required=True, metavar="INST.json",
                    help="the instance the result solved")
     p.add_argument("--format", required=True, choices=FORMATS)
+    p.add_argument("--altitude", type=float, default=None, metavar="M",
+                   help="flight height in metres above the launch point S (plan, waypoints, kml, "
+                        f"gpx; default {DEFAULT_ALTITUDE:g})")
     p.add_argument("--out", default=None, metavar="FILE")
     p.set_defaults(handler=cmd_export)
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """``cbpp export``: the GeoJSON or CSV on stdout, or at ``--out`` (written atomically; nothing
-    written on error)."""
+    """``cbpp export``: the document on stdout, or at ``--out`` (written atomically; nothing written
+    on error)."""
     if args.out:
         check_writable_file(args.out)
     instance = load_instance(args.instance)
     data = read_json(args.result, "result")
     if not isinstance(data, Mapping):
         raise InputError("result", f"{args.result!r} is not a result JSON object")
-    if args.format == "geojson":
-        text = json.dumps(to_geojson(data, instance), allow_nan=False) + "\n"
-    else:
-        text = to_waypoints_csv(data, instance)
+    text = export_text(data, instance, args.format, args.altitude)
     if args.out:
         write_output_file(args.out, text)
     else:
@@ -249,4 +608,6 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 __all__ = ["world_points", "lonlat_points", "path_length_m", "to_geojson", "to_waypoints_csv",
+           "check_altitude", "mission_points", "zone_polygons", "to_plan", "to_waypoints", "to_kml",
+           "to_gpx", "export_text", "camera_footprint", "cell_size_m", "fov_from_camera",
            "add_parsers", "cmd_export"]

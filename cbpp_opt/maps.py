@@ -51,6 +51,7 @@ import io
 import json
 import math
 import os
+import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -515,7 +516,14 @@ def add_parsers(subparsers) -> None:
                    help="start in the raster's world coordinates (georeferenced rasters)")
     p.add_argument("--goal-world", default=None, metavar="X,Y",
                    help="goal in the raster's world coordinates (georeferenced rasters)")
-    p.add_argument("--fov", type=int, default=3, metavar="N", help="field of view, odd (default 3)")
+    p.add_argument("--fov", type=int, default=None, metavar="N", help="field of view, odd (default 3)")
+    p.add_argument("--altitude", type=float, default=None, metavar="M",
+                   help="with --camera-fov: the flight height in metres")
+    p.add_argument("--camera-fov", type=float, default=None, metavar="DEG",
+                   help="instead of --fov: the camera's field of view in degrees; fov is the "
+                        "largest odd number of cells inside the footprint 2 M tan(DEG/2)")
+    p.add_argument("--cell-size", type=float, default=None, metavar="M",
+                   help="with --camera-fov, for a raster without geo: the cell size in metres")
     budget = p.add_mutually_exclusive_group()
     budget.add_argument("--n-l", type=float, default=None, metavar="F",
                         help=f"eps_l = (1 + F) d_min (default {DEFAULT_N_L})")
@@ -537,13 +545,30 @@ def add_parsers(subparsers) -> None:
 def cmd_instance(args: argparse.Namespace) -> int:
     """``cbpp instance``: the instance JSON on stdout, or at ``--out`` (written atomically; nothing
     written on error)."""
+    from . import export
+
+    camera = (args.altitude, args.camera_fov, args.cell_size) != (None, None, None)
+    if camera:  # before the raster is read: the camera's own figures
+        if args.fov is not None:
+            raise InputError("camera_fov", "give --fov or --camera-fov, not both")
+        for key, value in (("camera_fov", args.camera_fov), ("altitude", args.altitude)):
+            if value is None:
+                raise InputError(key, "is required with --altitude, --camera-fov and --cell-size")
+        export.camera_footprint(args.altitude, args.camera_fov)
     if args.out:
         check_writable_file(args.out)
     inst = instance_from_raster(
         args.raster, start=args.start, goal=args.goal, start_world=args.start_world,
-        goal_world=args.goal_world, fov=args.fov, n_l=args.n_l, eps_length=args.eps_length,
-        eps_smoothness=args.eps_smoothness, moves=args.moves, cells=args.cells,
-        normalise=args.normalise, name=args.name)
+        goal_world=args.goal_world, fov=3 if args.fov is None else args.fov, n_l=args.n_l,
+        eps_length=args.eps_length, eps_smoothness=args.eps_smoothness, moves=args.moves,
+        cells=args.cells, normalise=args.normalise, name=args.name)
+    if camera:
+        inst, info = export.fov_from_camera(inst, args.altitude, args.camera_fov, args.cell_size)
+        side = max(info["cell_size_m"])
+        print(f"cbpp: camera footprint {info['footprint_m']:.6g} m (altitude {args.altitude:g} m, "
+              f"field of view {args.camera_fov:g} deg); cells "
+              f"{' x '.join(f'{v:.6g}' for v in info['cell_size_m'])} m: fov {info['fov']} "
+              f"({info['fov'] * side:.6g} m)", file=sys.stderr)
     text = json.dumps(inst.to_dict(), indent=1) + "\n"
     if args.out:
         write_output_file(args.out, text)

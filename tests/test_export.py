@@ -1,10 +1,12 @@
-"""Flights out (SPEC section 7): a result's path as GeoJSON (RFC 7946, WGS84) and CSV waypoints, in
-world coordinates that are the raster's cell centres."""
+"""Flights out (SPEC sections 7 and 9): a result's path as GeoJSON (RFC 7946, WGS84), CSV waypoints
+and missions (QGroundControl plan, QGC WPL 110, KML, GPX), in world coordinates that are the
+raster's cell centres; the camera's footprint."""
 
 import csv
 import io
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,8 +16,9 @@ from rasterio.transform import from_origin
 from shapely.geometry import LineString, Point, shape
 
 from cbpp_opt.errors import InputError
-from cbpp_opt.export import (lonlat_points, to_geojson, to_waypoints_csv,
-                             world_points)
+from cbpp_opt.export import (cell_size_m, export_text, fov_from_camera, lonlat_points,
+                             mission_points, to_geojson, to_gpx, to_kml, to_plan, to_waypoints,
+                             to_waypoints_csv, world_points)
 from cbpp_opt.instance import instance_from_dict, save_instance
 from cbpp_opt.maps import instance_from_raster
 from cbpp_opt.registry import solve
@@ -141,10 +144,10 @@ def test_length_in_metres(tmp_path):
 
 
 def test_length_in_metres_20_by_30_cells(inst):
-    path = [[0, 0], [3, 0], [3, 2]]  # 3 cells east (60 m), 2 north (60 m)
+    path = [[0, 0], [8, 0], [8, 5]]  # 8 cells east (160 m), 5 north (150 m)
     r = make_result(inst, "mine", "feasible", path)
     props = to_geojson(r, inst)["features"][0]["properties"]
-    assert props["length_cells"] == 5 and props["length_m"] == pytest.approx(120.0)
+    assert props["length_cells"] == 13 and props["length_m"] == pytest.approx(310.0)
 
 
 def test_geographic_crs_length_is_geodesic(tmp_path):
@@ -231,7 +234,7 @@ def test_cbpp_export_geojson_and_csv(capsys, tmp_path, inst):
 
 @pytest.mark.parametrize("mutate,argv_tail,needle", [
     (lambda d: d.pop("geo"), ["--format", "geojson"], "instance.geo: instance 'm' has no geo"),
-    (None, ["--format", "kml"], "usage:"),
+    (None, ["--format", "shp"], "usage:"),
     (None, [], "usage:"),
     (lambda d: d["geo"].update(crs="EPSG:0"), ["--format", "csv"], "geo.crs: pyproj cannot read"),
 ])
@@ -278,3 +281,433 @@ def test_cli_main_instance_solve_export(capsys, tmp_path, tif):
     assert code == 2 and "instance.geo" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "no.geojson").exists()
     assert math.isfinite(gj["features"][0]["properties"]["length_m"])
+
+
+# --- a result must be a feasible S-G path of the instance it is exported on -----------------------
+
+PAPER = Path(__file__).resolve().parents[1] / "data" / "paper"
+MAPS = Path(__file__).resolve().parents[1] / "data" / "maps"
+EVERY_FORMAT = ["geojson", "csv", "plan", "waypoints", "kml", "gpx"]
+
+
+def export_fn(fmt):
+    """The Python API of one format, as a function of (result, instance)."""
+    return {"geojson": to_geojson, "csv": to_waypoints_csv, "plan": to_plan,
+            "waypoints": to_waypoints, "kml": to_kml, "gpx": to_gpx}[fmt]
+
+
+@pytest.mark.parametrize("fmt", EVERY_FORMAT)
+@pytest.mark.parametrize("path,needle", [
+    ([[1, 0], [8, 0], [8, 5]], "starts at [1, 0], but S of instance 'm'"),
+    ([[0, 0], [8, 0], [8, 4]], "ends at [8, 4], but G of instance 'm'"),
+    ([[x, y] for x in range(9) for y in ((0, 5) if x % 2 == 0 else (5, 0))],  # a boustrophedon
+     "length 53 > eps_length 26"),
+    ([[0, 0], [4, 0], [3, 1], [8, 1], [8, 5]], "smoothness 2.35619 > eps_smoothness 1.5708"),
+])
+def test_a_path_that_is_not_a_feasible_path_of_the_instance_is_refused(inst, fmt, path, needle):
+    r = make_result(inst, "mine", "feasible", path)
+    with pytest.raises(InputError) as e:
+        export_fn(fmt)(r, inst)
+    assert e.value.field == "result.path" and needle in e.value.message
+
+
+@pytest.mark.parametrize("fmt", EVERY_FORMAT)
+def test_no_path_is_refused_in_every_format(inst, fmt):
+    with pytest.raises(InputError) as e:
+        export_fn(fmt)({"method": "milp", "status": "infeasible", "path": None}, inst)
+    assert e.value.field == "result.path" and "no path" in e.value.message
+
+
+@pytest.mark.parametrize("fmt", EVERY_FORMAT)
+def test_cbpp_export_refuses_a_result_of_another_instance(capsys, tmp_path, fmt):
+    """The issue's case: a paper-sq-11x11 result exported with the lost-person map (S (0, 7))."""
+    code, out, err = run(capsys, "solve", PAPER / "paper-sq-11x11.json", "--method", "shortest",
+                         "--out", tmp_path / "r.json")
+    assert code == 0
+    out_file = tmp_path / f"out.{fmt}"
+    code, out, err = run(capsys, "export", tmp_path / "r.json", "--instance",
+                         MAPS / "lost-person.json", "--format", fmt, "--out", out_file)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "result.path: starts at [0, 0], but S of instance 'lost-person'" in err
+    assert "'paper-sq-11x11'" in err
+    assert not out_file.exists()
+
+
+# --- missions: each file read back by the parser its users' tools use -----------------------------
+
+@pytest.fixture
+def mission(inst):
+    """A dijkstra result on the UTM 33N map and its merged waypoints in lon/lat."""
+    r = solve(inst, "dijkstra")
+    assert r.feasible
+    return r, mission_points(r, inst)
+
+
+def cli_export(capsys, tmp_path, r, inst, fmt, *extra):
+    save_instance(inst, tmp_path / "i.json")
+    (tmp_path / "r.json").write_text(r.to_json())
+    out = tmp_path / f"m.{fmt}"
+    code, stdout, err = run(capsys, "export", tmp_path / "r.json", "--instance",
+                            tmp_path / "i.json", "--format", fmt, "--out", out, *extra)
+    assert (code, stdout, err) == (0, "", ""), err
+    return out
+
+
+#: QGroundControl's documented plan format (docs/en/qgc-dev-guide/file_formats/plan.md)
+PLAN_KEYS = {"version", "fileType", "groundStation", "mission", "geoFence", "rallyPoints"}
+MISSION_KEYS = {"version", "firmwareType", "globalPlanAltitudeMode", "vehicleType", "cruiseSpeed",
+                "hoverSpeed", "items", "plannedHomePosition"}
+SIMPLE_ITEM_KEYS = {"type", "AMSLAltAboveTerrain", "Altitude", "AltitudeMode", "autoContinue",
+                    "command", "doJumpId", "frame", "params"}
+
+
+def test_plan_has_the_documented_fields(capsys, tmp_path, inst, mission):
+    r, ll = mission
+    plan = json.loads(cli_export(capsys, tmp_path, r, inst, "plan", "--altitude", "72.5")
+                      .read_text())
+    assert plan == to_plan(r, inst, 72.5)
+    assert set(plan) == PLAN_KEYS
+    assert (plan["fileType"], plan["version"]) == ("Plan", 1)
+    assert isinstance(plan["groundStation"], str) and plan["groundStation"]
+    m = plan["mission"]
+    assert set(m) == MISSION_KEYS and m["version"] == 2
+    assert m["firmwareType"] == 12 and m["vehicleType"] == 2 and m["globalPlanAltitudeMode"] == 1
+    assert m["cruiseSpeed"] > 0 and m["hoverSpeed"] > 0
+    assert m["plannedHomePosition"] == [ll[0, 1], ll[0, 0], 0.0]  # [lat, lon, alt] at S
+    items = m["items"]
+    assert len(items) == len(ll) >= 2
+    for k, (item, (lon, lat)) in enumerate(zip(items, ll), start=1):
+        assert set(item) == SIMPLE_ITEM_KEYS and item["type"] == "SimpleItem"
+        assert (item["command"], item["frame"], item["doJumpId"]) == (16, 3, k)
+        assert item["params"] == [0, 0, 0, None, lat, lon, 72.5]
+        assert item["autoContinue"] is True and item["Altitude"] == 72.5
+        assert item["AltitudeMode"] == 1
+    assert plan["geoFence"] == {"circles": [], "polygons": [], "version": 2}
+    assert plan["rallyPoints"] == {"points": [], "version": 2}
+
+
+def test_waypoints_read_back_by_pymavlink(capsys, tmp_path, inst, mission):
+    from pymavlink import mavwp
+
+    r, ll = mission
+    f = cli_export(capsys, tmp_path, r, inst, "waypoints")
+    lines = f.read_text().splitlines()
+    assert lines[0] == "QGC WPL 110" and all(len(x.split("\t")) == 12 for x in lines[1:])
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(f)) == len(ll) + 1
+    home = loader.wp(0)
+    assert (home.seq, home.current, home.frame, home.command) == (0, 1, 0, 16)
+    assert (home.x, home.y) == pytest.approx((ll[0, 1], ll[0, 0]), abs=1e-12)
+    for i, (lon, lat) in enumerate(ll, start=1):
+        w = loader.wp(i)
+        assert (w.seq, w.current, w.frame, w.command, w.autocontinue) == (i, 0, 3, 16, 1)
+        assert (w.x, w.y, w.z) == pytest.approx((lat, lon, 50.0), abs=1e-12)  # x is latitude
+
+
+def test_gpx_read_back_by_gpxpy(capsys, tmp_path, inst, mission):
+    import gpxpy
+
+    r, ll = mission
+    g = gpxpy.parse(cli_export(capsys, tmp_path, r, inst, "gpx").read_text())
+    assert g.version == "1.1" and len(g.routes) == 1 and not g.tracks and not g.waypoints
+    pts = g.routes[0].points
+    assert len(pts) == len(ll)
+    assert np.abs(np.array([[p.longitude, p.latitude] for p in pts]) - ll).max() < 1e-12
+    assert [pts[0].name, pts[-1].name] == ["S", "G"]
+    assert all(p.elevation is None for p in pts)  # GPX's ele is above sea level: not known
+
+
+def test_kml_read_back_by_fastkml(capsys, tmp_path, inst, mission):
+    from fastkml import kml
+
+    r, ll = mission
+    doc = kml.KML.parse(str(cli_export(capsys, tmp_path, r, inst, "kml", "--altitude", "30")))
+    placemarks = {pm.name: pm for pm in doc.features[0].features}
+    assert set(placemarks) == {"path", "S", "G"}
+    line = placemarks["path"]
+    assert line.geometry.geom_type == "LineString"
+    coords = np.array(list(line.geometry.coords))
+    assert np.abs(coords[:, :2] - ll).max() < 1e-12 and (coords[:, 2] == 30).all()  # lon, lat
+    assert "relative_to_ground" in str(line.kml_geometry.altitude_mode)
+    for name, k in (("S", 0), ("G", -1)):
+        assert list(placemarks[name].geometry.coords)[0] == (ll[k, 0], ll[k, 1], 30.0)
+
+
+def test_latitude_and_longitude_are_never_swapped(capsys, tmp_path):
+    """A map near Santiago de Chile (UTM 19S: latitude -33.4, longitude -70.7): the first waypoint of
+    every format is pyproj's own longitude and latitude of S's cell centre."""
+    import gpxpy
+    from fastkml import kml
+    from pymavlink import mavwp
+
+    t = from_origin(346000.0, 6302000.0, 30.0, 30.0)
+    tif = write_tif(tmp_path / "chile.tif", np.random.default_rng(3).random((5, 7)),
+                    transform=t, crs="EPSG:32719")
+    inst = instance_from_raster(tif, start=(1, 2), goal=(6, 4), n_l=1.0, name="chile")
+    r = solve(inst, "dijkstra")
+    X, Y = t @ (1 + 0.5, (5 - 1 - 2) + 0.5)
+    lon, lat = Transformer.from_crs("EPSG:32719", "EPSG:4326", always_xy=True).transform(X, Y)
+    assert -34 < lat < -33 and -71 < lon < -70
+    item = to_plan(r, inst)["mission"]["items"][0]["params"]
+    assert item[4:6] == pytest.approx([lat, lon], abs=1e-12)
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(cli_export(capsys, tmp_path, r, inst, "waypoints")))
+    assert (loader.wp(1).x, loader.wp(1).y) == pytest.approx((lat, lon), abs=1e-12)
+    doc = kml.KML.parse(str(cli_export(capsys, tmp_path, r, inst, "kml")))
+    first = list(doc.features[0].features[0].geometry.coords)[0]
+    assert first[:2] == pytest.approx((lon, lat), abs=1e-12)
+    p = gpxpy.parse(to_gpx(r, inst)).routes[0].points[0]
+    assert (p.latitude, p.longitude) == pytest.approx((lat, lon), abs=1e-12)
+    gj = to_geojson(r, inst)
+    assert gj["features"][1]["geometry"]["coordinates"] == pytest.approx([lon, lat], abs=1e-12)
+
+
+def test_collinear_waypoints_merge_into_one_leg(tmp_path):
+    tif = write_tif(tmp_path / "line.tif", np.ones((3, 10)), transform=from_origin(5e5, 5e6, 10, 10))
+    inst = instance_from_raster(tif, start=(0, 1), goal=(9, 1), n_l=0.0)
+    path = [[x, 1] for x in range(10)]  # a straight lattice path of 10 points
+    r = make_result(inst, "mine", "feasible", path)
+    full = lonlat_points(path, inst)
+    ll = mission_points(r, inst)
+    assert np.array_equal(ll, full[[0, -1]])  # S and G
+    assert len(to_plan(r, inst)["mission"]["items"]) == 2
+    assert len(to_waypoints(r, inst).splitlines()) == 1 + 1 + 2
+    # the same polyline in the map's plane (a straight UTM line bends by 0.1 mm in lon/lat)
+    back = np.c_[Transformer.from_crs("EPSG:4326", CRS, always_xy=True).transform(*ll.T)]
+    assert LineString(back).hausdorff_distance(LineString(world_points(path, inst))) < 1e-6
+    # GeoJSON and CSV keep every point
+    assert len(to_geojson(r, inst)["features"]) == 1 + 10
+    assert len(to_waypoints_csv(r, inst).splitlines()) == 1 + 10
+
+
+def test_turns_and_reversals_are_kept(tmp_path):
+    tif = write_tif(tmp_path / "sq.tif", np.ones((5, 5)), transform=from_origin(5e5, 5e6, 10, 10))
+    inst = instance_from_raster(tif, start=(0, 0), goal=(4, 2), eps_length=20.0,
+                                eps_smoothness=math.pi)
+    path = [[0, 0], [1, 0], [2, 0], [3, 0], [2, 0], [2, 1], [2, 2], [3, 2], [4, 2]]
+    r = make_result(inst, "mine", "feasible", path)
+    ll = mission_points(r, inst)
+    assert np.array_equal(ll, lonlat_points([[0, 0], [3, 0], [2, 0], [2, 2], [4, 2]], inst))
+
+
+# --- the geofence: one exclusion polygon per connected no-fly zone --------------------------------
+
+def with_zones(instance, cells):
+    """The instance with ``no_fly`` cells (SPEC section 8): through the instance format once it has
+    the field, else set on the frozen instance as the attribute the export reads."""
+    import dataclasses
+
+    if "no_fly" in {f.name for f in dataclasses.fields(instance)}:
+        return instance.with_(no_fly=[list(c) for c in cells])
+    object.__setattr__(instance, "no_fly", tuple(tuple(c) for c in cells))
+    return instance
+
+
+def test_plan_geofence_from_no_fly_zones(tif):
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    inst = instance_from_raster(tif, start=(0, 0), goal=(8, 5), n_l=1.0, name="m")
+    # zone A: a 3-cell bar and a cell below its end (an L, 4-connected); zone B: one cell touching A
+    # only at a corner; zone C: a 2x2 block
+    a = [(2, 2), (3, 2), (4, 2), (4, 1)]
+    b = [(5, 3)]
+    c = [(6, 0), (7, 0), (6, 1), (7, 1)]
+    inst = with_zones(inst, a + b + c)
+    path = [[0, 0], [0, 5], [8, 5]]  # clear of every zone
+    r = make_result(inst, "mine", "feasible", path)
+    assert r.feasible
+    fence = to_plan(r, inst)["geoFence"]
+    assert fence["version"] == 2 and fence["circles"] == []
+    polys = fence["polygons"]
+    assert len(polys) == 3
+    assert all(set(p) == {"inclusion", "polygon", "version"} and p["inclusion"] is False
+               and p["version"] == 1 for p in polys)
+    to_utm = Transformer.from_crs("EPSG:4326", CRS, always_xy=True)
+    shapes = []
+    for p in polys:
+        lat, lon = np.array(p["polygon"]).T  # [lat, lon] pairs
+        ring = Polygon(np.c_[lon, lat])
+        assert ring.is_valid and not ring.exterior.is_ccw  # clockwise on the map
+        assert p["polygon"][0] != p["polygon"][-1]  # the closing vertex is not repeated
+        shapes.append(Polygon(np.c_[to_utm.transform(lon, lat)]))
+    n_vertices = sorted(len(p["polygon"]) for p in polys)
+    assert n_vertices == [4, 4, 6]  # the L has 6 corners; collinear vertices dropped
+    # each zone's polygon is the union of its cells' raster squares (in the map's plane)
+    for cells in (a, b, c):
+        want = unary_union([Polygon([TRANSFORM @ (x + dx, inst.height - 1 - y + dy)
+                                     for dx, dy in ((0, 0), (1, 0), (1, 1), (0, 1))])
+                            for x, y in cells])
+        got = min(shapes, key=lambda s: s.symmetric_difference(want).area)
+        assert got.symmetric_difference(want).area < 1e-9 * want.area
+        assert got.area == pytest.approx(len(cells) * 20 * 30)
+    # without zones: no polygons
+    plain = instance_from_raster(tif, start=(0, 0), goal=(8, 5), n_l=1.0, name="m")
+    assert to_plan(make_result(plain, "mine", "feasible", path), plain)["geoFence"]["polygons"] == []
+
+
+def test_a_zone_that_encloses_the_start_is_refused_in_a_plan(tif):
+    inst = instance_from_raster(tif, start=(3, 3), goal=(3, 3), eps_length=4.0, name="m")
+    ring = [(x, y) for x in (2, 3, 4) for y in (2, 3, 4) if (x, y) != (3, 3)]
+    inst = with_zones(inst, ring)
+    r = make_result(inst, "mine", "feasible", [[3, 3]])
+    with pytest.raises(InputError) as e:
+        to_plan(r, inst)
+    assert e.value.field == "instance.no_fly" and "encloses the start" in e.value.message
+    assert len(to_waypoints(r, inst).splitlines()) == 3  # the other formats carry no fence
+
+
+# --- altitude and geo -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("fmt", ["plan", "waypoints", "kml", "gpx"])
+@pytest.mark.parametrize("altitude", [0, -5.0, math.nan, math.inf, "50", True])
+def test_bad_altitude_is_refused(inst, mission, fmt, altitude):
+    with pytest.raises(InputError) as e:
+        export_fn(fmt)(mission[0], inst, altitude)
+    assert e.value.field == "altitude"
+
+
+@pytest.mark.parametrize("argv_tail,needle", [
+    (["--format", "plan", "--altitude", "0"], "altitude: must be a positive number"),
+    (["--format", "kml", "--altitude", "nan"], "altitude: must be a positive number"),
+    (["--format", "gpx", "--altitude", "high"], "usage: argument --altitude"),
+    (["--format", "geojson", "--altitude", "40"], "altitude: is a mission's flight height"),
+])
+def test_cbpp_export_bad_altitude_exit_2(capsys, tmp_path, inst, argv_tail, needle):
+    save_instance(inst, tmp_path / "i.json")
+    (tmp_path / "r.json").write_text(solve(inst, "shortest").to_json())
+    code, out, err = run(capsys, "export", tmp_path / "r.json", "--instance", tmp_path / "i.json",
+                         *argv_tail, "--out", tmp_path / "o")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and needle in err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("fmt", ["plan", "waypoints", "kml", "gpx"])
+def test_missions_need_geo(capsys, tmp_path, inst, fmt):
+    d = inst.to_dict()
+    d.pop("geo")
+    plain = instance_from_dict(d)
+    r = solve(plain, "shortest")
+    with pytest.raises(InputError) as e:
+        export_fn(fmt)(r, plain)
+    assert e.value.field == "instance.geo"
+    (tmp_path / "i.json").write_text(json.dumps(d))
+    (tmp_path / "r.json").write_text(r.to_json())
+    code, out, err = run(capsys, "export", tmp_path / "r.json", "--instance", tmp_path / "i.json",
+                         "--format", fmt, "--out", tmp_path / "o")
+    assert code == 2 and "instance.geo: instance 'm' has no geo" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
+def test_export_text_is_what_the_command_prints(capsys, tmp_path, inst, mission):
+    r, _ = mission
+    save_instance(inst, tmp_path / "i.json")
+    (tmp_path / "r.json").write_text(r.to_json())
+    for fmt in EVERY_FORMAT:
+        code, out, err = run(capsys, "export", tmp_path / "r.json", "--instance",
+                             tmp_path / "i.json", "--format", fmt)
+        assert (code, err) == (0, "") and out == export_text(r, inst, fmt)
+
+
+# --- the camera's footprint -----------------------------------------------------------------------
+
+@pytest.mark.parametrize("altitude,deg,fov", [
+    (100, 90, 7),      # 200 m footprint, 25 m cells: 8 cells, the largest odd 7
+    (37.5, 90, 3),     # exactly 3 cells (75 m; tan 45 deg is 0.9999999999999999 in floating point)
+    (50, 60, 1),       # 57.7 m: 2 cells, so 1
+    (12.5, 90, 1),     # exactly one cell
+])
+def test_fov_from_camera(tmp_path, altitude, deg, fov):
+    tif = write_tif(tmp_path / "sq.tif", np.ones((9, 9)), transform=from_origin(5e5, 5e6, 25, 25))
+    inst = instance_from_raster(tif, start=(0, 0), goal=(8, 8))
+    out, info = fov_from_camera(inst, altitude, deg)
+    assert out.fov == info["fov"] == fov and info["cell_size_m"] == [25.0, 25.0]
+    assert info["footprint_m"] == pytest.approx(2 * altitude * math.tan(math.radians(deg) / 2))
+    assert out.weights.tolist() == inst.weights.tolist() and out.geo == inst.geo
+
+
+def test_fov_from_camera_takes_the_larger_side_of_a_cell(inst):
+    # 20 m x 30 m cells, a 100 m footprint: 3 cells of 30 m fit (5 of 20 m would not, along y)
+    out, info = fov_from_camera(inst, 50, 90)
+    assert info["cell_size_m"] == pytest.approx([20.0, 30.0]) and out.fov == 3
+
+
+def test_cell_size_of_a_geographic_raster_is_geodesic(tmp_path):
+    t = from_origin(15.0, 46.5, 0.001, 0.001)
+    tif = write_tif(tmp_path / "ll.tif", np.ones((4, 6)), transform=t, crs="EPSG:4326")
+    inst = instance_from_raster(tif, start=(0, 0), goal=(5, 3))
+    sx, sy = cell_size_m(inst)
+    geod = Geod(ellps="WGS84")
+    lat = 46.5 - 0.002
+    assert sx == pytest.approx(geod.inv(15.0025, lat, 15.0035, lat)[2], rel=1e-6)  # about 76.6 m
+    assert sy == pytest.approx(111.2, rel=1e-2) and 76 < sx < 77
+
+
+@pytest.mark.parametrize("kwargs,field,needle", [
+    ({"altitude": 0, "camera_fov": 60}, "altitude", "positive"),
+    ({"altitude": -3, "camera_fov": 60}, "altitude", "positive"),
+    ({"altitude": 50, "camera_fov": 0}, "camera_fov", "(0, 180)"),
+    ({"altitude": 50, "camera_fov": 180}, "camera_fov", "(0, 180)"),
+    ({"altitude": 50, "camera_fov": math.nan}, "camera_fov", "(0, 180)"),
+    ({"altitude": 5, "camera_fov": 60}, "camera_fov", "smaller than one cell"),
+    ({"altitude": 50, "camera_fov": 60, "cell_size": 2.0}, "cell_size", "has geo"),
+])
+def test_fov_from_camera_bad_input(inst, kwargs, field, needle):
+    with pytest.raises(InputError) as e:
+        fov_from_camera(inst, **kwargs)
+    assert e.value.field == field and needle in e.value.message
+
+
+def test_fov_from_camera_without_geo_needs_the_cell_size(inst):
+    d = inst.to_dict()
+    d.pop("geo")
+    plain = instance_from_dict(d)
+    with pytest.raises(InputError) as e:
+        fov_from_camera(plain, 50, 60)
+    assert e.value.field == "cell_size" and "no geo" in e.value.message
+    for bad in (0, -1.0, math.inf):
+        with pytest.raises(InputError) as e:
+            fov_from_camera(plain, 50, 60, bad)
+        assert e.value.field == "cell_size"
+    assert fov_from_camera(plain, 50, 60, 10.0)[0].fov == 5  # 57.7 m over 10 m cells
+
+
+def test_cbpp_instance_camera_fov(capsys, tmp_path):
+    tif = write_tif(tmp_path / "sq.tif", np.ones((9, 9)), transform=from_origin(5e5, 5e6, 25, 25))
+    code, out, err = run(capsys, "instance", tif, "--start", "0,0", "--goal", "8,8",
+                         "--altitude", "100", "--camera-fov", "90")
+    assert code == 0 and json.loads(out)["fov"] == 7
+    assert len(err.strip().splitlines()) == 1
+    assert "footprint 200 m" in err and "cells 25 x 25 m" in err and "fov 7 (175 m)" in err
+    # a raster without geo, with --cell-size
+    (tmp_path / "m.csv").write_text("\n".join(",".join(["1"] * 6) for _ in range(4)))
+    code, out, err = run(capsys, "instance", tmp_path / "m.csv", "--start", "0,0", "--goal", "5,3",
+                         "--altitude", "50", "--camera-fov", "60", "--cell-size", "10",
+                         "--out", tmp_path / "i.json")
+    assert code == 0 and out == "" and "cells 10 x 10 m: fov 5" in err
+    assert json.loads((tmp_path / "i.json").read_text())["fov"] == 5
+
+
+@pytest.mark.parametrize("argv_tail,needle", [
+    (["--altitude", "0", "--camera-fov", "60"], "altitude: must be a positive number"),
+    (["--altitude", "50", "--camera-fov", "180"], "camera_fov: must be an angle"),
+    (["--altitude", "50", "--camera-fov", "-10"], "camera_fov: must be an angle"),
+    (["--altitude", "1", "--camera-fov", "60"], "camera_fov: the footprint 1.1547 m is smaller"),
+    (["--altitude", "50", "--camera-fov", "60", "--fov", "3"], "camera_fov: give --fov or"),
+    (["--camera-fov", "60"], "altitude: is required"),
+    (["--altitude", "50"], "camera_fov: is required"),
+    (["--altitude", "50", "--camera-fov", "60", "--cell-size", "5"], "cell_size: instance"),
+])
+def test_cbpp_instance_camera_bad_input_exit_2(capsys, tmp_path, argv_tail, needle):
+    tif = write_tif(tmp_path / "sq.tif", np.ones((9, 9)), transform=from_origin(5e5, 5e6, 25, 25))
+    code, out, err = run(capsys, "instance", tif, "--start", "0,0", "--goal", "8,8", *argv_tail,
+                         "--out", tmp_path / "i.json")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and needle in err
+    assert not (tmp_path / "i.json").exists()
+
+
+def test_cbpp_instance_csv_camera_without_cell_size_exit_2(capsys, tmp_path):
+    (tmp_path / "m.csv").write_text("1,1,1\n1,1,1\n")
+    code, out, err = run(capsys, "instance", tmp_path / "m.csv", "--start", "0,0", "--goal", "2,1",
+                         "--altitude", "50", "--camera-fov", "60")
+    assert code == 2 and "cell_size: instance 'm' has no geo" in err
