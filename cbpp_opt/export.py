@@ -277,26 +277,39 @@ def to_waypoints_csv(result: Any, instance: Instance) -> str:
 
 # --- missions: QGroundControl plan, QGC WPL 110, KML, GPX (SPEC section 9) -----------------------
 
+def _positive(value: Any, field: str, what: str) -> float:
+    """``value`` as a positive finite float, else an :class:`InputError` naming ``field``."""
+    ok = not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.integer,
+                                                                       np.floating))
+    if not ok or not math.isfinite(float(value)) or float(value) <= 0:
+        raise InputError(field, f"must be a positive number of {what}, got {value!r}")
+    return float(value)
+
+
 def check_altitude(altitude: Any) -> float:
     """The flight height in metres above S: a positive finite number, else an :class:`InputError`
     naming ``altitude``."""
-    if isinstance(altitude, bool) or not isinstance(altitude, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(float(altitude)) or float(altitude) <= 0:
-        raise InputError("altitude", f"must be a positive number of metres above the launch point "
-                                     f"S, got {altitude!r}")
-    return float(altitude)
+    return _positive(altitude, "altitude", "metres above the launch point S")
 
 
 def mission_points(result: Any, instance: Instance) -> np.ndarray:
     """WGS84 longitude and latitude of a mission's waypoints, shape ``(n, 2)``: the result's path
     with consecutive collinear waypoints merged into one leg (the same polyline, fewer waypoints:
-    a lattice path's runs of unit steps become single legs), S first and G last.
+    a lattice path's runs of unit steps become single legs; a reversal is kept), S first and G
+    last.
 
     Raises :class:`InputError` as :func:`to_geojson` does."""
+    return _mission(result, instance, DEFAULT_ALTITUDE)[1]
+
+
+def _mission(result: Any, instance: Instance, altitude: Any) -> tuple[dict, np.ndarray, float]:
+    """The checked result record, :func:`mission_points` and the checked altitude."""
     from .methods.refine import simplify  # the one rule of "goes straight on"
 
     _require_geo(instance, "a mission")
-    return lonlat_points(simplify(_checked(result, instance)["path"]), instance)
+    alt = check_altitude(altitude)
+    rec = _checked(result, instance)
+    return rec, lonlat_points(simplify(rec["path"]), instance), alt
 
 
 def zone_polygons(instance: Instance) -> list:
@@ -333,8 +346,9 @@ def _geofence(instance: Instance) -> dict:
         outline = Polygon(zone.exterior)
         if outline.covers(Point(instance.start)):
             # a plan's polygon has no holes: its outline would fence the launch point in
-            raise InputError("instance.no_fly", f"zone {k} encloses the start {list(instance.start)}"
-                                                ": a QGroundControl geofence polygon has no holes")
+            raise InputError("instance.no_fly", f"zone {k} encloses the start "
+                                                f"{list(instance.start)}: a QGroundControl "
+                                                "geofence polygon has no holes")
         ll = lonlat_points(np.asarray(outline.exterior.coords), instance)
         ring = orient(Polygon(ll), sign=-1.0).exterior.coords[:-1]
         polygons.append({"inclusion": False, "polygon": [[lat, lon] for lon, lat in ring],
@@ -366,8 +380,7 @@ def to_plan(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE)
     >>> plan = to_plan(result, inst, altitude=60)  # doctest: +SKIP
     >>> json.dump(plan, open("search.plan", "w"), indent=2)  # doctest: +SKIP
     """
-    alt = check_altitude(altitude)
-    ll = mission_points(result, instance)
+    _, ll, alt = _mission(result, instance, altitude)
     items = [{"AMSLAltAboveTerrain": None, "Altitude": alt, "AltitudeMode": QGC_ALTITUDE_RELATIVE,
               "autoContinue": True, "command": MAV_CMD_NAV_WAYPOINT, "doJumpId": i,
               "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -396,8 +409,7 @@ def to_waypoints(result: Any, instance: Instance, altitude: float = DEFAULT_ALTI
     (``frame`` 3 relative to home, ``command`` 16, altitude ``altitude``).
 
     Raises :class:`InputError` as :func:`to_plan` does."""
-    alt = check_altitude(altitude)
-    ll = mission_points(result, instance)
+    _, ll, alt = _mission(result, instance, altitude)
     rows = [[0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, ll[0, 1], ll[0, 0], 0.0, 1]]
     rows += [[i, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, lat, lon, alt,
               1] for i, (lon, lat) in enumerate(ll, start=1)]
@@ -415,12 +427,13 @@ def _sub(parent: ET.Element, tag: str, text: str | None = None, **attrib) -> ET.
     return el
 
 
-def _summary(result: Any, instance: Instance, alt: float) -> str:
-    rec = _record(result)
+def _titles(rec: dict, instance: Instance, alt: float) -> tuple[str, str]:
+    """A mission's name and description for KML and GPX."""
     cov = _num(rec.get("coverage"))
-    return (f"cbpp-opt {rec.get('method') or 'path'} ({rec.get('status') or 'no status'}) on "
-            f"{instance.name}: coverage {'-' if cov is None else f'{cov:.6g}'}, flown at "
-            f"{alt:g} m above the launch point S")
+    method = rec.get("method") or "path"
+    return (f"{instance.name}: {method}",
+            f"cbpp-opt {method} ({rec.get('status') or 'no status'}) on {instance.name}: coverage "
+            f"{'-' if cov is None else f'{cov:.6g}'}, flown at {alt:g} m above the launch point S")
 
 
 def to_kml(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) -> str:
@@ -429,12 +442,12 @@ def to_kml(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
     of the waypoints of :func:`mission_points`, and S and G as Point Placemarks.
 
     Raises :class:`InputError` as :func:`to_plan` does."""
-    alt = check_altitude(altitude)
-    ll = mission_points(result, instance)
+    rec, ll, alt = _mission(result, instance, altitude)
+    name, description = _titles(rec, instance, alt)
     kml = ET.Element("kml", xmlns=KML_NS)
     doc = _sub(kml, "Document")
-    _sub(doc, "name", f"{instance.name}: {_record(result).get('method') or 'path'}")
-    _sub(doc, "description", _summary(result, instance, alt))
+    _sub(doc, "name", name)
+    _sub(doc, "description", description)
 
     def placemark(name: str, kind: str, points: np.ndarray) -> None:
         pm = _sub(doc, "Placemark")
@@ -456,12 +469,12 @@ def to_gpx(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
     relative to S (it is in the route's ``desc``).
 
     Raises :class:`InputError` as :func:`to_plan` does."""
-    alt = check_altitude(altitude)
-    ll = mission_points(result, instance)
+    rec, ll, alt = _mission(result, instance, altitude)
+    name, description = _titles(rec, instance, alt)
     gpx = ET.Element("gpx", version="1.1", creator="cbpp-opt", xmlns=GPX_NS)
     rte = _sub(gpx, "rte")
-    _sub(rte, "name", f"{instance.name}: {_record(result).get('method') or 'path'}")
-    _sub(rte, "desc", _summary(result, instance, alt))
+    _sub(rte, "name", name)
+    _sub(rte, "desc", description)
     n = len(ll)
     for i, (lon, lat) in enumerate(ll.tolist()):
         pt = _sub(rte, "rtept", lat=repr(lat), lon=repr(lon))
@@ -476,8 +489,8 @@ def export_text(result: Any, instance: Instance, fmt: str, altitude: float | Non
         raise InputError("format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if fmt not in MISSION_FORMATS:
         if altitude is not None:
-            raise InputError("altitude", f"is a mission's flight height ({', '.join(MISSION_FORMATS)}"
-                                         f"), not part of {fmt}")
+            raise InputError("altitude", "is a mission's flight height "
+                                         f"({', '.join(MISSION_FORMATS)}), not part of {fmt}")
         if fmt == "csv":
             return to_waypoints_csv(result, instance)
         return json.dumps(to_geojson(result, instance), allow_nan=False) + "\n"
@@ -487,7 +500,7 @@ def export_text(result: Any, instance: Instance, fmt: str, altitude: float | Non
     return {"waypoints": to_waypoints, "kml": to_kml, "gpx": to_gpx}[fmt](result, instance, alt)
 
 
-# --- the camera's footprint (SPEC section 9, cbpp instance --camera-fov) ---------------------------
+# --- the camera's footprint (SPEC section 9, cbpp instance --camera-fov) -------------------------
 
 def camera_footprint(altitude: Any, camera_fov: Any) -> float:
     """The side in metres of a camera's ground footprint, ``2 M tan(DEG / 2)``, at ``altitude``
@@ -495,12 +508,11 @@ def camera_footprint(altitude: Any, camera_fov: Any) -> float:
 
     Raises :class:`InputError` naming ``altitude`` or ``camera_fov``."""
     alt = check_altitude(altitude)
-    if isinstance(camera_fov, bool) or not isinstance(camera_fov, (int, float, np.integer,
-                                                                   np.floating)) \
-            or not 0 < float(camera_fov) < 180:
-        raise InputError("camera_fov", f"must be an angle in degrees in (0, 180), got "
+    deg = _positive(camera_fov, "camera_fov", "degrees below 180")
+    if deg >= 180:
+        raise InputError("camera_fov", f"must be a positive number of degrees below 180, got "
                                        f"{camera_fov!r}")
-    return 2.0 * alt * math.tan(math.radians(float(camera_fov)) / 2.0)
+    return 2.0 * alt * math.tan(math.radians(deg) / 2.0)
 
 
 def cell_size_m(instance: Instance) -> tuple[float, float]:
@@ -551,12 +563,8 @@ def fov_from_camera(instance: Instance, altitude: Any, camera_fov: Any,
         if cell_size is None:
             raise InputError("cell_size", f"instance {instance.name!r} has no geo: give the cell "
                                           "size in metres")
-        if isinstance(cell_size, bool) or not isinstance(cell_size, (int, float, np.integer,
-                                                                     np.floating)) \
-                or not math.isfinite(float(cell_size)) or float(cell_size) <= 0:
-            raise InputError("cell_size", f"must be a positive number of metres, got "
-                                          f"{cell_size!r}")
-        sides = (float(cell_size), float(cell_size))
+        side = _positive(cell_size, "cell_size", "metres")
+        sides = (side, side)
     # 1e-9: a footprint of exactly 3 cells, 74.99999999999999 m in floating point, is 3 cells
     n = math.floor(footprint / max(sides) * (1 + 1e-9))
     fov = n if n % 2 else n - 1

@@ -516,7 +516,8 @@ def add_parsers(subparsers) -> None:
                    help="start in the raster's world coordinates (georeferenced rasters)")
     p.add_argument("--goal-world", default=None, metavar="X,Y",
                    help="goal in the raster's world coordinates (georeferenced rasters)")
-    p.add_argument("--fov", type=int, default=None, metavar="N", help="field of view, odd (default 3)")
+    p.add_argument("--fov", type=int, default=None, metavar="N",
+                   help="field of view, odd (default 3)")
     p.add_argument("--altitude", type=float, default=None, metavar="M",
                    help="with --camera-fov: the flight height in metres")
     p.add_argument("--camera-fov", type=float, default=None, metavar="DEG",

@@ -434,8 +434,8 @@ def test_kml_read_back_by_fastkml(capsys, tmp_path, inst, mission):
 
 
 def test_latitude_and_longitude_are_never_swapped(capsys, tmp_path):
-    """A map near Santiago de Chile (UTM 19S: latitude -33.4, longitude -70.7): the first waypoint of
-    every format is pyproj's own longitude and latitude of S's cell centre."""
+    """A map near Santiago de Chile (UTM 19S: latitude -33.4, longitude -70.7): the first waypoint
+    of every format is pyproj's own longitude and latitude of S's cell centre."""
     import gpxpy
     from fastkml import kml
     from pymavlink import mavwp
@@ -463,7 +463,8 @@ def test_latitude_and_longitude_are_never_swapped(capsys, tmp_path):
 
 
 def test_collinear_waypoints_merge_into_one_leg(tmp_path):
-    tif = write_tif(tmp_path / "line.tif", np.ones((3, 10)), transform=from_origin(5e5, 5e6, 10, 10))
+    tif = write_tif(tmp_path / "line.tif", np.ones((3, 10)),
+                    transform=from_origin(5e5, 5e6, 10, 10))
     inst = instance_from_raster(tif, start=(0, 1), goal=(9, 1), n_l=0.0)
     path = [[x, 1] for x in range(10)]  # a straight lattice path of 10 points
     r = make_result(inst, "mine", "feasible", path)
@@ -543,7 +544,8 @@ def test_plan_geofence_from_no_fly_zones(tif):
         assert got.area == pytest.approx(len(cells) * 20 * 30)
     # without zones: no polygons
     plain = instance_from_raster(tif, start=(0, 0), goal=(8, 5), n_l=1.0, name="m")
-    assert to_plan(make_result(plain, "mine", "feasible", path), plain)["geoFence"]["polygons"] == []
+    fence = to_plan(make_result(plain, "mine", "feasible", path), plain)["geoFence"]
+    assert fence["polygons"] == []
 
 
 def test_a_zone_that_encloses_the_start_is_refused_in_a_plan(tif):
@@ -646,9 +648,9 @@ def test_cell_size_of_a_geographic_raster_is_geodesic(tmp_path):
 @pytest.mark.parametrize("kwargs,field,needle", [
     ({"altitude": 0, "camera_fov": 60}, "altitude", "positive"),
     ({"altitude": -3, "camera_fov": 60}, "altitude", "positive"),
-    ({"altitude": 50, "camera_fov": 0}, "camera_fov", "(0, 180)"),
-    ({"altitude": 50, "camera_fov": 180}, "camera_fov", "(0, 180)"),
-    ({"altitude": 50, "camera_fov": math.nan}, "camera_fov", "(0, 180)"),
+    ({"altitude": 50, "camera_fov": 0}, "camera_fov", "degrees below 180"),
+    ({"altitude": 50, "camera_fov": 180}, "camera_fov", "degrees below 180"),
+    ({"altitude": 50, "camera_fov": math.nan}, "camera_fov", "degrees below 180"),
     ({"altitude": 5, "camera_fov": 60}, "camera_fov", "smaller than one cell"),
     ({"altitude": 50, "camera_fov": 60, "cell_size": 2.0}, "cell_size", "has geo"),
 ])
@@ -690,8 +692,8 @@ def test_cbpp_instance_camera_fov(capsys, tmp_path):
 
 @pytest.mark.parametrize("argv_tail,needle", [
     (["--altitude", "0", "--camera-fov", "60"], "altitude: must be a positive number"),
-    (["--altitude", "50", "--camera-fov", "180"], "camera_fov: must be an angle"),
-    (["--altitude", "50", "--camera-fov", "-10"], "camera_fov: must be an angle"),
+    (["--altitude", "50", "--camera-fov", "180"], "camera_fov: must be a positive number of deg"),
+    (["--altitude", "50", "--camera-fov", "-10"], "camera_fov: must be a positive number of deg"),
     (["--altitude", "1", "--camera-fov", "60"], "camera_fov: the footprint 1.1547 m is smaller"),
     (["--altitude", "50", "--camera-fov", "60", "--fov", "3"], "camera_fov: give --fov or"),
     (["--camera-fov", "60"], "altitude: is required"),
