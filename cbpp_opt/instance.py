@@ -16,11 +16,19 @@ Where SPEC is silent this module decides (documented in the README):
   has ``geo``) and the transform six finite numbers with ``a e - b d != 0``. It changes nothing in
   the problem: the weights, S, G and budgets stay in cells, and the study's content hash leaves it
   out.
+- ``no_fly`` (SPEC section 8) is optional: a list of cells ``[x, y]`` inside the area, without
+  repeats, with ``start`` and ``goal`` free. It is kept sorted (the cells are a set) and omitted
+  from :meth:`Instance.to_dict` when empty, so an instance without zones reads, writes and hashes
+  exactly as before. The section 4 budget check stays the free-area distance
+  (:func:`lattice_distance`); :attr:`Instance.d_min`, the ``d_min`` of ``N_l``, is the shortest
+  walk around the zones (:func:`cbpp_opt.zones.walk_distance`). The geometry of the zones is
+  :mod:`cbpp_opt.zones`.
 """
 
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 import math
 import os
@@ -33,10 +41,11 @@ import numpy as np
 
 from .errors import InputError
 from .patterns import PATTERN_KINDS, pattern_weights
+from .zones import blocked_mask, walk_distance
 
 TOL = 1e-9
 INSTANCE_KEYS = {"name", "weights", "pattern", "start", "goal", "fov", "eps_length",
-                 "eps_smoothness", "moves", "geo"}
+                 "eps_smoothness", "moves", "geo", "no_fly"}
 PATTERN_KEYS = {"kind", "width", "height", "t_c"}
 GEO_KEYS = {"crs", "transform"}
 #: the largest field of view accepted: a square of side 2 n - 1 centred on any cell of an n x n area
@@ -65,6 +74,8 @@ class Instance:
     #: SPEC section 7: ``{"crs": str, "transform": [a, b, c, d, e, f]}`` (rasterio/GDAL order), or
     #: None when the instance is in cells only
     geo: dict | None = field(default=None)
+    #: SPEC section 8: the no-fly cells ``(x, y)``, sorted, without repeats; empty without zones
+    no_fly: tuple[tuple[int, int], ...] = ()
 
     @property
     def width(self) -> int:
@@ -79,10 +90,17 @@ class Instance:
         """Half the field of view, ``m = (fov - 1) / 2`` (paper section 6)."""
         return (self.fov - 1) // 2
 
-    @property
+    @functools.cached_property
+    def blocked(self) -> np.ndarray:
+        """The zones as a read-only mask ``blocked[y, x]`` (:func:`cbpp_opt.zones.blocked_mask`)."""
+        return blocked_mask(self.no_fly, self.width, self.height)
+
+    @functools.cached_property
     def d_min(self) -> float:
-        """Length of the shortest S-G lattice path for ``moves`` (paper eq. 10 / 26)."""
-        return lattice_distance(self.start, self.goal, self.moves)
+        """Length of the shortest S-G lattice walk for ``moves`` (paper eq. 10 / 26), around the
+        zones where there are any (SPEC section 8; ``math.inf`` when they leave no walk)."""
+        return eps_length_for(self.start, self.goal, self.moves, 0.0,
+                              self.blocked if self.no_fly else None)
 
     def with_(self, **changes: Any) -> "Instance":
         """A copy with some fields changed, validated again."""
@@ -98,6 +116,8 @@ class Instance:
             d["weights"] = self.weights.tolist()
         d.update(start=list(self.start), goal=list(self.goal), fov=self.fov,
                  eps_length=self.eps_length, eps_smoothness=self.eps_smoothness, moves=self.moves)
+        if self.no_fly:
+            d["no_fly"] = [list(c) for c in self.no_fly]
         if self.geo is not None:
             d["geo"] = {"crs": self.geo["crs"], "transform": list(self.geo["transform"])}
         return d
@@ -110,9 +130,15 @@ def lattice_distance(a, b, moves: int) -> float:
     return float(max(dx, dy) + (math.sqrt(2.0) - 1.0) * min(dx, dy))
 
 
-def eps_length_for(start, goal, moves: int, n_l: float) -> float:
-    """``eps_l = (1 + N_l) * d_min`` (paper eq. 25)."""
-    return (1.0 + n_l) * lattice_distance(start, goal, moves)
+def eps_length_for(start, goal, moves: int, n_l: float, blocked: np.ndarray | None = None) -> float:
+    """``eps_l = (1 + N_l) * d_min`` (paper eq. 25); with the zones ``blocked[y, x]``, ``d_min``
+    is the shortest walk around them (SPEC section 8, :func:`cbpp_opt.zones.walk_distance`), and
+    ``math.inf`` when they leave none."""
+    if blocked is None or not blocked.any():
+        d = lattice_distance(start, goal, moves)
+    else:
+        d = walk_distance(start, goal, moves, blocked)
+    return (1.0 + n_l) * d
 
 
 # --- validation helpers: each raises InputError naming the field --------------------------------
@@ -265,6 +291,39 @@ def _geo(value: Any) -> dict:
     return {"crs": crs.strip(), "transform": t}
 
 
+def _no_fly(value: Any, width: int, height: int, start, goal) -> tuple[tuple[int, int], ...]:
+    """Validate SPEC section 8's ``no_fly``: cells in the area, no repeats, S and G free."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)):
+        raise InputError("no_fly", f"must be a list of cells [x, y], got {_short(value)}")
+    if (set(map(type, value)) <= {list} and set(map(len, value)) <= {2}
+            and set(map(type, itertools.chain.from_iterable(value))) <= {int}):
+        # the common case (pairs of Python ints), checked at C speed: a zone may hold 1e6 cells
+        cells = np.array(value, dtype=np.int64).reshape(-1, 2)
+        outside = ~((cells[:, 0] >= 0) & (cells[:, 0] < width)
+                    & (cells[:, 1] >= 0) & (cells[:, 1] < height))
+        if outside.any():
+            i = int(np.argmax(outside))
+            _point(value[i], f"no_fly[{i}]", width, height)  # raises, naming the cell
+    else:
+        cells = np.array([_point(c, f"no_fly[{i}]", width, height) for i, c in enumerate(value)],
+                         dtype=np.int64).reshape(-1, 2)
+    flat = cells[:, 1] * width + cells[:, 0]
+    order = np.argsort(flat, kind="stable")
+    repeat = np.flatnonzero(flat[order][1:] == flat[order][:-1])
+    if repeat.size:  # the first cell (in file order) that repeats an earlier one
+        i = int(order[repeat + 1].min())
+        j = int(np.flatnonzero(flat == flat[i])[0])
+        raise InputError(f"no_fly[{i}]", f"{cells[i].tolist()} repeats no_fly[{j}]")
+    for key, p in (("start", start), ("goal", goal)):
+        hit = np.flatnonzero(flat == p[1] * width + p[0])
+        if hit.size:
+            raise InputError(key, f"{list(p)} is a no-fly cell (no_fly[{int(hit[0])}]): S and G "
+                                  f"must be free")
+    return tuple(map(tuple, cells[np.lexsort((cells[:, 1], cells[:, 0]))].tolist()))
+
+
 def parse_crs(crs: str, field_name: str = "geo.crs"):
     """``pyproj.CRS.from_user_input(crs)``, an :class:`InputError` naming ``field_name`` if pyproj
     cannot read it or it is neither projected nor geographic (a geocentric or engineering CRS has
@@ -331,8 +390,11 @@ def instance_from_dict(data: Any, default_name: str = "instance") -> Instance:
         raise InputError("eps_length", f"{eps_l!r} is shorter than the shortest S-G path "
                                        f"({d_min:.6g} with {moves} moves)")
     geo = _geo(data["geo"]) if data.get("geo") is not None else None
+    no_fly = (_no_fly(data["no_fly"], width, height, start, goal)
+              if data.get("no_fly") is not None else ())
     return Instance(name=name.strip(), weights=weights, start=start, goal=goal, fov=fov,
-                    eps_length=eps_l, eps_smoothness=eps_s, moves=moves, pattern=pattern, geo=geo)
+                    eps_length=eps_l, eps_smoothness=eps_s, moves=moves, pattern=pattern, geo=geo,
+                    no_fly=no_fly)
 
 
 def read_json(path: str | os.PathLike, what: str) -> Any:

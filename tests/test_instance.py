@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cbpp_opt.errors import InputError
-from cbpp_opt.instance import instance_from_dict, load_instance, save_instance
+from cbpp_opt.instance import eps_length_for, instance_from_dict, load_instance, save_instance
 
 GOOD = {"name": "t", "weights": [[1.0, 0.5, 0.0], [0.2, 0.3, 0.4]], "start": [0, 0], "goal": [2, 1],
         "fov": 3, "eps_length": 5.0, "eps_smoothness": math.pi / 2, "moves": 4}
@@ -210,3 +210,103 @@ def test_bad_geo_names_the_field(geo, field):
         instance_from_dict({**GOOD, "geo": geo})
     assert e.value.field == field
     assert "\n" not in str(e.value)
+
+
+# --- no_fly (SPEC section 8) --------------------------------------------------------------------
+
+ZONED = {"name": "z", "weights": [[1.0] * 4] * 3, "start": [0, 0], "goal": [3, 0], "fov": 1,
+         "eps_length": 3.0, "eps_smoothness": math.pi, "moves": 4}
+
+
+def test_no_fly_is_kept_sorted_masked_written_and_survives_with_and_save(tmp_path):
+    inst = instance_from_dict({**ZONED, "no_fly": [[2, 1], [1, 0], (2, 0), np.array([1, 1])]})
+    assert inst.no_fly == ((1, 0), (1, 1), (2, 0), (2, 1))
+    assert inst.blocked.tolist() == [[False, True, True, False], [False, True, True, False],
+                                     [False] * 4]  # blocked[y, x]
+    with pytest.raises(ValueError):
+        inst.blocked[0, 0] = True
+    assert inst.to_dict()["no_fly"] == [[1, 0], [1, 1], [2, 0], [2, 1]]
+    assert inst.with_(moves=8).no_fly == inst.no_fly
+    save_instance(inst, tmp_path / "z.json")
+    back = load_instance(tmp_path / "z.json")
+    assert back.no_fly == inst.no_fly and back.to_dict() == inst.to_dict()
+    # without zones (absent, empty or null) nothing is written: the file of before
+    for d in (ZONED, {**ZONED, "no_fly": []}, {**ZONED, "no_fly": None}):
+        z = instance_from_dict(d)
+        assert z.no_fly == () and not z.blocked.any() and "no_fly" not in z.to_dict()
+    assert list(instance_from_dict(GOOD).to_dict()) == list(GOOD)
+
+
+def test_budget_check_stays_the_free_distance_and_d_min_goes_around_the_zones():
+    """SPEC section 8: eps_length 3 passes the check (the free distance), although the zones make
+    every walk longer; d_min, the N_l base, is the walk around them."""
+    inst = instance_from_dict({**ZONED, "no_fly": [[1, 0], [2, 0], [1, 1], [2, 1]]})
+    assert inst.eps_length == 3.0
+    assert inst.d_min == 7.0  # up to row 2, across, down
+    assert inst.with_(moves=8).d_min == 7.0  # no diagonal may cut a zone's corner
+    closed = instance_from_dict({**ZONED, "no_fly": [[1, 0], [1, 1], [1, 2]]})
+    assert closed.d_min == math.inf  # valid: the zones leave no path, the methods say so
+    assert instance_from_dict(ZONED).d_min == 3.0
+    assert eps_length_for((0, 0), (3, 0), 4, 0.5, inst.blocked) == pytest.approx(10.5)
+    assert eps_length_for((0, 0), (3, 0), 4, 0.5, instance_from_dict(ZONED).blocked) == 4.5
+
+
+@pytest.mark.parametrize("no_fly,field,needle", [
+    ("1,0", "no_fly", "list of cells"),
+    ({"x": 1}, "no_fly", "list of cells"),
+    ([[1, 0], [1]], "no_fly[1]", "pair"),
+    ([[1, 0], 5], "no_fly[1]", "pair"),
+    ([[0.5, 1]], "no_fly[0][0]", "integer"),
+    ([[True, 1]], "no_fly[0][0]", "number"),
+    ([[1, "2"]], "no_fly[0][1]", "number"),
+    ([[1, 0], [4, 0]], "no_fly[1]", "outside"),
+    ([[1, 0], [1, -1]], "no_fly[1]", "outside"),
+    ([[1.0, 0.0], [4.0, 0.0]], "no_fly[1]", "outside"),
+    ([[2, 2], [1, 0], [2, 2]], "no_fly[2]", "repeats no_fly[0]"),
+    ([[2, 2], [1, 0], [1.0, 0]], "no_fly[2]", "repeats no_fly[1]"),
+    ([[1, 1], [0, 0]], "start", "no_fly[1]"),
+    ([[3, 0]], "goal", "no_fly[0]"),
+])
+def test_bad_no_fly_names_the_field(no_fly, field, needle):
+    with pytest.raises(InputError) as e:
+        instance_from_dict({**ZONED, "no_fly": no_fly})
+    assert e.value.field == field
+    assert needle in e.value.message and "\n" not in str(e.value)
+
+
+def test_a_large_zone_is_checked_at_c_speed(monkeypatch):
+    """Pairs of Python ints (what JSON gives) skip the cell-by-cell check, which names a bad cell."""
+    import cbpp_opt.instance as instance_module
+
+    d = {**ZONED, "weights": [[1.0] * 300] * 300, "goal": [299, 0], "eps_length": 299}
+    cells = [[x, y] for y in range(1, 300) for x in range(300)]  # all but row 0
+    calls = []
+    point = instance_module._point
+    monkeypatch.setattr(instance_module, "_point", lambda *a: calls.append(a[1]) or point(*a))
+    inst = instance_from_dict({**d, "no_fly": cells})
+    assert len(inst.no_fly) == 299 * 300 and inst.d_min == 299.0
+    assert calls == ["start", "goal"]
+    with pytest.raises(InputError) as e:
+        instance_from_dict({**d, "no_fly": cells + [[5, 7]]})
+    assert e.value.field == "no_fly[89700]"
+    with pytest.raises(InputError) as e:
+        instance_from_dict({**d, "no_fly": cells + [[5, 300]]})
+    assert e.value.field == "no_fly[89700]"
+
+
+def test_content_hash_without_zones_is_that_of_before_and_sees_the_zones():
+    from pathlib import Path
+
+    from cbpp_opt.study.store import content_hash
+
+    data = Path(__file__).resolve().parent.parent / "data"
+    paper = load_instance(data / "paper" / "paper-bf-11x11.json")
+    lost = load_instance(data / "maps" / "lost-person.json")
+    # the hashes of these files before no_fly existed (so every stored study keeps its run keys)
+    assert content_hash(paper) == "b786340fc4d5cb96dec9c554b14462a3b6d5a895e526e4a47dbb7571a1c2226e"
+    assert content_hash(lost) == "6026cdb89fe687e8591cf0265dfb9fe598df36ab1c9da6562132f609ba5433da"
+    zoned = paper.with_(no_fly=[[5, 5], [6, 5]])
+    assert content_hash(zoned) != content_hash(paper)
+    assert content_hash(paper.with_(no_fly=[[6, 5], [5, 5]])) == content_hash(zoned)  # a set
+    assert content_hash(paper.with_(no_fly=[[5, 5]])) != content_hash(zoned)
+    assert content_hash(paper.with_(no_fly=[])) == content_hash(paper)

@@ -90,14 +90,16 @@ _DAMAGED = ("SQLITE_NOTADB", "SQLITE_CORRUPT")
 
 def content_hash(inst: Instance) -> str:
     """SHA-256 (hex) of an instance's canonical content: weights (as float64, whether the file gave
-    them or a pattern), S, G, fov, budgets, moves and ``geo`` where set; not its name. Equal content, equal hash; an
-    edited weight or budget changes it."""
+    them or a pattern), S, G, fov, budgets, moves, ``geo`` and ``no_fly`` where set; not its name.
+    Equal content, equal hash; an edited weight, budget or zone changes it."""
     head = {"shape": list(inst.weights.shape), "start": list(inst.start), "goal": list(inst.goal),
             "fov": int(inst.fov), "moves": int(inst.moves),
             "eps_length": float(inst.eps_length).hex(),
             "eps_smoothness": float(inst.eps_smoothness).hex()}
     if getattr(inst, "geo", None):  # the map's placement is content too (SPEC section 7)
         head["geo"] = inst.geo
+    if inst.no_fly:  # the zones are content (SPEC section 8); none: the hash of before
+        head["no_fly"] = [list(c) for c in inst.no_fly]
     h = hashlib.sha256(json.dumps(head, sort_keys=True).encode("utf-8"))
     h.update(b"\0")
     h.update((np.ascontiguousarray(inst.weights, dtype="<f8") + 0.0).tobytes())  # +0.0: no -0.0
