@@ -41,7 +41,6 @@ import numpy as np
 
 from .errors import InputError
 from .patterns import PATTERN_KINDS, pattern_weights
-from .zones import blocked_mask, walk_distance
 
 TOL = 1e-9
 INSTANCE_KEYS = {"name", "weights", "pattern", "start", "goal", "fov", "eps_length",
@@ -93,6 +92,8 @@ class Instance:
     @functools.cached_property
     def blocked(self) -> np.ndarray:
         """The zones as a read-only mask ``blocked[y, x]`` (:func:`cbpp_opt.zones.blocked_mask`)."""
+        from .zones import blocked_mask  # zones uses geometry, which uses this module
+
         return blocked_mask(self.no_fly, self.width, self.height)
 
     @functools.cached_property
@@ -101,6 +102,10 @@ class Instance:
         zones where there are any (SPEC section 8; ``math.inf`` when they leave no walk)."""
         return eps_length_for(self.start, self.goal, self.moves, 0.0,
                               self.blocked if self.no_fly else None)
+
+    def __getstate__(self) -> dict:
+        # the cached mask and d_min are rebuilt where they are used: a read-only mask again there
+        return {k: v for k, v in self.__dict__.items() if k not in ("blocked", "d_min")}
 
     def with_(self, **changes: Any) -> "Instance":
         """A copy with some fields changed, validated again."""
@@ -137,6 +142,8 @@ def eps_length_for(start, goal, moves: int, n_l: float, blocked: np.ndarray | No
     if blocked is None or not blocked.any():
         d = lattice_distance(start, goal, moves)
     else:
+        from .zones import walk_distance
+
         d = walk_distance(start, goal, moves, blocked)
     return (1.0 + n_l) * d
 

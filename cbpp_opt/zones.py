@@ -35,15 +35,13 @@ import math
 
 import numpy as np
 
+from .geometry import DIRECTIONS, STEP_LENGTH, headings
+
 #: the slack of "touches" (cells): a segment within this max-norm distance of a closed no-fly cell
 #: is blocked (boundary included, SPEC section 8, errs on the side of blocked)
 TOUCH_TOL = 1e-9
 #: (segment, column) pairs examined at once by the any-angle predicate: bounds its memory
 _CHUNK_PAIRS = 1 << 18
-
-#: the eight unit steps, counter-clockwise from +x (as :data:`cbpp_opt.geometry.DIRECTIONS`;
-#: repeated here because ``geometry`` imports ``instance``, which imports this module)
-_STEPS = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1]])
 
 
 def blocked_mask(no_fly, width: int, height: int) -> np.ndarray:
@@ -69,13 +67,13 @@ def blocked_mask(no_fly, width: int, height: int) -> np.ndarray:
     return mask
 
 
-def _cell_blocked(blocked: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """``blocked[y, x]`` for integer cells, False for cells outside the area."""
-    h, w = blocked.shape
-    inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
-    out = np.zeros(np.shape(x), dtype=bool)
-    out[inside] = blocked[y[inside], x[inside]]
-    return out
+def _step_blocked(pad: np.ndarray, ux, uy, vx, vy) -> np.ndarray:
+    """The lattice rule on the zones padded by one cell (``pad[y + 1, x + 1]``, coordinates in
+    ``-1 .. width`` and ``-1 .. height``): a unit step touches its cells ``u`` and ``v`` and, on a
+    diagonal, the two cells sharing the corner it passes; on an axis step those are ``u`` and
+    ``v`` again, so no case split is needed."""
+    return (pad[uy + 1, ux + 1] | pad[vy + 1, vx + 1]
+            | pad[uy + 1, vx + 1] | pad[vy + 1, ux + 1])
 
 
 def lattice_steps_blocked(U, V, blocked: np.ndarray) -> np.ndarray:
@@ -102,12 +100,11 @@ def lattice_steps_blocked(U, V, blocked: np.ndarray) -> np.ndarray:
     >>> lattice_steps_blocked([[0, 0], [0, 0]], [[0, 1], [1, 1]], zones)
     array([False,  True])
     """
-    U = np.asarray(U, dtype=np.int64).reshape(-1, 2)
-    V = np.asarray(V, dtype=np.int64).reshape(-1, 2)
-    out = _cell_blocked(blocked, U[:, 0], U[:, 1]) | _cell_blocked(blocked, V[:, 0], V[:, 1])
-    # for an axis step the two corner cells are U and V again: no case split needed
-    out |= _cell_blocked(blocked, V[:, 0], U[:, 1]) | _cell_blocked(blocked, U[:, 0], V[:, 1])
-    return out
+    h, w = blocked.shape
+    # a coordinate beyond the area is moved to the padding next to it: still outside, still free
+    U = np.clip(np.asarray(U, dtype=np.int64).reshape(-1, 2), -1, [w, h])
+    V = np.clip(np.asarray(V, dtype=np.int64).reshape(-1, 2), -1, [w, h])
+    return _step_blocked(np.pad(blocked, 1), U[:, 0], U[:, 1], V[:, 0], V[:, 1])
 
 
 def _major_axis_blocked(pu, pv, qu, qv, mask: np.ndarray, tol: float) -> np.ndarray:
@@ -279,9 +276,9 @@ def walk_distance(start, goal, moves: int, blocked: np.ndarray) -> float:
     4.0
     """
     h, w = blocked.shape
-    steps = _STEPS[:: 8 // moves]
-    cost = np.hypot(steps[:, 0], steps[:, 1])
-    if _cell_blocked(blocked, np.array([start[0], goal[0]]), np.array([start[1], goal[1]])).any():
+    steps, cost = DIRECTIONS[headings(moves)], STEP_LENGTH[headings(moves)]
+    walls = np.pad(blocked, 1, constant_values=True)  # beyond the area is no walk either
+    if walls[start[1] + 1, start[0] + 1] or walls[goal[1] + 1, goal[0] + 1]:
         return math.inf
     s, g = start[1] * w + start[0], goal[1] * w + goal[0]
     dist = np.full(h * w, np.inf)
@@ -297,17 +294,14 @@ def walk_distance(start, goal, moves: int, blocked: np.ndarray) -> float:
         settled[bucket] = True
         if settled[g]:
             return float(dist[g])
-        ux, uy = bucket % w, bucket // w
-        vx = (ux[:, None] + steps[None, :, 0]).ravel()
-        vy = (uy[:, None] + steps[None, :, 1]).ravel()
-        ux, uy = np.repeat(ux, len(steps)), np.repeat(uy, len(steps))
-        nd = np.repeat(dist[bucket], len(steps)) + np.tile(cost, len(bucket))
-        ok = (vx >= 0) & (vx < w) & (vy >= 0) & (vy < h)
-        ok[ok] = ~lattice_steps_blocked(np.stack([ux[ok], uy[ok]], 1),
-                                        np.stack([vx[ok], vy[ok]], 1), blocked)
+        ux = np.repeat(bucket % w, len(steps))
+        uy = np.repeat(bucket // w, len(steps))
+        vx, vy = ux + np.tile(steps[:, 0], len(bucket)), uy + np.tile(steps[:, 1], len(bucket))
+        ok = ~_step_blocked(walls, ux, uy, vx, vy)
         v = vy[ok] * w + vx[ok]
-        keep = ~settled[v]
-        v, nd = v[keep], nd[ok][keep]
+        nd = (np.repeat(dist[bucket], len(steps)) + np.tile(cost, len(bucket)))[ok]
+        keep = nd < dist[v]  # settled cells are never improved (and frontier ones seldom)
+        v, nd = v[keep], nd[keep]
         np.minimum.at(dist, v, nd)
         frontier = np.union1d(frontier, v)
     return math.inf

@@ -227,6 +227,11 @@ def test_no_fly_is_kept_sorted_masked_written_and_survives_with_and_save(tmp_pat
         inst.blocked[0, 0] = True
     assert inst.to_dict()["no_fly"] == [[1, 0], [1, 1], [2, 0], [2, 1]]
     assert inst.with_(moves=8).no_fly == inst.no_fly
+    import pickle  # as a study sends it to its workers
+
+    sent = pickle.loads(pickle.dumps(inst))
+    assert sent.no_fly == inst.no_fly and np.array_equal(sent.blocked, inst.blocked)
+    assert not sent.blocked.flags.writeable and sent.d_min == inst.d_min
     save_instance(inst, tmp_path / "z.json")
     back = load_instance(tmp_path / "z.json")
     assert back.no_fly == inst.no_fly and back.to_dict() == inst.to_dict()

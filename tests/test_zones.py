@@ -23,19 +23,21 @@ DIRS = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
 
 # --- the references ----------------------------------------------------------------------------------
 
-def touches_exact(p, q, cell) -> bool:
-    """Does the segment [p, q] meet the closed cell? Liang-Barsky clipping in exact rationals."""
+def touches_exact(p, q, cell, closed=True) -> bool:
+    """Does the segment [p, q] meet the closed cell (the open one with ``closed=False``)?
+    Liang-Barsky clipping in exact rationals."""
+    inside = (lambda lo, a, hi: lo <= a <= hi) if closed else (lambda lo, a, hi: lo < a < hi)
     t0, t1 = Fraction(0), Fraction(1)
     for axis in (0, 1):
         lo, hi = Fraction(cell[axis]) - Fraction(1, 2), Fraction(cell[axis]) + Fraction(1, 2)
         a, d = Fraction(p[axis]), Fraction(q[axis]) - Fraction(p[axis])
         if d == 0:
-            if not lo <= a <= hi:
+            if not inside(lo, a, hi):
                 return False
             continue
         u, v = sorted(((lo - a) / d, (hi - a) / d))
         t0, t1 = max(t0, u), min(t1, v)
-    return t0 <= t1
+    return t0 <= t1 if closed else t0 < t1
 
 
 def blocked_exact(p, q, mask) -> bool:
@@ -144,24 +146,9 @@ def test_against_exact_rationals_on_grid_segments(denom):
         assert got.tolist() == segments_blocked(P, Q, mask, lattice=False).tolist()
         # how many touch some cell at its boundary only (the cases a careless test misses)
         for p, q in zip(P[:60], Q[:60]):
-            grazing += any(touches_exact(p, q, (x, y)) and not _touches_open(p, q, (x, y))
+            grazing += any(touches_exact(p, q, (x, y)) and not touches_exact(p, q, (x, y), closed=False)
                            for y, x in zip(*np.nonzero(mask)))
     assert grazing >= 10
-
-
-def _touches_open(p, q, cell) -> bool:
-    """Does [p, q] meet the open cell? (to count the boundary-only cases)"""
-    t0, t1 = Fraction(0), Fraction(1)
-    for axis in (0, 1):
-        lo, hi = Fraction(cell[axis]) - Fraction(1, 2), Fraction(cell[axis]) + Fraction(1, 2)
-        a, d = Fraction(p[axis]), Fraction(q[axis]) - Fraction(p[axis])
-        if d == 0:
-            if not lo < a < hi:
-                return False
-            continue
-        u, v = sorted(((lo - a) / d, (hi - a) / d))
-        t0, t1 = max(t0, u), min(t1, v)
-    return t0 < t1
 
 
 @settings(max_examples=150, deadline=None)
@@ -300,3 +287,9 @@ def test_walk_distance_without_zones_and_with_a_zone_on_an_end():
     wall = blocked_mask([(2, y) for y in range(5) if y != 3], 5, 5)
     assert walk_distance((0, 0), (4, 0), 4, wall) == 10.0
     assert walk_distance((0, 0), (4, 0), 8, wall) == pytest.approx(6 + 2 * math.sqrt(2))
+
+
+def test_the_docstring_examples_run():
+    import doctest
+
+    assert doctest.testmod(zones).failed == 0
