@@ -304,10 +304,15 @@ def _no_fly(value: Any, width: int, height: int, start, goal) -> tuple[tuple[int
         value = value.tolist()
     if not isinstance(value, (list, tuple)):
         raise InputError("no_fly", f"must be a list of cells [x, y], got {_short(value)}")
+    cells = None
     if (set(map(type, value)) <= {list} and set(map(len, value)) <= {2}
             and set(map(type, itertools.chain.from_iterable(value))) <= {int}):
         # the common case (pairs of Python ints), checked at C speed: a zone may hold 1e6 cells
-        cells = np.array(value, dtype=np.int64).reshape(-1, 2)
+        try:
+            cells = np.array(value, dtype=np.int64).reshape(-1, 2)
+        except OverflowError:  # an integer beyond int64: the cell-by-cell check names it
+            pass
+    if cells is not None:
         outside = ~((cells[:, 0] >= 0) & (cells[:, 0] < width)
                     & (cells[:, 1] >= 0) & (cells[:, 1] < height))
         if outside.any():

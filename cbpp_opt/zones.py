@@ -100,10 +100,12 @@ def lattice_steps_blocked(U, V, blocked: np.ndarray) -> np.ndarray:
     >>> lattice_steps_blocked([[0, 0], [0, 0]], [[0, 1], [1, 1]], zones)
     array([False,  True])
     """
+    blocked = np.asarray(blocked, dtype=bool)
     h, w = blocked.shape
-    # a coordinate beyond the area is moved to the padding next to it: still outside, still free
-    U = np.clip(np.asarray(U, dtype=np.int64).reshape(-1, 2), -1, [w, h])
-    V = np.clip(np.asarray(V, dtype=np.int64).reshape(-1, 2), -1, [w, h])
+    # a coordinate beyond the area is moved to the padding next to it (before the cast, so that
+    # even 1e300 stays outside): the same cells inside, still free outside
+    U = np.clip(np.asarray(U).reshape(-1, 2), -1, [w, h]).astype(np.int64)
+    V = np.clip(np.asarray(V).reshape(-1, 2), -1, [w, h]).astype(np.int64)
     return _step_blocked(np.pad(blocked, 1), U[:, 0], U[:, 1], V[:, 0], V[:, 1])
 
 
@@ -186,6 +188,7 @@ def segments_blocked(P, Q, blocked: np.ndarray, tol: float = TOUCH_TOL,
     """
     P = np.asarray(P, dtype=np.float64).reshape(-1, 2)
     Q = np.asarray(Q, dtype=np.float64).reshape(-1, 2)
+    blocked = np.asarray(blocked, dtype=bool)
     out = np.zeros(len(P), dtype=bool)
     if not blocked.any() or not len(P):
         return out
@@ -234,6 +237,7 @@ def paths_blocked(paths, blocked: np.ndarray, lengths=None, tol: float = TOUCH_T
     array([False,  True])
     """
     paths = np.asarray(paths, dtype=np.float64)
+    blocked = np.asarray(blocked, dtype=bool)
     n, N = paths.shape[:2]
     if not blocked.any() or n == 0:
         return np.zeros(n, dtype=bool)
@@ -276,6 +280,7 @@ def walk_distance(start, goal, moves: int, blocked: np.ndarray) -> float:
     4.0
     """
     h, w = blocked.shape
+    blocked = np.asarray(blocked, dtype=bool)
     steps, cost = DIRECTIONS[headings(moves)], STEP_LENGTH[headings(moves)]
     walls = np.pad(blocked, 1, constant_values=True)  # beyond the area is no walk either
     if walls[start[1] + 1, start[0] + 1] or walls[goal[1] + 1, goal[0] + 1]:

@@ -267,6 +267,7 @@ def test_budget_check_stays_the_free_distance_and_d_min_goes_around_the_zones():
     ([[1, 0], [4, 0]], "no_fly[1]", "outside"),
     ([[1, 0], [1, -1]], "no_fly[1]", "outside"),
     ([[1.0, 0.0], [4.0, 0.0]], "no_fly[1]", "outside"),
+    ([[1, 0], [10 ** 30, 0]], "no_fly[1]", "outside"),
     ([[2, 2], [1, 0], [2, 2]], "no_fly[2]", "repeats no_fly[0]"),
     ([[2, 2], [1, 0], [1.0, 0]], "no_fly[2]", "repeats no_fly[1]"),
     ([[1, 1], [0, 0]], "start", "no_fly[1]"),

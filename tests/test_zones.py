@@ -202,6 +202,9 @@ def test_cells_outside_the_area_are_no_zones_and_far_coordinates_are_safe():
     assert segments_blocked([[-5, 3], [-1e300, -1e300], [2, -1]], [[-5, -3], [1e300, -1e300],
                             [3, 5]], mask).tolist() == [False, False, False]
     assert segments_blocked([[-1e300, 0]], [[1e300, 0]], mask).tolist() == [True]
+    # integer-valued points far away take the lattice rule: still outside, still free
+    assert points_blocked([[1e300, 0], [-1e19, -1e19], [0, 0]], mask).tolist() == [False, False, True]
+    assert lattice_steps_blocked([[2, 0]], [[1, 1]], np.array([[0, 1], [0, 0]])).tolist() == [True]
 
 
 def test_no_zones_no_work():
