@@ -51,6 +51,7 @@ import io
 import json
 import math
 import os
+import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -400,7 +401,8 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
                          goal_world=None, fov: int = 3, n_l: float | None = None,
                          eps_length: float | None = None,
                          eps_smoothness: float = DEFAULT_EPS_SMOOTHNESS, moves: int = 4,
-                         cells=None, normalise: str = "max", name: str | None = None) -> Instance:
+                         cells=None, normalise: str = "max", name: str | None = None,
+                         no_fly: str | os.PathLike | None = None) -> Instance:
     """An instance from a raster file (SPEC section 7; the formats and steps are in this module's
     docstring).
 
@@ -424,6 +426,10 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         How the values become weights in [0, 1].
     name : str, optional
         The instance's name; default the file's stem.
+    no_fly : str or os.PathLike, optional
+        A zone file: polygons (GeoJSON, GeoPackage, shapefile; any CRS) or a mask raster aligned
+        with ``path``; the cells it marks on the final grid become ``no_fly``
+        (:func:`cbpp_opt.map_zones.no_fly_cells`).
 
     Returns
     -------
@@ -435,7 +441,8 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
     InputError
         Naming the field at fault: ``raster`` (unreadable, empty, all nodata, non-numeric),
         ``start``/``goal``/``start_world``/``goal_world``, ``cells``, ``normalise``, ``n_l``,
-        ``eps_length``, or a field of the instance (SPEC section 4).
+        ``eps_length``, ``no_fly`` (the zone file), or a field of the instance (SPEC sections 4
+        and 8: ``start``/``goal`` in a zone).
     """
     if normalise not in NORMALISE:
         raise InputError("normalise", f"must be one of {', '.join(NORMALISE)}, got {normalise!r}")
@@ -495,6 +502,10 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
             "eps_length": eps_length, "eps_smoothness": eps_smoothness, "moves": moves}
     if geo is not None:
         data["geo"] = geo
+    if no_fly is not None:
+        from .map_zones import no_fly_cells
+
+        data["no_fly"] = no_fly_cells(no_fly, raster, width, height, geo)
     return instance_from_dict(data)
 
 
@@ -530,6 +541,10 @@ def add_parsers(subparsers) -> None:
                    help="values to [0, 1]: divide by the max (default), min-max, or none "
                         "(values already in [0, 1])")
     p.add_argument("--name", default=None, help="instance name (default: the raster's stem)")
+    p.add_argument("--no-fly", default=None, metavar="ZONES",
+                   help="no-fly zones: polygons (.geojson, .gpkg, .shp; any CRS, reprojected to "
+                        "the raster's; a cell touched by a polygon is no-fly) or a mask raster "
+                        "aligned with RASTER (non-zero pixels)")
     p.add_argument("--out", default=None, metavar="INST.json")
     p.set_defaults(handler=cmd_instance)
 
@@ -543,12 +558,16 @@ def cmd_instance(args: argparse.Namespace) -> int:
         args.raster, start=args.start, goal=args.goal, start_world=args.start_world,
         goal_world=args.goal_world, fov=args.fov, n_l=args.n_l, eps_length=args.eps_length,
         eps_smoothness=args.eps_smoothness, moves=args.moves, cells=args.cells,
-        normalise=args.normalise, name=args.name)
+        normalise=args.normalise, name=args.name, no_fly=args.no_fly)
     text = json.dumps(inst.to_dict(), indent=1) + "\n"
     if args.out:
         write_output_file(args.out, text)
     else:
         print(text, end="")
+    if args.no_fly is not None:  # stdout is the instance's when there is no --out
+        n = len(inst.to_dict()["no_fly"])
+        print(f"no-fly: {n} of {inst.width * inst.height} cells ({args.no_fly})",
+              file=sys.stdout if args.out else sys.stderr)
     return 0
 
 
