@@ -90,7 +90,7 @@ def read_zones(path: Path, crs: str):
     import geopandas
     import pyogrio
     import shapely
-    from pyproj.exceptions import CRSError
+    from pyproj.exceptions import CRSError, ProjError
 
     try:
         layers = pyogrio.list_layers(path)
@@ -121,7 +121,7 @@ def read_zones(path: Path, crs: str):
                                 "zones' CRS, e.g. a .prj beside a shapefile)")
     try:
         frame = frame.to_crs(crs)
-    except (CRSError, ValueError) as exc:
+    except (CRSError, ProjError, ValueError) as exc:
         raise InputError(FIELD, f"cannot reproject {str(path)!r} from {frame.crs.to_string()} "
                                 f"to {crs}: {' '.join(str(exc).split())[:160]}") from None
     geoms = list(frame.geometry)
