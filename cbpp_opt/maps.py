@@ -29,6 +29,9 @@ The pipeline, in this order:
    mean of the source cells it overlaps, so a cell half over a lake gets half the weight of the
    land in it. The transform is scaled to the new cells.
 
+No-fly zones (``no_fly``, SPEC section 8) come from a polygon file or a mask raster, marked on the
+final grid after step 4 (:func:`cbpp_opt.map_zones.no_fly_cells`).
+
 Start and goal are cells ``(x, y)`` of the final grid, or world coordinates (``start_world``,
 ``goal_world``, in the raster's CRS) turned into the cell that contains them through the inverse
 transform: a point on an edge shared by two cells goes to the one to its right (larger column)
