@@ -35,8 +35,10 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .maps import CSV_EXT, IMAGE_EXT, NPY_EXT, TIFF_EXT, area_average, read_raster
 
 VECTOR_EXT = (".geojson", ".json", ".gpkg", ".shp")
+RASTER_EXT = CSV_EXT + NPY_EXT + IMAGE_EXT + TIFF_EXT
 FIELD = "no_fly"
 _CHUNK = 100_000  # cells tested at a time (bounds the memory of the shapely squares)
 
@@ -72,10 +74,15 @@ def no_fly_cells(zones: str | os.PathLike, raster, width: int, height: int,
     if not p.is_file():
         why = "is a folder" if p.is_dir() else "no such file"
         raise InputError(FIELD, f"cannot read {str(p)!r}: {why}")
-    if p.suffix.lower() in VECTOR_EXT:
+    ext = p.suffix.lower()
+    if ext in VECTOR_EXT:
         rows = polygon_mask(p, width, height, geo)
-    else:
+    elif ext in RASTER_EXT:
         rows = mask_from_raster(p, raster, width, height)
+    else:
+        raise InputError(FIELD, f"{str(p)!r}: unknown zone format {p.suffix or '(no extension)'!r} "
+                                f"(polygons: {', '.join(VECTOR_EXT)}; a mask raster: "
+                                f"{', '.join(RASTER_EXT)})")
     if not rows.any():
         raise InputError(FIELD, f"{str(p)!r} marks no cell of the {width}x{height} area "
                                 "(zones outside the raster, or in another place)")
@@ -92,22 +99,21 @@ def read_zones(path: Path, crs: str):
     import shapely
     from pyproj.exceptions import CRSError, ProjError
 
+    errors = (pyogrio.errors.DataSourceError, pyogrio.errors.DataLayerError,
+              pyogrio.errors.FeatureError, pyogrio.errors.GeometryError, OSError, ValueError)
     try:
         layers = pyogrio.list_layers(path)
-        if len(layers) > 1:
-            names = ", ".join(repr(str(n)) for n in layers[:, 0][:5])
-            raise InputError(FIELD, f"{str(path)!r} has {len(layers)} layers ({names}); "
-                                    "save the zones as a file of one layer")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # pyogrio's notes on drivers and field types
-            frame = geopandas.read_file(path, engine="pyogrio")
-    except (pyogrio.errors.DataSourceError, pyogrio.errors.DataLayerError,
-            pyogrio.errors.FeatureError, pyogrio.errors.GeometryError, OSError,
-            ValueError) as exc:
-        if isinstance(exc, InputError):
-            raise
+        if len(layers) == 1:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # pyogrio's notes on drivers and field types
+                frame = geopandas.read_file(path, engine="pyogrio")
+    except errors as exc:
         raise InputError(FIELD, f"cannot read {str(path)!r}: "
                                 f"{' '.join(str(exc).split())[:200]}") from None
+    if len(layers) != 1:
+        names = ", ".join(repr(str(n)) for n in layers[:5, 0])
+        raise InputError(FIELD, f"{str(path)!r} has {len(layers)} layers ({names}); save the "
+                                "zones as a file of one layer")
     if len(frame) == 0:
         raise InputError(FIELD, f"{str(path)!r} holds no polygon")
     for i, g in enumerate(frame.geometry):
@@ -183,8 +189,6 @@ def polygon_mask(path: Path, width: int, height: int, geo: dict | None) -> np.nd
 
 def mask_from_raster(path: Path, raster, width: int, height: int) -> np.ndarray:
     """The cells (``height x width``, row 0 on top) of a mask raster aligned with ``raster``."""
-    from .maps import area_average, read_raster
-
     try:
         mask = read_raster(path)
     except InputError as exc:

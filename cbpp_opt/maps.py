@@ -65,6 +65,7 @@ import numpy as np
 from .console import check_writable_file, write_output_file
 from .errors import InputError
 from .instance import Instance, eps_length_for, instance_from_dict
+from .zones import blocked_mask
 
 #: the default length slack: eps_l = (1 + N_l) d_min
 DEFAULT_N_L = 0.5
@@ -486,6 +487,12 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
                 raise InputError(f"{key}_world", f"{str(path)!r} is not georeferenced (no CRS and "
                                                  f"transform): give {key} as a cell X,Y")
             ends[key] = list(world_to_cell(wp, geo["transform"], width, height, f"{key}_world"))
+    zones = None
+    if no_fly is not None:
+        from .map_zones import no_fly_cells
+
+        zones = no_fly_cells(no_fly, raster, width, height, geo)
+    no_walk = False
     if eps_length is None:
         n_l = DEFAULT_N_L if n_l is None else float(n_l)
         for key in ("start", "goal"):  # named before eps_length_for can see a point off the area
@@ -497,7 +504,12 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         if ends["start"] == ends["goal"]:
             raise InputError("n_l", "start and goal are the same cell (d_min = 0): give "
                                     "eps_length for a round trip")
-        eps_length = eps_length_for(ends["start"], ends["goal"], moves_, n_l)
+        # d_min of N_l is the shortest walk around the zones (SPEC section 8)
+        blocked = blocked_mask(zones, width, height) if zones else None
+        eps_length = eps_length_for(ends["start"], ends["goal"], moves_, n_l, blocked)
+        no_walk = math.isinf(eps_length)  # S or G in a zone (the instance says which), or no walk
+        if no_walk:
+            eps_length = eps_length_for(ends["start"], ends["goal"], moves_, n_l)
         eps_length = round(eps_length, 12)
     data = {"name": name if name is not None else Path(path).stem,
             "weights": weights[::-1],  # raster row 0 is the top: y = height - 1 - row
@@ -505,11 +517,13 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
             "eps_length": eps_length, "eps_smoothness": eps_smoothness, "moves": moves}
     if geo is not None:
         data["geo"] = geo
-    if no_fly is not None:
-        from .map_zones import no_fly_cells
-
-        data["no_fly"] = no_fly_cells(no_fly, raster, width, height, geo)
-    return instance_from_dict(data)
+    if zones is not None:
+        data["no_fly"] = zones
+    inst = instance_from_dict(data)
+    if no_walk:
+        raise InputError("n_l", "the zones leave no walk from start to goal (d_min is infinite): "
+                                "give eps_length")
+    return inst
 
 
 # --- the command: cbpp instance -------------------------------------------------------------------

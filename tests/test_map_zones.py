@@ -37,13 +37,13 @@ def tif(tmp_path):
     return write_tif(tmp_path / "m.tif", values(H, W))
 
 
-def save(tmp_path, geoms, name="z.gpkg", crs=CRS, to=None):
+def save(tmp_path, geoms, name="z.gpkg", crs=CRS, to=None, layer=None):
     frame = gpd.GeoDataFrame({"name": [f"z{i}" for i in range(len(geoms))]}, geometry=geoms,
                              crs=crs)
     if to is not None:
         frame = frame.to_crs(to)
     path = tmp_path / name
-    frame.to_file(path, engine="pyogrio")
+    frame.to_file(path, engine="pyogrio", layer=layer)
     return path
 
 
@@ -208,21 +208,45 @@ def test_a_mask_must_be_aligned_with_the_raster(tmp_path, tif):
 # --- the command ----------------------------------------------------------------------------------
 
 def test_cbpp_instance_no_fly_writes_the_cells_and_says_how_many(capsys, tmp_path, tif):
-    zones = save(tmp_path, [box(*node(4, 3), *node(5, 2))], "z.geojson", to="EPSG:4326")
+    # a triangle (vertices off the grid lines) in WGS84, reprojected by cbpp to the raster's CRS
+    zone = Polygon([(X0 + 13.0, Y0 - 17.0), (X0 + 97.0, Y0 - 41.0), (X0 + 61.0, Y0 - 107.0)])
+    zones = save(tmp_path, [zone], "z.geojson", to="EPSG:4326")
+    expected = brute_force(TRANSFORM[:6], W, H, zone)
     out_file = tmp_path / "i.json"
     code, out, err = run_cli(capsys, "instance", tif, "--start", "0,0", "--goal", "8,5",
                              "--no-fly", zones, "--out", out_file)
     inst = load_instance(out_file)
-    expected = {spec(c, r) for c in (3, 4, 5) for r in (1, 2, 3)}
-    assert code == 0 and err == "" and set(inst.no_fly) == expected
-    assert out == f"no-fly: 9 of {W * H} cells ({zones})\n"
+    assert code == 0 and err == "" and set(inst.no_fly) == expected and len(expected) > 3
+    assert out == f"no-fly: {len(expected)} of {W * H} cells ({zones})\n"
     code, out, err = run_cli(capsys, "instance", tif, "--start", "0,0", "--goal", "8,5",
                              "--no-fly", zones)  # the instance on stdout, the count on stderr
     assert code == 0 and json.loads(out)["no_fly"] == [list(c) for c in inst.no_fly]
-    assert err == f"no-fly: 9 of {W * H} cells ({zones})\n"
+    assert err == f"no-fly: {len(expected)} of {W * H} cells ({zones})\n"
     # the API gives the same instance
     api = instance_from_raster(tif, start=(0, 0), goal=(8, 5), no_fly=zones)
     assert api.to_dict() == inst.to_dict() | {"name": "m"}
+
+
+def test_n_l_budget_is_of_the_walk_around_the_zones(capsys, tmp_path):
+    np.save(tmp_path / "m.npy", values(H, W))
+    wall = np.zeros((H, W))
+    wall[1:, 4] = 1  # x = 4 blocked for y = 0..4 (raster rows 1..5): round by the top row
+    np.save(tmp_path / "wall.npy", wall)
+    inst = instance_from_raster(tmp_path / "m.npy", start=(0, 0), goal=(8, 0),
+                                no_fly=tmp_path / "wall.npy", n_l=0.5)
+    assert inst.no_fly == tuple((4, y) for y in range(5))
+    assert inst.eps_length == 1.5 * (5 + 8 + 5)  # up to y = 5, across, down; 8 without zones
+    wall[0, 4] = 1  # the whole column: no walk at all
+    np.save(tmp_path / "wall.npy", wall)
+    out_file = tmp_path / "i.json"
+    code, out, err = run_cli(capsys, "instance", tmp_path / "m.npy", "--start", "0,0", "--goal",
+                             "8,0", "--no-fly", tmp_path / "wall.npy", "--out", out_file)
+    assert code == 2 and out == "" and err.startswith("cbpp: error: n_l: the zones leave no walk")
+    assert not out_file.exists()
+    # with its own budget it is a valid instance, whose exact answer is infeasible (SPEC 8)
+    inst = instance_from_raster(tmp_path / "m.npy", start=(0, 0), goal=(8, 0),
+                                no_fly=tmp_path / "wall.npy", eps_length=20.0)
+    assert len(inst.no_fly) == H and inst.eps_length == 20.0
 
 
 def _bad_zones(tmp_path):
@@ -238,6 +262,14 @@ def _bad_zones(tmp_path):
     save(tmp_path, [box(*node(20, 10), *node(25, 8))], "far.gpkg")
     save(tmp_path, [box(*node(0, 6), *node(1, 5))], "on_s.gpkg")  # the start cell (0, 0)
     save(tmp_path, [box(*node(8, 1), *node(9, 0))], "on_g.gpkg")  # the goal cell (8, 5)
+    for layer in ("quarry", "power"):
+        save(tmp_path, [box(*node(1, 4), *node(3, 2))], "layers.gpkg", layer=layer)
+    square = box(*node(1, 4), *node(3, 2)).exterior.coords
+    feature = {"type": "Feature", "properties": {}, "geometry": None}
+    (tmp_path / "null.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {**feature, "geometry": {"type": "Polygon", "coordinates": [list(map(list, square))]}},
+        feature]}))
+    (tmp_path / "zones.kml").write_text("<kml/>")
     np.save(tmp_path / "mask.npy", np.ones((H + 1, W)))
     np.save(tmp_path / "raster.npy", values(H, W))
 
@@ -247,6 +279,9 @@ def _bad_zones(tmp_path):
     ("garbage.geojson", "m.tif", "no_fly", "cannot read"),
     ("empty.geojson", "m.tif", "no_fly", "holds no polygon"),
     ("line.geojson", "m.tif", "no_fly", "feature 0 is a LineString, not a polygon"),
+    ("null.geojson", "m.tif", "no_fly", "feature 1 has no geometry"),
+    ("layers.gpkg", "m.tif", "no_fly", "has 2 layers ('quarry', 'power')"),
+    ("zones.kml", "m.tif", "no_fly", "unknown zone format '.kml'"),
     ("nocrs.shp", "m.tif", "no_fly", "has no CRS; the raster is in EPSG:32633"),
     ("on_s.gpkg", "raster.npy", "no_fly", "the raster is not georeferenced"),
     ("mars.gpkg", "m.tif", "no_fly", "cannot reproject"),
