@@ -128,8 +128,10 @@ def read_zones(path: Path, crs: str):
     try:
         frame = frame.to_crs(crs)
     except (CRSError, ProjError, ValueError) as exc:
-        raise InputError(FIELD, f"cannot reproject {str(path)!r} from {frame.crs.to_string()} "
-                                f"to {crs}: {' '.join(str(exc).split())[:160]}") from None
+        epsg = frame.crs.to_epsg()
+        src = f"EPSG:{epsg}" if epsg is not None else repr(frame.crs.name)
+        raise InputError(FIELD, f"cannot reproject {str(path)!r} from {src} to {crs}: "
+                                f"{' '.join(str(exc).split())[:160]}") from None
     geoms = list(frame.geometry)
     if not all(np.isfinite(shapely.get_coordinates(g)).all() for g in geoms):
         raise InputError(FIELD, f"cannot reproject {str(path)!r} from its CRS to {crs}: "
