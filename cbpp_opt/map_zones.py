@@ -8,9 +8,10 @@ grid (after ``--cells`` resampling), in SPEC coordinates (``x = col``, ``y = hei
   cell (its square, or parallelogram for a rotated transform, in world coordinates, boundary
   included): a polygon that only touches a cell at an edge or a corner marks it, as the closed
   no-fly cells of SPEC section 8 do for paths. ``rasterio.features.rasterize(all_touched=True)``
-  gives the candidates fast; GDAL decides cells on a shared edge by floating-point scan lines, so
-  the candidates, grown by one cell, are then decided exactly by shapely (GEOS's robust
-  predicates on the reprojected coordinates): that test, and nothing else, is the rule.
+  gives the candidates fast, but it leaves out many cells that a polygon only touches at an edge
+  or a corner (and its scan lines are floating point), so the candidates (on the grid with a ring
+  of one cell around it), grown by one cell, are then decided by shapely's ``intersects`` (GEOS's
+  robust predicates on the reprojected coordinates): that test, and nothing else, is the rule.
   Both the raster and the zones need a CRS (GeoJSON always has one: WGS84 by RFC 7946); for a
   raster without georeferencing give a mask. Every feature must be a polygon or multipolygon (buffer
   a line into a corridor first); a file with several layers is refused (which one would be meant?).
