@@ -29,6 +29,9 @@ The pipeline, in this order:
    mean of the source cells it overlaps, so a cell half over a lake gets half the weight of the
    land in it. The transform is scaled to the new cells.
 
+No-fly zones (``no_fly``, SPEC section 8) come from a polygon file or a mask raster, marked on the
+final grid after step 4 (:func:`cbpp_opt.map_zones.no_fly_cells`).
+
 Start and goal are cells ``(x, y)`` of the final grid, or world coordinates (``start_world``,
 ``goal_world``, in the raster's CRS) turned into the cell that contains them through the inverse
 transform: a point on an edge shared by two cells goes to the one to its right (larger column)
@@ -62,6 +65,7 @@ import numpy as np
 from .console import check_writable_file, write_output_file
 from .errors import InputError
 from .instance import Instance, eps_length_for, instance_from_dict
+from .zones import blocked_mask
 
 #: the default length slack: eps_l = (1 + N_l) d_min
 DEFAULT_N_L = 0.5
@@ -401,7 +405,8 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
                          goal_world=None, fov: int = 3, n_l: float | None = None,
                          eps_length: float | None = None,
                          eps_smoothness: float = DEFAULT_EPS_SMOOTHNESS, moves: int = 4,
-                         cells=None, normalise: str = "max", name: str | None = None) -> Instance:
+                         cells=None, normalise: str = "max", name: str | None = None,
+                         no_fly: str | os.PathLike | None = None) -> Instance:
     """An instance from a raster file (SPEC section 7; the formats and steps are in this module's
     docstring).
 
@@ -425,6 +430,10 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         How the values become weights in [0, 1].
     name : str, optional
         The instance's name; default the file's stem.
+    no_fly : str or os.PathLike, optional
+        A zone file: polygons (GeoJSON, GeoPackage, shapefile; any CRS) or a mask raster aligned
+        with ``path``; the cells it marks on the final grid become ``no_fly``
+        (:func:`cbpp_opt.map_zones.no_fly_cells`).
 
     Returns
     -------
@@ -436,7 +445,8 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
     InputError
         Naming the field at fault: ``raster`` (unreadable, empty, all nodata, non-numeric),
         ``start``/``goal``/``start_world``/``goal_world``, ``cells``, ``normalise``, ``n_l``,
-        ``eps_length``, or a field of the instance (SPEC section 4).
+        ``eps_length``, ``no_fly`` (the zone file), or a field of the instance (SPEC sections 4
+        and 8: ``start``/``goal`` in a zone).
     """
     if normalise not in NORMALISE:
         raise InputError("normalise", f"must be one of {', '.join(NORMALISE)}, got {normalise!r}")
@@ -477,6 +487,12 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
                 raise InputError(f"{key}_world", f"{str(path)!r} is not georeferenced (no CRS and "
                                                  f"transform): give {key} as a cell X,Y")
             ends[key] = list(world_to_cell(wp, geo["transform"], width, height, f"{key}_world"))
+    zones = None
+    if no_fly is not None:
+        from .map_zones import no_fly_cells
+
+        zones = no_fly_cells(no_fly, raster, width, height, geo)
+    no_walk = False
     if eps_length is None:
         n_l = DEFAULT_N_L if n_l is None else float(n_l)
         for key in ("start", "goal"):  # named before eps_length_for can see a point off the area
@@ -488,7 +504,12 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         if ends["start"] == ends["goal"]:
             raise InputError("n_l", "start and goal are the same cell (d_min = 0): give "
                                     "eps_length for a round trip")
-        eps_length = eps_length_for(ends["start"], ends["goal"], moves_, n_l)
+        # d_min of N_l is the shortest walk around the zones (SPEC section 8)
+        blocked = blocked_mask(zones, width, height) if zones else None
+        eps_length = eps_length_for(ends["start"], ends["goal"], moves_, n_l, blocked)
+        no_walk = math.isinf(eps_length)  # S or G in a zone (the instance says which), or no walk
+        if no_walk:
+            eps_length = eps_length_for(ends["start"], ends["goal"], moves_, n_l)
         eps_length = round(eps_length, 12)
     data = {"name": name if name is not None else Path(path).stem,
             "weights": weights[::-1],  # raster row 0 is the top: y = height - 1 - row
@@ -496,7 +517,13 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
             "eps_length": eps_length, "eps_smoothness": eps_smoothness, "moves": moves}
     if geo is not None:
         data["geo"] = geo
-    return instance_from_dict(data)
+    if zones is not None:
+        data["no_fly"] = zones
+    inst = instance_from_dict(data)
+    if no_walk:
+        raise InputError("n_l", "the zones leave no walk from start to goal (d_min is infinite): "
+                                "give eps_length")
+    return inst
 
 
 # --- the command: cbpp instance -------------------------------------------------------------------
@@ -539,6 +566,10 @@ def add_parsers(subparsers) -> None:
                    help="values to [0, 1]: divide by the max (default), min-max, or none "
                         "(values already in [0, 1])")
     p.add_argument("--name", default=None, help="instance name (default: the raster's stem)")
+    p.add_argument("--no-fly", default=None, metavar="ZONES",
+                   help="no-fly zones: polygons (.geojson, .gpkg, .shp; any CRS, reprojected to "
+                        "the raster's; a cell touched by a polygon is no-fly) or a mask raster "
+                        "aligned with RASTER (non-zero pixels)")
     p.add_argument("--out", default=None, metavar="INST.json")
     p.set_defaults(handler=cmd_instance)
 
@@ -562,7 +593,7 @@ def cmd_instance(args: argparse.Namespace) -> int:
         args.raster, start=args.start, goal=args.goal, start_world=args.start_world,
         goal_world=args.goal_world, fov=3 if args.fov is None else args.fov, n_l=args.n_l,
         eps_length=args.eps_length, eps_smoothness=args.eps_smoothness, moves=args.moves,
-        cells=args.cells, normalise=args.normalise, name=args.name)
+        cells=args.cells, normalise=args.normalise, name=args.name, no_fly=args.no_fly)
     if camera:
         inst, info = export.fov_from_camera(inst, args.altitude, args.camera_fov, args.cell_size)
         side = max(info["cell_size_m"])
@@ -575,6 +606,10 @@ def cmd_instance(args: argparse.Namespace) -> int:
         write_output_file(args.out, text)
     else:
         print(text, end="")
+    if args.no_fly is not None:  # stdout is the instance's when there is no --out
+        n = len(inst.to_dict()["no_fly"])
+        print(f"no-fly: {n} of {inst.width * inst.height} cells ({args.no_fly})",
+              file=sys.stdout if args.out else sys.stderr)
     return 0
 
 
