@@ -310,3 +310,45 @@ def walk_distance(start, goal, moves: int, blocked: np.ndarray) -> float:
         np.minimum.at(dist, v, nd)
         frontier = np.union1d(frontier, v)
     return math.inf
+
+
+def open_steps(width: int, height: int, blocked: np.ndarray | None = None) -> np.ndarray:
+    """The lattice moves a walk may take: ``ok[b, y, x]`` is True when the unit step from cell
+    ``(x, y)`` along heading ``b`` (:data:`cbpp_opt.geometry.DIRECTIONS`) ends in the area and, with
+    zones, touches none (:func:`lattice_steps_blocked`; SPEC sections 2 and 8).
+
+    Every lattice graph of the package (the exact solvers' time graph, the shortest walk, the
+    Dijkstra grid, lns's windows, the bounds' relaxations) takes its moves from here, so the zones
+    enter each of them in this one place. A step *from* a no-fly cell is closed too.
+
+    Parameters
+    ----------
+    width, height : int
+        The area.
+    blocked : ndarray of bool, shape (height, width), optional
+        The zones (:attr:`cbpp_opt.instance.Instance.blocked`); None or all False: none.
+
+    Returns
+    -------
+    ndarray of bool, shape (8, height, width)
+
+    Examples
+    --------
+    >>> ok = open_steps(2, 2, blocked_mask([(1, 0)], 2, 2))
+    >>> bool(ok[2, 0, 0]), bool(ok[1, 0, 0]), bool(ok[0, 1, 0])  # up; diagonal cuts (1, 0); right
+    (True, False, True)
+    """
+    ys, xs = np.mgrid[0:height, 0:width]
+    ok = np.empty((8, height, width), dtype=bool)
+    pad = None if blocked is None or not np.any(blocked) else np.pad(np.asarray(blocked, bool), 1)
+    for b, (dx, dy) in enumerate(DIRECTIONS):
+        vx, vy = xs + dx, ys + dy
+        ok[b] = (vx >= 0) & (vx < width) & (vy >= 0) & (vy < height)
+        if pad is not None:
+            ok[b] &= ~_step_blocked(pad, xs, ys, np.clip(vx, -1, width), np.clip(vy, -1, height))
+    return ok
+
+
+def instance_steps(instance) -> np.ndarray:
+    """:func:`open_steps` of an instance (its area and its zones)."""
+    return open_steps(instance.width, instance.height, instance.blocked if instance.no_fly else None)
