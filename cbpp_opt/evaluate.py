@@ -41,7 +41,7 @@ from typing import Any, Sequence
 import numpy as np
 import shapely
 
-from .errors import InputError
+from .errors import InputError, brief
 from .geometry import POPCOUNT4, half_cells, sweep_reach
 from .instance import TOL, Instance
 
@@ -91,10 +91,10 @@ def as_path(value: Any, field: str = "path") -> np.ndarray:
                 p = p.tolist() if p.dtype != bool and p.dtype.kind in "iuf" else None
             if (not isinstance(p, (list, tuple)) or len(p) != 2
                     or any(isinstance(v, (bool, np.bool_)) or not isinstance(v, _NUMBER) for v in p)):
-                raise InputError(f"{field}[{i}]", f"must be a pair of numbers [x, y], got {_short(value[i])}")
+                raise InputError(f"{field}[{i}]", f"must be a pair of numbers [x, y], got {brief(value[i])}")
             if any(abs(v) > MAX_COORD for v in p):  # before float(): a 400-digit integer
                 raise InputError(f"{field}[{i}]", f"coordinates must lie within +-{MAX_COORD:.0e} cells, "
-                                                  f"got {_short(list(p))}")
+                                                  f"got {brief(list(p))}")
         arr = np.array([[float(v) for v in (p.tolist() if isinstance(p, np.ndarray) else p)]
                         for p in value], dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
@@ -107,11 +107,6 @@ def as_path(value: Any, field: str = "path") -> np.ndarray:
         raise InputError(f"{field}[{far[0]}]", f"coordinates must lie within +-{MAX_COORD:.0e} cells, "
                                                f"got {arr[far[0]].tolist()}")
     return arr
-
-
-def _short(value: Any, limit: int = 60) -> str:
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def drop_repeats(pts: np.ndarray) -> np.ndarray:

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from .atomicio import atomic_write
-from .errors import InputError
+from .errors import InputError, brief, one_line
 from .patterns import PATTERN_KINDS, pattern_weights
 
 TOL = 1e-9
@@ -152,7 +152,7 @@ def eps_length_for(start, goal, moves: int, n_l: float, blocked: np.ndarray | No
 
 def _number(value: Any, name: str) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputError(name, f"must be a number, got {_short(value)}")
+        raise InputError(name, f"must be a number, got {brief(value)}")
     try:
         v = float(value)
     except OverflowError:  # an integer of hundreds of digits
@@ -162,16 +162,10 @@ def _number(value: Any, name: str) -> float:
     return v
 
 
-def _short(value: Any, limit: int = 60) -> str:
-    """``repr(value)`` cut to ``limit`` characters, so that an error stays one readable line."""
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
 def _integer(value: Any, name: str) -> int:
     v = _number(value, name)
     if v != int(v):
-        raise InputError(name, f"must be an integer, got {_short(value)}")
+        raise InputError(name, f"must be an integer, got {brief(value)}")
     return int(v)
 
 
@@ -283,13 +277,13 @@ def _geo(value: Any) -> dict:
             raise InputError(f"geo.{key}", "is required")
     crs = value["crs"]
     if not isinstance(crs, str) or not crs.strip():
-        raise InputError("geo.crs", f"must be a non-empty string such as 'EPSG:32633', got {_short(crs)}")
+        raise InputError("geo.crs", f"must be a non-empty string such as 'EPSG:32633', got {brief(crs)}")
     parse_crs(crs)
     t = value["transform"]
     if isinstance(t, (tuple, np.ndarray)):
         t = list(t)
     if not isinstance(t, list) or len(t) != 6:
-        raise InputError("geo.transform", f"must be a list of 6 numbers [a, b, c, d, e, f], got {_short(t)}")
+        raise InputError("geo.transform", f"must be a list of 6 numbers [a, b, c, d, e, f], got {brief(t)}")
     t = [_number(v, f"geo.transform[{i}]") for i, v in enumerate(t)]
     a, b, _, d, e, _ = t
     det = a * e - b * d
@@ -355,10 +349,10 @@ def _crs_cached(crs: str):
     try:
         parsed = CRS.from_user_input(crs)
     except CRSError as exc:
-        return f"pyproj cannot read the CRS {_short(crs)}: {' '.join(str(exc).split())[:200]}"
+        return f"pyproj cannot read the CRS {brief(crs)}: {one_line(exc, 200)}"
     if not (parsed.is_projected or parsed.is_geographic):
         return (f"must be a projected or geographic CRS, got a {parsed.type_name} "
-                f"({_short(parsed.name)})")
+                f"({brief(parsed.name)})")
     return parsed
 
 

@@ -63,8 +63,8 @@ from typing import Any
 import numpy as np
 
 from .console import check_writable_file, write_output_file
-from .errors import InputError
-from .instance import Instance, eps_length_for, instance_from_dict
+from .errors import InputError, one_line
+from .instance import MAX_CELLS, Instance, eps_length_for, instance_from_dict
 from .zones import blocked_mask
 
 #: the default length slack: eps_l = (1 + N_l) d_min
@@ -76,9 +76,8 @@ CSV_EXT = (".csv",)
 NPY_EXT = (".npy",)
 IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".gif")
 TIFF_EXT = (".tif", ".tiff")
-#: the largest raster read at full resolution, and the largest instance built from it
+#: the largest raster read at full resolution (the largest instance built from it: instance.MAX_CELLS)
 MAX_SOURCE_CELLS = 50_000_000
-MAX_CELLS = 4_000_000
 _NODATA_WORDS = {"", "nan", "na", "n/a", "null", "none", "nodata"}
 
 
@@ -252,7 +251,7 @@ def _read_tiff(p: Path) -> Raster:
                     values, valid = _grey_from_bands(src.read(), p)
                     valid &= src.dataset_mask() > 0
     except (RasterioError, OSError) as exc:
-        raise InputError("raster", f"cannot read {str(p)!r}: {' '.join(str(exc).split())[:200]}") from None
+        raise InputError("raster", f"cannot read {str(p)!r}: {one_line(exc, 200)}") from None
     valid &= ~np.isnan(values)
     georeferenced = crs is not None and not transform.is_identity
     if not georeferenced:

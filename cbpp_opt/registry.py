@@ -17,14 +17,13 @@ import dataclasses
 import importlib
 import math
 import time
-import traceback
 import typing
 from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, crash_text
 from .instance import Instance
 from .result import Result, make_result
 from .status import ERROR, TIME_LIMIT
@@ -485,10 +484,8 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         return make_result(instance, method, TIME_LIMIT, None, runtime_s=deadline.elapsed(),
                            seed=seed, params=recorded, message=f"{exc}; no path")
     except Exception as exc:  # a crash inside a method is a result, not a traceback
-        last = traceback.extract_tb(exc.__traceback__)[-1]
         return make_result(instance, method, ERROR, None, runtime_s=deadline.elapsed(), seed=seed,
-                           params=recorded,
-                           message=f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
+                           params=recorded, message=crash_text(exc))
     runtime = deadline.elapsed()
     rise = out.rise
     if rise is None and out.path is not None:

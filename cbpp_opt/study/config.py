@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, brief, one_line
 from ..registry import get
 
 try:  # Python >= 3.11
@@ -62,7 +62,7 @@ def load_study(path: str | os.PathLike, **overrides: Any) -> Study:
         raise InputError("config", f"{str(p)!r} is not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError("config", f"{str(p)!r} is not valid TOML: "
-                                   f"{' '.join(str(exc).split())}") from None
+                                   f"{one_line(exc)}") from None
     study = make_study(data, base=p.parent)
     given = {k: v for k, v in overrides.items() if v is not None}
     return _override(study, given)
@@ -105,11 +105,6 @@ def make_study(data: dict, base: Path | None = None) -> Study:
 
 # --- checks of the Study fields: each returns the value as the Study holds it ---------------------
 
-def _what(v: Any) -> str:
-    text = repr(v)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
 def _is_int(v: Any) -> bool:
     return isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
 
@@ -120,7 +115,7 @@ def _is_real(v: Any) -> bool:
 
 def _int(name: str, v: Any, low: int) -> int:
     if not _is_int(v):
-        raise InputError(name, f"must be an integer, got {_what(v)}")
+        raise InputError(name, f"must be an integer, got {brief(v)}")
     if int(v) < low:
         raise InputError(name, f"must be at least {low}, got {int(v)}")
     return int(v)
@@ -128,13 +123,13 @@ def _int(name: str, v: Any, low: int) -> int:
 
 def _seconds(name: str, v: Any) -> float:
     if not _is_real(v) or not (math.isfinite(float(v)) and float(v) > 0):
-        raise InputError(name, f"must be a positive number of seconds, got {_what(v)}")
+        raise InputError(name, f"must be a positive number of seconds, got {brief(v)}")
     return float(v)
 
 
 def _text(name: str, v: Any) -> str:
     if not isinstance(v, str) or not v.strip():
-        raise InputError(name, f"must be a non-empty string, got {_what(v)}")
+        raise InputError(name, f"must be a non-empty string, got {brief(v)}")
     return v
 
 
@@ -143,7 +138,7 @@ def _strings(name: str, v: Any, allow_empty: bool) -> tuple[str, ...]:
     for i, x in enumerate(items):
         if not isinstance(x, str) or not x.strip():
             raise InputError(f"{name}[{i}]" if isinstance(v, (list, tuple)) else name,
-                             f"must be a non-empty string, got {_what(x)}")
+                             f"must be a non-empty string, got {brief(x)}")
     if not items and not allow_empty:
         raise InputError(name, "must name at least one")
     return tuple(x.strip() for x in items) if name == "methods" else items
@@ -154,7 +149,7 @@ def _reals(name: str, v: Any, low: float, high: float, what: str) -> tuple[float
     for i, x in enumerate(items):
         if not _is_real(x) or not (math.isfinite(float(x)) and low <= float(x) <= high):
             where = f"{name}[{i}]" if isinstance(v, (list, tuple, np.ndarray)) else name
-            raise InputError(where, f"must be {what}, got {_what(x)}")
+            raise InputError(where, f"must be {what}, got {brief(x)}")
     return tuple(float(x) for x in items)
 
 
@@ -168,7 +163,7 @@ def _params(name: str, v: Any) -> dict:
     for m, table in v.items():
         if not isinstance(m, str) or not isinstance(table, Mapping):
             raise InputError("config.params", "must be a table of method -> {param = value or "
-                                              f"[values]}}, got {_what(m)} = {_what(table)}")
+                                              f"[values]}}, got {brief(m)} = {brief(table)}")
         for k in table:
             if not isinstance(k, str):
                 raise InputError(f"config.params.{m}", f"parameter names must be strings, got {k!r}")
@@ -179,25 +174,25 @@ def _exact(name: str, v: Any) -> str | None:
     if v is None:
         return None
     if not isinstance(v, str) or not v.strip():
-        raise InputError(name, f"must be a method name, 'auto' or 'none', got {_what(v)}")
+        raise InputError(name, f"must be a method name, 'auto' or 'none', got {brief(v)}")
     return v
 
 
 def _bool(name: str, v: Any) -> bool:
     if not isinstance(v, (bool, np.bool_)):
-        raise InputError(name, f"must be true or false, got {_what(v)}")
+        raise InputError(name, f"must be true or false, got {brief(v)}")
     return bool(v)
 
 
 def _protocol(name: str, v: Any) -> str:
     if v not in ("plain", "paper"):
-        raise InputError("config.protocol", f"must be 'plain' or 'paper', got {_what(v)}")
+        raise InputError("config.protocol", f"must be 'plain' or 'paper', got {brief(v)}")
     return v
 
 
 def _paper(name: str, v: Any) -> dict:
     if not isinstance(v, Mapping):
-        raise InputError("config.paper", f"must be a table of protocol options, got {_what(v)}")
+        raise InputError("config.paper", f"must be a table of protocol options, got {brief(v)}")
     return dict(v)
 
 

@@ -18,7 +18,7 @@ import sys
 import uuid
 from typing import Any, Callable, Iterator
 
-from ..errors import InputError
+from ..errors import InputError, one_line
 
 #: seconds to wait for a Dask scheduler to answer
 SCHEDULER_TIMEOUT = 5.0
@@ -236,7 +236,7 @@ class DaskPool:
         try:
             self.client = Client(address, timeout=SCHEDULER_TIMEOUT)
         except Exception as exc:  # noqa: BLE001 - e.g. a server that is no Dask scheduler
-            text = " ".join(str(exc).split())[:200] or type(exc).__name__
+            text = one_line(exc, 200) or type(exc).__name__
             raise InputError("scheduler", f"cannot connect to a Dask scheduler at {address!r}: "
                                           f"{text}") from None
 
@@ -252,7 +252,7 @@ class DaskPool:
                     yield fut.result()
                 except Exception as exc:  # noqa: BLE001 - KilledWorker and the like
                     yield self.failed(futures[fut], f"worker process died: {type(exc).__name__}: "
-                                                   f"{' '.join(str(exc).split())}")
+                                                   f"{one_line(exc)}")
         finally:
             self.client.cancel(list(futures))
 

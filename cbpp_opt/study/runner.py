@@ -61,13 +61,12 @@ import itertools
 import json
 import os
 import sys
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 from .. import __version__, status
-from ..errors import InputError
+from ..errors import InputError, crash_text, warn
 from ..instance import Instance, instance_from_dict, lattice_distance, load_instance
 from ..registry import MethodSpec, get, methods as registered_methods, resolve_params, solve
 from ..result import CSV_FIELDS, Result, make_result
@@ -347,7 +346,7 @@ def read_skipped(out: str | os.PathLike) -> list[dict]:
     except FileNotFoundError:
         return []
     except (OSError, ValueError, UnicodeDecodeError):
-        print(f"cbpp: warning: {p} is damaged; its pairs are left out", file=sys.stderr)
+        warn(f"{p} is damaged; its pairs are left out")
         return []
     ok = {"variant", "instance", "method", "reason"}
     return [d for d in data if isinstance(d, dict) and ok <= set(d)] if isinstance(data, list) else []
@@ -401,9 +400,7 @@ def _execute_safely(run: Run) -> dict:
     try:
         return execute(run)
     except Exception as exc:  # noqa: BLE001 - the study goes on
-        last = traceback.extract_tb(exc.__traceback__)[-1]
-        return failed_row(run, f"{type(exc).__name__}: {exc} "
-                               f"({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
+        return failed_row(run, crash_text(exc))
 
 
 def solve_restricted(inst: Instance, method: str, **kw: Any) -> Result:

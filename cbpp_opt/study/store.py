@@ -43,7 +43,6 @@ import io
 import json
 import os
 import sqlite3
-import sys
 import time
 import zlib
 from pathlib import Path
@@ -53,6 +52,7 @@ import numpy as np
 
 from ..atomicio import atomic_write
 from ..errors import InputError
+from ..errors import warn as _warn  # (``warn`` is a parameter name here)
 from ..instance import Instance, instance_from_dict
 from ..result import CSV_FIELDS
 
@@ -153,10 +153,6 @@ def variant_of(key: str) -> str | None:
 
 
 # --- small helpers ------------------------------------------------------------------------------
-
-def _warn(message: str) -> None:
-    print(f"cbpp: warning: {message}", file=sys.stderr)
-
 
 def _errname(exc: BaseException) -> str:
     return getattr(exc, "sqlite_errorname", "") or ""
