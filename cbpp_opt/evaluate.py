@@ -9,7 +9,8 @@ Every figure the toolkit reports comes from here (paper eq. 3-7, 11):
   square along the path: the union over segments of the convex hull of the squares at its two ends
   (that hull is the Minkowski sum of the segment and the square).
 
-Three exact computations of ``H`` share one entry point:
+Three exact computations of ``H`` share one entry point, :func:`swept_fraction`, whose ``kernel``
+names them (``auto`` picks the lattice kernel for a lattice path, else the sweep):
 
 - *lattice* (integer points, every segment along an axis or a diagonal): an axis step covers whole
   cells; a diagonal step covers the two ``fov`` blocks plus one half of two further cells, two of
@@ -26,9 +27,13 @@ Three exact computations of ``H`` share one entry point:
   column, and the sweep is 2-3 times faster than GEOS (``benchmarks/evaluator.py``).
 - *geos* (any real points): the hexagons are built and unioned with shapely (GEOS); the area of the
   union inside every cell follows from its boundary by Green's theorem (:func:`cell_areas`,
-  batched); exact up to floating-point rounding (about 1e-12 per cell). The sweep hands it the
+  batched; :func:`geos_swept` for one path); exact up to floating-point rounding (about 1e-12 per cell). The sweep hands it the
   paths with a cell crossed by more than :data:`SWEEP_MAX_PIECES` pieces (many short, overlapping
   segments), where the sweep's work grows as the cube of that number.
+
+Feasibility is one rule, :func:`feasible_batch`, and "is this a lattice path" one test,
+:func:`lattice_mask`: every entry point (:func:`evaluate`, :func:`evaluate_batch`,
+:func:`lattice_batch`, :func:`is_feasible`) calls them.
 
 The tests check every kernel against an exact rational-arithmetic reference and against each other.
 """
@@ -147,20 +152,34 @@ def path_smoothness(pts: np.ndarray) -> float:
 
 # --- coverage: the lattice kernel ------------------------------------------------------------------
 
+def lattice_mask(points: np.ndarray, max_steps: float = np.inf) -> np.ndarray:
+    """Which paths of a batch (P, N, 2) are lattice paths: integer points, every segment along an
+    axis or a diagonal, at most ``max_steps`` unit steps in all; a bool array (P,).
+
+    The one test of "is this a lattice path". Paths padded by repeating their last point
+    (:func:`pad_paths`) are judged as they are: a zero step is along an axis and adds no step.
+    """
+    d = np.abs(np.diff(points, axis=1))
+    return (np.all(points == np.round(points), axis=(1, 2))
+            & np.all((d[..., 0] == 0) | (d[..., 1] == 0) | (d[..., 0] == d[..., 1]), axis=1)
+            & (np.maximum(d[..., 0], d[..., 1]).sum(axis=1) <= max_steps))
+
+
 def lattice_points(pts: np.ndarray) -> np.ndarray | None:
-    """Unit-step integer points equivalent to ``pts``, or None if ``pts`` is not a lattice path.
+    """Unit-step integer points equivalent to ``pts``, or None if ``pts`` is not a lattice path
+    (:func:`lattice_mask`)."""
+    return _unit_points(pts) if lattice_mask(pts[None])[0] else None
+
+
+def _unit_points(pts: np.ndarray) -> np.ndarray:
+    """The unit-step integer points of a lattice path ``pts`` (n, 2).
 
     A segment between integer points along an axis or a diagonal sweeps the same area as its unit
     steps (the Minkowski sum distributes over the union of sub-segments), so it is split into them.
     """
-    if not np.all(pts == np.round(pts)):
-        return None
     p = pts.astype(np.int64)
     d = np.diff(p, axis=0)
-    ax, ay = np.abs(d[:, 0]), np.abs(d[:, 1])
-    if not np.all((ax == 0) | (ay == 0) | (ax == ay)):
-        return None
-    n = np.maximum(ax, ay)
+    n = np.abs(d).max(axis=1)
     if np.all(n <= 1):
         return p
     unit = np.sign(d)
@@ -172,14 +191,6 @@ def lattice_points(pts: np.ndarray) -> np.ndarray | None:
 #: a lattice path of more unit steps than this (a segment reaching far outside the area) is
 #: scored by the sweep kernel instead, which is as exact and whose work does not grow with it
 LATTICE_MAX_STEPS = 2_000_000
-
-
-def _unit_steps(pts: np.ndarray) -> float:
-    """The unit steps :func:`lattice_points` would split an (integer) path into."""
-    if len(pts) < 2:
-        return 0.0
-    d = np.abs(np.diff(pts, axis=0))
-    return float(np.maximum(d[:, 0], d[:, 1]).sum())
 
 
 def _dilate(a: np.ndarray, m: int, axis: int) -> np.ndarray:
@@ -337,7 +348,7 @@ def lattice_coverage(points: np.ndarray, weights: np.ndarray, fov: int) -> np.nd
     return out
 
 
-# --- coverage: the geometric computation ------------------------------------------------------------
+# --- coverage: the GEOS kernel ----------------------------------------------------------------------
 
 def swept_region(pts: np.ndarray, fov: int) -> shapely.Geometry:
     """The area swept by the ``fov`` square along the polyline ``pts`` (a shapely geometry)."""
@@ -415,8 +426,9 @@ def cell_areas(regions: Sequence[shapely.Geometry], width: int, height: int) -> 
     return np.clip(H[..., :width], 0.0, 1.0)
 
 
-def geometric_swept(pts: np.ndarray, width: int, height: int, fov: int) -> np.ndarray:
-    """Exact ``H`` (height, width) of one any-angle path."""
+def geos_swept(pts: np.ndarray, width: int, height: int, fov: int) -> np.ndarray:
+    """Exact ``H`` (height, width) of one any-angle path by the GEOS kernel (shapely's union of
+    :func:`swept_region`, then :func:`cell_areas`)."""
     return cell_areas([swept_region(pts, fov)], width, height)[0]
 
 
@@ -635,35 +647,82 @@ def sweep_coverage(paths: Sequence[np.ndarray], weights: np.ndarray, fov: int) -
 
 # --- the entry points --------------------------------------------------------------------------------
 
+#: the kernels of :func:`swept_fraction`, all exact: ``auto`` picks one per path
+KERNELS = ("auto", "lattice", "sweep", "geos")
+#: former kernel names, still accepted: ``geometric`` was the sweep's name
+KERNEL_ALIASES = {"geometric": "sweep"}
+
+
 def swept_fraction(instance: Instance, path: Any, kernel: str = "auto") -> np.ndarray:
     """``H`` of every cell, shape (height, width).
 
-    ``kernel``: ``auto`` (lattice when the path is one, of at most :data:`LATTICE_MAX_STEPS` unit
-    steps, else the sweep), ``lattice``, ``geometric`` (the sweep, :func:`sweep_swept`) or ``geos``
-    (shapely's union, :func:`geometric_swept`); the sweep hands a path it would cut into more than
-    :data:`PIECES_MAX` pieces to GEOS. All are exact.
+    Parameters
+    ----------
+    instance : Instance
+    path : sequence of [x, y] points
+    kernel : {"auto", "lattice", "sweep", "geos"}
+        ``auto``: lattice when the path is one (:func:`lattice_mask`) of at most
+        :data:`LATTICE_MAX_STEPS` unit steps, else the sweep. ``lattice``: :func:`lattice_swept`
+        (an InputError naming ``path`` if the path is not a lattice path). ``sweep``:
+        :func:`sweep_swept` (``geometric`` is its former name). ``geos``: shapely's union,
+        :func:`geos_swept`. The sweep hands a path it would cut into more than :data:`PIECES_MAX`
+        pieces to GEOS. All are exact; any other name is an InputError naming ``kernel``.
     """
+    kernel = KERNEL_ALIASES.get(kernel, kernel) if isinstance(kernel, str) else kernel
+    if kernel not in KERNELS:
+        raise InputError("kernel", f"must be one of {', '.join(KERNELS)}, got {brief(kernel)}")
     pts = drop_repeats(as_path(path))
-    lat = (lattice_points(pts) if kernel == "lattice" or
-           (kernel == "auto" and _unit_steps(pts) <= LATTICE_MAX_STEPS) else None)
-    if lat is not None:
-        return lattice_swept(lat[None], instance.width, instance.height, instance.fov)[0]
-    if kernel == "lattice":
-        raise ValueError("not a lattice path: the lattice kernel needs axis or diagonal integer steps")
+    if kernel == "lattice" and not lattice_mask(pts[None])[0]:
+        raise InputError("path", "not a lattice path: the lattice kernel needs axis or diagonal "
+                                 "steps between integer points")
+    if kernel == "lattice" or (kernel == "auto" and lattice_mask(pts[None], LATTICE_MAX_STEPS)[0]):
+        return lattice_swept(_unit_points(pts)[None], instance.width, instance.height, instance.fov)[0]
     if kernel == "geos" or (_pieces_estimate(pts, instance.width, instance.height, instance.fov)
                             > PIECES_MAX):  # the sweep would need too many pieces: GEOS
-        return geometric_swept(pts, instance.width, instance.height, instance.fov)
+        return geos_swept(pts, instance.width, instance.height, instance.fov)
     return sweep_swept([pts], instance.width, instance.height, instance.fov)[0]
 
 
-def is_feasible(instance: Instance, pts: np.ndarray, length: float, smoothness: float) -> bool:
+# --- feasibility: the one rule -------------------------------------------------------------------
+
+def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
+                   smoothness: np.ndarray) -> np.ndarray:
+    """Feasibility of a batch of paths (SPEC section 2), a bool array (P,).
+
+    The one statement of the rule: :func:`is_feasible`, :func:`lattice_batch` and
+    :func:`evaluate_batch` all call it.
+
+    Parameters
+    ----------
+    instance : Instance
+    points : array (P, N, 2), int or float
+        The paths' points in order, padded by repeating each path's last point (:func:`pad_paths`;
+        a repeated point changes none of the conditions).
+    length, smoothness : arrays (P,)
+        Their ``f_l`` and ``f_s``.
+
+    Returns
+    -------
+    np.ndarray of bool
+        Starts at S, ends at G, every point inside the area, ``f_l <= eps_length`` and
+        ``f_s <= eps_smoothness``, each to :data:`~cbpp_opt.instance.TOL`.
+    """
     w, h = instance.width, instance.height
-    inside = bool(np.all((pts[:, 0] >= -TOL) & (pts[:, 0] <= w - 1 + TOL)
-                         & (pts[:, 1] >= -TOL) & (pts[:, 1] <= h - 1 + TOL)))
-    ends = (np.all(np.abs(pts[0] - instance.start) <= TOL)
-            and np.all(np.abs(pts[-1] - instance.goal) <= TOL))
-    return bool(inside and ends and length <= instance.eps_length + TOL
-                and smoothness <= instance.eps_smoothness + TOL)
+    x, y = points[..., 0], points[..., 1]
+    inside = np.all((x >= -TOL) & (x <= w - 1 + TOL) & (y >= -TOL) & (y <= h - 1 + TOL), axis=1)
+    ends = (np.all(np.abs(points[:, 0] - instance.start) <= TOL, axis=1)
+            & np.all(np.abs(points[:, -1] - instance.goal) <= TOL, axis=1))
+    # The no-fly zones (SPEC section 8) are AND-ed in here, and only here: no point of a segment
+    # of ``points`` (consecutive points; the padding adds zero segments at G, which is free) in a
+    # closed no-fly cell.
+    return (inside & ends & (np.asarray(length) <= instance.eps_length + TOL)
+            & (np.asarray(smoothness) <= instance.eps_smoothness + TOL))
+
+
+def is_feasible(instance: Instance, pts: np.ndarray, length: float, smoothness: float) -> bool:
+    """Feasibility of one cleaned path ``pts`` (n, 2) of length ``length`` and smoothness
+    ``smoothness`` (:func:`feasible_batch`)."""
+    return bool(feasible_batch(instance, pts[None], np.array([length]), np.array([smoothness]))[0])
 
 
 def evaluate(instance: Instance, path: Any, kernel: str = "auto") -> Metrics:
@@ -695,6 +754,14 @@ def pad_paths(paths: Sequence[np.ndarray]) -> np.ndarray:
     return out
 
 
+def _measures(instance: Instance, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``f_l``, ``f_s`` and feasibility of a padded batch of paths (P, N, 2)."""
+    steps = np.diff(points, axis=1).astype(np.float64)
+    length = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=1)
+    smooth = _turns(steps).max(axis=1) if steps.shape[1] else np.zeros(len(points))
+    return length, smooth, feasible_batch(instance, points, length, smooth)
+
+
 def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
     """Score a population of unit-step lattice paths at once, points (P, N, 2) int (padded).
 
@@ -702,46 +769,15 @@ def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
     """
     points = np.asarray(points, dtype=np.int64)
     coverage = lattice_coverage(points, instance.weights, instance.fov)
-    steps = np.diff(points, axis=1).astype(np.float64)
-    length = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=1)
-    smooth = _turns(steps).max(axis=1) if steps.shape[1] else np.zeros(len(points))
-    w, h = instance.width, instance.height
-    inside = np.all((points[..., 0] >= 0) & (points[..., 0] < w)
-                    & (points[..., 1] >= 0) & (points[..., 1] < h), axis=1)
-    ends = (np.all(points[:, 0] == instance.start, axis=1)
-            & np.all(points[:, -1] == instance.goal, axis=1))
-    feasible = (inside & ends & (length <= instance.eps_length + TOL)
-                & (smooth <= instance.eps_smoothness + TOL))
-    return BatchMetrics(coverage, length, smooth, feasible)
-
-
-def _metrics_batch(instance: Instance, paths: Sequence[np.ndarray]) -> tuple[np.ndarray, ...]:
-    """Length, smoothness and feasibility of cleaned paths, padded into one batch."""
-    pts = pad_paths(paths)
-    steps = np.diff(pts, axis=1)
-    length = np.hypot(steps[..., 0], steps[..., 1]).sum(axis=1)
-    smooth = _turns(steps).max(axis=1) if steps.shape[1] else np.zeros(len(pts))
-    w, h = instance.width, instance.height
-    inside = np.all((pts[..., 0] >= -TOL) & (pts[..., 0] <= w - 1 + TOL)
-                    & (pts[..., 1] >= -TOL) & (pts[..., 1] <= h - 1 + TOL), axis=1)
-    ends = (np.all(np.abs(pts[:, 0] - instance.start) <= TOL, axis=1)
-            & np.all(np.abs(pts[:, -1] - instance.goal) <= TOL, axis=1))
-    feasible = (inside & ends & (length <= instance.eps_length + TOL)
-                & (smooth <= instance.eps_smoothness + TOL))
-    return length, smooth, feasible
+    return BatchMetrics(coverage, *_measures(instance, points))
 
 
 def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     """Score any population: lattice paths together through :func:`lattice_batch`, the others
     through one :func:`sweep_swept` call."""
     cleaned = [drop_repeats(as_path(p)) for p in paths]
-    # which paths are lattice paths, for the whole batch at once (zero steps are padding)
-    padded = pad_paths(cleaned)
-    d = np.abs(np.diff(padded, axis=1))
-    is_lat = (np.all(padded == np.round(padded), axis=(1, 2))
-              & np.all((d[..., 0] == 0) | (d[..., 1] == 0) | (d[..., 0] == d[..., 1]), axis=1)
-              & (np.maximum(d[..., 0], d[..., 1]).sum(axis=1) <= LATTICE_MAX_STEPS))
-    lat = [lattice_points(p) if ok else None for p, ok in zip(cleaned, is_lat)]
+    is_lat = lattice_mask(pad_paths(cleaned), LATTICE_MAX_STEPS)  # the whole batch at once
+    lat = [_unit_points(p) if ok else None for p, ok in zip(cleaned, is_lat)]
     out = np.zeros((4, len(cleaned)))
     li = [i for i, p in enumerate(lat) if p is not None]
     if li:
@@ -751,5 +787,5 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     if gi:
         geo = [cleaned[i] for i in gi]
         out[0, gi] = sweep_coverage(geo, instance.weights, instance.fov)
-        out[1:, gi] = _metrics_batch(instance, geo)
+        out[1:, gi] = _measures(instance, pad_paths(geo))
     return BatchMetrics(out[0], out[1], out[2], out[3].astype(bool))

@@ -10,12 +10,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference_geometry import reference_H
 
+from cbpp_opt.errors import InputError
 from cbpp_opt.evaluate import (
     drop_repeats,
     evaluate,
     evaluate_batch,
-    geometric_swept,
+    feasible_batch,
+    geos_swept,
+    is_feasible,
     lattice_batch,
+    lattice_mask,
     lattice_points,
     pad_paths,
     path_smoothness,
@@ -54,7 +58,7 @@ def test_half_cells_unite_by_quarters():
     for path in ([[0, 0], [1, 1], [2, 0]], [[1, -1], [0, 0], [1, 1], [2, 0]]):
         ref = np.array(reference_H(path, 3, 3, 1), dtype=float)
         assert np.array_equal(swept_fraction(inst, path), ref)
-        assert np.abs(swept_fraction(inst, path, kernel="geometric") - ref).max() <= 1e-12
+        assert np.abs(swept_fraction(inst, path, kernel="sweep") - ref).max() <= 1e-12
 
 
 def test_axis_path_fov1_and_fov3():
@@ -97,7 +101,7 @@ rational = st.fractions(min_value=0, max_value=6, max_denominator=8)
 points = st.tuples(rational, rational)
 
 
-@pytest.mark.parametrize("kernel", ["geometric", "geos"])  # the sweep, and GEOS, its fallback
+@pytest.mark.parametrize("kernel", ["sweep", "geos"])  # the sweep, and GEOS, its fallback
 @settings(max_examples=40, deadline=None)
 @given(path=st.lists(points, min_size=1, max_size=5), fov=st.sampled_from([1, 3]))
 def test_any_angle_matches_exact_reference(kernel, path, fov):
@@ -118,7 +122,7 @@ def test_sweep_equals_geos(w, h, fov, k, integer, seed):
     paths = [drop_repeats(draw(k)) for _ in range(4)]
     ours = sweep_swept(paths, w, h, fov)
     for p, H in zip(paths, ours):
-        assert np.abs(H - geometric_swept(p, w, h, fov)).max() <= 1e-9
+        assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
 
 
 @pytest.mark.parametrize("eps", [1e-3, 1e-9, 1e-15, 1e-300])
@@ -128,7 +132,7 @@ def test_sweep_is_exact_on_nearly_axis_segments(eps):
     for path in ([[2.0, 1.0], [2.0 + eps, 6.3]], [[1.0, 2.0], [6.3, 2.0 + eps]],
                  [[2.0, 6.3], [2.0 - eps, 1.0]], [[0.3, 7.1], [0.3 + eps, 0.2], [6.2, 0.2 + eps]]):
         p = np.array(path)
-        assert np.abs(sweep_swept([p], 9, 9, 3)[0] - geometric_swept(p, 9, 9, 3)).max() <= 1e-9
+        assert np.abs(sweep_swept([p], 9, 9, 3)[0] - geos_swept(p, 9, 9, 3)).max() <= 1e-9
 
 
 def test_sweep_hands_crowded_cells_to_geos():
@@ -137,8 +141,8 @@ def test_sweep_hands_crowded_cells_to_geos():
     zig = np.stack([t, 3.0 + 0.4 * np.sin(9.0 * t)], axis=1)
     plain = np.array([[0.0, 0.0], [6.0, 2.5]])
     H = sweep_swept([zig, plain], 7, 7, 3)
-    assert np.abs(H[0] - geometric_swept(zig, 7, 7, 3)).max() <= 1e-9
-    assert np.abs(H[1] - geometric_swept(plain, 7, 7, 3)).max() <= 1e-9
+    assert np.abs(H[0] - geos_swept(zig, 7, 7, 3)).max() <= 1e-9
+    assert np.abs(H[1] - geos_swept(plain, 7, 7, 3)).max() <= 1e-9
     assert np.abs(H[1] - np.array(reference_H([[0, 0], [6, Fraction(5, 2)]], 7, 7, 3), float)).max() <= 1e-9
 
 
@@ -177,22 +181,22 @@ walks8 = st.lists(st.integers(0, 7), max_size=25)
 
 @settings(max_examples=60, deadline=None)
 @given(walks4, st.sampled_from([1, 3, 5]), st.sampled_from(["squarel", "back_and_forth"]))
-def test_lattice_kernel_equals_geometric_on_4_moves(steps, fov, kind):
+def test_lattice_kernel_equals_sweep_on_4_moves(steps, fov, kind):
     inst = make_instance(8, 8, pattern=kind, fov=fov, start=(3, 3), goal=(4, 4))
     p = walk((3, 3), steps, king=False)
     a = swept_fraction(inst, p, kernel="lattice")
-    b = swept_fraction(inst, p, kernel="geometric")
+    b = swept_fraction(inst, p, kernel="sweep")
     assert np.abs(a - b).max() <= 1e-9
     assert set(np.unique(a)) <= {0.0, 1.0}  # H is 0 or 1 on a 4-lattice
 
 
 @settings(max_examples=60, deadline=None)
 @given(walks8, st.sampled_from([1, 3, 5]))
-def test_lattice_kernel_equals_geometric_on_8_moves(steps, fov):
+def test_lattice_kernel_equals_sweep_on_8_moves(steps, fov):
     inst = make_instance(8, 8, pattern="squarel", fov=fov, start=(3, 3), goal=(4, 4), moves=8)
     p = walk((3, 3), steps, king=True)
     a = swept_fraction(inst, p, kernel="lattice")
-    b = swept_fraction(inst, p, kernel="geometric")
+    b = swept_fraction(inst, p, kernel="sweep")
     assert np.abs(a - b).max() <= 1e-9
 
 
@@ -228,21 +232,21 @@ def test_batch_equals_single(walk_steps):
 @settings(max_examples=40, deadline=None)
 @given(w=st.integers(2, 9), h=st.integers(2, 9), fov=st.sampled_from([1, 3, 5]), k=st.integers(0, 6),
        seed=st.integers(0, 10**6))
-def test_geometric_batch_equals_single_paths(w, h, fov, k, seed):
+def test_any_angle_batch_equals_single_paths(w, h, fov, k, seed):
     inst = make_instance(w, h, fov=fov, start=(0, 0), goal=(w - 1, h - 1), moves=8)
     rng = np.random.default_rng(seed)
     paths = [np.vstack([rng.integers(0, [w, h]), rng.uniform(0, [w - 1, h - 1], size=(k, 2)),
                         rng.integers(0, [w, h])]) for _ in range(3)]
     bm = evaluate_batch(inst, paths)
     for p, c in zip(paths, bm.coverage):
-        assert c == pytest.approx(evaluate(inst, p, kernel="geometric").coverage, abs=1e-9)
+        assert c == pytest.approx(evaluate(inst, p, kernel="sweep").coverage, abs=1e-9)
 
 
 def test_swept_region_with_a_hole():
     # a loop around the centre with fov 1 leaves cell (3, 3) unseen: the union has a hole
     loop = [[0.5, 0.5], [5.5, 0.5], [5.5, 5.5], [0.5, 5.5], [0.5, 0.5]]
     inst = make_instance(7, 7, fov=1, moves=8)
-    ours = swept_fraction(inst, loop, kernel="geometric")
+    ours = swept_fraction(inst, loop, kernel="sweep")
     ref = np.array(reference_H([[Fraction(x), Fraction(y)] for x, y in loop], 7, 7, 1), dtype=float)
     assert ours[3, 3] == 0.0 and np.abs(ours - ref).max() <= 1e-9
 
@@ -261,3 +265,116 @@ def test_mixed_batch_routes_both_kernels():
     bm = evaluate_batch(inst, paths)
     for i, p in enumerate(paths):
         assert bm.coverage[i] == pytest.approx(evaluate(inst, p).coverage, abs=1e-9)
+
+
+# --- one feasibility rule, one lattice test -------------------------------------------------------
+
+def _verdicts(inst, paths):
+    """The feasibility of every path by each entry point: evaluate, is_feasible, evaluate_batch and,
+    for the lattice paths, lattice_batch (None where a path is not one)."""
+    single = [evaluate(inst, p) for p in paths]
+    cleaned = [drop_repeats(np.asarray(p, float)) for p in paths]
+    by_is = [is_feasible(inst, c, m.length, m.smoothness) for c, m in zip(cleaned, single)]
+    batch = evaluate_batch(inst, paths).feasible
+    lat = [lattice_points(c) for c in cleaned]
+    li = [i for i, u in enumerate(lat) if u is not None]
+    by_lat = [None] * len(paths)
+    if li:
+        for i, f in zip(li, lattice_batch(inst, pad_paths([lat[i] for i in li])).feasible):
+            by_lat[i] = bool(f)
+    return [m.feasible for m in single], by_is, [bool(f) for f in batch], by_lat
+
+
+def test_every_entry_point_gives_the_same_verdict_for_each_condition():
+    inst = make_instance(6, 6, start=(0, 0), goal=(5, 5), eps_length=12, eps_smoothness=math.pi / 2)
+    cases = [  # (path, feasible): each infeasible one breaks one condition only
+        ([[0, 0], [5, 0], [5, 5]], True),
+        ([[0, 0], [2.5, 0.3], [5, 5]], True),  # any-angle
+        ([[0, 0], [0, -1], [5, -1], [5, 5]], False),  # outside the area, within the budget
+        ([[0, 0], [2.5, -0.2], [5, 5]], False),  # any-angle, outside
+        ([[0, 0], [2.5, -1e-10], [5, 5]], True),  # outside by less than the tolerance
+        ([[0, 0], [3, 0], [3, 1], [1, 1], [1, 2], [5, 2], [5, 5]], False),  # 14 > eps_length 12
+        ([[0, 0], [4, 0], [3, 1], [3, 5], [5, 5]], False),  # a 3 pi / 4 turn > eps_smoothness
+        ([[1, 0], [5, 0], [5, 5]], False),  # does not start at S
+        ([[0, 0], [5, 0], [5, 4]], False),  # does not end at G
+        ([[3e-9, 0], [5, 0], [5, 5]], False),  # S missed by more than the tolerance
+        ([[1e-10, 0], [5, 0], [5, 5]], True),  # S within it
+        ([[0, 0], [0, 0], [5, 0], [5, 5], [5, 5]], True),  # repeats are dropped
+    ]
+    paths = [p for p, _ in cases]
+    want = [f for _, f in cases]
+    single, by_is, batch, by_lat = _verdicts(inst, paths)
+    assert single == want and by_is == want and batch == want
+    assert all(f is None or f == w for f, w in zip(by_lat, want))
+    assert sum(f is not None for f in by_lat) == 7  # the lattice ones also went through lattice_batch
+
+
+def _rule(inst, pts, length, smoothness):
+    """SPEC section 2's rule, written out plainly for one path."""
+    tol = 1e-9
+    inside = all(-tol <= x <= inst.width - 1 + tol and -tol <= y <= inst.height - 1 + tol
+                 for x, y in pts)
+    ends = (max(abs(pts[0][0] - inst.start[0]), abs(pts[0][1] - inst.start[1])) <= tol
+            and max(abs(pts[-1][0] - inst.goal[0]), abs(pts[-1][1] - inst.goal[1])) <= tol)
+    return inside and ends and length <= inst.eps_length + tol and smoothness <= inst.eps_smoothness + tol
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.lists(st.integers(0, 7), max_size=12), st.booleans(),
+                          st.sampled_from([0.0, 0.4, 1e-10, -1e-10, 3e-9])), min_size=1, max_size=6),
+       st.floats(6, 16), st.sampled_from([math.pi / 4, math.pi / 2, 3 * math.pi / 4, math.pi]))
+def test_entry_points_agree_with_the_rule_on_random_paths(specs, eps_length, eps_smoothness):
+    inst = make_instance(6, 6, start=(1, 1), goal=(4, 4), moves=8, eps_length=eps_length,
+                         eps_smoothness=eps_smoothness)
+    paths = []
+    for steps, to_goal, shift in specs:  # king walks from S (leaving the area), some on to G,
+        p = np.array(walk((1, 1), steps, king=True), float)  # some moved off the lattice
+        if to_goal:
+            p = np.vstack([p, [4, 4]])
+        p[len(p) // 2] += shift
+        paths.append(p)
+    single, by_is, batch, by_lat = _verdicts(inst, paths)
+    want = [_rule(inst, drop_repeats(p).tolist(), m.length, m.smoothness)
+            for p, m in zip(paths, (evaluate(inst, p) for p in paths))]
+    assert single == want and by_is == want and batch == want
+    assert all(f is None or f == w for f, w in zip(by_lat, want))
+
+
+def test_feasible_batch_is_one_rule_for_int_and_float_points():
+    inst = make_instance(4, 4, start=(0, 0), goal=(3, 0), eps_length=3, eps_smoothness=0.0)
+    pts = np.array([[[0, 0], [1, 0], [3, 0]], [[0, 0], [0, -1], [3, 0]], [[0, 0], [3, 0], [3, 0]]])
+    length, smooth = np.array([3.0, 4.2, 3.0]), np.array([0.0, 1.0, 0.0])
+    for arr in (pts, pts.astype(float)):
+        assert feasible_batch(inst, arr, length, smooth).tolist() == [True, False, True]
+    assert feasible_batch(inst, pts, length + 2e-9, smooth).tolist() == [False, False, False]
+    assert feasible_batch(inst, pts, length, smooth + 0.5e-9).tolist() == [True, False, True]
+
+
+def test_lattice_mask_is_the_lattice_test():
+    paths = [[[0, 0], [3, 0], [5, 2], [5, 5]], [[0, 0], [2, 1]], [[0, 0], [0.5, 0]], [[2, 2]],
+             [[0, 0], [-4, 4], [-4, -6]]]
+    padded = pad_paths([np.array(p, float) for p in paths])
+    assert lattice_mask(padded).tolist() == [True, False, False, True, True]
+    assert lattice_mask(padded, max_steps=8).tolist() == [True, False, False, True, False]  # 8, 14 steps
+    assert [lattice_points(np.array(p, float)) is not None for p in paths] == lattice_mask(padded).tolist()
+
+
+# --- the kernels by name ------------------------------------------------------------------------
+
+def test_kernels_by_name_and_an_unknown_name_is_an_input_error():
+    inst = make_instance(7, 7, fov=3, moves=8)
+    path = [[0, 0], [2.5, 1.0], [6, 6]]
+    sweep = swept_fraction(inst, path, kernel="sweep")
+    assert np.abs(swept_fraction(inst, path, kernel="geos") - sweep).max() <= 1e-9
+    assert np.array_equal(swept_fraction(inst, path, kernel="geometric"), sweep)  # the former name
+    assert np.array_equal(swept_fraction(inst, path), sweep)  # auto: not a lattice path
+    for bad in ("geometrc", "GEOS", "", None, 3):
+        with pytest.raises(InputError) as err:
+            swept_fraction(inst, path, kernel=bad)
+        assert err.value.field == "kernel" and "auto, lattice, sweep, geos" in err.value.message
+    with pytest.raises(InputError) as err:
+        evaluate(inst, path, kernel="lattices")
+    assert err.value.field == "kernel"
+    with pytest.raises(InputError) as err:
+        swept_fraction(inst, path, kernel="lattice")
+    assert err.value.field == "path" and "not a lattice path" in err.value.message
