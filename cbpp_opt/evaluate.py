@@ -773,8 +773,8 @@ def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
 
 
 def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
-    """Score any population: lattice paths together through :func:`lattice_batch`, the others
-    through one :func:`sweep_swept` call."""
+    """Score any population: lattice paths (:func:`lattice_mask`) together through
+    :func:`lattice_batch`, the others together through the sweep (:func:`sweep_coverage`)."""
     cleaned = [drop_repeats(as_path(p)) for p in paths]
     is_lat = lattice_mask(pad_paths(cleaned), LATTICE_MAX_STEPS)  # the whole batch at once
     lat = [_unit_points(p) if ok else None for p, ok in zip(cleaned, is_lat)]
@@ -785,7 +785,7 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
         out[:, li] = [bm.coverage, bm.length, bm.smoothness, bm.feasible]
     gi = [i for i, p in enumerate(lat) if p is None]
     if gi:
-        geo = [cleaned[i] for i in gi]
-        out[0, gi] = sweep_coverage(geo, instance.weights, instance.fov)
-        out[1:, gi] = _measures(instance, pad_paths(geo))
+        others = [cleaned[i] for i in gi]
+        out[0, gi] = sweep_coverage(others, instance.weights, instance.fov)
+        out[1:, gi] = _measures(instance, pad_paths(others))
     return BatchMetrics(out[0], out[1], out[2], out[3].astype(bool))
