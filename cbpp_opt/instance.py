@@ -297,7 +297,7 @@ def _no_fly(value: Any, width: int, height: int, start, goal) -> tuple[tuple[int
     if isinstance(value, np.ndarray):
         value = value.tolist()
     if not isinstance(value, (list, tuple)):
-        raise InputError("no_fly", f"must be a list of cells [x, y], got {_short(value)}")
+        raise InputError("no_fly", f"must be a list of cells [x, y], got {brief(value)}")
     cells = None
     if (set(map(type, value)) <= {list} and set(map(len, value)) <= {2}
             and set(map(type, itertools.chain.from_iterable(value))) <= {int}):

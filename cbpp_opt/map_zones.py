@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, one_line
 from .maps import CSV_EXT, IMAGE_EXT, NPY_EXT, TIFF_EXT, area_average, read_raster
 
 VECTOR_EXT = (".geojson", ".json", ".gpkg", ".shp")
@@ -110,7 +110,7 @@ def read_zones(path: Path, crs: str):
                 frame = geopandas.read_file(path, engine="pyogrio")
     except errors as exc:
         raise InputError(FIELD, f"cannot read {str(path)!r}: "
-                                f"{' '.join(str(exc).split())[:200]}") from None
+                                f"{one_line(exc, 200)}") from None
     if len(layers) != 1:
         names = ", ".join(repr(str(n)) for n in layers[:5, 0])
         raise InputError(FIELD, f"{str(path)!r} has {len(layers)} layers ({names}); save the "
@@ -132,7 +132,7 @@ def read_zones(path: Path, crs: str):
         epsg = frame.crs.to_epsg()
         src = f"EPSG:{epsg}" if epsg is not None else repr(frame.crs.name)
         raise InputError(FIELD, f"cannot reproject {str(path)!r} from {src} to {crs}: "
-                                f"{' '.join(str(exc).split())[:160]}") from None
+                                f"{one_line(exc, 160)}") from None
     geoms = list(frame.geometry)
     if not all(np.isfinite(shapely.get_coordinates(g)).all() for g in geoms):
         raise InputError(FIELD, f"cannot reproject {str(path)!r} from its CRS to {crs}: "
