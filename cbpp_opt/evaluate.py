@@ -31,8 +31,8 @@ names them (``auto`` picks the lattice kernel for a lattice path, else the sweep
   paths with a cell crossed by more than :data:`SWEEP_MAX_PIECES` pieces (many short, overlapping
   segments), where the sweep's work grows as the cube of that number.
 
-Feasibility is one rule, :func:`feasible_batch`, and "is this a lattice path" one test,
-:func:`lattice_mask`: every entry point (:func:`evaluate`, :func:`evaluate_batch`,
+Feasibility is one rule, :func:`feasible_batch` (no-fly zones included), and "is this a lattice
+path" one test, :func:`lattice_mask`: every entry point (:func:`evaluate`, :func:`evaluate_batch`,
 :func:`lattice_batch`, :func:`is_feasible`) calls them.
 
 The tests check every kernel against an exact rational-arithmetic reference and against each other.
@@ -49,6 +49,7 @@ import shapely
 from .errors import InputError, brief
 from .geometry import POPCOUNT4, half_cells, sweep_reach
 from .instance import TOL, Instance
+from .zones import paths_blocked
 
 
 @dataclass(frozen=True)
@@ -667,6 +668,11 @@ def swept_fraction(instance: Instance, path: Any, kernel: str = "auto") -> np.nd
         :func:`sweep_swept` (``geometric`` is its former name). ``geos``: shapely's union,
         :func:`geos_swept`. The sweep hands a path it would cut into more than :data:`PIECES_MAX`
         pieces to GEOS. All are exact; any other name is an InputError naming ``kernel``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``H[y][x]`` in ``[0, 1]``, shape ``(height, width)``.
     """
     kernel = KERNEL_ALIASES.get(kernel, kernel) if isinstance(kernel, str) else kernel
     if kernel not in KERNELS:
@@ -687,7 +693,7 @@ def swept_fraction(instance: Instance, path: Any, kernel: str = "auto") -> np.nd
 
 def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
                    smoothness: np.ndarray) -> np.ndarray:
-    """Feasibility of a batch of paths (SPEC section 2), a bool array (P,).
+    """Feasibility of a batch of paths ([contract, section 2][contract-2]), a bool array (P,).
 
     The one statement of the rule: :func:`is_feasible`, :func:`lattice_batch` and
     :func:`evaluate_batch` all call it.
@@ -705,18 +711,23 @@ def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
     -------
     np.ndarray of bool
         Starts at S, ends at G, every point inside the area, ``f_l <= eps_length`` and
-        ``f_s <= eps_smoothness``, each to :data:`~cbpp_opt.instance.TOL`.
+        ``f_s <= eps_smoothness``, each to :data:`~cbpp_opt.instance.TOL`, and no point of the
+        path in a closed no-fly cell ([contract, section 8][contract-8],
+        :func:`cbpp_opt.zones.paths_blocked`).
     """
     w, h = instance.width, instance.height
     x, y = points[..., 0], points[..., 1]
     inside = np.all((x >= -TOL) & (x <= w - 1 + TOL) & (y >= -TOL) & (y <= h - 1 + TOL), axis=1)
     ends = (np.all(np.abs(points[:, 0] - instance.start) <= TOL, axis=1)
             & np.all(np.abs(points[:, -1] - instance.goal) <= TOL, axis=1))
-    # The no-fly zones (SPEC section 8) are AND-ed in here, and only here: no point of a segment
-    # of ``points`` (consecutive points; the padding adds zero segments at G, which is free) in a
-    # closed no-fly cell.
-    return (inside & ends & (np.asarray(length) <= instance.eps_length + TOL)
-            & (np.asarray(smoothness) <= instance.eps_smoothness + TOL))
+    ok = (inside & ends & (np.asarray(length) <= instance.eps_length + TOL)
+          & (np.asarray(smoothness) <= instance.eps_smoothness + TOL))
+    # The no-fly zones (contract, section 8) are AND-ed in here, and only here: no point of any
+    # segment of ``points`` in a closed no-fly cell (the padding adds zero segments at G, free).
+    # Without zones nothing is computed, so an instance without them is scored as before.
+    if instance.no_fly:
+        ok &= ~paths_blocked(points, instance.blocked)
+    return ok
 
 
 def is_feasible(instance: Instance, pts: np.ndarray, length: float, smoothness: float) -> bool:

@@ -5,12 +5,14 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+import shapely
 from helpers import make_instance
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference_geometry import reference_H
 
 from cbpp_opt.errors import InputError
+from cbpp_opt.instance import instance_from_dict
 from cbpp_opt.evaluate import (
     drop_repeats,
     evaluate,
@@ -335,6 +337,61 @@ def test_entry_points_agree_with_the_rule_on_random_paths(specs, eps_length, eps
         paths.append(p)
     single, by_is, batch, by_lat = _verdicts(inst, paths)
     want = [_rule(inst, drop_repeats(p).tolist(), m.length, m.smoothness)
+            for p, m in zip(paths, (evaluate(inst, p) for p in paths))]
+    assert single == want and by_is == want and batch == want
+    assert all(f is None or f == w for f, w in zip(by_lat, want))
+
+
+def _with_zones(inst, cells):
+    return instance_from_dict({**inst.to_dict(), "no_fly": cells})
+
+
+def _touches_a_zone(inst, pts):
+    """Whether the polyline touches a closed no-fly cell, by shapely (boundary included)."""
+    cells = shapely.union_all([shapely.box(x - 0.5, y - 0.5, x + 0.5, y + 0.5) for x, y in inst.no_fly])
+    line = shapely.Point(pts[0]) if len(pts) == 1 else shapely.LineString(pts)
+    return bool(shapely.intersects(line, cells))
+
+
+def test_no_fly_cells_make_a_path_infeasible_at_every_entry_point():
+    free = make_instance(5, 5, fov=1, start=(0, 0), goal=(4, 4), eps_length=20, moves=8)
+    inst = _with_zones(free, [[2, 2]])
+    cases = [
+        ([[0, 0], [4, 0], [4, 4]], True),
+        ([[0, 0], [4, 4]], False),  # through the cell
+        ([[0, 0], [1, 1], [2, 1], [3, 2], [3, 3], [4, 4]], False),  # (2,1)->(3,2) cuts its corner
+        ([[0, 0], [1, 0], [1, 1], [2, 1], [3, 1], [3, 3], [4, 4]], True),  # around it, on cell centres
+        ([[0, 0], [1.5, 0], [1.5, 4], [4, 4]], False),  # along its boundary x = 1.5
+        ([[0, 0], [1.4, 0], [1.4, 4], [4, 4]], True),  # 0.1 beside it
+    ]
+    paths = [p for p, _ in cases]
+    want = [f for _, f in cases]
+    single, by_is, batch, by_lat = _verdicts(inst, paths)
+    assert single == want and by_is == want and batch == want
+    assert all(f is None or f == w for f, w in zip(by_lat, want))
+    assert sum(f is not None for f in by_lat) == 4
+    assert _verdicts(free, paths)[0] == [True] * len(paths)  # without the zone, all of them
+    assert [evaluate(free, p).coverage for p in paths] == [evaluate(inst, p).coverage for p in paths]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.lists(st.integers(0, 7), max_size=10), st.booleans(),
+                          st.sampled_from([0.0, 0.4, 0.25])), min_size=1, max_size=5),
+       st.sets(st.tuples(st.integers(0, 5), st.integers(0, 5)), max_size=6))
+def test_entry_points_agree_with_the_rule_and_shapely_on_random_zones(specs, cells):
+    cells = sorted(c for c in cells if c not in ((1, 1), (4, 4)))
+    inst = _with_zones(make_instance(6, 6, start=(1, 1), goal=(4, 4), moves=8, eps_length=30),
+                       [list(c) for c in cells])
+    paths = []
+    for steps, to_goal, shift in specs:
+        p = np.array(walk((1, 1), steps, king=True), float)
+        if to_goal:
+            p = np.vstack([p, [4, 4]])
+        p[len(p) // 2] += shift
+        paths.append(p)
+    single, by_is, batch, by_lat = _verdicts(inst, paths)
+    want = [_rule(inst, drop_repeats(p).tolist(), m.length, m.smoothness)
+            and not (cells and _touches_a_zone(inst, drop_repeats(p).tolist()))
             for p, m in zip(paths, (evaluate(inst, p) for p in paths))]
     assert single == want and by_is == want and batch == want
     assert all(f is None or f == w for f, w in zip(by_lat, want))
