@@ -312,25 +312,25 @@ def test_every_entry_point_gives_the_same_verdict_for_each_condition():
 
 
 def _rule(inst, pts, length, smoothness):
-    """SPEC section 2's rule, written out plainly for one path."""
+    """The contract's rule (sections 2 and 8) written out plainly for one path, the zones by
+    shapely."""
     tol = 1e-9
     inside = all(-tol <= x <= inst.width - 1 + tol and -tol <= y <= inst.height - 1 + tol
                  for x, y in pts)
     ends = (max(abs(pts[0][0] - inst.start[0]), abs(pts[0][1] - inst.start[1])) <= tol
             and max(abs(pts[-1][0] - inst.goal[0]), abs(pts[-1][1] - inst.goal[1])) <= tol)
-    return inside and ends and length <= inst.eps_length + tol and smoothness <= inst.eps_smoothness + tol
+    return (inside and ends and length <= inst.eps_length + tol
+            and smoothness <= inst.eps_smoothness + tol
+            and not (inst.no_fly and _touches_a_zone(inst, pts)))
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.lists(st.integers(0, 7), max_size=12), st.booleans(),
-                          st.sampled_from([0.0, 0.4, 1e-10, -1e-10, 3e-9])), min_size=1, max_size=6),
-       st.floats(6, 16), st.sampled_from([math.pi / 4, math.pi / 2, 3 * math.pi / 4, math.pi]))
-def test_entry_points_agree_with_the_rule_on_random_paths(specs, eps_length, eps_smoothness):
-    inst = make_instance(6, 6, start=(1, 1), goal=(4, 4), moves=8, eps_length=eps_length,
-                         eps_smoothness=eps_smoothness)
+def _agree_with_the_rule(inst, specs):
+    """King walks from S = (1, 1) (some leaving the area), some on to G = (4, 4), their middle
+    point shifted (off the lattice, or by less or more than the tolerance): every entry point
+    gives :func:`_rule`'s verdict."""
     paths = []
-    for steps, to_goal, shift in specs:  # king walks from S (leaving the area), some on to G,
-        p = np.array(walk((1, 1), steps, king=True), float)  # some moved off the lattice
+    for steps, to_goal, shift in specs:
+        p = np.array(walk((1, 1), steps, king=True), float)
         if to_goal:
             p = np.vstack([p, [4, 4]])
         p[len(p) // 2] += shift
@@ -340,6 +340,16 @@ def test_entry_points_agree_with_the_rule_on_random_paths(specs, eps_length, eps
             for p, m in zip(paths, (evaluate(inst, p) for p in paths))]
     assert single == want and by_is == want and batch == want
     assert all(f is None or f == w for f, w in zip(by_lat, want))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.lists(st.integers(0, 7), max_size=12), st.booleans(),
+                          st.sampled_from([0.0, 0.4, 1e-10, -1e-10, 3e-9])), min_size=1, max_size=6),
+       st.floats(6, 16), st.sampled_from([math.pi / 4, math.pi / 2, 3 * math.pi / 4, math.pi]))
+def test_entry_points_agree_with_the_rule_on_random_paths(specs, eps_length, eps_smoothness):
+    inst = make_instance(6, 6, start=(1, 1), goal=(4, 4), moves=8, eps_length=eps_length,
+                         eps_smoothness=eps_smoothness)
+    _agree_with_the_rule(inst, specs)
 
 
 def _with_zones(inst, cells):
@@ -382,19 +392,7 @@ def test_entry_points_agree_with_the_rule_and_shapely_on_random_zones(specs, cel
     cells = sorted(c for c in cells if c not in ((1, 1), (4, 4)))
     inst = _with_zones(make_instance(6, 6, start=(1, 1), goal=(4, 4), moves=8, eps_length=30),
                        [list(c) for c in cells])
-    paths = []
-    for steps, to_goal, shift in specs:
-        p = np.array(walk((1, 1), steps, king=True), float)
-        if to_goal:
-            p = np.vstack([p, [4, 4]])
-        p[len(p) // 2] += shift
-        paths.append(p)
-    single, by_is, batch, by_lat = _verdicts(inst, paths)
-    want = [_rule(inst, drop_repeats(p).tolist(), m.length, m.smoothness)
-            and not (cells and _touches_a_zone(inst, drop_repeats(p).tolist()))
-            for p, m in zip(paths, (evaluate(inst, p) for p in paths))]
-    assert single == want and by_is == want and batch == want
-    assert all(f is None or f == w for f, w in zip(by_lat, want))
+    _agree_with_the_rule(inst, specs)
 
 
 def test_feasible_batch_is_one_rule_for_int_and_float_points():
