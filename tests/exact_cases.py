@@ -48,3 +48,42 @@ def make_case(c, name=None):
     else:
         d["weights"] = np.random.default_rng(kind).random((h, w)).round(3).tolist()
     return instance_from_dict(d)
+
+
+# No-fly zones (the contract's section 8): (width, height, weight seed, start, goal, moves, eps_s,
+# N_l, no_fly). N_l is on d_min around the zones. Corner cutting: a diagonal wall that an 8-move
+# walk could slip through at the corners; an enclosed start (no feasible walk: infeasible); a
+# corridor; a wall with one gap.
+ZONE_CASES = [
+    (5, 5, 31, (0, 0), (4, 4), 8, P2, 0.4, [(1, 3), (2, 2), (3, 1)]),
+    (5, 5, 32, (0, 0), (4, 4), 8, P1, 0.3, [(1, 1), (2, 2), (3, 3), (1, 2)]),
+    (6, 5, 33, (0, 2), (5, 2), 4, P2, 0.5, [(2, 0), (2, 1), (2, 3), (2, 4), (3, 1), (3, 3)]),
+    (6, 5, 34, (0, 2), (5, 2), 8, P4, 0.5, [(2, 0), (2, 1), (2, 3), (2, 4), (3, 1), (3, 3)]),
+    (5, 5, 35, (2, 2), (4, 4), 4, P1, 0.5, [(1, 2), (3, 2), (2, 1), (2, 3)]),
+    (5, 5, 36, (2, 2), (4, 4), 8, P1, 0.5, [(1, 1), (1, 2), (1, 3), (2, 1), (2, 3), (3, 1), (3, 2),
+                                            (3, 3)]),
+    (6, 6, 37, (0, 0), (5, 5), 4, P2, 0.6, [(1, 1), (2, 2), (3, 3), (4, 4), (1, 4)]),
+    (6, 6, 38, (0, 5), (5, 0), 8, P2, 0.35, [(2, 2), (3, 3), (2, 3), (4, 1)]),
+    (7, 5, 39, (0, 0), (6, 4), 4, P1, 0.3, [(3, 0), (3, 1), (3, 2), (3, 3)]),
+]
+
+
+def zone_case_id(c) -> str:
+    w, h, seed, s, g, moves, eps_s, n_l, zones = c
+    return f"z{seed}-{w}x{h}-m{moves}-s{round(math.degrees(eps_s))}-nl{n_l}"
+
+
+def make_zone_case(c, name=None):
+    """The instance of a ZONE_CASES row; an enclosed start gets the free-area budget (a valid
+    instance with no feasible walk)."""
+    from cbpp_opt.zones import blocked_mask
+
+    w, h, seed, s, g, moves, eps_s, n_l, zones = c
+    eps_l = eps_length_for(s, g, moves, n_l, blocked_mask(zones, w, h))
+    if not math.isfinite(eps_l):
+        eps_l = eps_length_for(s, g, moves, n_l)
+    d = {"name": name or zone_case_id(c), "start": list(s), "goal": list(g), "fov": 3,
+         "eps_length": eps_l, "eps_smoothness": eps_s, "moves": moves,
+         "weights": np.random.default_rng(seed).random((h, w)).round(3).tolist(),
+         "no_fly": [list(z) for z in zones]}
+    return instance_from_dict(d)

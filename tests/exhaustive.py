@@ -1,7 +1,10 @@
 """An exhaustive reference for the exact lattice solvers, written apart from their model code.
 
 Plain depth-first enumeration of every eps_s-smooth lattice walk from S that can still reach G
-within eps_l (bound: length so far + straight-line lattice distance to G). Every time a walk stands
+within eps_l (bound: length so far + straight-line lattice distance to G), and that touches no
+no-fly cell (the contract's section 8, written out here from its sentence: a 4-move only into a free
+cell, a diagonal only when its target and both cells sharing the corner it passes are free). Every
+time a walk stands
 on G it is a candidate; candidates are scored in batches by the one evaluator
 (:func:`cbpp_opt.evaluate.lattice_batch`). Only the evaluator and the instance are used here, not
 ``cbpp_opt.engines.lattice_model``, so a modelling error there cannot hide in both.
@@ -44,6 +47,15 @@ def best_walk(instance: Instance, max_walks: int = 3_000_000):
                 best = (float(bm.coverage[i]), batch[i].tolist())
             batch = []
 
+    zones = {tuple(c) for c in instance.no_fly}
+
+    def open_step(p, s) -> bool:
+        q = (p[0] + s[0], p[1] + s[1])
+        if q in zones:
+            return False
+        return not (s[0] and s[1]) or ((p[0] + s[0], p[1]) not in zones
+                                       and (p[0], p[1] + s[1]) not in zones)
+
     path = [tuple(instance.start)]
 
     def dfs(length: float, last):
@@ -59,7 +71,7 @@ def best_walk(instance: Instance, max_walks: int = 3_000_000):
             if last is not None and _angle(last, s) > eps_s + TOL:
                 continue
             q = (p[0] + s[0], p[1] + s[1])
-            if not (0 <= q[0] < w and 0 <= q[1] < h):
+            if not (0 <= q[0] < w and 0 <= q[1] < h) or not open_step(p, s):
                 continue
             nl = length + math.hypot(*s)
             if nl + lattice_distance(q, goal, instance.moves) > eps_l + TOL:
