@@ -104,6 +104,10 @@ class MethodSpec:
         Uses the rng: a study runs it once per seed.
     in_default_study : bool
         False: ``cbpp compare`` runs it only when named.
+    is_bound : bool
+        The method's answer is an upper bound on the optimum of its problem, its path only an
+        incumbent (``bound``, ``anyangle-bound``): a study's report lists it among each instance
+        variant's references, not among the planners.
     """
 
     name: str
@@ -115,6 +119,7 @@ class MethodSpec:
     default_time_limit: float = 60.0
     stochastic: bool = False  # uses the rng: a study runs it once per seed
     in_default_study: bool = True  # False: cbpp compare runs it only when named
+    is_bound: bool = False  # its answer is a bound (its path only an incumbent): no planner
 
     def load(self):
         """Import the method's module and check that it has ``Params`` and ``run``.
@@ -254,7 +259,7 @@ register(MethodSpec("milp-casadi", "cbpp_opt.methods.milp_casadi", "lattice", (4
                     in_default_study=False))
 register(MethodSpec("bound", "cbpp_opt.methods.bound", "lattice", (4, 8), False,
                     "proven upper bound for any size (entering-line walk relaxations, Lagrangian pricing), shortest walk as incumbent",
-                    default_time_limit=10.0, in_default_study=False))
+                    default_time_limit=10.0, in_default_study=False, is_bound=True))
 register(MethodSpec("refine", "cbpp_opt.methods.refine", "any-angle", (4, 8), False,
                     "continuous refinement of a base method's path (param base=nbe): IPOPT on a smooth "
                     "coverage surrogate under the exact length and smoothness constraints",
@@ -265,7 +270,7 @@ register(MethodSpec("exact", "cbpp_opt.methods.exact", "lattice", (4, 8), True,
                     default_time_limit=120.0))
 register(MethodSpec("anyangle-bound", "cbpp_opt.methods.anyangle_bound", "any-angle", (4, 8), False,
                     "proven upper bound on the any-angle optimum (mass bound, slice LP, Lagrangian checkpoint relaxation), shortest walk as incumbent",
-                    default_time_limit=10.0, in_default_study=False))
+                    default_time_limit=10.0, in_default_study=False, is_bound=True))
 register(MethodSpec("anyangle", "cbpp_opt.methods.anyangle", "any-angle", (4, 8), False,
                     "any-angle planner: best of lns on the 8-move copy and nbe, then continuous refinement (refine's NLP) of the best paths",
                     default_time_limit=60.0, stochastic=True, in_default_study=False))

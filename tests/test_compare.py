@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from cbpp_opt.study import Run, execute, expand, load_study, make_study, read_results, run_study
+from cbpp_opt.study import execute, expand, load_study, make_run, make_study, read_results, run_study
 from cbpp_opt.errors import InputError
 from cbpp_opt.instance import save_instance
 from cbpp_opt.study.report import write_report
@@ -114,10 +114,12 @@ def test_report_written_with_tables_and_plots(instances, tmp_path):
 
 def test_execute_records_instance_size(instances):
     inst = make_instance(6, 6, pattern="squarel", name="x", eps_length=12)
-    r = Run("k", 1, json.dumps(["x", 12, math.pi]), inst.to_dict(), "shortest", None, {}, None,
-            None, None, {})
-    row = execute(r)
-    assert row["cells"] == 36 and row["status"] == "feasible" and row["d_min"] == 10
+    r = make_run(json.dumps(["x", 12, math.pi]), inst.to_dict(), "shortest")
+    rec = execute(r)
+    assert rec.cells == 36 and rec.result.status == "feasible" and rec.d_min == 10
+    assert rec.key == r.key and rec.phase == 1 and rec.width == 6 and rec.moves == inst.moves
+    cells = rec.csv_row()
+    assert cells["cells"] == "36" and cells["d_min"] == "10.0" and cells["gap"] == ""
 
 
 @pytest.mark.parametrize("prover", ["milp", "auto"])

@@ -138,7 +138,7 @@ def test_second_writer_is_refused_while_the_first_holds_the_lock(inst_dir, tmp_p
     finally:
         first.close()
     with ResultsStore(out) as again:  # released: the next writer gets it
-        assert not again.rows
+        assert not again.records
 
 
 def test_second_writer_in_another_process_is_refused(inst_dir, tmp_path):
@@ -312,7 +312,7 @@ def test_full_disk_is_an_input_error_naming_out(inst_dir, tmp_path):
         with pytest.raises(InputError) as e:
             st.append(row)
         assert e.value.field == "out" and "results.csv" in str(e.value)
-        assert len(st.rows) == 1  # the database has the run all the same
+        assert len(st.records) == 1  # the database has the run all the same
 
 
 def test_out_under_a_regular_file_is_an_input_error(tmp_path):

@@ -35,7 +35,8 @@ from ..errors import InputError
 from ..instance import TOL, Instance, load_instance
 from .config import Study
 from .report import feasible_runs, welch_p
-from .runner import Run, how_to_run, instance_files, instance_hash, key_for, run_study, variant_key
+from .runner import (Run, how_to_run, instance_files, instance_hash, make_run, run_study,
+                     variant_key)
 from .store import read_results
 
 
@@ -68,6 +69,8 @@ def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, param
 
     base = base or instance_hash(inst)
     vkey = variant_key(inst, base)
+    idict = inst.to_dict()
+    sweep = {k: v for k, v in tag.items() if k not in ("n_l", "eps_s")}
     out = []
     for m in methods:
         spec = get(m)
@@ -78,10 +81,9 @@ def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, param
             continue
         p = dict((params or {}).get(m, {}))
         for seed in (range(study.seeds) if spec.stochastic and seeds else [None]):
-            out.append(Run(key_for(vkey, m, seed, p, study.time_limit), 1, vkey, inst.to_dict(), m,
-                           seed, p, study.time_limit, tag.get("n_l"), tag.get("eps_s"),
-                           {k: v for k, v in tag.items() if k not in ("n_l", "eps_s")}, mode,
-                           base))
+            out.append(make_run(vkey, idict, m, seed=seed, params=p, time_limit=study.time_limit,
+                                n_l=tag.get("n_l"), eps_s=tag.get("eps_s"), sweep=sweep,
+                                solved_as=mode, instance_hash=base))
     return out
 
 
@@ -94,8 +96,8 @@ def _exact_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
         return []
     base = base or instance_hash(inst)
     vkey = variant_key(inst, base)
-    return [Run(key_for(vkey, ex, None, {}, study.exact_time_limit), 0, vkey, inst.to_dict(), ex,
-                None, {}, study.exact_time_limit, None, None, {}, instance_hash=base)]
+    return [make_run(vkey, inst.to_dict(), ex, phase=0, time_limit=study.exact_time_limit,
+                     instance_hash=base)]
 
 
 def _anyangle_run(inst: Instance, study: Study, base: str = "", methods=("nbe",)) -> list[Run]:
@@ -109,8 +111,7 @@ def _anyangle_run(inst: Instance, study: Study, base: str = "", methods=("nbe",)
         return []
     base = base or instance_hash(inst)
     vkey = variant_key(inst, base)
-    return [Run(key_for(vkey, ANYANGLE_BOUND, None, {}, None), 0, vkey, inst.to_dict(),
-                ANYANGLE_BOUND, None, {}, None, None, None, {}, instance_hash=base)]
+    return [make_run(vkey, inst.to_dict(), ANYANGLE_BOUND, phase=0, instance_hash=base)]
 
 
 def _cost_variant(base: Instance, row: pd.Series, tag: str) -> Instance | None:

@@ -70,10 +70,10 @@ from .. import __version__, status
 from ..errors import InputError
 from ..instance import Instance, instance_from_dict, lattice_distance, load_instance
 from ..registry import MethodSpec, get, methods as registered_methods, resolve_params, solve
-from ..result import CSV_FIELDS, Result, make_result
+from ..result import Result, make_result
 from .config import Study
 from .pool import DaskPool, make_pool
-from .store import SHORT_HASH, ResultsStore, content_hash, run_key, variant_of
+from .store import SHORT_HASH, ResultsStore, RunRecord, content_hash, run_key, variant_of
 
 #: ``solved_as`` of a run of a 4-move method on an 8-move instance (column of results.csv)
 RESTRICTION_4 = "4-move restriction"
@@ -85,8 +85,11 @@ ANYANGLE_BOUND = "anyangle-bound"
 
 # --- expansion ----------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Run:
+    """One run of a study (a method on an instance variant, with a seed and parameters); made by
+    :func:`make_run`, which gives it its key."""
+
     key: str
     phase: int  # 0: exact solve that provides the optimum; 1: everything else
     variant: str  # key of the instance variant (name, eps_length, eps_smoothness)
@@ -100,6 +103,19 @@ class Run:
     sweep: dict  # the swept method parameters of this run
     solved_as: str = ""  # RESTRICTION_4: the method solves the instance's 4-move restriction
     instance_hash: str = ""  # short content hash of the study's instance (empty: of ``instance``)
+
+
+def make_run(variant: str, instance: dict, method: str, *, phase: int = 1, seed: int | None = None,
+             params: dict | None = None, time_limit: float | None = None, n_l: float | None = None,
+             eps_s: float | None = None, sweep: dict | None = None, solved_as: str = "",
+             instance_hash: str = "") -> Run:
+    """The :class:`Run` of ``method`` on the instance variant ``variant`` (:func:`variant_key`;
+    ``instance`` its JSON), keyed by :func:`key_for`: the one way a study makes its runs."""
+    params = dict(params or {})
+    return Run(key=key_for(variant, method, seed, params, time_limit), phase=phase, variant=variant,
+               instance=instance, method=method, seed=seed, params=params, time_limit=time_limit,
+               n_l=n_l, eps_s=eps_s, sweep=dict(sweep or {}), solved_as=solved_as,
+               instance_hash=instance_hash)
 
 
 @dataclass(frozen=True)
@@ -234,6 +250,12 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
     runs: list[Run] = []
     skips: list[Skip] = []
     seen: set[str] = set()
+
+    def add(run: Run) -> None:
+        if run.key not in seen:
+            seen.add(run.key)
+            runs.append(run)
+
     for path in instance_files(study.instances):
         base = load_instance(path)
         bhash = instance_hash(base)
@@ -252,21 +274,14 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
             if prover:
                 mode, why = how_to_run(get(prover), inst)
                 if mode == "":  # a bound on a restriction is no bound on the instance
-                    key = key_for(vkey, prover, None, {}, study.exact_time_limit)
-                    if key not in seen:
-                        seen.add(key)
-                        runs.append(Run(key, 0, vkey, idict, prover, None, {},
-                                        study.exact_time_limit, n_l, eps_s, {},
-                                        instance_hash=bhash))
+                    add(make_run(vkey, idict, prover, phase=0, time_limit=study.exact_time_limit,
+                                 n_l=n_l, eps_s=eps_s, instance_hash=bhash))
                 else:
                     skip(prover, f"{why or 'only on the 4-move restriction'}: no proven optimum "
                                  "or bound for this variant, so no gap")
             if anyangle_reference(study, names, inst):
-                key = key_for(vkey, ANYANGLE_BOUND, None, {}, None)
-                if key not in seen:
-                    seen.add(key)
-                    runs.append(Run(key, 0, vkey, idict, ANYANGLE_BOUND, None, {}, None, n_l, eps_s,
-                                    {}, instance_hash=bhash))
+                add(make_run(vkey, idict, ANYANGLE_BOUND, phase=0, n_l=n_l, eps_s=eps_s,
+                             instance_hash=bhash))
             for name in names:
                 spec = get(name)
                 if name == ANYANGLE_BOUND:  # phase 0 runs it
@@ -281,14 +296,10 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
                     continue
                 seeds = list(range(study.seeds)) if spec.stochastic else [None]
                 for params, swept in _param_grid(study.params.get(name, {})):
-                    resolved = resolve(name, params, study.time_limit)
                     for seed in seeds:
-                        key = run_key(vkey, name, seed, params, study.time_limit, resolved)
-                        if key in seen:
-                            continue
-                        seen.add(key)
-                        runs.append(Run(key, 1, vkey, idict, name, seed, params, study.time_limit,
-                                        n_l, eps_s, swept, mode, bhash))
+                        add(make_run(vkey, idict, name, seed=seed, params=params,
+                                     time_limit=study.time_limit, n_l=n_l, eps_s=eps_s,
+                                     sweep=swept, solved_as=mode, instance_hash=bhash))
     return runs, skips
 
 
@@ -355,8 +366,9 @@ def read_skipped(out: str | os.PathLike) -> list[dict]:
 
 # --- execution ----------------------------------------------------------------------------------
 
-def execute(run: Run) -> dict:
-    """Solve one run; picklable, so that it can go to another process or a Dask worker."""
+def execute(run: Run) -> RunRecord:
+    """Solve one run; picklable, so that it can go to another process or a Dask worker. The
+    record has no reference yet (:func:`run_study` sets it)."""
     inst = instance_from_dict(run.instance)
     try:
         if run.solved_as == RESTRICTION_4:
@@ -367,43 +379,36 @@ def execute(run: Run) -> dict:
         else:
             result = solve(inst, run.method, seed=run.seed, time_limit=run.time_limit,
                            params=run.params)
-        row = result.csv_row()
-        history = result.history
     except InputError as exc:  # e.g. a parameter the method rejects: an error row, not a stop
-        return failed_row(run, str(exc), inst)
-    return _study_columns(row, run, inst, history)
+        return failed_record(run, str(exc), inst)
+    return record_of(run, inst, result)
 
 
-def failed_row(run: Run, message: str, inst: Instance | None = None) -> dict:
-    """The ``error`` row of a run that gave no result (bad input, a worker process that died)."""
+def failed_record(run: Run, message: str, inst: Instance | None = None) -> RunRecord:
+    """The ``error`` record of a run that gave no result (bad input, a worker process that died)."""
     inst = inst if inst is not None else instance_from_dict(run.instance)
-    row = {k: "" for k in CSV_FIELDS}
-    row.update(instance=inst.name, method=run.method, status=status.ERROR, feasible=False,
-               runtime_s=0.0, seed="" if run.seed is None else run.seed,
-               params=json.dumps(run.params), message=message)
-    return _study_columns(row, run, inst, None)
+    return record_of(run, inst, make_result(inst, run.method, status.ERROR, None, seed=run.seed,
+                                            params=run.params, message=message))
 
 
-def _study_columns(row: dict, run: Run, inst: Instance, history) -> dict:
-    row.update(key=run.key, instance_hash=run.instance_hash or instance_hash(inst),
-               phase=run.phase, n_l="" if run.n_l is None else run.n_l,
-               eps_s_sweep="" if run.eps_s is None else run.eps_s, width=inst.width,
-               height=inst.height, cells=inst.width * inst.height, moves=inst.moves,
-               solved_as=run.solved_as, fov=inst.fov,
-               eps_length=inst.eps_length, eps_smoothness=inst.eps_smoothness, d_min=inst.d_min,
-               method_gap=row.get("gap", ""), sweep=json.dumps(run.sweep, sort_keys=True))
-    row["_history"] = history
-    return row
+def record_of(run: Run, inst: Instance, result: Result) -> RunRecord:
+    """The record of ``run``, whose instance variant is ``inst``, with its ``result``."""
+    return RunRecord(result=result, key=run.key,
+                     instance_hash=run.instance_hash or instance_hash(inst), phase=run.phase,
+                     n_l=run.n_l, eps_s_sweep=run.eps_s, width=inst.width, height=inst.height,
+                     moves=inst.moves, solved_as=run.solved_as, fov=inst.fov,
+                     eps_length=inst.eps_length, eps_smoothness=inst.eps_smoothness,
+                     d_min=inst.d_min, sweep=run.sweep)
 
 
-def _execute_safely(run: Run) -> dict:
+def _execute_safely(run: Run) -> RunRecord:
     """:func:`execute`, with an unexpected exception (a bug, MemoryError) as an ``error`` row."""
     try:
         return execute(run)
     except Exception as exc:  # noqa: BLE001 - the study goes on
         last = traceback.extract_tb(exc.__traceback__)[-1]
-        return failed_row(run, f"{type(exc).__name__}: {exc} "
-                               f"({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
+        return failed_record(run, f"{type(exc).__name__}: {exc} "
+                                  f"({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
 
 
 def solve_restricted(inst: Instance, method: str, **kw: Any) -> Result:
@@ -425,18 +430,19 @@ def solve_restricted(inst: Instance, method: str, **kw: Any) -> Result:
                        rise=res.rise, params=res.params, message=message, history=res.history)
 
 
-def _optimum_of(row: dict) -> tuple[float | None, str | None]:
-    if row.get("status") == status.OPTIMAL and row.get("coverage") not in ("", None):
-        return float(row["coverage"]), "proven"
-    if row.get("bound") not in ("", None):
-        return float(row["bound"]), "bound"
+def _optimum_of(rec: RunRecord) -> tuple[float | None, str | None]:
+    res = rec.result
+    if res.status == status.OPTIMAL and res.coverage is not None:
+        return res.coverage, "proven"
+    if res.bound is not None:
+        return res.bound, "bound"
     return None, None
 
 
-def _anyangle_of(row: dict) -> tuple[float | None, str | None]:
-    """The any-angle bound of an ``anyangle-bound`` row."""
-    if row.get("bound") not in ("", None):
-        return float(row["bound"]), "anyangle-bound"
+def _anyangle_of(rec: RunRecord) -> tuple[float | None, str | None]:
+    """The any-angle bound of an ``anyangle-bound`` record."""
+    if rec.result.bound is not None:
+        return rec.result.bound, "anyangle-bound"
     return None, None
 
 
@@ -471,13 +477,13 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
         runs, skips = list({r.key: r for r in runs}.values()), []
     jobs = jobs or os.cpu_count() or 1
     with contextlib.ExitStack() as stack:
-        dask = (stack.enter_context(DaskPool(scheduler, _execute_safely, failed_row))
+        dask = (stack.enter_context(DaskPool(scheduler, _execute_safely, failed_record))
                 if scheduler else None)
         store = stack.enter_context(ResultsStore(study.out))
         store.save_instances({r.variant: r.instance for r in runs})
         save_skipped(store, skips)
         todo = [r for r in runs if r.key not in store.done]
-        pool = dask or stack.enter_context(make_pool(jobs, len(todo), _execute_safely, failed_row,
+        pool = dask or stack.enter_context(make_pool(jobs, len(todo), _execute_safely, failed_record,
                                                      (store.lock_fd,)))
         bar = stack.enter_context(contextlib.closing(_progress(len(runs), len(runs) - len(todo),
                                                                progress)))
@@ -485,35 +491,35 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
             optimum: dict[str, tuple[float | None, str | None]] = {}  # of the lattice problem
             anyangle: dict[str, tuple[float | None, str | None]] = {}  # of the any-angle problem
             if phase == 1:
-                for row in store.rows:
-                    if row.get("phase") == "0":
-                        vkey = variant_of(row["key"])
+                for stored in store.records:
+                    if stored.phase == 0:
+                        vkey = variant_of(stored.key)
                         if vkey is None:
                             continue
-                        if row.get("method") == ANYANGLE_BOUND:
-                            anyangle[vkey] = _anyangle_of(row)
+                        if stored.result.method == ANYANGLE_BOUND:
+                            anyangle[vkey] = _anyangle_of(stored)
                         else:
-                            optimum[vkey] = _optimum_of(row)
+                            optimum[vkey] = _optimum_of(stored)
             batch = [r for r in todo if r.phase == phase]
             if not batch:
                 continue
             by_key = {r.key: r for r in batch}
-            rows = stack.enter_context(contextlib.closing(pool.map(batch)))
-            for row in rows:
-                run = by_key[row["key"]]
+            records = stack.enter_context(contextlib.closing(pool.map(batch)))
+            for rec in records:
+                run = by_key[rec.key]
                 if phase == 0:
-                    opt, kind = (_anyangle_of(row) if run.method == ANYANGLE_BOUND else _optimum_of(row))
+                    opt, kind = (_anyangle_of(rec) if run.method == ANYANGLE_BOUND else _optimum_of(rec))
                 else:
                     opt, kind = _reference(run, optimum, anyangle)
-                row["optimum"] = opt if kind == "proven" else ""
-                row["gap_kind"] = kind or ""
-                cov = row.get("coverage")
-                if opt is not None and opt > 0 and cov not in ("", None):
-                    row["gap"] = (opt - float(cov)) / opt
+                cov = rec.result.coverage
+                if opt is not None and opt > 0 and cov is not None:
+                    gap = (opt - cov) / opt
                 else:
-                    row["gap"] = ""
-                store.append(row)
-                bar.update(row)
+                    gap = None
+                rec = dataclasses.replace(rec, optimum=opt if kind == "proven" else None,
+                                          gap_kind=kind or "", gap=gap)
+                store.append(rec)
+                bar.update(rec)
         return store.path
 
 
@@ -526,10 +532,10 @@ class _Progress:
             self._bar = tqdm(total=total, initial=done, unit="run", file=sys.stderr,
                              dynamic_ncols=True, disable=None)
 
-    def update(self, row: dict) -> None:
+    def update(self, rec: RunRecord) -> None:
         if self._bar is not None:
-            self._bar.set_postfix_str(f"{row['method']} {row['instance']} {row['status']}",
-                                      refresh=False)
+            res = rec.result
+            self._bar.set_postfix_str(f"{res.method} {res.instance} {res.status}", refresh=False)
             self._bar.update(1)
 
     def close(self) -> None:

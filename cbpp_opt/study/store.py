@@ -47,6 +47,8 @@ import sys
 import tempfile
 import time
 import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -54,7 +56,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..instance import Instance, instance_from_dict
-from ..result import CSV_FIELDS
+from ..result import CSV_FIELDS, Result
 
 try:  # POSIX; elsewhere the folder is not locked
     import fcntl
@@ -148,6 +150,97 @@ def variant_of(key: str) -> str | None:
         return json.dumps(parts[0]) if isinstance(parts, list) and parts else None
     except (ValueError, TypeError):
         return None
+
+
+# --- the record of one run --------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One finished run of a study, typed: a row of results.csv (:data:`RESULT_FIELDS`) before it
+    becomes strings, which it does only where it is written (:meth:`csv_row`) and read back
+    (:meth:`from_csv_row`).
+
+    ``result`` is the run's :class:`~cbpp_opt.result.Result` as the method gave it: the SPEC
+    section 5 columns, its own ``gap`` (column ``method_gap``: an exact solver's bound against its
+    incumbent) and its ``history`` (the GAs' per-generation records, ``histories.jsonl.gz``). The
+    run's and its instance variant's columns follow (:data:`STUDY_FIELDS`; ``eps_s_sweep`` is the
+    swept ``eps_s``, ``sweep`` the swept method parameters); ``optimum``, ``gap_kind`` and ``gap``
+    are the study's reference and gap (column ``gap``), which the runner sets
+    (:mod:`cbpp_opt.study.runner`, "Gap columns").
+    """
+
+    result: Result
+    key: str
+    instance_hash: str
+    phase: int
+    n_l: float | None
+    eps_s_sweep: float | None
+    width: int
+    height: int
+    moves: int
+    solved_as: str
+    fov: int
+    eps_length: float
+    eps_smoothness: float
+    d_min: float
+    sweep: dict = field(default_factory=dict)
+    optimum: float | None = None
+    gap_kind: str = ""
+    gap: float | None = None
+
+    @property
+    def cells(self) -> int:
+        return self.width * self.height
+
+    @property
+    def history(self) -> list[dict] | None:
+        return self.result.history
+
+    def csv_row(self) -> dict[str, str]:
+        """The row of results.csv, every cell a string: the result's (:meth:`Result.csv_row`,
+        whose ``gap`` is the study's here and the method's own in ``method_gap``), then the
+        study's columns (``sweep`` as JSON with sorted keys); ``None`` is an empty cell."""
+        row: dict[str, Any] = self.result.csv_row()
+        row.update({k: getattr(self, k) for k in STUDY_FIELDS if k not in ("method_gap", "sweep")})
+        row.update(gap=self.gap, method_gap=self.result.gap,
+                   sweep=json.dumps(self.sweep, sort_keys=True))
+        return {k: _cell(row[k]) for k in RESULT_FIELDS}
+
+    @classmethod
+    def from_csv_row(cls, row: Mapping[str, str],
+                     history: list[dict] | None = None) -> "RunRecord":
+        """The record of a row of results.csv as :meth:`csv_row` writes it (``history`` from
+        ``histories.jsonl.gz``, which the row does not hold).
+
+        Raises
+        ------
+        KeyError, ValueError
+            A column is missing, or a cell is not of its column's type (a foreign row).
+        """
+        num = lambda k: None if row[k] == "" else float(row[k])  # noqa: E731
+        result = Result(instance=row["instance"], method=row["method"], status=row["status"],
+                        path=json.loads(row["path"]) if row["path"] else None,
+                        coverage=num("coverage"), length=num("length"),
+                        smoothness=num("smoothness"), feasible=_flag(row["feasible"]),
+                        bound=num("bound"), gap=num("method_gap"),
+                        runtime_s=float(row["runtime_s"]),
+                        seed=None if row["seed"] == "" else int(row["seed"]), rise=num("rise"),
+                        params=json.loads(row["params"]) if row["params"] else {},
+                        message=row["message"] or None, history=history)
+        return cls(result=result, key=row["key"], instance_hash=row["instance_hash"],
+                   phase=int(row["phase"]), n_l=num("n_l"), eps_s_sweep=num("eps_s_sweep"),
+                   width=int(row["width"]), height=int(row["height"]), moves=int(row["moves"]),
+                   solved_as=row["solved_as"], fov=int(row["fov"]),
+                   eps_length=float(row["eps_length"]),
+                   eps_smoothness=float(row["eps_smoothness"]), d_min=float(row["d_min"]),
+                   sweep=json.loads(row["sweep"]) if row["sweep"] else {}, optimum=num("optimum"),
+                   gap_kind=row["gap_kind"], gap=num("gap"))
+
+
+def _flag(text: str) -> bool:
+    if text not in ("True", "False"):
+        raise ValueError(f"feasible must be True or False, got {text!r}")
+    return text == "True"
 
 
 # --- small helpers ------------------------------------------------------------------------------
@@ -332,7 +425,7 @@ class ResultsStore:
         self._lock = self._acquire()
         try:
             self._db = self._open()
-            self._rows: dict[str, dict] = {}
+            self._rows: dict[str, dict[str, str]] = {}  # key -> its cells, as the exports hold them
             self._slots: dict[str, str] = {}
             for key, slot, row in self._db.execute("SELECT key, slot, row FROM runs ORDER BY seq"):
                 self._rows[key] = json.loads(row)
@@ -345,9 +438,17 @@ class ResultsStore:
     # --- what is stored ---------------------------------------------------------------------------
 
     @property
-    def rows(self) -> list[dict]:
-        """Every stored row (dicts of :data:`RESULT_FIELDS` as strings), in the order stored."""
-        return list(self._rows.values())
+    def records(self) -> list[RunRecord]:
+        """Every stored run as a :class:`RunRecord` (without its history: :func:`read_histories`),
+        in the order stored. A row that reads as no record (a foreign row of an imported
+        results.csv) is left out here; the exports keep it as it is."""
+        out = []
+        for row in self._rows.values():
+            try:
+                out.append(RunRecord.from_csv_row(row))
+            except (KeyError, ValueError, TypeError):
+                continue
+        return out
 
     @property
     def done(self):
@@ -480,14 +581,14 @@ class ResultsStore:
 
     # --- writing ----------------------------------------------------------------------------------
 
-    def append(self, row: dict) -> None:
+    def append(self, record: RunRecord) -> None:
         """Store one finished run: its history first in the export (so that a row of the CSV always
         has its history there too), then row and history in one transaction, then the CSV line.
         A row of the same :func:`run_slot` and another key (an older resolution) is replaced."""
         db = self._need_open()
-        history = row.pop("_history", None)
-        clean = {k: _cell(row.get(k)) for k in RESULT_FIELDS}
-        key = clean["key"]
+        history = record.history
+        clean = record.csv_row()
+        key = record.key
         slot = run_slot(key)
         if history:
             try:
@@ -753,6 +854,6 @@ def label_instance_names(df):
     return df
 
 
-__all__ = ["STUDY_FIELDS", "RESULT_FIELDS", "ResultsStore", "content_hash", "run_key", "run_slot",
+__all__ = ["STUDY_FIELDS", "RESULT_FIELDS", "RunRecord", "ResultsStore", "content_hash", "run_key", "run_slot",
            "legacy_key", "variant_of", "read_results", "read_histories", "read_instances", "read_csv_records",
            "label_instance_names"]
