@@ -58,7 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="run a study: every method on every instance, CSV + report")
     c.add_argument("--instances", nargs="+", default=None, metavar="FILE_OR_DIR",
                    help="instance files or folders (default: data/paper)")
-    c.add_argument("--methods", default=None, help="comma-separated method names (default: all)")
+    c.add_argument("--methods", default=None, help="comma-separated method names (default: the default study "
+                   "methods, MethodSpec.in_default_study)")
     c.add_argument("--seeds", type=int, default=None, help="seeds per stochastic method (default 3)")
     c.add_argument("--time-limit", type=float, default=None, metavar="S", help="per run")
     c.add_argument("--out", default=None, metavar="DIR", help="default: reports/latest")

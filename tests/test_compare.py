@@ -239,7 +239,7 @@ def test_summary_statistics_leave_out_infeasible_paths():
                        "length": [1.0, 1.0, 9.0, 9.0, None], "smoothness": [0.0] * 5,
                        "runtime_s": [1.0] * 5, "rise": [1.0] * 5,
                        "status": ["feasible", "feasible", "not_found", "not_found", "error"]})
-    s = method_summary(df).loc["a"]
+    s = method_summary(df).loc[("a", "")]  # no gap kind: one row of kind ""
     assert s["runs"] == 5 and s["feasible_rate"] == pytest.approx(2 / 5)
     assert s["not_found"] == 2 and s["errors"] == 1  # counted apart
     assert s["coverage_mean"] == 15.0 and s["coverage_min"] == 10.0 and s["gap_min"] == 0.0
@@ -538,9 +538,11 @@ def test_anyangle_rows_are_measured_against_the_anyangle_bound(instances, tmp_pa
     assert "anyangle-bound" in text and "| problem" in text
     from cbpp_opt.study.report import method_summary
 
-    summ = method_summary(df)
-    assert summ.loc["nbe", "problem"] == "any-angle" and summ.loc["shortest", "problem"] == "lattice"
-    assert summ.loc["nbe", "gap_kind"] == "anyangle-bound" and summ.loc["milp", "gap_kind"] == "proven"
+    summ = method_summary(df)  # one row per method and gap kind; the bound is no planner
+    assert sorted(summ.index) == [("apf", "anyangle-bound"), ("milp", "proven"),
+                                  ("nbe", "anyangle-bound"), ("shortest", "proven")]
+    assert summ.loc[("nbe", "anyangle-bound"), "problem"] == "any-angle"
+    assert summ.loc[("shortest", "proven"), "problem"] == "lattice"
 
 
 def test_no_anyangle_bound_without_anyangle_methods(instances, tmp_path):
@@ -564,3 +566,89 @@ def test_lattice_rows_fall_back_to_the_anyangle_bound(instances, tmp_path):
     rows_ = df[df["phase"] == 1]
     assert len(rows_) == 4 and (rows_["gap_kind"] == "anyangle-bound").all()
     assert rows_["gap"].notna().all() and (rows_["gap"] >= 0).all()
+
+
+# --- the report shows bounds as bounds (issue 19) ----------------------------------------------------
+
+def test_report_lists_references_apart_from_the_planners(tmp_path):
+    """A 4x4 variant the exact solver proves and a 6x6 one beyond exact_max_cells (the ``bound``
+    method's bound): one reference table with the right figures and methods, no bound method in
+    the planners' tables, and no table row or cell that mixes two gap kinds."""
+    import pandas as pd
+
+    from cbpp_opt.study.report import (gap_table, instance_table, method_summary, planner_runs,
+                                       reference_table, t_tests)
+
+    d = tmp_path / "inst"
+    save_instance(make_instance(4, 4, pattern="squarel", name="small", eps_length=8,
+                                eps_smoothness=math.pi / 2), d / "small.json")
+    save_instance(make_instance(6, 6, pattern="back_and_forth", name="large", eps_length=12,
+                                eps_smoothness=math.pi / 2), d / "large.json")
+    s = make_study({"instances": [str(d)], "methods": ["shortest", "dijkstra", "apf"],
+                    "exact_max_cells": 20, "exact_time_limit": 30, "out": str(tmp_path / "o")})
+    path = run_study(s, jobs=1, progress=False)
+    df = read_results(path)
+    assert set(df["method"]) == {"exact", "bound", "anyangle-bound", "shortest", "dijkstra", "apf"}
+
+    ref = reference_table(df)
+    assert sorted(ref.index) == ["large", "small"]
+    small, large = df[df["instance"] == "small"], df[df["instance"] == "large"]
+    ex = small[small["method"] == "exact"].iloc[0]
+    assert ex["status"] == "optimal"
+    assert ref.loc["small", "lattice_reference"] == pytest.approx(ex["coverage"])
+    assert (ref.loc["small", "lattice_kind"], ref.loc["small", "lattice_by"]) == ("proven", "exact")
+    bd = large[large["method"] == "bound"].iloc[0]
+    assert ref.loc["large", "lattice_reference"] == pytest.approx(bd["bound"])
+    assert (ref.loc["large", "lattice_kind"], ref.loc["large", "lattice_by"]) == ("bound", "bound")
+    for name, g in (("small", small), ("large", large)):
+        ab = g[g["method"] == "anyangle-bound"].iloc[0]
+        assert ref.loc[name, "anyangle_bound"] == pytest.approx(ab["bound"])
+        assert ref.loc[name, "anyangle_by"] == "anyangle-bound"
+        feas = g[g["feasible"] & ~g["method"].isin(["bound", "anyangle-bound"])]
+        for problem, methods in (("lattice", ["exact", "shortest", "dijkstra"]),
+                                 ("anyangle", ["apf"])):
+            ran = feas[feas["method"].isin(methods)]
+            best = ran["coverage"].max()
+            assert ref.loc[name, f"best_{problem}"] == pytest.approx(best)
+            by = ref.loc[name, f"best_{problem}_by"]  # a method that found it (one of a tie)
+            assert by in methods and ran[ran["method"] == by]["coverage"].max() == best
+    # the bound's incumbent is better than nothing but is no planner's path: on the 6x6 variant
+    # the best lattice path is a planner's, whatever the bound's incumbent covers
+    assert ref.loc["large", "best_lattice_by"] != "bound"
+
+    bounds = {"bound", "anyangle-bound"}
+    assert set(planner_runs(df)["method"]).isdisjoint(bounds)
+    summ = method_summary(df)
+    assert set(summ.index.get_level_values("method")).isdisjoint(bounds)
+    assert set(instance_table(df).columns).isdisjoint(bounds)
+    tt = t_tests(df)
+    assert set(tt["method"]).isdisjoint(bounds) and set(tt["best"]).isdisjoint(bounds)
+    # shortest has a proven gap on "small" and a bound gap on "large": two rows, each its own mean
+    for kind, inst in (("proven", "small"), ("bound", "large")):
+        own = df[(df["method"] == "shortest") & (df["instance"] == inst)]
+        assert (own["gap_kind"] == kind).all()
+        assert summ.loc[("shortest", kind), "gap_mean"] == pytest.approx(own["gap"].mean())
+        assert summ.loc[("shortest", kind), "runs"] == len(own)
+    gt = gap_table(df)
+    assert not set(gt.columns) & bounds
+    for (variant, kind), row in gt.iterrows():  # one kind per row, so per cell
+        for method, value in row.dropna().items():
+            cell = df[(df["instance"] == variant) & (df["method"] == method) & df["feasible"]]
+            assert set(cell["gap_kind"]) == {kind}
+            assert value == pytest.approx(cell["gap"].mean())
+    assert {"anyangle-bound", "proven"} == {k for v, k in gt.index if v == "small"}
+
+    text = write_report(path.parent, plots=False).read_text()
+    sections = {part.split("\n", 1)[0]: part for part in text.split("\n## ")}
+    refs = sections["References per instance variant"]
+    assert "| proven" in refs and "| bound " in refs and "anyangle-bound" in refs
+    for title in ("Per method", "Mean coverage per instance", "Mean gap per instance",
+                  "Welch t-tests over seeds against the best method"):
+        head, _, *body = [[c.strip() for c in ln.split("|")[1:-1]]
+                          for ln in sections[title].splitlines() if ln.startswith("|")]
+        assert body and not set(head) & bounds, title  # no bound method as a column
+        for col in {"method", "best"} & set(head):  # ... nor as a row
+            assert not {r[head.index(col)] for r in body} & bounds, title
+        if "gap_kind" in head:  # one kind per row
+            assert all(r[head.index("gap_kind")] in ("proven", "bound", "anyangle-bound")
+                       for r in body), title

@@ -118,6 +118,16 @@ def test_bound_shows_its_bound_not_a_path(inst):
     assert "path" not in _legend_labels(ax)
 
 
+def test_anyangle_bound_shows_its_bound_not_its_segment(inst):
+    r = make_result(inst, "anyangle-bound", "feasible", [[0, 0], [6, 4]], bound=20.5)
+    ax = plot_path(inst, r).axes[0]
+    assert ax.get_title().startswith("anyangle-bound: upper bound 20.5")
+    assert any("upper bound 20.5\non the any-angle coverage optimum" == t.get_text()
+               for t in ax.texts)
+    assert not any(len(ln.get_xdata()) > 1 for ln in ax.get_lines())  # no segment drawn
+    assert not [p for p in ax.patches if isinstance(p, PathPatch)]  # nor its swept region
+
+
 def test_no_path(inst):
     r = make_result(inst, "abe", "error", None, message="boom")
     ax = plot_path(inst, r).axes[0]
@@ -126,18 +136,24 @@ def test_no_path(inst):
 
 def test_report_path_figures(inst, tmp_path):
     save_instance(inst, tmp_path / "inst" / "i.json")
-    study = make_study({"instances": [str(tmp_path / "inst")], "methods": ["shortest", "dijkstra"],
+    study = make_study({"instances": [str(tmp_path / "inst")],
+                        "methods": ["shortest", "dijkstra", "apf"],
                         "exact": "milp", "exact_max_cells": 1, "exact_time_limit": 5,
                         "out": str(tmp_path / "out")})  # the instance is "large": a bound run
     csv_path = run_study(study, jobs=1, progress=False)
     df = read_results(csv_path)
-    assert set(df["method"]) == {"bound", "dijkstra", "shortest"}
+    assert set(df["method"]) == {"anyangle-bound", "apf", "bound", "dijkstra", "shortest"}
     figs = best_paths_figures(df, read_instances(csv_path.parent))
     (fig,) = figs.values()
-    panels = [a for a in fig.axes if a.get_title()]
-    titles = sorted(a.get_title() for a in panels)
-    assert [t.split(":")[0] for t in titles] == ["bound", "dijkstra", "shortest"]
-    assert "upper bound" in titles[0]
+    panels = {a.get_title().split(":")[0]: a for a in fig.axes if a.get_title()}
+    assert sorted(panels) == ["anyangle-bound", "apf", "bound", "dijkstra", "shortest"]
+    for name, problem in (("bound", "lattice"), ("anyangle-bound", "any-angle")):
+        b = df[df["method"] == name]["bound"].iloc[0]
+        ax = panels[name]  # the bound, not the incumbent's path
+        assert ax.get_title().startswith(f"{name}: upper bound {b:.4g}")
+        assert any(t.get_text().endswith(f"on the {problem} coverage optimum") for t in ax.texts)
+        assert not any(len(ln.get_xdata()) > 1 for ln in ax.get_lines())
+    assert any(len(ln.get_xdata()) > 1 for ln in panels["apf"].get_lines())  # a planner's path
     assert len(_colorbar_axes(fig)) == 1
     legend_labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert {"S (0, 0)", "G (6, 4)", "path"} <= set(legend_labels)

@@ -54,6 +54,50 @@ def test_study_fields_keep_solved_as_and_add_a_short_instance_hash(inst_dir, tmp
     assert {r["instance_hash"] for r in rs if r["instance"] == "s0"} == {content_hash(inst)[:10]}
 
 
+# --- typed records, strings only at the boundary (issue 19) ----------------------------------------
+
+def _ga_record(inst_dir, out):
+    import dataclasses
+
+    run = runner.expand(ga_study(inst_dir, out))[0]
+    rec = runner.execute(run)
+    return run, dataclasses.replace(rec, optimum=rec.result.coverage + 1.5, gap_kind="proven",
+                                    gap=0.125)
+
+
+def test_record_round_trips_through_its_csv_row_typed(inst_dir, tmp_path):
+    from cbpp_opt.study.store import RunRecord
+
+    run, rec = _ga_record(inst_dir, tmp_path / "o")
+    assert rec.history and rec.result.method == "abe" and rec.key == run.key
+    cells = rec.csv_row()
+    assert list(cells) == list(RESULT_FIELDS) and all(isinstance(v, str) for v in cells.values())
+    assert cells["gap"] == "0.125" and cells["method_gap"] == ""  # the study's gap, the method's
+    assert cells["sweep"] == "{}" and cells["seed"] == str(run.seed)
+    assert cells["cells"] == "25" and cells["n_l"] == "" and cells["feasible"] == "True"
+    back = RunRecord.from_csv_row(cells, history=rec.history)
+    assert back == rec and back.history == rec.history
+    assert isinstance(back.result.coverage, float) and isinstance(back.phase, int)
+    assert isinstance(back.result.path, list) and isinstance(back.result.params, dict)
+    assert back.n_l is None and back.result.seed == run.seed and back.result.feasible is True
+    bad = {**cells, "width": "five"}
+    with pytest.raises(ValueError):
+        RunRecord.from_csv_row(bad)
+
+
+def test_store_gives_back_the_records_it_was_given(inst_dir, tmp_path):
+    out = tmp_path / "o"
+    run, rec = _ga_record(inst_dir, out)
+    with ResultsStore(out) as st:
+        st.append(rec)
+    assert rows(out / "results.csv") == [rec.csv_row()]
+    with ResultsStore(out) as st:  # read back from the database
+        (back,) = st.records
+    assert back == rec and back.history is None  # histories are read apart ...
+    assert read_histories(out) == {rec.key: rec.history}  # ... and are there
+    assert back.result.coverage == rec.result.coverage and back.optimum == rec.optimum
+
+
 # --- run identity ---------------------------------------------------------------------------------
 
 def test_content_hash_sees_weights_budgets_and_moves_not_the_name():

@@ -33,7 +33,10 @@ class Study:
     """Everything a comparison needs; a TOML file holds the same keys (see ``load_study``)."""
 
     instances: tuple[str, ...] = ("data/paper",)
-    methods: tuple[str, ...] = ()  # empty: every registered method
+    # empty: the default study methods, every registered method whose
+    # MethodSpec.in_default_study is true; the exact solver and the bounds run in phase 0 whatever
+    # the list (``exact``, ``bounds``)
+    methods: tuple[str, ...] = ()
     seeds: int = 3  # runs per stochastic method (seeds 0..seeds-1); deterministic ones run once
     time_limit: float | None = None  # per run; None: each method's default
     n_l: tuple[float, ...] = ()  # instance sweep; empty: the instance's own eps_length

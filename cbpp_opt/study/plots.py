@@ -30,6 +30,7 @@ from ..evaluate import as_path, drop_repeats, evaluate, swept_region
 from ..instance import Instance, load_instance, read_json
 from ..result import Result
 from ..status import EXACT_FRONT, OPTIMAL, TIME_LIMIT
+from .report import is_bound_method, problem_of
 from .store import read_instances
 
 #: colours of :func:`plot_path`
@@ -132,11 +133,14 @@ def _draw(ax, instance: Instance, rec: dict, *, colorbar: bool, legend: bool,
     handles = []
     method, status = rec["method"], rec["status"]
     pts = None if rec["path"] is None else drop_repeats(as_path(rec["path"]))
-    if method == "bound":
-        # the bound method's answer is its bound; its incumbent walk is only the baseline's
+    if is_bound_method(method):
+        # a bound method's answer is its bound; its incumbent (a segment, a shortest walk) is no
+        # planner's path
         b = rec["bound"]
         text = f"upper bound {b:.4g}" if b is not None else f"no bound ({status or 'none'})"
-        ax.text(0.5, 0.5, text + ("\non the coverage optimum" if b is not None else ""), transform=ax.transAxes, ha="center", va="center",
+        problem = problem_of(method)
+        on = f"\non the {problem + ' ' if problem else ''}coverage optimum" if b is not None else ""
+        ax.text(0.5, 0.5, text + on, transform=ax.transAxes, ha="center", va="center",
                 fontsize=fontsize + 2, zorder=6,
                 bbox=dict(boxstyle="round", facecolor="white", alpha=0.9, edgecolor="grey"))
         title = (f"{method}: {text}\n(eps_l {instance.eps_length:.2f}, "
@@ -235,8 +239,9 @@ def plot_path(instance: Instance | str | os.PathLike, result: Any, ax=None, *,
     field of view is hatched: the evaluator's own region (:func:`cbpp_opt.evaluate.swept_region`,
     whose area in each cell is the swept fraction ``H`` of ``f_c = sum W H``), clipped to the area.
     The title gives the method, the status and the coverage ``f_c`` (recomputed on ``instance``
-    from the path), with the length and smoothness against their limits. A result of the ``bound``
-    method shows its upper bound, not its incumbent walk (the ``shortest`` baseline's).
+    from the path), with the length and smoothness against their limits. A result of a method
+    whose answer is a bound (:attr:`~cbpp_opt.registry.MethodSpec.is_bound`: ``bound``,
+    ``anyangle-bound``) shows its upper bound, not its incumbent path.
 
     Parameters
     ----------
@@ -324,12 +329,13 @@ def plot_paths(instance: Instance, results: Sequence[Any], title: str | None = N
 # --- the comparison's figures ------------------------------------------------------------------
 
 def best_paths_figures(df: pd.DataFrame, instances: Mapping[str, Instance]) -> dict[str, Figure]:
-    """One figure per instance: each method's best feasible run (else its best run) over W.
+    """One figure per instance: each method's best feasible run (else its best run) over W; a
+    bound method's panel shows its bound (:func:`plot_path`).
 
     ``instances``: instance variant key -> :class:`Instance` (``read_instances(out)``). Returns
     ``{file stem: Figure}``."""
     figs: dict[str, Figure] = {}
-    df = df[df["path"].notna() | (df["method"] == "bound")].copy()
+    df = df[df["path"].notna() | df["method"].map(is_bound_method).astype(bool)].copy()
     if df.empty:
         return figs
     df["variant"] = df.apply(_variant, axis=1)

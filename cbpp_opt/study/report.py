@@ -1,6 +1,10 @@
 """The comparison report: pandas tables, Welch t-tests and the Pareto front, as ``report.md``.
 
-Every number comes from ``results.csv``, whose figures the evaluator computed from each path.
+Every number comes from ``results.csv``, whose figures the evaluator computed from each path. The
+methods whose answer is a bound (:attr:`cbpp_opt.registry.MethodSpec.is_bound`: ``bound``,
+``anyangle-bound``) are no planners: their bounds are in each instance variant's references
+(:func:`reference_table`) and their rows in none of the planners' tables. A gap is a ratio to a
+reference of one kind (column ``gap_kind``), so no row or cell of a table mixes two kinds.
 """
 
 from __future__ import annotations
@@ -10,8 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
-
 from .. import status
 from .runner import read_skipped
 from .store import read_histories, read_results
@@ -40,31 +42,61 @@ def method_label(df: pd.DataFrame) -> pd.Series:
     return df["method"].astype(str) + how.map(lambda h: f" ({h})" if h else "")
 
 
-def problem_of(method: str) -> str:
-    """The problem a method solves (SPEC section 3): ``any-angle`` or ``lattice``; empty for a
-    method the registry does not know (e.g. from another process's ``register``)."""
+def _spec(method: str):
+    """The registry's entry of a method, or None for one it does not know (e.g. from another
+    process's ``register``): an unknown method is no reason to fail a report."""
     from ..registry import get
 
     try:
-        return get(str(method)).problem
-    except Exception:  # noqa: BLE001 - an unknown method is no reason to fail a report
-        return ""
+        return get(str(method))
+    except Exception:  # noqa: BLE001
+        return None
+
+
+def problem_of(method: str) -> str:
+    """The problem a method solves (SPEC section 3): ``any-angle`` or ``lattice``; empty for a
+    method the registry does not know."""
+    spec = _spec(method)
+    return "" if spec is None else spec.problem
+
+
+def is_bound_method(method: str) -> bool:
+    """Whether a method's answer is a bound, its path only an incumbent
+    (:attr:`~cbpp_opt.registry.MethodSpec.is_bound`); False for a method the registry does not
+    know."""
+    spec = _spec(method)
+    return spec is not None and spec.is_bound
+
+
+def planner_runs(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows of the planners: every method but those whose answer is a bound."""
+    return df[~df["method"].map(is_bound_method).astype(bool)]
+
+
+def _kinds(df: pd.DataFrame) -> pd.Series:
+    """Column ``gap_kind`` as strings (empty: no reference)."""
+    if "gap_kind" not in df:
+        return pd.Series("", index=df.index)
+    return df["gap_kind"].map(lambda v: "" if pd.isna(v) else str(v))
 
 
 def method_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per method (and per way of solving, see :func:`method_label`): the problem it solves, runs,
-    feasibility rate, runs that found no feasible path (``not_found``) and runs that failed
-    (``errors``: a crash or a solver failure) over all runs; the gap kinds of its rows; mean/std/min
-    of coverage and gap and the means of the rest over the feasible runs."""
-    problem = df["method"].map(problem_of)
-    kinds = df["gap_kind"] if "gap_kind" in df else pd.Series("", index=df.index)
-    df = df.assign(method=method_label(df), _problem=problem,
-                   _kind=kinds.map(lambda v: "" if pd.isna(v) else str(v)))
-    every = df.groupby("method", sort=True)
-    g = feasible_runs(df).groupby("method", sort=True)
+    """Per planner (and per way of solving, see :func:`method_label`) and gap kind: the problem it
+    solves, runs, feasibility rate, runs that found no feasible path (``not_found``) and runs that
+    failed (``errors``: a crash or a solver failure) over all runs; mean/std/min of coverage and
+    gap and the means of the rest over the feasible runs.
+
+    A method whose runs have gaps of two kinds (e.g. ``proven`` on the variants the exact solver
+    proved and ``bound`` on the others) has one row per kind, each over its own runs: a gap mean
+    never mixes two references. Indexed by (``method``, ``gap_kind``)."""
+    df = planner_runs(df)
+    df = df.assign(method=method_label(df), gap_kind=_kinds(df),
+                   _problem=df["method"].map(problem_of))
+    by = ["method", "gap_kind"]
+    every = df.groupby(by, sort=True)
+    g = feasible_runs(df).groupby(by, sort=True)
     out = pd.DataFrame({
         "problem": every["_problem"].first(),
-        "gap_kind": every["_kind"].agg(lambda k: ", ".join(sorted(set(k) - {""}))),
         "runs": every.size(),
         "coverage_mean": g["coverage"].mean(), "coverage_std": g["coverage"].std(),
         "coverage_min": g["coverage"].min(),
@@ -78,25 +110,76 @@ def method_summary(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def _with_variant(df: pd.DataFrame) -> pd.DataFrame:
+    return df.assign(variant=df["instance"] + _variant_suffix(df))
+
+
+def _best(rows: pd.DataFrame, value: str, lowest: bool = False) -> tuple[float, str]:
+    """The highest (``lowest``: the lowest) ``value`` of ``rows`` and the method of its row
+    (:func:`method_label`); NaN and "" when there is none."""
+    rows = rows[rows[value].notna()]
+    if rows.empty:
+        return math.nan, ""
+    at = rows[value].idxmin() if lowest else rows[value].idxmax()
+    return float(rows.at[at, value]), str(method_label(rows.loc[[at]]).iloc[0])
+
+
+def reference_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Per instance variant, what its gaps refer to and the best paths found, with their methods:
+
+    - ``lattice_reference``, ``lattice_kind`` and ``lattice_by``: the proven optimum of the lattice
+      problem (kind ``proven``), else the exact solver's or the ``bound`` method's upper bound on
+      it (kind ``bound``), from the study's phase 0;
+    - ``anyangle_bound`` and ``anyangle_by``: the proven upper bound on the any-angle optimum
+      (``anyangle-bound``);
+    - ``best_lattice`` / ``best_anyangle`` and their ``_by``: the highest coverage of a feasible
+      run of a lattice / any-angle planner (a bound method's incumbent is no planner's path).
+    """
+    if df.empty:
+        return pd.DataFrame()
+    d = _with_variant(df).assign(_kind=_kinds(df))
+    refs = d[d["phase"] == 0]
+    plans = feasible_runs(planner_runs(d))
+    problem = plans["method"].map(problem_of)
+    rows = []
+    for variant in sorted(d["variant"].unique()):
+        r = refs[refs["variant"] == variant]
+        proven, bounded = r[r["_kind"] == "proven"], r[r["_kind"] == "bound"]
+        if not proven.empty:
+            lattice, by = _best(proven, "optimum", lowest=True)
+            kind = "proven"
+        else:
+            lattice, by = _best(bounded, "bound", lowest=True)
+            kind = "bound" if by else ""
+        anyangle, any_by = _best(r[r["_kind"] == "anyangle-bound"], "bound", lowest=True)
+        mine = plans["variant"] == variant
+        best_l, best_l_by = _best(plans[mine & (problem == "lattice")], "coverage")
+        best_a, best_a_by = _best(plans[mine & (problem == "any-angle")], "coverage")
+        rows.append({"variant": variant, "lattice_reference": lattice, "lattice_kind": kind,
+                     "lattice_by": by, "anyangle_bound": anyangle, "anyangle_by": any_by,
+                     "best_lattice": best_l, "best_lattice_by": best_l_by,
+                     "best_anyangle": best_a, "best_anyangle_by": best_a_by})
+    return pd.DataFrame(rows).set_index("variant")
+
+
 def instance_table(df: pd.DataFrame) -> pd.DataFrame:
-    """Mean coverage of the feasible runs per instance variant and method, beside the optimum."""
-    d = df.assign(variant=df["instance"] + _variant_suffix(df))
-    opt = d.groupby("variant")["optimum"].max().rename("optimum")
-    d = feasible_runs(d)
-    cov = d.pivot_table(index="variant", columns="method", values="coverage", aggfunc="mean")
-    return pd.concat([opt, cov], axis=1)
+    """Mean coverage of the planners' feasible runs per instance variant and method (the
+    variant's references: :func:`reference_table`)."""
+    d = feasible_runs(_with_variant(planner_runs(df)))
+    if d.empty:
+        return pd.DataFrame()
+    return d.pivot_table(index="variant", columns="method", values="coverage", aggfunc="mean")
 
 
 def gap_table(df: pd.DataFrame) -> pd.DataFrame:
-    d = feasible_runs(df.assign(variant=df["instance"] + _variant_suffix(df)))
-    d = d[d["gap"].notna()]
+    """Mean gap of the planners' feasible runs per instance variant, gap kind and method: one row
+    per variant and kind, so that no row mixes two references."""
+    d = feasible_runs(_with_variant(planner_runs(df)))
+    d = d[d["gap"].notna()].assign(gap_kind=_kinds(d))
     if d.empty:
         return pd.DataFrame()
-    t = d.pivot_table(index="variant", columns="method", values="gap", aggfunc="mean")
-    kind = (d.groupby("variant")["gap_kind"]
-            .agg(lambda k: ", ".join(sorted({str(v) for v in k if not pd.isna(v) and v != ""})))
-            .rename("gap_kind"))
-    return pd.concat([kind, t], axis=1)
+    return d.pivot_table(index=["variant", "gap_kind"], columns="method", values="gap",
+                         aggfunc="mean")
 
 
 def _variant_suffix(df: pd.DataFrame) -> pd.Series:
@@ -109,7 +192,7 @@ def _variant_suffix(df: pd.DataFrame) -> pd.Series:
 
 
 def t_tests(df: pd.DataFrame, metrics=("coverage", "rise")) -> pd.DataFrame:
-    """Welch t-tests (scipy.stats) over seeds of each method against the best one, per instance
+    """Welch t-tests (scipy.stats) over seeds of each planner against the best one, per instance
     variant.
 
     The best method of a variant has the highest mean coverage over its feasible runs (on a tie,
@@ -119,7 +202,7 @@ def t_tests(df: pd.DataFrame, metrics=("coverage", "rise")) -> pd.DataFrame:
     the seeds against a deterministic method's single value, as in the paper's Table III; NaN where
     no test is possible, e.g. two single values or a method without a feasible run).
     """
-    d = df.assign(variant=df["instance"] + _variant_suffix(df))
+    d = _with_variant(planner_runs(df))
     ran = d.groupby("variant")["method"].agg(lambda m: sorted(set(m)))
     feas = feasible_runs(d)
     rows = []
@@ -150,6 +233,8 @@ def welch_p(va, vb) -> float:
     the one-sample t-test against the single value when one side has one (a deterministic
     method). Samples equal to within rounding count as constant: p is 1 if both sides agree, else 0.
     """
+    from scipy import stats  # here: the plots import this module, and need no scipy
+
     va, vb = np.asarray(va, dtype=float), np.asarray(vb, dtype=float)
     va, vb = va[~np.isnan(va)], vb[~np.isnan(vb)]
     if min(len(va), len(vb)) == 0 or max(len(va), len(vb)) < 2:
@@ -196,6 +281,7 @@ def not_run_lines(skips: list[dict]) -> list[str]:
 def _md(df: pd.DataFrame, floatfmt: str = ".4g", index: bool = True) -> str:
     if df is None or df.empty:
         return "_(none)_\n"
+    df = df.astype(object).where(df.notna(), "")  # a missing figure is an empty cell, not "nan"
     return df.to_markdown(floatfmt=floatfmt, index=index) + "\n"
 
 
@@ -204,9 +290,12 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
     """Write ``report.md`` (and the PNG plots) for the results in ``out``."""
     out = Path(out)
     df = read_results(out / "results.csv")
+    bounds = sorted({m for m in df["method"].unique() if is_bound_method(m)})
+    planners = sorted(set(df["method"].unique()) - set(bounds))
     lines = [f"# {title}\n", notes + "\n" if notes else "",
              f"{len(df)} runs: {df['instance'].nunique()} instances, methods "
-             f"{', '.join(sorted(df['method'].unique()))}. Every figure is the evaluator's, "
+             f"{', '.join(planners)}" + (f"; bounds {', '.join(bounds)}" if bounds else "") +
+             ". Every figure is the evaluator's, "
              "recomputed from the path (SPEC section 2). Coverage, gap, length, smoothness and rise "
              "statistics are over the feasible runs; `runs`, `feasible_rate`, `not_found` (a "
              "heuristic ended without a feasible path) and `errors` (a crash or a solver failure) "
@@ -220,13 +309,28 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              "An **any-angle** method (`nbe`, `apf`, `refine`, `anyangle`, ...) solves a larger "
              "problem, whose optimum can exceed the lattice one; its gap is measured against the "
              "proven any-angle upper bound of `anyangle-bound` (`gap_kind = anyangle-bound`), so no "
-             "gap is negative. Gaps are never clipped.\n",
-             "## Per method\n", _md(method_summary(df)),
+             "gap is negative. Gaps are never clipped, and gaps of two kinds are never averaged "
+             "together: the gap tables have one row per gap kind.\n",
+             "## References per instance variant\n",
+             "What the gaps of each variant refer to, and the best paths found. "
+             "`lattice_reference`: the proven optimum of the lattice problem (`lattice_kind = "
+             "proven`) or an upper bound on it (`bound`), found by `lattice_by`; "
+             "`anyangle_bound`: the proven upper bound on the any-angle optimum; `best_lattice`, "
+             "`best_anyangle`: the highest coverage of a feasible run of a lattice and of an "
+             "any-angle planner, with its method. The methods whose answer is a bound "
+             "(`MethodSpec.is_bound`) are here only, not in the planners' tables below: their "
+             "paths are incumbents, not planners' results.\n",
+             _md(reference_table(df)),
+             "## Per method\n",
+             "One row per planner and gap kind (a method whose gaps have two kinds has two rows, "
+             "each over its own runs).\n",
+             _md(method_summary(df).reset_index(), index=False),
              "## Mean coverage per instance\n", _md(instance_table(df)),
-             "## Mean gap per instance\n", _md(gap_table(df)),
+             "## Mean gap per instance\n", "One row per instance variant and gap kind.\n",
+             _md(gap_table(df).reset_index(), index=False),
              "## Welch t-tests over seeds against the best method\n",
-             "Per instance variant, each method against the best one there (`best`: the highest "
-             "mean coverage over feasible runs), one row per other method. p-values of "
+             "Per instance variant, each planner against the best one there (`best`: the highest "
+             "mean coverage over feasible runs), one row per other planner. p-values of "
              "`scipy.stats.ttest_ind(equal_var=False)` between two stochastic methods, or "
              "`ttest_1samp` of one method's seeds against a deterministic method's single "
              "value; empty where no test is possible.\n",
@@ -254,5 +358,6 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
     return path
 
 
-__all__ = ["feasible_runs", "method_label", "problem_of", "method_summary", "instance_table", "gap_table",
-           "t_tests", "welch_p", "pareto_front", "not_run_lines", "write_report"]
+__all__ = ["feasible_runs", "method_label", "problem_of", "is_bound_method", "planner_runs",
+           "method_summary", "reference_table", "instance_table", "gap_table", "t_tests", "welch_p",
+           "pareto_front", "not_run_lines", "write_report"]
