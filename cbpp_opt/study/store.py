@@ -6,7 +6,8 @@ A study folder (``--out``) holds:
   written in one SQLite transaction (``synchronous = FULL``), so neither is ever kept without the
   other, and a kill at any moment (SIGINT, SIGTERM, SIGKILL, a full disk) loses at most the run
   that was being written;
-- ``results.csv``: the user's export of the same rows (SPEC section 5 fields, then the study's),
+- ``results.csv``: the user's export of the same rows (SPEC section 5 fields, then the study's;
+  inside the program a row is a typed :class:`RunRecord`, which becomes strings only here),
   rewritten atomically when the store opens and closes and appended one row per finished run in
   between, so a kill can cut at most its last line, which the next open repairs and
   :func:`read_results` skips;
