@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
 from .. import status
 from .runner import read_skipped
 from .store import read_histories, read_results
