@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from .. import status
+from ..atomicio import atomic_write
 from .runner import read_skipped
 from .store import read_histories, read_results
 
@@ -355,7 +356,7 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
             lines.append("## Plots\n")
             lines += [f"![{p.stem}]({p.name})\n" for p in pngs]
     path = out / "report.md"
-    path.write_text("\n".join(x for x in lines if x), encoding="utf-8")
+    atomic_write(path, "\n".join(x for x in lines if x))
     return path
 
 

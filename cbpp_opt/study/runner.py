@@ -61,16 +61,16 @@ import itertools
 import json
 import os
 import sys
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 from .. import __version__, status
-from ..errors import InputError
-from ..instance import Instance, instance_from_dict, lattice_distance, load_instance
-from ..registry import MethodSpec, get, methods as registered_methods, resolve_params, solve
-from ..result import Result, make_result
+from ..errors import InputError, crash_text, warn
+from ..instance import Instance, instance_from_dict, load_instance
+from ..registry import (MethodSpec, four_move_restriction, get, instance_for,
+                        methods as registered_methods, resolve_params, solve)
+from ..result import Result, gap, make_result
 from .config import Study
 from .pool import DaskPool, make_pool
 from .store import SHORT_HASH, ResultsStore, RunRecord, content_hash, run_key, variant_of
@@ -224,22 +224,12 @@ def within_exact_size(inst: Instance, study: Study) -> bool:
 
 def how_to_run(spec: MethodSpec, inst: Instance) -> tuple[str | None, str]:
     """How ``spec`` runs on ``inst``: ``("", "")`` as given, ``(RESTRICTION_4, "")`` on its 4-move
-    restriction (a 4-move method on an 8-move instance), ``(None, reason)`` not at all."""
-    if spec.problem != "lattice" or inst.moves in spec.moves:
-        return "", ""
-    solves = f"solves {'/'.join(map(str, spec.moves))}-move lattice problems"
-    if inst.moves != 8 or 4 not in spec.moves:
-        return None, (f"{solves} and the instance has moves = {inst.moves}; no {inst.moves}-move "
-                      "walk is such a walk")
-    try:
-        inst.with_(moves=4)
-    except InputError as exc:
-        d4 = lattice_distance(inst.start, inst.goal, 4)
-        why = (f"eps_l = {inst.eps_length:.6g} is below the 4-move S-G distance {d4:.6g}"
-               if exc.field == "eps_length" else f"{exc.field}: {exc.message}")
-        return None, (f"{solves}, the instance has moves = 8 and its 4-move restriction does not "
-                      f"exist: {why}")
-    return RESTRICTION_4, ""
+    restriction (a 4-move method on an 8-move instance), ``(None, reason)`` not at all; the rule is
+    :func:`cbpp_opt.registry.instance_for`'s."""
+    target, why = instance_for(spec, inst)
+    if target is None:
+        return None, why
+    return ("" if target is inst else RESTRICTION_4), ""
 
 
 def plan(study: Study) -> tuple[list[Run], list[Skip]]:
@@ -358,7 +348,7 @@ def read_skipped(out: str | os.PathLike) -> list[dict]:
     except FileNotFoundError:
         return []
     except (OSError, ValueError, UnicodeDecodeError):
-        print(f"cbpp: warning: {p} is damaged; its pairs are left out", file=sys.stderr)
+        warn(f"{p} is damaged; its pairs are left out")
         return []
     ok = {"variant", "instance", "method", "reason"}
     return [d for d in data if isinstance(d, dict) and ok <= set(d)] if isinstance(data, list) else []
@@ -406,9 +396,7 @@ def _execute_safely(run: Run) -> RunRecord:
     try:
         return execute(run)
     except Exception as exc:  # noqa: BLE001 - the study goes on
-        last = traceback.extract_tb(exc.__traceback__)[-1]
-        return failed_record(run, f"{type(exc).__name__}: {exc} "
-                                  f"({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
+        return failed_record(run, crash_text(exc))
 
 
 def solve_restricted(inst: Instance, method: str, **kw: Any) -> Result:
@@ -416,8 +404,13 @@ def solve_restricted(inst: Instance, method: str, **kw: Any) -> Result:
     the one evaluator on ``inst`` as given (the result's figures are the 8-move instance's).
 
     A proof about the restriction is none about ``inst``: ``optimal`` becomes ``feasible``,
-    ``infeasible`` becomes ``not_found``, and a bound is dropped; the message says so."""
-    res = solve(inst.with_(moves=4), method, **kw)
+    ``infeasible`` becomes ``not_found``, and a bound is dropped; the message says so. The
+    restriction is :func:`cbpp_opt.registry.four_move_restriction`'s (an InputError where there
+    is none); which methods the study runs on it is :func:`how_to_run`'s rule."""
+    target, why = four_move_restriction(inst)
+    if target is None:
+        raise InputError("moves", why)
+    res = solve(target, method, **kw)
     st = res.status
     notes = [f"solved on the {RESTRICTION_4} (moves = 4) of this 8-move instance"]
     if st in status.PROVEN:
@@ -511,13 +504,8 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
                     opt, kind = (_anyangle_of(rec) if run.method == ANYANGLE_BOUND else _optimum_of(rec))
                 else:
                     opt, kind = _reference(run, optimum, anyangle)
-                cov = rec.result.coverage
-                if opt is not None and opt > 0 and cov is not None:
-                    gap = (opt - cov) / opt
-                else:
-                    gap = None
                 rec = dataclasses.replace(rec, optimum=opt if kind == "proven" else None,
-                                          gap_kind=kind or "", gap=gap)
+                                          gap_kind=kind or "", gap=gap(opt, rec.result.coverage))
                 store.append(rec)
                 bar.update(rec)
         return store.path

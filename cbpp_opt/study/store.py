@@ -44,8 +44,6 @@ import io
 import json
 import os
 import sqlite3
-import sys
-import tempfile
 import time
 import zlib
 from collections.abc import Mapping
@@ -55,7 +53,9 @@ from typing import Any
 
 import numpy as np
 
+from ..atomicio import atomic_write
 from ..errors import InputError
+from ..errors import warn as _warn  # (``warn`` is a parameter name here)
 from ..instance import Instance, instance_from_dict
 from ..result import CSV_FIELDS, Result
 
@@ -93,14 +93,16 @@ _DAMAGED = ("SQLITE_NOTADB", "SQLITE_CORRUPT")
 
 def content_hash(inst: Instance) -> str:
     """SHA-256 (hex) of an instance's canonical content: weights (as float64, whether the file gave
-    them or a pattern), S, G, fov, budgets, moves and ``geo`` where set; not its name. Equal content, equal hash; an
-    edited weight or budget changes it."""
+    them or a pattern), S, G, fov, budgets, moves, ``geo`` and ``no_fly`` where set; not its name.
+    Equal content, equal hash; an edited weight, budget or zone changes it."""
     head = {"shape": list(inst.weights.shape), "start": list(inst.start), "goal": list(inst.goal),
             "fov": int(inst.fov), "moves": int(inst.moves),
             "eps_length": float(inst.eps_length).hex(),
             "eps_smoothness": float(inst.eps_smoothness).hex()}
     if getattr(inst, "geo", None):  # the map's placement is content too (SPEC section 7)
         head["geo"] = inst.geo
+    if inst.no_fly:  # the zones are content (SPEC section 8); none: the hash of before
+        head["no_fly"] = [list(c) for c in inst.no_fly]
     h = hashlib.sha256(json.dumps(head, sort_keys=True).encode("utf-8"))
     h.update(b"\0")
     h.update((np.ascontiguousarray(inst.weights, dtype="<f8") + 0.0).tobytes())  # +0.0: no -0.0
@@ -246,10 +248,6 @@ def _flag(text: str) -> bool:
 
 # --- small helpers ------------------------------------------------------------------------------
 
-def _warn(message: str) -> None:
-    print(f"cbpp: warning: {message}", file=sys.stderr)
-
-
 def _errname(exc: BaseException) -> str:
     return getattr(exc, "sqlite_errorname", "") or ""
 
@@ -358,32 +356,6 @@ def _read_instance_export(path: Path, warn: bool = True) -> dict[str, dict]:
             _warn(f"{path} is damaged; it is rebuilt from the study")
         return {}
     return data if isinstance(data, dict) else {}
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _umask()
-
-
-def _atomic_write(path: Path, write) -> None:
-    """Write a file so that ``path`` is either untouched or complete, never half-written: into a
-    temporary file beside it (``write(binary file)``), then renamed over it; the file gets the
-    permissions of a newly created file (0666 less the umask), not the temporary file's 0600."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fchmod(fh.fileno(), 0o666 & ~_UMASK)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _pack(history) -> bytes | None:
@@ -661,7 +633,7 @@ class ResultsStore:
         """Write an export file of the folder atomically (only the lock holder writes the folder)."""
         self._need_open()
         try:
-            _atomic_write(self.out / name, lambda fh: fh.write(text.encode("utf-8")))
+            atomic_write(self.out / name, text)
         except OSError as exc:
             raise _disk_error(exc, self.out / name) from None
 
@@ -700,7 +672,7 @@ class ResultsStore:
                     gz.write(line.encode("utf-8"))
 
         try:
-            _atomic_write(path, write)
+            atomic_write(path, write)
         except OSError as exc:
             raise _disk_error(exc, path) from None
 
