@@ -27,6 +27,7 @@ import scipy.sparse as sp
 
 from ..instance import TOL, Instance
 from ..runtime import Deadline, DeadlineExpired
+from ..zones import instance_steps
 from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_cells, half_cells, headings,
                         in_block, shift)
 
@@ -135,6 +136,8 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
     last_i = [hidx[a] for a in sorted(last)]
     empty_ok = start_heading is None or end_headings is None or start_heading in last
     allowed = np.ones((h, w), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    # the moves a walk may take (in the area, touching no no-fly zone: contract, section 8)
+    open_ = instance_steps(instance)
     eps = instance.eps_length + TOL
     T = int(math.floor(eps))
     sx, sy = instance.start
@@ -145,14 +148,15 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
     f = np.full((T + 1, h, w, nh), inf)
     for b in first:
         x, y = sx + DIRECTIONS[b][0], sy + DIRECTIONS[b][1]
-        if T >= 1 and 0 <= x < w and 0 <= y < h and allowed[y, x]:
+        if T >= 1 and open_[b, sy, sx] and allowed[y, x]:
             f[1, y, x, hidx[b]] = STEP_LENGTH[b]
     for t in range(1, T):
         check("building the time graph (forward pass)")
         for b in hs:
             best = np.min(f[t][..., [hidx[a] for a in pred[b]]], axis=-1) if pred[b] else \
                 np.full((h, w), inf)
-            moved = shift(best, DIRECTIONS[b][0], DIRECTIONS[b][1], inf) + STEP_LENGTH[b]
+            moved = shift(np.where(open_[b], best, inf), DIRECTIONS[b][0], DIRECTIONS[b][1],
+                          inf) + STEP_LENGTH[b]
             f[t + 1, ..., hidx[b]] = np.minimum(f[t + 1, ..., hidx[b]], moved)
         f[t + 1][~allowed] = inf
     f[f > eps] = inf
@@ -165,12 +169,13 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
         for a in hs:
             for b in turns[a]:
                 nxt = shift(g[t + 1][..., hidx[b]], -DIRECTIONS[b][0], -DIRECTIONS[b][1], inf)
+                nxt = np.where(open_[b], nxt, inf)
                 g[t, ..., hidx[a]] = np.minimum(g[t, ..., hidx[a]], nxt + STEP_LENGTH[b])
         g[t][~allowed] = inf
     g0 = 0.0 if (sx, sy) == (gx, gy) and empty_ok else inf
     for b in first:
         x, y = sx + DIRECTIONS[b][0], sy + DIRECTIONS[b][1]
-        if T >= 1 and 0 <= x < w and 0 <= y < h:
+        if T >= 1 and open_[b, sy, sx]:
             g0 = min(g0, STEP_LENGTH[b] + g[1, y, x, hidx[b]])
 
     keep = f[1:] + g[1:T + 1] <= eps  # (T, h, w, nh) for layers 1..T
@@ -200,7 +205,7 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
             add(np.array([0]), np.array([1]), 0, sy * w + sx, -1, -1, -1, 0.0, True)
         for b in first:
             x, y = sx + DIRECTIONS[b][0], sy + DIRECTIONS[b][1]
-            if T >= 1 and 0 <= x < w and 0 <= y < h and node_id[1, y, x, hidx[b]] >= 0:
+            if T >= 1 and open_[b, sy, sx] and node_id[1, y, x, hidx[b]] >= 0:
                 add(np.array([0]), np.array([node_id[1, y, x, hidx[b]]]), 0, sy * w + sx,
                     y * w + x, -1, b, STEP_LENGTH[b], False)
     yy, xx = np.mgrid[0:h, 0:w]
@@ -211,7 +216,7 @@ def build_time_graph(instance: Instance, *, start_heading: int | None = None,
             for b in turns[a] if t < T else []:
                 dx, dy = DIRECTIONS[b]
                 nx_, ny_ = xx + dx, yy + dy
-                ok = (nx_ >= 0) & (nx_ < w) & (ny_ >= 0) & (ny_ < h) & (node_id[t, ..., ia] >= 0)
+                ok = open_[b] & (node_id[t, ..., ia] >= 0)
                 ok[ok] &= (f[t, yy[ok], xx[ok], ia] + STEP_LENGTH[b]
                            + g[t + 1, ny_[ok], nx_[ok], hidx[b]] <= eps)
                 ys_, xs_ = np.nonzero(ok)
