@@ -186,7 +186,7 @@ def relaxation(insts, paths: dict, time_limit: float) -> int:
     Lagrangian mixing) could prove no bound below the largest of these values over all paths."""
     import json
 
-    from cbpp_opt.engines.anyangle_bound import CheckpointProgram
+    from cbpp_opt.engines.anyangle_relaxations import CheckpointProgram
     from cbpp_opt.evaluate import evaluate
 
     heads = " | ".join(f"h = 1/{s}, g = {t / s:g}" for s, t in RELAXATION_GRIDS)

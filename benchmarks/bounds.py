@@ -1,4 +1,4 @@
-"""The upper bounds of ``cbpp_opt.engines.bounds`` (formulations/bounds.md): value and time of each.
+"""The upper bounds of ``cbpp_opt.engines.lattice_relaxations`` (formulations/bounds.md): value and time of each.
 
 (a) Squarel and back-and-forth grids from 12x12 to 100x100, corner to corner, fov 3,
     ``eps_s = pi/2``, 4 and 8 moves, ``N_l`` in {0.5, 1.0, 2.0}: the walk bound, the distinct-cell
@@ -16,7 +16,7 @@ import statistics
 import time
 from cbpp_opt.console import stdout_to_stderr
 from cbpp_opt.datasets import suite_instances
-from cbpp_opt.engines.bounds import upper_bound
+from cbpp_opt.engines.lattice_relaxations import upper_bound
 from cbpp_opt.instance import eps_length_for, instance_from_dict
 from cbpp_opt.registry import solve
 

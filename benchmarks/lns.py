@@ -7,13 +7,13 @@
 (b) On 30x30 and 50x50 instances (back_and_forth and squarel, 4 moves, S = (0, 0),
     G = (n-1, n-1), fov 3, eps_s = pi/2, N_l = 0.5 and 1.0): ``lns`` (time limit 30 s) against the
     best of ``abe``, ``nbe``, ``apf``, ``dijkstra`` on the same instance. Goal: >= 5% more coverage.
-    The table also shows :func:`cbpp_opt.engines.bounds.upper_bound` on the 4-move *lattice*
+    The table also shows :func:`cbpp_opt.engines.lattice_relaxations.upper_bound` on the 4-move *lattice*
     optimum: ``nbe`` and ``apf`` solve the any-angle problem, whose optimum may lie above it, and
     where the best heuristic is above the bound no lattice method can gain anything.
 (c) The instances of (b) on the 8-move lattice (``moves: 8``, the same absolute ``eps_length`` as
     (b)'s 4-move instance: the same budget): ``abe`` and ``dijkstra`` (4 moves only) run on the
     4-move instance, ``nbe`` and ``apf`` (any-angle) on the 8-move one, against ``lns`` on 8 moves
-    (time limit 30 s). The table shows :func:`cbpp_opt.engines.bounds.upper_bound` of the 8-move lattice
+    (time limit 30 s). The table shows :func:`cbpp_opt.engines.lattice_relaxations.upper_bound` of the 8-move lattice
     optimum, which is far above the 4-move one (diagonal steps sweep more area per unit length).
 
 Prints Markdown tables; coverage is the evaluator's, times are medians over the seeds.
@@ -33,7 +33,7 @@ import sys
 
 from cbpp_opt.console import stdout_to_stderr
 from cbpp_opt.datasets import suite_instances
-from cbpp_opt.engines.bounds import upper_bound
+from cbpp_opt.engines.lattice_relaxations import upper_bound
 from cbpp_opt.instance import instance_from_dict
 from cbpp_opt.registry import get
 from cbpp_opt.registry import solve as _solve

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from cbpp_opt.engines.anyangle_bound import upper_bound
+from cbpp_opt.engines.anyangle_relaxations import upper_bound
 from cbpp_opt.errors import InputError
 from cbpp_opt.evaluate import evaluate
 from cbpp_opt.methods import refine

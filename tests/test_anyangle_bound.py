@@ -1,4 +1,4 @@
-"""The any-angle upper bound (cbpp_opt.engines.anyangle_bound, formulations/anyangle_bound.md):
+"""The any-angle upper bound (cbpp_opt.engines.anyangle_relaxations, formulations/anyangle_bound.md):
 its lemmas one by one, then the bound against the exhaustive cell-centre reference, random feasible
 polylines and the any-angle methods' paths."""
 
@@ -10,7 +10,7 @@ import shapely
 from hypothesis import given, reject, settings, strategies as st
 
 from anyangle_exhaustive import EnumerationTooLarge, best_centre_path
-from cbpp_opt.engines import anyangle_bound as ab
+from cbpp_opt.engines import anyangle_relaxations as ab
 from cbpp_opt.evaluate import cell_areas, evaluate, evaluate_batch, swept_region
 from cbpp_opt.instance import eps_length_for, instance_from_dict
 from cbpp_opt.registry import solve

@@ -1,4 +1,4 @@
-"""The upper bounds of cbpp_opt.engines.bounds: valid against optima proven by exhaustive enumeration,
+"""The upper bounds of cbpp_opt.engines.lattice_relaxations: valid against optima proven by exhaustive enumeration,
 consistent with eq. 23, and carried into cbpp compare's gaps where no optimum is proven."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cbpp_opt.engines.bounds import _walk_dp, cell_bound, entries, step_rewards, upper_bound, walk_bound
+from cbpp_opt.engines.lattice_relaxations import _walk_dp, cell_bound, entries, step_rewards, upper_bound, walk_bound
 from cbpp_opt.evaluate import path_smoothness, swept_fraction
 from cbpp_opt.instance import eps_length_for, instance_from_dict
 from cbpp_opt.methods.dijkstra import direction_weights

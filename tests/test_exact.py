@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from cbpp_opt import status
 from cbpp_opt.datasets import paper_instances, suite_instances
 from cbpp_opt.engines import closure as C
-from cbpp_opt.engines.bounds import walk_bound
+from cbpp_opt.engines.lattice_relaxations import walk_bound
 from cbpp_opt.engines.lattice_model import build_time_graph
 from cbpp_opt.engines.walk_model import arcs_of, build_walk_model
 from cbpp_opt.evaluate import evaluate
@@ -248,7 +248,7 @@ def test_lagrangian_bounds_are_never_below_a_walk(inst, seed):
         th = C.through_bounds(tg, reward, const)
         assert th.value >= opt - 1e-7
         assert (th.arc[walk] >= opt - 1e-7).all()  # every arc of the optimal walk
-    if inst.moves == 4:  # the walk-bound multipliers on the time graph: at most bounds.walk_bound
+    if inst.moves == 4:  # the walk-bound multipliers on the time graph: at most lattice_relaxations.walk_bound
         th = C.through_bounds(tg, *C.lagrangian(model, C.Multipliers.walk_bound(model)))
         assert th.value <= walk_bound(inst) + 1e-7
 
@@ -435,10 +435,10 @@ def test_params_are_checked():
 
 def test_where_the_limit_stops_it_its_bound_is_as_tight_as_the_bound_method():
     """On the bundled 40x30 map the time graph's walk bound is no better than the distinct-cell
-    bound (163.6), while bounds.upper_bound (the ``bound`` method's) gives about 151: a run that
+    bound (163.6), while lattice_relaxations.upper_bound (the ``bound`` method's) gives about 151: a run that
     the limit stops reports a bound within 1% of the latter (its Lagrangian search depends on the
     incumbent it is given), and never below its walk."""
-    from cbpp_opt.engines.bounds import cell_bound, upper_bound
+    from cbpp_opt.engines.lattice_relaxations import cell_bound, upper_bound
     from cbpp_opt.instance import load_instance
 
     inst = load_instance(Path(__file__).parents[1] / "data" / "maps" / "lost-person.json")

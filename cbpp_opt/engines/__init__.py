@@ -4,5 +4,8 @@
 - :mod:`.lattice_model`: the pruned time-expanded graph and its coverage incidence;
 - :mod:`.walk_model`: the one MILP builder of the walk model (``milp``, ``lns`` windows);
 - :mod:`.lns_window`: the exact branch and bound of one ``lns`` window;
-- :mod:`.bounds`: upper bounds on the lattice optimum for any grid size.
+- :mod:`.lattice_relaxations`: upper bounds on the lattice optimum for any grid size (the
+  relaxations behind the ``bound`` method and ``exact``'s pricing);
+- :mod:`.anyangle_relaxations`: upper bounds on the any-angle optimum (behind ``anyangle-bound``);
+- :mod:`.closure`: ``exact``'s reduced graph, its Lagrangian arc fixing and branch and bound.
 """

@@ -78,7 +78,7 @@ class Multipliers:
         """The multipliers of the entering-line walk bound (``formulations/bounds.md`` 1): each
         entry row priced at its cell's weight, each quarter row at its quarter's weight, all else
         0. No linear programme is needed; the bound they give on the time graph is at most the walk
-        bound of :func:`cbpp_opt.engines.bounds.walk_bound` with the same ``lam = length`` (the
+        bound of :func:`cbpp_opt.engines.lattice_relaxations.walk_bound` with the same ``lam = length`` (the
         model's entry links do not count a block re-entered one step after leaving it). On 8 moves
         a positive ``length`` prices the length row, which the time graph alone does not enforce."""
         n = model.graph.instance.width * model.graph.instance.height

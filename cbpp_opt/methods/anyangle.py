@@ -31,7 +31,7 @@ noise (``kick`` cells), the result is pulled back towards the best path until it
 polished, and it is kept if it covers more; it ends after ``kick_patience`` kicks in a row that
 fail, or at the time limit. Everything stops early once the best path is worth the mass bound (or,
 with ``eps_s = 0``, the straight bound: the segment S-G is then the only path) of
-:mod:`cbpp_opt.engines.anyangle_bound` (then it is optimal, and the message says so).
+:mod:`cbpp_opt.engines.anyangle_relaxations` (then it is optimal, and the message says so).
 
 The result is the best feasible path met, scored by the evaluator on the instance as given; it is
 never worse than the best of 1.-2. Status ``time_limit`` when the time limit ended the search (it
@@ -233,7 +233,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
 
     # a path worth the mass bound or the straight bound (formulations/anyangle_bound.md, 1) is
     # optimal: stop there
-    from ..engines.anyangle_bound import upper_bound
+    from ..engines.anyangle_relaxations import upper_bound
 
     ceiling = (upper_bound(instance, checkpoint=False, slices=False).value - 1e-9
                if instance.width * instance.height <= CEILING_CELLS else math.inf)

@@ -1,6 +1,6 @@
 """``anyangle-bound``: a proven upper bound on the any-angle optimum (SPEC section 3).
 
-The bound is :func:`cbpp_opt.engines.anyangle_bound.upper_bound`: the smallest of the mass bound,
+The bound is :func:`cbpp_opt.engines.anyangle_relaxations.upper_bound`: the smallest of the mass bound,
 the slice bound (one LP), the Lagrangian checkpoint relaxation (the smallest bound its
 cutting-plane search meets) and, when ``eps_s = 0``, the coverage of the segment S-G
 (formulations/anyangle_bound.md). It holds for every SPEC path: real vertices anywhere
@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..engines.anyangle_bound import mass_bound, upper_bound
+from ..engines.anyangle_relaxations import mass_bound, upper_bound
 from ..evaluate import evaluate
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param

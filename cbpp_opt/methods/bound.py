@@ -1,6 +1,6 @@
 """``bound``: a proven upper bound on the lattice optimum for instances too large to solve exactly.
 
-The bound is :func:`cbpp_opt.engines.bounds.upper_bound` (the entering-line walk relaxation, the
+The bound is :func:`cbpp_opt.engines.lattice_relaxations.upper_bound` (the entering-line walk relaxation, the
 distinct-cell bound and the Lagrangian walk bound, ``formulations/bounds.md``; the Lagrangian
 search stops at the time limit with the best bound it has); the incumbent is the ``shortest`` baseline walk,
 so the result's ``gap`` is the room the bound leaves above it. ``cbpp compare`` runs it on every
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..engines.bounds import upper_bound
+from ..engines.lattice_relaxations import upper_bound
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, MethodOutput
 from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT

@@ -14,7 +14,7 @@ by an incumbent, Lagrangian bounds and a branch and bound instead of a MILP solv
    every arc whose best walk cannot beat ``L + tol`` is dropped; no arc left: ``L`` is optimal;
 4. ``lns`` (a share of the time left, the solve's own rng) when no walk is known or the reduced
    graph is large (its LP costly), then the ``bound`` method's bounds
-   (:func:`cbpp_opt.engines.bounds.upper_bound`, a share ``bounds_share`` of the time left; on
+   (:func:`cbpp_opt.engines.lattice_relaxations.upper_bound`, a share ``bounds_share`` of the time left; on
    large grids often tighter than the walk bound on the time graph, and a proof when ``L`` reaches
    them), then free fixing again;
 5. LP rounds: the row duals of the LP relaxation of the reduced model (HiGHS interior point, no
@@ -37,7 +37,7 @@ skipped and the shortest walk is the incumbent), ``lns`` and the LPs get shares 
 searches check it between layers, HiGHS gets the rest. The time graph comes from the one guarded
 build of the exact models (:func:`cbpp_opt.engines.lattice_model.guarded_time_graph`): one beyond
 ``MILP_MAX_STATES`` dense states or ``max_arcs`` arcs is not built, and then ``lns`` and the bounds of
-:func:`cbpp_opt.engines.bounds.upper_bound` give the answer (``optimal`` only if they meet).
+:func:`cbpp_opt.engines.lattice_relaxations.upper_bound` give the answer (``optimal`` only if they meet).
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ class Params(CheckedParams):
     search of width ``wide_beam`` priced with the last LP's multipliers and, with ``reverse``, the
     same pipeline on the reversed instance (S and G swapped, the same optimum). ``bounds_share``:
     on a graph that still has more than ``lns_min_arcs`` arcs after the free fixing, the bounds of
-    ``bounds.py`` (:func:`cbpp_opt.engines.bounds.upper_bound`, the ``bound`` method's; on large
+    ``bounds.py`` (:func:`cbpp_opt.engines.lattice_relaxations.upper_bound`, the ``bound`` method's; on large
     grids often tighter than the time graph's walk bound) may take this share of the time left
     (0: not run).
     """
@@ -243,7 +243,7 @@ def _score(instance: Instance, points) -> float:
 
 def _without_graph(instance: Instance, params: Params, rng, deadline: Deadline, why: str):
     """No time graph (too large, or the deadline): ``lns`` and the bounds of ``bounds.py``."""
-    from ..engines.bounds import cell_bound, upper_bound
+    from ..engines.lattice_relaxations import cell_bound, upper_bound
 
     path, L = incumbent(instance, params, rng, deadline)
     st = _State(path, L, notes=[why, f"incumbent {L:.6g}" if path else "no incumbent"])
@@ -251,7 +251,7 @@ def _without_graph(instance: Instance, params: Params, rng, deadline: Deadline, 
     if not st.proven and not deadline.expired():
         b = upper_bound(instance, incumbent=L if path else 0.0, deadline=deadline)
         st.bound(b.value)
-        st.notes.append(f"bounds.upper_bound {b.value:.6g}")
+        st.notes.append(f"lattice_relaxations.upper_bound {b.value:.6g}")
     if st.proven:
         return st.output(OPTIMAL, "the incumbent reaches the walk bound")
     return st.output(TIME_LIMIT)
@@ -408,7 +408,7 @@ class _Closure:
 
 
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
-    from ..engines.bounds import cell_bound, upper_bound
+    from ..engines.lattice_relaxations import cell_bound, upper_bound
 
     t0 = time.perf_counter()
     # exact's phases keep the deadline themselves: no set-up prediction (seconds_per_arc 0)
@@ -465,7 +465,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
             b = upper_bound(instance, incumbent=st.L if st.path is not None else 0.0,
                             deadline=Deadline(params.bounds_share * max(deadline.remaining(), 0)))
             st.bound(b.value)
-            st.notes.append(f"bounds.upper_bound {b.value:.6g} ({time.perf_counter() - t1:.2f}s)")
+            st.notes.append(f"lattice_relaxations.upper_bound {b.value:.6g} ({time.perf_counter() - t1:.2f}s)")
             if st.proven:
                 return done(OPTIMAL, "the incumbent reaches the bound of bounds.py")
         if better and cl.fix(lp=False):

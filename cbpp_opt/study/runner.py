@@ -38,12 +38,12 @@ negative; it is never clipped):
 - ``optimum``: the proven optimum of the instance variant's lattice problem, when the exact solver
   proved it; ``gap = (optimum - coverage) / optimum`` and ``gap_kind = "proven"``.
 - Otherwise, where the exact solver stopped at its limit with a bound, or the variant is larger
-  than a study's ``exact_max_cells`` and the ``bound`` method gave one (:mod:`cbpp_opt.engines.bounds`),
+  than a study's ``exact_max_cells`` and the ``bound`` method gave one (:mod:`cbpp_opt.engines.lattice_relaxations`),
   ``gap = (bound - coverage) / bound`` (for a lattice method an upper bound on its true gap) and
   ``gap_kind = "bound"``; else both are empty.
 - Rows of **any-angle** methods (``MethodSpec.problem == "any-angle"``: ``nbe``, ``apf``,
   ``refine``, ``anyangle``, ...) solve a larger problem than the lattice one, so the lattice optimum
-  is no reference for them. Phase 0 also runs ``anyangle-bound`` (:mod:`cbpp_opt.engines.anyangle_bound`,
+  is no reference for them. Phase 0 also runs ``anyangle-bound`` (:mod:`cbpp_opt.engines.anyangle_relaxations`,
   a proven upper bound on the any-angle optimum) on every variant that any-angle methods of the
   study run on (when ``bounds`` is on beside an exact solver, or when ``anyangle-bound`` is
   named), and their rows get ``gap = (bound - coverage) / bound`` with

@@ -29,7 +29,7 @@ segments of the convex hull of the squares at their ends). Four bounds, the smal
   piece's length priced by ``lambda`` (the length budget dualised). A dynamic program over rounded
   checkpoint walks maximises the sum of step rewards, which dominate every such piece; each cell's
   double counting is priced by multipliers ``0 <= mu_c <= W_c`` as in
-  :func:`cbpp_opt.engines.bounds.lagrangian_bound`. Every ``(mu, lambda)`` gives a valid bound;
+  :func:`cbpp_opt.engines.lattice_relaxations.lagrangian_bound`. Every ``(mu, lambda)`` gives a valid bound;
   the bound is convex in them, and cutting planes in a trust region (:func:`minimise_convex`)
   search for a small one.
 
