@@ -21,7 +21,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, PathPatch
+from matplotlib.collections import PatchCollection
+from matplotlib.patches import Patch, PathPatch, Rectangle
 from matplotlib.path import Path as MplPath
 from matplotlib.ticker import MaxNLocator
 
@@ -41,6 +42,11 @@ SWEPT_COLOUR = "#1f4e9c"
 SWEPT_FACE = (0.12, 0.31, 0.61, 0.10)
 START_COLOUR = "limegreen"
 GOAL_COLOUR = "deepskyblue"
+#: the no-fly cells (SPEC section 8): cross-hatched, unlike the swept field of view's "///", over
+#: a grey veil that leaves the weights readable (the camera still sees into a zone)
+NO_FLY_FACE = (0.2, 0.2, 0.2, 0.35)
+NO_FLY_EDGE = "black"
+NO_FLY_HATCH = "xx"
 
 
 def _slug(text: str) -> str:
@@ -118,6 +124,20 @@ def _draw_swept(ax, pts: np.ndarray, instance: Instance) -> None:
     ax.add_patch(patch)
 
 
+def _draw_no_fly(ax, instance: Instance) -> Patch | None:
+    """Hatch each no-fly cell, over the weights and under the swept region and the path; returns
+    the legend handle, None for an instance without zones (nothing drawn: the figure of before)."""
+    if not instance.no_fly:
+        return None
+    cells = [Rectangle((x - 0.5, y - 0.5), 1.0, 1.0) for x, y in instance.no_fly]
+    zones = PatchCollection(cells, facecolor=NO_FLY_FACE, edgecolor=NO_FLY_EDGE, lw=0.4,
+                            hatch=NO_FLY_HATCH, zorder=2)
+    if hasattr(zones, "set_hatch_linewidth"):  # matplotlib >= 3.10
+        zones.set_hatch_linewidth(0.6)
+    ax.add_collection(zones)
+    return Patch(facecolor=NO_FLY_FACE, edgecolor=NO_FLY_EDGE, hatch=NO_FLY_HATCH, label="no-fly")
+
+
 def _draw(ax, instance: Instance, rec: dict, *, colorbar: bool, legend: bool,
           fontsize: float) -> tuple[Any, list]:
     """Draw one record into ``ax``; returns the weight image and the legend handles."""
@@ -130,6 +150,7 @@ def _draw(ax, instance: Instance, rec: dict, *, colorbar: bool, legend: bool,
         cb = fig.colorbar(im, ax=ax, shrink=0.9, pad=0.03)
         cb.set_label("priority weight W", fontsize=fontsize)
         cb.ax.tick_params(labelsize=fontsize - 1)
+    zones = _draw_no_fly(ax, instance)
     handles = []
     method, status = rec["method"], rec["status"]
     pts = None if rec["path"] is None else drop_repeats(as_path(rec["path"]))
@@ -168,6 +189,8 @@ def _draw(ax, instance: Instance, rec: dict, *, colorbar: bool, legend: bool,
                        label=f"S {tuple(instance.start)}"),
                 Line2D([], [], ls="", marker="*", color=GOAL_COLOUR, mec="black", ms=10,
                        label=f"G {tuple(instance.goal)}")]
+    if zones is not None:
+        handles.append(zones)
     if legend:
         ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2,
                   fontsize=fontsize - 1, frameon=False)
@@ -231,13 +254,15 @@ def _world_axes(ax, instance: Instance, fontsize: float) -> None:
 
 def plot_path(instance: Instance | str | os.PathLike, result: Any, ax=None, *,
               colorbar: bool = True, legend: bool = True) -> Figure:
-    """Draw a path over the priority weights: the weight map, the path, S and G, and the field of
-    view it sweeps.
+    """Draw a path over the priority weights: the weight map, the no-fly cells, the path, S and G,
+    and the field of view it sweeps.
 
     The weights are an image with a colour bar ("priority weight W"); cell ``(x, y)`` is centred
     on the integer point ``(x, y)``, ``x`` to the right and ``y`` up (SPEC section 1). The swept
     field of view is hatched: the evaluator's own region (:func:`cbpp_opt.evaluate.swept_region`,
     whose area in each cell is the swept fraction ``H`` of ``f_c = sum W H``), clipped to the area.
+    Each no-fly cell (SPEC section 8) is cross-hatched over its weight (legend entry "no-fly"); an
+    instance without zones has no such patch.
     The title gives the method, the status and the coverage ``f_c`` (recomputed on ``instance``
     from the path), with the length and smoothness against their limits. A result of a method
     whose answer is a bound (:attr:`~cbpp_opt.registry.MethodSpec.is_bound`: ``bound``,

@@ -10,6 +10,7 @@ reference of one kind (column ``gap_kind``), so no row or cell of a table mixes 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +18,9 @@ import pandas as pd
 
 from .. import status
 from ..atomicio import atomic_write
+from ..instance import Instance
 from .runner import read_skipped
-from .store import read_histories, read_results
+from .store import read_histories, read_instances, read_results, variant_of
 
 SUMMARY_COLS = ["coverage", "gap", "length", "smoothness", "runtime_s", "rise"]
 
@@ -126,9 +128,27 @@ def _best(rows: pd.DataFrame, value: str, lowest: bool = False) -> tuple[float, 
     return float(rows.at[at, value]), str(method_label(rows.loc[[at]]).iloc[0])
 
 
-def reference_table(df: pd.DataFrame) -> pd.DataFrame:
+def no_fly_cells(df: pd.DataFrame, instances: Mapping[str, Instance]) -> dict[str, int]:
+    """The number of no-fly cells (SPEC section 8) of each instance variant of ``df`` (its label,
+    as the tables' ``variant``), from ``instances`` (variant key -> :class:`Instance`, as
+    :func:`cbpp_opt.study.store.read_instances`); empty when no variant has a zone, so that the
+    report of a study without zones shows none."""
+    if df.empty or "key" not in df:
+        return {}
+    d = _with_variant(df)
+    counts = d["key"].map(variant_of).map(
+        lambda k: len(instances[k].no_fly) if k in instances else math.nan)
+    per = counts.groupby(d["variant"]).max()
+    if not (per > 0).any():
+        return {}
+    return {str(v): int(n) for v, n in per.items() if not math.isnan(n)}
+
+
+def reference_table(df: pd.DataFrame, no_fly: Mapping[str, int] | None = None) -> pd.DataFrame:
     """Per instance variant, what its gaps refer to and the best paths found, with their methods:
 
+    - ``no_fly``, only when ``no_fly`` (variant -> count, :func:`no_fly_cells`) is not empty: the
+      variant's number of no-fly cells;
     - ``lattice_reference``, ``lattice_kind`` and ``lattice_by``: the proven optimum of the lattice
       problem (kind ``proven``), else the exact solver's or the ``bound`` method's upper bound on
       it (kind ``bound``), from the study's phase 0;
@@ -157,8 +177,10 @@ def reference_table(df: pd.DataFrame) -> pd.DataFrame:
         mine = plans["variant"] == variant
         best_l, best_l_by = _best(plans[mine & (problem == "lattice")], "coverage")
         best_a, best_a_by = _best(plans[mine & (problem == "any-angle")], "coverage")
-        rows.append({"variant": variant, "lattice_reference": lattice, "lattice_kind": kind,
-                     "lattice_by": by, "anyangle_bound": anyangle, "anyangle_by": any_by,
+        zones = {"no_fly": no_fly.get(variant, math.nan)} if no_fly else {}
+        rows.append({"variant": variant, **zones, "lattice_reference": lattice,
+                     "lattice_kind": kind, "lattice_by": by, "anyangle_bound": anyangle,
+                     "anyangle_by": any_by,
                      "best_lattice": best_l, "best_lattice_by": best_l_by,
                      "best_anyangle": best_a, "best_anyangle_by": best_a_by})
     return pd.DataFrame(rows).set_index("variant")
@@ -294,6 +316,7 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
     df = read_results(out / "results.csv")
     bounds = sorted({m for m in df["method"].unique() if is_bound_method(m)})
     planners = sorted(set(df["method"].unique()) - set(bounds))
+    no_fly = no_fly_cells(df, read_instances(out))
     lines = [f"# {title}\n", notes + "\n" if notes else "",
              f"{len(df)} runs: {df['instance'].nunique()} instances, methods "
              f"{', '.join(planners)}" + (f"; bounds {', '.join(bounds)}" if bounds else "") +
@@ -314,7 +337,10 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              "gap is negative. Gaps are never clipped, and gaps of two kinds are never averaged "
              "together: the gap tables have one row per gap kind.\n",
              "## References per instance variant\n",
-             "What the gaps of each variant refer to, and the best paths found. "
+             "What the gaps of each variant refer to, and the best paths found. " +
+             ("`no_fly`: the variant's number of no-fly cells (SPEC section 8: a feasible path has "
+              "no point in one; the field of view still sees into them), hatched in the path "
+              "figures. " if no_fly else "") +
              "`lattice_reference`: the proven optimum of the lattice problem (`lattice_kind = "
              "proven`) or an upper bound on it (`bound`), found by `lattice_by`; "
              "`anyangle_bound`: the proven upper bound on the any-angle optimum; `best_lattice`, "
@@ -322,7 +348,7 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              "any-angle planner, with its method. The methods whose answer is a bound "
              "(`MethodSpec.is_bound`) are here only, not in the planners' tables below: their "
              "paths are incumbents, not planners' results.\n",
-             _md(reference_table(df)),
+             _md(reference_table(df, no_fly)),
              "## Per method\n",
              "One row per planner and gap kind (a method whose gaps have two kinds has two rows, "
              "each over its own runs).\n",
@@ -361,5 +387,5 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
 
 
 __all__ = ["feasible_runs", "method_label", "problem_of", "is_bound_method", "planner_runs",
-           "method_summary", "reference_table", "instance_table", "gap_table", "t_tests", "welch_p",
-           "pareto_front", "not_run_lines", "write_report"]
+           "method_summary", "no_fly_cells", "reference_table", "instance_table", "gap_table",
+           "t_tests", "welch_p", "pareto_front", "not_run_lines", "write_report"]
