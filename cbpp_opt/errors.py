@@ -19,7 +19,14 @@ class CbppError(Exception):
 class InputError(CbppError, ValueError):
     """Bad input (instance file, path file, parameter, command-line value).
 
-    ``field`` names what is wrong (``"fov"``, ``"weights[3][2]"``, ``"param.pop"``, ...).
+    The command line prints it as one line, ``cbpp: error: FIELD: MESSAGE``, and exits with 2.
+
+    Parameters
+    ----------
+    field : str
+        What is wrong: ``"fov"``, ``"weights[3][2]"``, ``"param.pop"``, ``"path[1]"``, ...
+    message : str
+        What is wrong with it, in words.
     """
 
     def __init__(self, field: str, message: str):

@@ -54,7 +54,19 @@ from .zones import paths_blocked
 
 @dataclass(frozen=True)
 class Metrics:
-    """The evaluator's verdict on one path."""
+    """The evaluator's verdict on one path.
+
+    Attributes
+    ----------
+    coverage : float
+        ``f_c``, the weighted swept area (paper eq. 3).
+    length : float
+        ``f_l``, in cells (eq. 4-5).
+    smoothness : float
+        ``f_s = pi - min_i theta_i``, in radians (eq. 7).
+    feasible : bool
+        From S to G, inside the area, within ``eps_length`` and ``eps_smoothness``.
+    """
 
     coverage: float
     length: float
@@ -737,7 +749,28 @@ def is_feasible(instance: Instance, pts: np.ndarray, length: float, smoothness: 
 
 
 def evaluate(instance: Instance, path: Any, kernel: str = "auto") -> Metrics:
-    """Score one path (SPEC section 2). ``path``: a sequence of ``[x, y]`` points."""
+    """Score one path (SPEC section 2).
+
+    Parameters
+    ----------
+    instance : Instance
+        The problem the path is scored on.
+    path : sequence of [x, y]
+        The path's points; repeated consecutive points are dropped first.
+    kernel : str
+        As in :func:`swept_fraction`; ``"auto"`` picks the lattice kernel for lattice paths.
+
+    Returns
+    -------
+    Metrics
+        Coverage, length, smoothness and feasibility.
+
+    Raises
+    ------
+    InputError
+        ``path`` or ``path[i]`` when the path is not a sequence of finite points, or a point lies
+        beyond :data:`MAX_COORD`.
+    """
     pts = drop_repeats(as_path(path))
     length, smooth = path_length(pts), path_smoothness(pts)
     H = swept_fraction(instance, pts, kernel)
@@ -774,9 +807,22 @@ def _measures(instance: Instance, points: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
-    """Score a population of unit-step lattice paths at once, points (P, N, 2) int (padded).
+    """Score a population of unit-step lattice paths at once.
 
     Pure numpy: no Python loop over paths or cells.
+
+    Parameters
+    ----------
+    instance : Instance
+        The problem the paths are scored on.
+    points : numpy.ndarray
+        Integer points, shape ``(P, N, 2)``: ``P`` paths of unit steps (axis or diagonal), each
+        padded to ``N`` points by repeating its last one (:func:`pad_paths`).
+
+    Returns
+    -------
+    BatchMetrics
+        Arrays of shape ``(P,)``: coverage, length, smoothness, feasible.
     """
     points = np.asarray(points, dtype=np.int64)
     coverage = lattice_coverage(points, instance.weights, instance.fov)
@@ -785,7 +831,21 @@ def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
 
 def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     """Score any population: lattice paths (:func:`lattice_mask`) together through
-    :func:`lattice_batch`, the others together through the sweep (:func:`sweep_coverage`)."""
+    :func:`lattice_batch`, the others together through the sweep (:func:`sweep_coverage`).
+
+    Parameters
+    ----------
+    instance : Instance
+        The problem the paths are scored on.
+    paths : sequence of paths
+        Each a sequence of ``[x, y]`` points, of any lengths.
+
+    Returns
+    -------
+    BatchMetrics
+        Arrays of shape ``(len(paths),)``: coverage, length, smoothness, feasible; equal to
+        :func:`evaluate` path by path.
+    """
     cleaned = [drop_repeats(as_path(p)) for p in paths]
     is_lat = lattice_mask(pad_paths(cleaned), LATTICE_MAX_STEPS)  # the whole batch at once
     lat = [_unit_points(p) if ok else None for p, ok in zip(cleaned, is_lat)]

@@ -215,9 +215,25 @@ def to_geojson(result: Any, instance: Instance) -> dict:
     ``seq`` from 0 at S, ``role`` start / waypoint / goal, the cell ``x``, ``y`` and the world
     ``world_x``, ``world_y``). A path of one point gives a LineString of that point twice.
 
-    Raises :class:`InputError` naming ``instance.geo`` when the instance has no ``geo``, and
-    ``result.path`` when the result has no path or its path is not a feasible S-G path of the
-    instance (off its area, other ends, over its budgets or into a no-fly zone)."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved; it must have ``geo``.
+
+    Returns
+    -------
+    dict
+        The FeatureCollection, ready for ``json.dump``.
+
+    Raises
+    ------
+    InputError
+        ``instance.geo`` when the instance has no ``geo``; ``result.path`` when the result has no
+        path or its path is not a feasible S-G path of the instance (off its area, other ends, over
+        its budgets or into a no-fly zone).
+    """
     geo = _require_geo(instance, "GeoJSON")
     rec = _checked(result, instance)
     pts = rec["path"]
@@ -256,7 +272,23 @@ def to_waypoints_csv(result: Any, instance: Instance) -> str:
     """The path's waypoints as CSV: ``seq, x, y`` (cells, ``seq`` from 0 at S) and, when the
     instance has ``geo``, ``world_x, world_y`` (its CRS) and ``lon, lat`` (WGS84 degrees).
 
-    Raises :class:`InputError` naming ``result.path`` as :func:`to_geojson` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict.
+    instance : Instance
+        The instance the result solved, with or without ``geo``.
+
+    Returns
+    -------
+    str
+        The CSV text, a header line and one line per path point.
+
+    Raises
+    ------
+    InputError
+        ``result.path`` as :func:`to_geojson` does.
+    """
     rec = _checked(result, instance)
     pts = rec["path"]
     buf = io.StringIO()

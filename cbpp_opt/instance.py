@@ -14,8 +14,9 @@ Where SPEC is silent this module decides (documented in the README):
 - ``geo`` (SPEC section 7) is optional: ``{"crs": str, "transform": [a, b, c, d, e, f]}``. The CRS
   must be one pyproj reads (``pyproj.CRS.from_user_input``; pyproj is imported only when an instance
   has ``geo``) and the transform six finite numbers with ``a e - b d != 0``. It changes nothing in
-  the problem: the weights, S, G and budgets stay in cells, and the study's content hash leaves it
-  out.
+  the problem: the weights, S, G and budgets stay in cells. It is part of the instance's content
+  all the same (:func:`cbpp_opt.study.store.content_hash` includes it), so a study runs a map
+  placed elsewhere as another instance.
 - ``no_fly`` (SPEC section 8) is optional: a list of cells ``[x, y]`` inside the area, without
   repeats, with ``start`` and ``goal`` free. It is kept sorted (the cells are a set) and omitted
   from :meth:`Instance.to_dict` when empty, so an instance without zones reads, writes and hashes
@@ -51,7 +52,7 @@ GEO_KEYS = {"crs", "transform"}
 #: already sees all of it, so larger values only cost memory
 MAX_FOV = 4001
 #: the largest area accepted, ``weights`` or ``pattern`` (2000 x 2000): every method keeps to its
-#: deadline and under 2 GiB of memory up to it (README, "Instances")
+#: deadline and under 2 GiB of memory up to it (docs/decisions.md, "Instances")
 MAX_CELLS = 4_000_000
 #: the largest instance or path file read (a 4,000,000-cell instance takes 30-90 MB)
 MAX_FILE_BYTES = 256 * 2 ** 20
@@ -59,7 +60,36 @@ MAX_FILE_BYTES = 256 * 2 ** 20
 
 @dataclass(frozen=True, eq=False)
 class Instance:
-    """One CBPP instance (paper eq. 11): weights, S, G, field of view and the two epsilons."""
+    """One CBPP instance (paper eq. 11): weights, S, G, field of view and the two epsilons.
+
+    Built and validated by :func:`instance_from_dict` or :func:`load_instance`; frozen, and
+    :meth:`with_` gives a changed copy, validated again.
+
+    Attributes
+    ----------
+    name : str
+        A label; the file name's stem when the file has none.
+    weights : numpy.ndarray
+        Shape ``(height, width)``, float64 in ``[0, 1]``, read-only; ``weights[y][x]``, ``y``
+        upwards (row 0 is the bottom of the area).
+    start, goal : tuple of int
+        The cells ``(x, y)`` of S and G.
+    fov : int
+        Side of the field-of-view square, odd, in cells.
+    eps_length : float
+        The length budget ``eps_l``, absolute, in cells.
+    eps_smoothness : float
+        The smoothness limit ``eps_s`` in radians, in ``[0, pi]``.
+    moves : int
+        4 or 8, the lattice moves of lattice methods.
+    pattern : dict or None
+        The prior pattern the weights were generated from, kept so that a saved file stays in
+        pattern form.
+    geo : dict or None
+        ``{"crs": str, "transform": [a, b, c, d, e, f]}``, the placement on the Earth, or None.
+    no_fly : tuple of (int, int)
+        The no-fly cells ``(x, y)``, sorted, without repeats; empty without zones.
+    """
 
     name: str
     weights: np.ndarray  # shape (height, width), float64 in [0, 1], read-only
@@ -136,9 +166,25 @@ def lattice_distance(a, b, moves: int) -> float:
 
 
 def eps_length_for(start, goal, moves: int, n_l: float, blocked: np.ndarray | None = None) -> float:
-    """``eps_l = (1 + N_l) * d_min`` (paper eq. 25); with the zones ``blocked[y, x]``, ``d_min``
-    is the shortest walk around them (SPEC section 8, :func:`cbpp_opt.zones.walk_distance`), and
-    ``math.inf`` when they leave none."""
+    """The length budget ``eps_l = (1 + N_l) * d_min`` (paper eq. 25).
+
+    Parameters
+    ----------
+    start, goal : sequence of int
+        The cells ``(x, y)`` of S and G.
+    moves : int
+        4 (``d_min`` is the Manhattan distance) or 8 (the octile distance).
+    n_l : float
+        The budget's slack ``N_l`` over the shortest S-G path.
+    blocked : numpy.ndarray, optional
+        The no-fly zones as ``blocked[y, x]``: ``d_min`` is then the shortest walk around them
+        (SPEC section 8, :func:`cbpp_opt.zones.walk_distance`).
+
+    Returns
+    -------
+    float
+        ``eps_l`` in cells; ``math.inf`` when the zones leave no walk.
+    """
     if blocked is None or not blocked.any():
         d = lattice_distance(start, goal, moves)
     else:
@@ -357,7 +403,26 @@ def _crs_cached(crs: str):
 
 
 def instance_from_dict(data: Any, default_name: str = "instance") -> Instance:
-    """Validate a decoded instance JSON object and build the :class:`Instance`."""
+    """Validate a decoded instance JSON object and build the :class:`Instance`.
+
+    Parameters
+    ----------
+    data : dict
+        The instance's keys (the file format of [contract, section 4][contract-4]).
+    default_name : str
+        The name when ``data`` has none.
+
+    Returns
+    -------
+    Instance
+
+    Raises
+    ------
+    InputError
+        Naming the field at fault: an unknown key, a value out of range, a start or goal outside
+        the area, a weight outside ``[0, 1]``, an even ``fov``, a budget below the shortest S-G
+        path, ...
+    """
     if not isinstance(data, dict):
         raise InputError("instance", "must be a JSON object")
     unknown = sorted(set(data) - INSTANCE_KEYS)
@@ -432,9 +497,34 @@ def read_json(path: str | os.PathLike, what: str) -> Any:
 
 
 def load_instance(path: str | os.PathLike) -> Instance:
-    """Load and validate an instance file (SPEC section 4)."""
+    """Load and validate an instance file (SPEC section 4).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A JSON instance file; its stem is the name when the file gives none.
+
+    Returns
+    -------
+    Instance
+
+    Raises
+    ------
+    InputError
+        ``instance`` when the file is missing, too large or not JSON, else naming the field at
+        fault (see :func:`instance_from_dict`).
+    """
     return instance_from_dict(read_json(path, "instance"), default_name=Path(path).stem)
 
 
 def save_instance(instance: Instance, path: str | os.PathLike) -> None:
+    """Write an instance as JSON, whole or not at all (a ``pattern`` stays a pattern).
+
+    Parameters
+    ----------
+    instance : Instance
+        The instance to write.
+    path : str or os.PathLike
+        The file; its folder is created if needed.
+    """
     atomic_write(path, json.dumps(instance.to_dict(), indent=1) + "\n")

@@ -190,6 +190,13 @@ def register(spec: MethodSpec, *, replace: bool = False) -> MethodSpec:
 
 
 def methods() -> list[MethodSpec]:
+    """The registered methods, in the order they were registered (``cbpp methods``).
+
+    Returns
+    -------
+    list of MethodSpec
+        One per method, the built-in ones and those added with :func:`register`.
+    """
     return list(_REGISTRY.values())
 
 

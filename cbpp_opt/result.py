@@ -29,6 +29,41 @@ CSV_FIELDS = ("instance", "method", "status", "path", "coverage", "length", "smo
 
 @dataclass(frozen=True)
 class Result:
+    """The result of one solve: the fields of [contract, section 5][contract-5].
+
+    Made by :func:`make_result` (through :func:`cbpp_opt.solve`), which re-scores the path, so
+    ``coverage``, ``length``, ``smoothness`` and ``feasible`` are always the evaluator's.
+
+    Attributes
+    ----------
+    instance, method : str
+        The instance's name and the method's.
+    status : str
+        One of the six statuses of :mod:`cbpp_opt.status`.
+    path : list of [x, y] or None
+        The path, repeated consecutive points dropped.
+    coverage, length, smoothness : float or None
+        The evaluator's figures of ``path`` (None without a path).
+    feasible : bool
+        The evaluator's feasibility of ``path``.
+    bound : float or None
+        A proven upper bound on the optimum of the problem solved.
+    gap : float or None
+        ``(bound - coverage) / bound`` where there is a bound.
+    runtime_s : float
+        Wall-clock seconds of the solve.
+    seed : int or None
+        The seed of the solve's random generator.
+    rise : float or None
+        The paper's ``f_R`` (eq. 13) for generational methods, 1 for the others.
+    params : dict
+        Every parameter used, defaults filled in, and the time limit.
+    message : str or None
+        What the method has to say (an error's traceback, a proof's summary), else None.
+    history : list of dict or None
+        Per-generation records of generational methods; not part of the CSV row.
+    """
+
     instance: str
     method: str
     status: str

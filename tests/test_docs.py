@@ -87,11 +87,17 @@ def test_mkdocs_build_strict(tmp_path):
 def test_python_examples(page, monkeypatch):
     monkeypatch.chdir(ROOT)
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    from cbpp_opt import registry
+
     namespace: dict = {"__name__": "__docs__"}
+    methods, path = dict(registry._REGISTRY), list(sys.path)  # a page may register a method
     try:
         for line, code in _blocks(page, "python"):
             exec(compile(code, f"{_id(page)}:{line}", "exec"), namespace)
     finally:
+        registry._REGISTRY.clear()
+        registry._REGISTRY.update(methods)
+        sys.path[:] = path
         if "matplotlib.pyplot" in sys.modules:
             sys.modules["matplotlib.pyplot"].close("all")
 

@@ -168,7 +168,19 @@ def unit_walk(path) -> np.ndarray | None:
 
 
 def start_walk(instance: Instance, params: Params, rng, deadline: Deadline):
-    """``(points, coverage, note)`` of the best feasible start walk, or ``(None, None, note)``."""
+    """The best feasible start walk of ``params.start_methods``.
+
+    Returns
+    -------
+    points : numpy.ndarray or None
+        The best feasible start walk, or None when no start method found one.
+    coverage : float or None
+        Its coverage (None with no walk).
+    proof : str or None
+        ``shortest``'s message when it proved the instance infeasible, else None.
+    notes : list of str
+        One note per start method that improved the walk (name and coverage).
+    """
     from ..registry import get, instance_for
 
     best, best_cov, notes, proof = None, -math.inf, [], None

@@ -30,7 +30,11 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 @dataclass(frozen=True)
 class Study:
-    """Everything a comparison needs; a TOML file holds the same keys (see ``load_study``)."""
+    """Everything a comparison needs; a TOML file holds the same keys (see :func:`load_study`).
+
+    Made by :func:`make_study` or :func:`load_study`, which check every field; the comments on
+    the fields below say what each means (docs/studies.md has the whole story).
+    """
 
     instances: tuple[str, ...] = ("data/paper",)
     # empty: the default study methods, every registered method whose
@@ -55,7 +59,25 @@ class Study:
 
 
 def load_study(path: str | os.PathLike, **overrides: Any) -> Study:
-    """Read a study from TOML; unknown keys are an error naming the key."""
+    """Read a study from TOML; unknown keys are an error naming the key.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The study file; paths in it are relative to its folder.
+    **overrides
+        Fields that win over the file's (the command line's options); a None value is ignored.
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    InputError
+        ``config`` when the file cannot be read or is not TOML, ``config.KEY`` for a bad key or
+        value.
+    """
     p = Path(path)
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
@@ -82,7 +104,25 @@ def _override(study: Study, given: dict) -> Study:
 def make_study(data: dict, base: Path | None = None) -> Study:
     """A :class:`Study` from a mapping of its fields (a TOML file's table, or the command line's
     values); every value's type and range is checked, a bad one is an :class:`InputError` naming
-    the field; paths are relative to ``base`` (the study file's folder) when given."""
+    the field; paths are relative to ``base`` (the study file's folder) when given.
+
+    Parameters
+    ----------
+    data : dict
+        Fields of :class:`Study` (``instances``, ``methods``, ``seeds``, ``n_l``, ``params``, ...);
+        the others keep their defaults.
+    base : pathlib.Path, optional
+        The folder that ``instances`` and ``out`` are relative to.
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    InputError
+        ``config.KEY`` for an unknown key or a bad value, ``method`` for an unknown method.
+    """
     if not isinstance(data, Mapping):
         raise InputError("config", f"must be a table of study keys, got {type(data).__name__}")
     names = {f.name for f in dataclasses.fields(Study)}

@@ -463,6 +463,29 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
     The folder ``study.out`` is locked for the study's duration (:class:`ResultsStore`): a second
     study on it is refused with an :class:`InputError`; the lock is released at the end, on an
     error and on an interrupt, and by the kernel if the process is killed.
+
+    Parameters
+    ----------
+    study : Study
+        What to run (:func:`make_study`, :func:`load_study`); results go to ``study.out``.
+    jobs : int, optional
+        Local worker processes; default all cores (1: everything in this process).
+    scheduler : str, optional
+        A Dask distributed scheduler's address, instead of local processes.
+    progress : bool
+        Show a progress bar on stderr.
+    runs : list of Run, optional
+        The runs to make instead of the study's own plan.
+
+    Returns
+    -------
+    pathlib.Path
+        The study's ``results.csv`` (beside it ``report.md``, ``results.sqlite``, ...).
+
+    Raises
+    ------
+    InputError
+        When another study holds the folder's lock, or an instance of the study is bad.
     """
     if runs is None:
         runs, skips = plan(study)
