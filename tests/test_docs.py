@@ -13,7 +13,8 @@
   and what the examples write stays out of the checkout.
 - A page marks a block not to run with ``<!-- norun -->`` on the line before it.
 - The methods tables of ``docs/methods.md`` and ``README.md`` agree with ``cbpp methods --json``.
-- No bare "SPEC section" reference is left, and every ``[...][contract-N]`` reference and
+- No reference to "SPEC" (the team's copy of the contract, outside the repository) is left in the
+  package, the docs, the formulations and the README, and every ``[...][contract-N]`` reference and
   ``docs/contract.md#contract-N`` link points at a heading of ``docs/contract.md``.
 """
 
@@ -213,12 +214,12 @@ def test_contract_has_every_section():
     assert _contract_anchors() == {f"contract-{n}" for n in range(1, 10)}
 
 
-def test_no_bare_spec_section_reference():
+def test_no_bare_spec_reference():
     bare = [f"{f.relative_to(ROOT)}:{n}: {line.strip()}"
             for f in _files("cbpp_opt", "docs", "formulations", "README.md")
             for n, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1)
-            if re.search(r"\bSPEC\s+(sections?|sec\b|§)", line)]
-    assert not bare, "bare SPEC references (run /work/spec_links.py):\n" + "\n".join(bare)
+            if re.search(r"\bSPEC\b", line)]
+    assert not bare, "references to SPEC instead of docs/contract.md:\n" + "\n".join(bare)
 
 
 def test_contract_references_resolve():
