@@ -2,6 +2,10 @@ site_name: cbpp-opt
 site_description: Constrained coverage-based path planning - exact solvers, the paper's heuristics, gap reports
 docs_dir: docs
 strict: true
+exclude_docs: |
+  hooks.py
+hooks:
+  - docs/hooks.py
 theme:
   name: material
   features:

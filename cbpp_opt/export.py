@@ -81,7 +81,20 @@ def _require_geo(instance: Instance, what: str) -> dict:
 def world_points(path: Any, instance: Instance) -> np.ndarray:
     """World coordinates ``(X, Y)`` in the instance's CRS of the path points, shape ``(n, 2)``.
 
-    ``(px, py)`` is raster ``(col, row) = (px + 0.5, height - 0.5 - py)`` (SPEC section 7)."""
+    ``(px, py)`` is raster ``(col, row) = (px + 0.5, height - 0.5 - py)`` (SPEC section 7).
+
+    Parameters
+    ----------
+    path : sequence of [x, y]
+        Path points in cells.
+    instance : Instance
+        An instance with ``geo``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(n, 2)``: ``X, Y`` in the instance's CRS.
+    """
     geo = _require_geo(instance, "world coordinates")
     pts = as_path(path)
     a, b, c, d, e, f = geo["transform"]
@@ -91,7 +104,20 @@ def world_points(path: Any, instance: Instance) -> np.ndarray:
 
 
 def lonlat_points(path: Any, instance: Instance) -> np.ndarray:
-    """WGS84 longitude and latitude (degrees) of the path points, shape ``(n, 2)``."""
+    """WGS84 longitude and latitude (degrees) of the path points.
+
+    Parameters
+    ----------
+    path : sequence of [x, y]
+        Path points in cells.
+    instance : Instance
+        An instance with ``geo``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(n, 2)``: longitude, then latitude.
+    """
     return _lonlat(world_points(path, instance), instance)
 
 
@@ -119,7 +145,20 @@ def _geodesic_length(lonlat: np.ndarray) -> float:
 
 def path_length_m(path: Any, instance: Instance) -> float:
     """The path's length in metres (see the module's docstring: grid distance for a projected CRS,
-    geodesic for a geographic one)."""
+    geodesic for a geographic one).
+
+    Parameters
+    ----------
+    path : sequence of [x, y]
+        Path points in cells.
+    instance : Instance
+        An instance with ``geo``.
+
+    Returns
+    -------
+    float
+        Metres.
+    """
     world = world_points(path, instance)
     crs = parse_crs(instance.geo["crs"], "instance.geo.crs")
     if crs.is_projected:

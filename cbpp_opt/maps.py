@@ -83,9 +83,20 @@ _NODATA_WORDS = {"", "nan", "na", "n/a", "null", "none", "nodata"}
 
 @dataclass(frozen=True)
 class Raster:
-    """A raster as read: ``values`` (float64, row 0 on top), ``valid`` (False on nodata and NaN),
-    and the georeferencing (``transform`` as the 6 numbers ``a, b, c, d, e, f``, ``crs`` as text),
-    both None when the raster has none."""
+    """A raster as read by :func:`read_raster`.
+
+    Attributes
+    ----------
+    values : numpy.ndarray
+        float64, shape ``(rows, columns)``, row 0 on top.
+    valid : numpy.ndarray
+        bool, the same shape: False on nodata and NaN.
+    transform : tuple of float or None
+        The affine's 6 numbers ``a, b, c, d, e, f`` (rasterio/GDAL order), None without
+        georeferencing.
+    crs : str or None
+        The CRS as text, None without georeferencing.
+    """
 
     values: np.ndarray
     valid: np.ndarray
@@ -100,7 +111,23 @@ class Raster:
 # --- reading --------------------------------------------------------------------------------------
 
 def read_raster(path: str | os.PathLike) -> Raster:
-    """Read a raster file (see the module's docstring for the formats)."""
+    """Read a raster file (see the module's docstring for the formats).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.csv``, ``.npy``, image (``.png``, ``.jpg``) or TIFF/GeoTIFF file.
+
+    Returns
+    -------
+    Raster
+        The values, their validity mask and, for a GeoTIFF, its transform and CRS.
+
+    Raises
+    ------
+    InputError
+        ``raster`` for an unknown format, a missing or unreadable file, a bad CSV field, ...
+    """
     p = Path(path)
     ext = p.suffix.lower()
     if ext not in CSV_EXT + NPY_EXT + IMAGE_EXT + TIFF_EXT:
@@ -285,7 +312,20 @@ def area_average(values: np.ndarray, width: int, height: int) -> np.ndarray:
     """Resample ``values`` (rows, columns) to ``height x width`` cells by exact area averaging:
     each new cell is the area-weighted mean of the old cells it overlaps, for integer and
     non-integer factors alike (GDAL's ``average`` resampling). The total ``sum * cell area`` is
-    kept: ``area_average(v, W, H).sum() == v.sum() * (W * H) / v.size``."""
+    kept: ``area_average(v, W, H).sum() == v.sum() * (W * H) / v.size``.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        Shape ``(rows, columns)``.
+    width, height : int
+        The new number of columns and rows.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, shape ``(height, width)``.
+    """
     h, w = values.shape
     if (width, height) == (w, h):
         return np.array(values, dtype=np.float64)
@@ -297,7 +337,28 @@ def area_average(values: np.ndarray, width: int, height: int) -> np.ndarray:
 
 
 def normalise_values(values: np.ndarray, valid: np.ndarray, how: str) -> np.ndarray:
-    """The valid values mapped to [0, 1] as ``how`` says; nodata cells get 0."""
+    """The valid values mapped to [0, 1] as ``how`` says; nodata cells get 0.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The raster's values.
+    valid : numpy.ndarray
+        bool, the same shape: False on nodata and NaN, which play no part in the scaling.
+    how : str
+        ``"max"`` (divide by the largest value; values must be >= 0), ``"minmax"`` or ``"none"``
+        (values already in [0, 1]).
+
+    Returns
+    -------
+    numpy.ndarray
+        The weights, float64 in [0, 1].
+
+    Raises
+    ------
+    InputError
+        ``normalise`` for an unknown ``how``, or values that ``how`` cannot map.
+    """
     if how not in NORMALISE:
         raise InputError("normalise", f"must be one of {', '.join(NORMALISE)}, got {how!r}")
     v = values[valid]
@@ -358,7 +419,25 @@ def _apply(t, col: float, row: float) -> tuple[float, float]:
 
 def world_to_cell(point, transform, width: int, height: int, name: str = "start_world") -> tuple[int, int]:
     """The cell ``(x, y)`` (SPEC section 1) containing the world point, through the inverse of the
-    affine ``transform`` (6 numbers); an :class:`InputError` naming ``name`` outside the raster."""
+    affine ``transform`` (6 numbers); an :class:`InputError` naming ``name`` outside the raster.
+
+    Parameters
+    ----------
+    point : sequence of float
+        The world point ``(X, Y)`` in the raster's CRS.
+    transform : sequence of float
+        The affine's 6 numbers ``a, b, c, d, e, f``.
+    width, height : int
+        The raster's columns and rows.
+    name : str
+        The field an error names.
+
+    Returns
+    -------
+    tuple of int
+        The cell ``(x, y)``, ``y`` upwards; a point on an edge shared by two cells goes to the
+        cell to its right and below (the larger raster column and row).
+    """
     a, b, c, d, e, f = (float(v) for v in transform)
     det = a * e - b * d
     dx, dy = float(point[0]) - c, float(point[1]) - f

@@ -82,6 +82,55 @@ def test_mkdocs_build_strict(tmp_path):
         assert f'id="{name}"' in api, name
 
 
+def _api_names() -> dict[str, object]:
+    """What the API reference must show: ``cbpp_opt.__all__``, the public API of ``maps`` and
+    ``export`` (less their command-line plumbing and constants), and the study entry points."""
+    import cbpp_opt
+    from cbpp_opt import export, maps, study
+    from cbpp_opt.study import plots
+
+    names = {f"cbpp_opt.{n}": getattr(cbpp_opt, n) for n in cbpp_opt.__all__ if n != "plot_path"}
+    names["cbpp_opt.study.plots.plot_path"] = plots.plot_path  # cbpp_opt.plot_path, imported lazily
+    for mod in (maps, export):
+        for n in mod.__all__:
+            obj = getattr(mod, n)
+            if callable(obj) and n not in ("add_parsers", "cmd_instance", "cmd_export"):
+                names[f"{mod.__name__}.{n}"] = obj
+    for n in ("make_study", "load_study", "run_study", "Study", "read_results"):
+        names[f"cbpp_opt.study.{n}"] = getattr(study, n)
+    return names
+
+
+def test_api_reference_covers_the_public_names():
+    page = (DOCS / "api.md").read_text(encoding="utf-8")
+    shown = set(re.findall(r"^::: (\S+)", page, re.M))
+    # a name is shown as exported or under its defining module (cbpp_opt.evaluate is a module too)
+    missing = [n for n, obj in _api_names().items()
+               if n not in shown and f"{obj.__module__}.{obj.__qualname__}" not in shown]
+    assert missing == []
+
+
+@pytest.mark.parametrize("name", sorted(_api_names()))
+def test_api_docstrings_are_numpydoc(name):
+    """Functions say their Parameters (if they take any) and Returns (unless they return None),
+    classes their Parameters or Attributes (an exception without arguments needs neither)."""
+    import inspect
+
+    obj = _api_names()[name]
+    doc = inspect.getdoc(obj) or ""
+    assert doc.strip(), f"{name} has no docstring"
+    sections = set(re.findall(r"^(\w[\w ]*)\n-{3,}$", doc, re.M))
+    if inspect.isclass(obj):
+        if issubclass(obj, Exception) and obj.__init__ is Exception.__init__:
+            return
+        assert sections & {"Parameters", "Attributes"}, f"{name}: {sorted(sections)}"
+    else:
+        sig = inspect.signature(obj)
+        need = ({"Parameters"} if sig.parameters else set()) | (
+            set() if sig.return_annotation in (None, "None") else {"Returns"})
+        assert need <= sections, f"{name}: {sorted(sections)}"
+
+
 # --- the examples --------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("page", _pages_with("python"), ids=_id)

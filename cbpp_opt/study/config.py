@@ -32,8 +32,43 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 class Study:
     """Everything a comparison needs; a TOML file holds the same keys (see :func:`load_study`).
 
-    Made by :func:`make_study` or :func:`load_study`, which check every field; the comments on
-    the fields below say what each means (docs/studies.md has the whole story).
+    Made by :func:`make_study` or :func:`load_study`, which check every field (docs/studies.md
+    has the whole story).
+
+    Attributes
+    ----------
+    instances : tuple of str
+        Instance files or folders.
+    methods : tuple of str
+        Method names; empty: the default methods (those with ``MethodSpec.in_default_study``).
+    seeds : int
+        Runs per stochastic method (seeds ``0..seeds-1``); deterministic ones run once.
+    time_limit : float or None
+        Seconds per run; None: each method's default.
+    n_l : tuple of float
+        A sweep of the budget, ``eps_l = (1 + N_l) d_min`` per variant; empty: each instance's own
+        ``eps_length``.
+    eps_s : tuple of float
+        A sweep of ``eps_smoothness``; empty: each instance's own.
+    params : dict
+        ``{method: {param: value or list of values}}``; a list is a sweep.
+    exact : str or None
+        The method that proves optima: ``"auto"`` (``exact``, else ``milp``), a name, or None
+        for none.
+    exact_max_cells : int or None
+        An optional size rule: larger variants get no exact run (a ``bound`` run instead, with
+        ``bounds``); None: the exact solver's time limit is the only rule.
+    exact_time_limit : float
+        Seconds of each exact run.
+    bounds : bool
+        Give the variants beyond ``exact_max_cells`` a ``bound`` run, so every row has a gap.
+    out : str
+        The results folder.
+    protocol : str
+        ``"plain"`` (every method on every variant) or ``"paper"`` (the paper's section 7
+        stages).
+    paper : dict
+        Options of the paper protocol (the ``[paper]`` table of a study file).
     """
 
     instances: tuple[str, ...] = ("data/paper",)

@@ -766,6 +766,18 @@ def read_results(path: str | os.PathLike, label_instances: bool = True):
     several ``instance_hash`` values) becomes ``"NAME #HASH"`` in the ``instance`` column, so that
     the report's tables and the plots keep them apart; a row without a hash (a folder of an older
     cbpp-opt) gets ``"NAME #?"``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A study's ``results.csv`` (what :func:`cbpp_opt.study.run_study` returns).
+    label_instances : bool
+        Tell apart the contents that share an instance name, as above.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run, the columns of ``results.csv``.
     """
     import pandas as pd
 
