@@ -359,7 +359,18 @@ def _positive(value: Any, field: str, what: str) -> float:
 
 def check_altitude(altitude: Any) -> float:
     """The flight height in metres above S: a positive finite number, else an :class:`InputError`
-    naming ``altitude``."""
+    naming ``altitude``.
+
+    Parameters
+    ----------
+    altitude : Any
+        The value given (a number; ``--altitude``).
+
+    Returns
+    -------
+    float
+        The height in metres.
+    """
     return _positive(altitude, "altitude", "metres above the launch point S")
 
 
@@ -369,7 +380,23 @@ def mission_points(result: Any, instance: Instance) -> np.ndarray:
     a lattice path's runs of unit steps become single legs; a reversal is kept), S first and G
     last.
 
-    Raises :class:`InputError` as :func:`to_geojson` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(n, 2)``: longitude, then latitude, of each waypoint.
+
+    Raises
+    ------
+    InputError
+        As :func:`to_geojson` does.
+    """
     return _mission(result, instance, DEFAULT_ALTITUDE)[1]
 
 
@@ -388,7 +415,18 @@ def zone_polygons(instance: Instance) -> list:
     of its closed cells, as shapely polygons in path coordinates (cell ``(x, y)`` is the square
     ``[x - 0.5, x + 0.5] x [y - 0.5, y + 0.5]``). Cells that share an edge are one zone; cells that
     touch only at a corner are two (two polygons that share that corner). Collinear vertices are
-    dropped. An empty list when the instance has no zones."""
+    dropped. An empty list when the instance has no zones.
+
+    Parameters
+    ----------
+    instance : Instance
+        The instance whose ``no_fly`` cells are joined.
+
+    Returns
+    -------
+    list of shapely.Polygon
+        One polygon per connected zone, in path coordinates (cells).
+    """
     import shapely
     from scipy.ndimage import label
 
@@ -440,6 +478,20 @@ def to_plan(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE)
     needs. ``geoFence``: one exclusion polygon per connected no-fly zone (:func:`zone_polygons`);
     ``rallyPoints``: none.
 
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+    altitude : float
+        The flight height in metres above S (default 50).
+
+    Returns
+    -------
+    dict
+        The plan, ready for ``json.dump`` (``fileType`` "Plan", ``version`` 1).
+
     Raises
     ------
     InputError
@@ -479,7 +531,25 @@ def to_waypoints(result: Any, instance: Instance, altitude: float = DEFAULT_ALTI
     row 0 with the vehicle's home); rows 1..n are the waypoints of :func:`mission_points`
     (``frame`` 3 relative to home, ``command`` 16, altitude ``altitude``).
 
-    Raises :class:`InputError` as :func:`to_plan` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+    altitude : float
+        The flight height in metres above S (default 50).
+
+    Returns
+    -------
+    str
+        The file's text.
+
+    Raises
+    ------
+    InputError
+        As :func:`to_plan` does.
+    """
     _, ll, alt = _mission(result, instance, altitude)
     rows = [[0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, ll[0, 1], ll[0, 0], 0.0, 1]]
     rows += [[i, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, lat, lon, alt,
@@ -512,7 +582,25 @@ def to_kml(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
     metres above the ground under each point, which is the plan's height above S on flat ground)
     of the waypoints of :func:`mission_points`, and S and G as Point Placemarks.
 
-    Raises :class:`InputError` as :func:`to_plan` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+    altitude : float
+        The flight height in metres above S (default 50).
+
+    Returns
+    -------
+    str
+        The KML document.
+
+    Raises
+    ------
+    InputError
+        As :func:`to_plan` does.
+    """
     rec, ll, alt = _mission(result, instance, altitude)
     name, description = _titles(rec, instance, alt)
     kml = ET.Element("kml", xmlns=KML_NS)
@@ -539,7 +627,25 @@ def to_gpx(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
     named S, WP1, ..., G. No ``ele``: GPX's elevation is above sea level, the flight height is
     relative to S (it is in the route's ``desc``).
 
-    Raises :class:`InputError` as :func:`to_plan` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+    altitude : float
+        The flight height in metres above S (default 50).
+
+    Returns
+    -------
+    str
+        The GPX document.
+
+    Raises
+    ------
+    InputError
+        As :func:`to_plan` does.
+    """
     rec, ll, alt = _mission(result, instance, altitude)
     name, description = _titles(rec, instance, alt)
     gpx = ET.Element("gpx", version="1.1", creator="cbpp-opt", xmlns=GPX_NS)
@@ -555,7 +661,24 @@ def to_gpx(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
 
 def export_text(result: Any, instance: Instance, fmt: str, altitude: float | None = None) -> str:
     """The text of one export format (``FORMATS``) as ``cbpp export`` writes it; ``altitude`` (for
-    the mission formats only) defaults to :data:`DEFAULT_ALTITUDE`."""
+    the mission formats only) defaults to :data:`DEFAULT_ALTITUDE`.
+
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict.
+    instance : Instance
+        The instance the result solved.
+    fmt : str
+        ``geojson``, ``csv``, ``plan``, ``waypoints``, ``kml`` or ``gpx``.
+    altitude : float, optional
+        The flight height in metres above S, for the mission formats.
+
+    Returns
+    -------
+    str
+        The file's text.
+    """
     if fmt not in FORMATS:
         raise InputError("format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if fmt not in MISSION_FORMATS:
@@ -577,7 +700,23 @@ def camera_footprint(altitude: Any, camera_fov: Any) -> float:
     """The side in metres of a camera's ground footprint, ``2 M tan(DEG / 2)``, at ``altitude``
     ``M`` metres (> 0) with a field of view of ``camera_fov`` ``DEG`` degrees in (0, 180).
 
-    Raises :class:`InputError` naming ``altitude`` or ``camera_fov``."""
+    Parameters
+    ----------
+    altitude : float
+        Metres above the ground, > 0.
+    camera_fov : float
+        The camera's field of view in degrees, in (0, 180).
+
+    Returns
+    -------
+    float
+        The footprint's side in metres.
+
+    Raises
+    ------
+    InputError
+        Naming ``altitude`` or ``camera_fov``.
+    """
     alt = check_altitude(altitude)
     deg = _positive(camera_fov, "camera_fov", "degrees below 180")
     if deg >= 180:
@@ -589,7 +728,18 @@ def camera_footprint(altitude: Any, camera_fov: Any) -> float:
 def cell_size_m(instance: Instance) -> tuple[float, float]:
     """The sides in metres of the instance's cells (along a column step, along a row step): through
     the transform and the CRS's unit for a projected CRS; for a geographic one, the geodesic lengths
-    of the sides of the middle cell."""
+    of the sides of the middle cell.
+
+    Parameters
+    ----------
+    instance : Instance
+        An instance with ``geo``.
+
+    Returns
+    -------
+    tuple of float
+        The cell's sides in metres: along a column step, along a row step.
+    """
     from pyproj import Geod
 
     geo = _require_geo(instance, "a cell size in metres")
@@ -610,6 +760,17 @@ def fov_from_camera(instance: Instance, altitude: Any, camera_fov: Any,
     camera's footprint (:func:`camera_footprint`): ``fov * cell <= footprint``, with ``cell`` the
     larger side of a cell (:func:`cell_size_m`), or ``cell_size`` metres when the instance has no
     ``geo``.
+
+    Parameters
+    ----------
+    instance : Instance
+        The instance whose ``fov`` is set.
+    altitude : float
+        Metres above the ground.
+    camera_fov : float
+        The camera's field of view in degrees.
+    cell_size : float, optional
+        The cell's side in metres, for an instance without ``geo`` only.
 
     Returns
     -------
