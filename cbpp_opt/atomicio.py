@@ -1,11 +1,11 @@
 """The one writer of the files cbpp-opt writes whole: ``--out`` files (``cbpp solve``, ``cbpp
 instance``, ``cbpp export``), saved instances, and a study folder's exports, report and figures.
 
-A file is either left as it was or replaced complete, never half-written (SPEC section 6), and it
-gets the permissions of any newly created file, ``0o666`` less the umask (``-rw-r--r--`` under
-``umask 022``), not the ``0o600`` of :func:`tempfile.mkstemp`: the temporary file is created with
-mode ``0o666`` and the kernel applies the umask, so no process-wide umask is read or changed.
-"""
+A file is either left as it was or replaced complete, never half-written
+([contract, section 6][contract-6]), and it gets the permissions of any newly created file,
+``0o666`` less the umask (``-rw-r--r--`` under ``umask 022``), not the ``0o600`` of
+:func:`tempfile.mkstemp`: the temporary file is created with mode ``0o666`` and the kernel applies
+the umask, so no process-wide umask is read or changed. """
 
 from __future__ import annotations
 

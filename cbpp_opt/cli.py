@@ -1,4 +1,4 @@
-"""The ``cbpp`` command line (SPEC section 6).
+"""The ``cbpp`` command line ([contract, section 6][contract-6]).
 
 Exit status 0 on any result (``infeasible`` and ``error`` results included), 2 on bad input with
 one line on stderr naming the problem, and nothing written at ``--out`` in that case; 130 with one
@@ -46,7 +46,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("solve", help="solve one instance with one method; prints the result JSON")
-    s.add_argument("instance", help="instance JSON file (SPEC section 4)")
+    s.add_argument("instance", help="instance JSON file (docs/contract.md, section 4)")
     s.add_argument("--method", required=True, help="method name (see 'cbpp methods')")
     s.add_argument("--seed", type=int, default=None)
     s.add_argument("--time-limit", type=float, default=None, metavar="S")

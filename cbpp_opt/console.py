@@ -1,5 +1,5 @@
 """Console hygiene: stdout carries only a command's own output, and an ``--out`` file is either
-refused before any work or written whole (SPEC section 6)."""
+refused before any work or written whole ([contract, section 6][contract-6])."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The one evaluator: length, smoothness, coverage and feasibility of a path (SPEC section 2).
+"""The one evaluator: length, smoothness, coverage and feasibility of a path
+([contract, section 2][contract-2]).
 
 Every figure the toolkit reports comes from here (paper eq. 3-7, 11):
 
@@ -128,7 +129,7 @@ def as_path(value: Any, field: str = "path") -> np.ndarray:
 
 
 def drop_repeats(pts: np.ndarray) -> np.ndarray:
-    """Drop repeated consecutive points (SPEC section 2)."""
+    """Drop repeated consecutive points ([contract, section 2][contract-2])."""
     keep = np.ones(len(pts), dtype=bool)
     keep[1:] = np.any(pts[1:] != pts[:-1], axis=1)
     return pts[keep]
@@ -749,7 +750,7 @@ def is_feasible(instance: Instance, pts: np.ndarray, length: float, smoothness: 
 
 
 def evaluate(instance: Instance, path: Any, kernel: str = "auto") -> Metrics:
-    """Score one path (SPEC section 2).
+    """Score one path ([contract, section 2][contract-2]).
 
     Parameters
     ----------

@@ -1,5 +1,5 @@
-"""Flights out: a result's path in world coordinates, as GeoJSON and CSV waypoints (SPEC section 7,
-``cbpp export``).
+"""Flights out: a result's path in world coordinates, as GeoJSON and CSV waypoints
+([contract, section 7][contract-7], ``cbpp export``).
 
 A path point ``(px, py)`` of an instance with ``geo`` is raster ``(col, row) = (px + 0.5,
 height - 0.5 - py)`` and world ``X = a col + b row + c``, ``Y = d col + e row + f`` (the
@@ -16,12 +16,13 @@ for a geographic CRS, the geodesic length on the WGS84 ellipsoid (``pyproj.Geod`
 which differs from the grid distance by the projection's scale factor (< 0.1% in UTM, but a factor
 ``1 / cos(latitude)`` in Web Mercator, EPSG:3857).
 
-Missions (SPEC section 9): :func:`to_plan` (a QGroundControl plan), :func:`to_waypoints` (QGC WPL
-110, ArduPilot and Mission Planner), :func:`to_kml` and :func:`to_gpx`, at ``altitude`` metres
-above the launch point S. Consecutive collinear waypoints are merged into one leg
-(:func:`mission_points`); the plan's geofence has one exclusion polygon per connected no-fly zone
-(:func:`zone_polygons`). Every export, GeoJSON and CSV included, refuses a result whose path is not
-a feasible S-G path of the instance it is exported on (a flight over the wrong map).
+Missions ([contract, section 9][contract-9]): :func:`to_plan` (a QGroundControl plan),
+:func:`to_waypoints` (QGC WPL 110, ArduPilot and Mission Planner), :func:`to_kml` and
+:func:`to_gpx`, at ``altitude`` metres above the launch point S. Consecutive collinear waypoints are
+merged into one leg (:func:`mission_points`); the plan's geofence has one exclusion polygon per
+connected no-fly zone (:func:`zone_polygons`). Every export, GeoJSON and CSV included, refuses a
+result whose path is not a feasible S-G path of the instance it is exported on (a flight over the
+wrong map).
 
 The camera's footprint: :func:`camera_footprint` and :func:`fov_from_camera` set ``fov`` to the
 largest odd number of cells inside ``2 M tan(DEG / 2)`` (``cbpp instance --camera-fov``).
@@ -48,7 +49,7 @@ from .result import Result
 
 MISSION_FORMATS = ("plan", "waypoints", "kml", "gpx")
 FORMATS = ("geojson", "csv") + MISSION_FORMATS
-#: the flight height in metres above the launch point S (SPEC section 9)
+#: the flight height in metres above the launch point S ([contract, section 9][contract-9])
 DEFAULT_ALTITUDE = 50.0
 #: MAVLink: MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL (altitude above mean sea level) and
 #: MAV_FRAME_GLOBAL_RELATIVE_ALT (altitude above home)
@@ -73,7 +74,7 @@ CSV_GEO_COLUMNS = ("world_x", "world_y", "lon", "lat")
 def _require_geo(instance: Instance, what: str) -> dict:
     if instance.geo is None:
         raise InputError("instance.geo", f"instance {instance.name!r} has no geo (CRS and "
-                                         f"transform, SPEC section 7): {what} needs world "
+                                         f"transform, docs/contract.md, section 7): {what} needs world "
                                          "coordinates; build it from a GeoTIFF with 'cbpp instance'")
     return instance.geo
 
@@ -81,7 +82,8 @@ def _require_geo(instance: Instance, what: str) -> dict:
 def world_points(path: Any, instance: Instance) -> np.ndarray:
     """World coordinates ``(X, Y)`` in the instance's CRS of the path points, shape ``(n, 2)``.
 
-    ``(px, py)`` is raster ``(col, row) = (px + 0.5, height - 0.5 - py)`` (SPEC section 7).
+    ``(px, py)`` is raster ``(col, row) = (px + 0.5, height - 0.5 - py)``
+    ([contract, section 7][contract-7]).
 
     Parameters
     ----------
@@ -346,7 +348,7 @@ def to_waypoints_csv(result: Any, instance: Instance) -> str:
     return buf.getvalue()
 
 
-# --- missions: QGroundControl plan, QGC WPL 110, KML, GPX (SPEC section 9) -----------------------
+# --- missions: QGroundControl plan, QGC WPL 110, KML, GPX ([contract, section 9][contract-9]) ----
 
 def _positive(value: Any, field: str, what: str) -> float:
     """``value`` as a positive finite float, else an :class:`InputError` naming ``field``."""
@@ -411,11 +413,12 @@ def _mission(result: Any, instance: Instance, altitude: Any) -> tuple[dict, np.n
 
 
 def zone_polygons(instance: Instance) -> list:
-    """The instance's connected no-fly zones (``instance.no_fly``, SPEC section 8), each the union
-    of its closed cells, as shapely polygons in path coordinates (cell ``(x, y)`` is the square
-    ``[x - 0.5, x + 0.5] x [y - 0.5, y + 0.5]``). Cells that share an edge are one zone; cells that
-    touch only at a corner are two (two polygons that share that corner). Collinear vertices are
-    dropped. An empty list when the instance has no zones.
+    """The instance's connected no-fly zones (``instance.no_fly``,
+    [contract, section 8][contract-8]), each the union of its closed cells, as shapely polygons in
+    path coordinates (cell ``(x, y)`` is the square ``[x - 0.5, x + 0.5] x [y - 0.5, y + 0.5]``).
+    Cells that share an edge are one zone; cells that touch only at a corner are two (two polygons
+    that share that corner). Collinear vertices are dropped. An empty list when the instance has no
+    zones.
 
     Parameters
     ----------
@@ -694,7 +697,7 @@ def export_text(result: Any, instance: Instance, fmt: str, altitude: float | Non
     return {"waypoints": to_waypoints, "kml": to_kml, "gpx": to_gpx}[fmt](result, instance, alt)
 
 
-# --- the camera's footprint (SPEC section 9, cbpp instance --camera-fov) -------------------------
+# --- the camera's footprint ([contract, section 9][contract-9], cbpp instance --camera-fov) ------
 
 def camera_footprint(altitude: Any, camera_fov: Any) -> float:
     """The side in metres of a camera's ground footprint, ``2 M tan(DEG / 2)``, at ``altitude``
@@ -815,7 +818,7 @@ def add_parsers(subparsers) -> None:
     p = subparsers.add_parser(
         "export", help="a result's path as GeoJSON, CSV or a mission (QGroundControl plan, "
                        "WPL 110, KML, GPX)",
-        description="Export a result's path (SPEC sections 7 and 9): GeoJSON and the missions need "
+        description="Export a result's path (docs/contract.md, sections 7 and 9): GeoJSON and the missions need "
                     "an instance with geo; CSV carries cells, and world and lon/lat columns when "
                     "the instance has geo. The path must be a feasible S-G path of the instance. "
                     "Prints the document, or writes it to --out.")

@@ -1,11 +1,13 @@
-"""The lattice geometry of SPEC sections 2-3: moves, headings, turns, blocks, half cells, shifts.
+"""The lattice geometry of [contract, sections 2-3][contract-2]: moves, headings, turns, blocks,
+half cells, shifts.
 
 A lattice walk goes from cell centre to cell centre by 4-neighbour (``moves=4``) or 8-neighbour
 (``moves=8``) steps. Headings are indexed counter-clockwise from +x in steps of 45 degrees, so the
 turning angle between headings ``a`` and ``b`` is ``45 * min(|a-b|, 8-|a-b|)`` degrees; the walk is
 ``eps_s``-smooth when every turn is at most ``eps_s`` (paper eq. 7).
 
-What a step sweeps (SPEC section 2, paper eq. 3 and Fig. 2), with ``m = (fov - 1) // 2``:
+What a step sweeps ([contract, section 2][contract-2], paper eq. 3 and Fig. 2), with
+``m = (fov - 1) // 2``:
 
 - standing on ``p``, the field of view covers in full the *block* ``B(p)``: the cells within
   Chebyshev distance ``m`` of ``p`` (:func:`block_cells`, :func:`in_block`, :func:`block_rect`);
@@ -62,7 +64,8 @@ def in_area(x: int, y: int, width: int, height: int) -> bool:
 
 
 def block_cells(x, y, m: int):
-    """The cells of the blocks ``B(x, y)`` (SPEC section 2: the cells a position covers in full).
+    """The cells of the blocks ``B(x, y)`` ([contract, section 2][contract-2]: the cells a position
+    covers in full).
 
     Parameters
     ----------
@@ -102,8 +105,9 @@ def in_block(cx, cy, x, y, m: int) -> np.ndarray:
 def block_rect(x, y, m: int, dx=0, dy=0):
     """The rectangle ``B(x, y) ∩ B(x - dx, y - dy)``: with the default ``d = 0`` the block itself.
 
-    A unit step ``u -> v = u + d`` newly covers in full ``B(v) \\ B(u)`` (SPEC section 2, paper
-    eq. 3), ``B(v)`` less this rectangle (paper eq. 23's ``W^dir`` on 4 moves).
+    A unit step ``u -> v = u + d`` newly covers in full ``B(v) \\ B(u)``
+    ([contract, section 2][contract-2], paper eq. 3), ``B(v)`` less this rectangle (paper eq. 23's
+    ``W^dir`` on 4 moves).
 
     Parameters
     ----------
@@ -126,10 +130,11 @@ def block_rect(x, y, m: int, dx=0, dy=0):
 def half_cells(x, y, dx, dy, m: int):
     """The two half cells swept by diagonal steps from ``(x, y)`` by ``(dx, dy)``, and their quarters.
 
-    The area a step sweeps is the convex hull of the fov squares at its two ends (SPEC section 2,
-    paper Fig. 2). On a diagonal step it covers the two blocks in full and, besides, the half of the
-    cells ``(x + dx (m+1), y - dy m)`` and ``(x - dx m, y + dy (m+1))`` on the step's side of their
-    diagonal parallel to it: two of their four quarter triangles each.
+    The area a step sweeps is the convex hull of the fov squares at its two ends
+    ([contract, section 2][contract-2], paper Fig. 2). On a diagonal step it covers the two blocks
+    in full and, besides, the half of the cells ``(x + dx (m+1), y - dy m)`` and
+    ``(x - dx m, y + dy (m+1))`` on the step's side of their diagonal parallel to it: two of their
+    four quarter triangles each.
 
     Parameters
     ----------
@@ -158,7 +163,7 @@ def sweep_reach(m: int, moves: int) -> int:
     """The Chebyshev distance from a step's ends within which every cell it sweeps lies.
 
     ``m`` for the blocks; on 8 moves ``m + 1``, for the half cells of a diagonal step
-    (:func:`half_cells`; SPEC section 2, paper Fig. 2).
+    (:func:`half_cells`; [contract, section 2][contract-2], paper Fig. 2).
     """
     return m + 1 if moves == 8 else m
 

@@ -1,9 +1,9 @@
-"""Problem instances: load, validate and save the JSON of SPEC section 4.
+"""Problem instances: load, validate and save the JSON of [contract, section 4][contract-4].
 
-An :class:`Instance` knows nothing of methods. Coordinates follow SPEC section 1: cell ``(x, y)`` is
-the unit square centred on ``(x, y)``, ``weights[y][x]``, ``y`` upwards.
+An :class:`Instance` knows nothing of methods. Coordinates follow [contract, section 1][contract-1]:
+cell ``(x, y)`` is the unit square centred on ``(x, y)``, ``weights[y][x]``, ``y`` upwards.
 
-Where SPEC is silent this module decides (documented in the README):
+Where the contract is silent this module decides (documented in docs/decisions.md):
 
 - ``start`` and ``goal`` must be cell centres (integers): the lattice methods and the exact solvers
   need them there, and every method of a comparison must solve the same instance.
@@ -11,16 +11,17 @@ Where SPEC is silent this module decides (documented in the README):
   ``moves``: Manhattan distance for 4 moves, octile distance for 8 moves (paper eq. 10).
 - ``eps_smoothness`` must lie in ``[0, pi]`` (``f_s`` never exceeds pi).
 - ``name`` defaults to the file's stem when the file has none.
-- ``geo`` (SPEC section 7) is optional: ``{"crs": str, "transform": [a, b, c, d, e, f]}``. The CRS
-  must be one pyproj reads (``pyproj.CRS.from_user_input``; pyproj is imported only when an instance
-  has ``geo``) and the transform six finite numbers with ``a e - b d != 0``. It changes nothing in
-  the problem: the weights, S, G and budgets stay in cells. It is part of the instance's content
-  all the same (:func:`cbpp_opt.study.store.content_hash` includes it), so a study runs a map
-  placed elsewhere as another instance.
-- ``no_fly`` (SPEC section 8) is optional: a list of cells ``[x, y]`` inside the area, without
-  repeats, with ``start`` and ``goal`` free. It is kept sorted (the cells are a set) and omitted
-  from :meth:`Instance.to_dict` when empty, so an instance without zones reads, writes and hashes
-  exactly as before. The section 4 budget check stays the free-area distance
+- ``geo`` ([contract, section 7][contract-7]) is optional:
+  ``{"crs": str, "transform": [a, b, c, d, e, f]}``. The CRS must be one pyproj reads
+  (``pyproj.CRS.from_user_input``; pyproj is imported only when an instance has ``geo``) and the
+  transform six finite numbers with ``a e - b d != 0``. It changes nothing in the problem: the
+  weights, S, G and budgets stay in cells. It is part of the instance's content all the same
+  (:func:`cbpp_opt.study.store.content_hash` includes it), so a study runs a map placed elsewhere as
+  another instance.
+- ``no_fly`` ([contract, section 8][contract-8]) is optional: a list of cells ``[x, y]`` inside the
+  area, without repeats, with ``start`` and ``goal`` free. It is kept sorted (the cells are a set)
+  and omitted from :meth:`Instance.to_dict` when empty, so an instance without zones reads, writes
+  and hashes exactly as before. The section 4 budget check stays the free-area distance
   (:func:`lattice_distance`); :attr:`Instance.d_min`, the ``d_min`` of ``N_l``, is the shortest
   walk around the zones (:func:`cbpp_opt.zones.walk_distance`). The geometry of the zones is
   :mod:`cbpp_opt.zones`.
@@ -100,10 +101,11 @@ class Instance:
     eps_smoothness: float = math.pi
     moves: int = 4
     pattern: dict | None = field(default=None)  # kept so that a saved file stays in pattern form
-    #: SPEC section 7: ``{"crs": str, "transform": [a, b, c, d, e, f]}`` (rasterio/GDAL order), or
-    #: None when the instance is in cells only
+    #: [contract, section 7][contract-7]: ``{"crs": str, "transform": [a, b, c, d, e, f]}``
+    #: (rasterio/GDAL order), or None when the instance is in cells only
     geo: dict | None = field(default=None)
-    #: SPEC section 8: the no-fly cells ``(x, y)``, sorted, without repeats; empty without zones
+    #: [contract, section 8][contract-8]: the no-fly cells ``(x, y)``, sorted, without repeats;
+    #: empty without zones
     no_fly: tuple[tuple[int, int], ...] = ()
 
     @property
@@ -129,7 +131,8 @@ class Instance:
     @functools.cached_property
     def d_min(self) -> float:
         """Length of the shortest S-G lattice walk for ``moves`` (paper eq. 10 / 26), around the
-        zones where there are any (SPEC section 8; ``math.inf`` when they leave no walk)."""
+        zones where there are any ([contract, section 8][contract-8]; ``math.inf`` when they leave
+        no walk)."""
         return eps_length_for(self.start, self.goal, self.moves, 0.0,
                               self.blocked if self.no_fly else None)
 
@@ -178,7 +181,7 @@ def eps_length_for(start, goal, moves: int, n_l: float, blocked: np.ndarray | No
         The budget's slack ``N_l`` over the shortest S-G path.
     blocked : numpy.ndarray, optional
         The no-fly zones as ``blocked[y, x]``: ``d_min`` is then the shortest walk around them
-        (SPEC section 8, :func:`cbpp_opt.zones.walk_distance`).
+        ([contract, section 8][contract-8], :func:`cbpp_opt.zones.walk_distance`).
 
     Returns
     -------
@@ -312,7 +315,8 @@ def _pattern(value: Any, fov: int) -> tuple[dict, np.ndarray]:
 
 
 def _geo(value: Any) -> dict:
-    """Validate SPEC section 7's ``geo``: a CRS pyproj reads and a non-degenerate affine."""
+    """Validate [contract, section 7][contract-7]'s ``geo``: a CRS pyproj reads and a non-degenerate
+    affine."""
     if not isinstance(value, dict):
         raise InputError("geo", 'must be an object {"crs": "EPSG:...", "transform": [a, b, c, d, e, f]}')
     unknown = sorted(set(value) - GEO_KEYS)
@@ -339,7 +343,8 @@ def _geo(value: Any) -> dict:
 
 
 def _no_fly(value: Any, width: int, height: int, start, goal) -> tuple[tuple[int, int], ...]:
-    """Validate SPEC section 8's ``no_fly``: cells in the area, no repeats, S and G free."""
+    """Validate [contract, section 8][contract-8]'s ``no_fly``: cells in the area, no repeats, S and
+    G free."""
     if isinstance(value, np.ndarray):
         value = value.tolist()
     if not isinstance(value, (list, tuple)):
@@ -497,7 +502,7 @@ def read_json(path: str | os.PathLike, what: str) -> Any:
 
 
 def load_instance(path: str | os.PathLike) -> Instance:
-    """Load and validate an instance file (SPEC section 4).
+    """Load and validate an instance file ([contract, section 4][contract-4]).
 
     Parameters
     ----------

@@ -1,20 +1,22 @@
-"""No-fly zones from maps (SPEC section 8, last bullet: ``cbpp instance RASTER --no-fly ZONES``).
+"""No-fly zones from maps ([contract, section 8][contract-8], last bullet:
+``cbpp instance RASTER --no-fly ZONES``).
 
 :func:`no_fly_cells` turns a zone file into the instance's ``no_fly`` cells, on the instance's
-grid (after ``--cells`` resampling), in SPEC coordinates (``x = col``, ``y = height - 1 - row``):
+grid (after ``--cells`` resampling), in the contract's coordinates (``x = col``, ``y = height - 1 - row``):
 
 - **Polygons**: ``.geojson``/``.json``, ``.gpkg`` or ``.shp``, read with geopandas and pyogrio, in
   any CRS, reprojected to the raster's. A cell is no-fly when a polygon intersects the closed
   cell (its square, or parallelogram for a rotated transform, in world coordinates, boundary
   included): a polygon that only touches a cell at an edge or a corner marks it, as the closed
-  no-fly cells of SPEC section 8 do for paths. ``rasterio.features.rasterize(all_touched=True)``
-  gives the candidates fast, but it leaves out many cells that a polygon only touches at an edge
-  or a corner (and its scan lines are floating point), so the candidates (on the grid with a ring
-  of one cell around it), grown by one cell, are then decided by shapely's ``intersects`` (GEOS's
-  robust predicates on the reprojected coordinates): that test, and nothing else, is the rule.
-  Both the raster and the zones need a CRS (GeoJSON always has one: WGS84 by RFC 7946); for a
-  raster without georeferencing give a mask. Every feature must be a polygon or multipolygon (buffer
-  a line into a corridor first); a file with several layers is refused (which one would be meant?).
+  no-fly cells of [contract, section 8][contract-8] do for paths.
+  ``rasterio.features.rasterize(all_touched=True)`` gives the candidates fast, but it leaves out
+  many cells that a polygon only touches at an edge or a corner (and its scan lines are floating
+  point), so the candidates (on the grid with a ring of one cell around it), grown by one cell, are
+  then decided by shapely's ``intersects`` (GEOS's robust predicates on the reprojected
+  coordinates): that test, and nothing else, is the rule. Both the raster and the zones need a CRS
+  (GeoJSON always has one: WGS84 by RFC 7946); for a raster without georeferencing give a mask.
+  Every feature must be a polygon or multipolygon (buffer a line into a corridor first); a file with
+  several layers is refused (which one would be meant?).
 - **A mask raster** (any raster format of :mod:`cbpp_opt.maps`): the same rows and columns as
   the raster, and where both are georeferenced the same CRS and transform. A pixel is a zone when
   its value is non-zero (nodata and NaN pixels are free). Resampled with ``--cells``, a new cell is
@@ -62,7 +64,7 @@ def no_fly_cells(zones: str | os.PathLike, raster, width: int, height: int,
     Returns
     -------
     list of [x, y]
-        The no-fly cells in SPEC coordinates, sorted by ``y`` then ``x``; never empty.
+        The no-fly cells in the contract's coordinates, sorted by ``y`` then ``x``; never empty.
 
     Raises
     ------

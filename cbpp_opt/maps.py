@@ -1,4 +1,4 @@
-"""Real maps in: an instance from a raster (SPEC section 7, ``cbpp instance``).
+"""Real maps in: an instance from a raster ([contract, section 7][contract-7], ``cbpp instance``).
 
 :func:`instance_from_raster` reads a priority map and builds an :class:`~cbpp_opt.instance.Instance`:
 
@@ -14,7 +14,8 @@
   nodata cells. A plain TIFF is an image (one band, or RGB(A) converted to grey as above).
 
 The raster's row ``r`` (from the top) becomes the instance's ``y = height - 1 - r`` and its column
-``c`` the instance's ``x = c`` (SPEC section 7), so ``weights[height - 1]`` is the raster's top row.
+``c`` the instance's ``x = c`` ([contract, section 7][contract-7]), so ``weights[height - 1]`` is
+the raster's top row.
 
 The pipeline, in this order:
 
@@ -29,8 +30,8 @@ The pipeline, in this order:
    mean of the source cells it overlaps, so a cell half over a lake gets half the weight of the
    land in it. The transform is scaled to the new cells.
 
-No-fly zones (``no_fly``, SPEC section 8) come from a polygon file or a mask raster, marked on the
-final grid after step 4 (:func:`cbpp_opt.map_zones.no_fly_cells`).
+No-fly zones (``no_fly``, [contract, section 8][contract-8]) come from a polygon file or a mask
+raster, marked on the final grid after step 4 (:func:`cbpp_opt.map_zones.no_fly_cells`).
 
 Start and goal are cells ``(x, y)`` of the final grid, or world coordinates (``start_world``,
 ``goal_world``, in the raster's CRS) turned into the cell that contains them through the inverse
@@ -418,8 +419,9 @@ def _apply(t, col: float, row: float) -> tuple[float, float]:
 
 
 def world_to_cell(point, transform, width: int, height: int, name: str = "start_world") -> tuple[int, int]:
-    """The cell ``(x, y)`` (SPEC section 1) containing the world point, through the inverse of the
-    affine ``transform`` (6 numbers); an :class:`InputError` naming ``name`` outside the raster.
+    """The cell ``(x, y)`` ([contract, section 1][contract-1]) containing the world point, through
+    the inverse of the affine ``transform`` (6 numbers); an :class:`InputError` naming ``name``
+    outside the raster.
 
     Parameters
     ----------
@@ -485,20 +487,22 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
                          eps_smoothness: float = DEFAULT_EPS_SMOOTHNESS, moves: int = 4,
                          cells=None, normalise: str = "max", name: str | None = None,
                          no_fly: str | os.PathLike | None = None) -> Instance:
-    """An instance from a raster file (SPEC section 7; the formats and steps are in this module's
-    docstring).
+    """An instance from a raster file ([contract, section 7][contract-7]; the formats and steps are
+    in this module's docstring).
 
     Parameters
     ----------
     path : str or os.PathLike
         ``.csv``, ``.npy``, ``.png``/``.jpg`` (or another Pillow image), ``.tif`` (GeoTIFF or image).
     start, goal : (x, y) or "X,Y", optional
-        Cells of the final grid (after ``cells``), ``y`` upwards (SPEC section 1).
+        Cells of the final grid (after ``cells``), ``y`` upwards
+        ([contract, section 1][contract-1]).
     start_world, goal_world : (X, Y) or "X,Y", optional
         Instead of ``start``/``goal``: world coordinates in the raster's CRS (georeferenced rasters
         only), mapped to the cell that contains them.
     fov, moves, eps_smoothness :
-        As in the instance file (SPEC section 4); ``eps_smoothness`` defaults to pi/2.
+        As in the instance file ([contract, section 4][contract-4]); ``eps_smoothness`` defaults to
+        pi/2.
     n_l, eps_length : float, optional
         The budget: ``eps_l = (1 + n_l) d_min``, or ``eps_length`` itself; at most one of them;
         neither means ``n_l = 0.5``.
@@ -523,8 +527,8 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
     InputError
         Naming the field at fault: ``raster`` (unreadable, empty, all nodata, non-numeric),
         ``start``/``goal``/``start_world``/``goal_world``, ``cells``, ``normalise``, ``n_l``,
-        ``eps_length``, ``no_fly`` (the zone file), or a field of the instance (SPEC sections 4
-        and 8: ``start``/``goal`` in a zone).
+        ``eps_length``, ``no_fly`` (the zone file), or a field of the instance
+        ([contract, sections 4][contract-4] and [8][contract-8]: ``start``/``goal`` in a zone).
     """
     if normalise not in NORMALISE:
         raise InputError("normalise", f"must be one of {', '.join(NORMALISE)}, got {normalise!r}")
@@ -582,7 +586,7 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         if ends["start"] == ends["goal"]:
             raise InputError("n_l", "start and goal are the same cell (d_min = 0): give "
                                     "eps_length for a round trip")
-        # d_min of N_l is the shortest walk around the zones (SPEC section 8)
+        # d_min of N_l is the shortest walk around the zones ([contract, section 8][contract-8])
         blocked = blocked_mask(zones, width, height) if zones else None
         eps_length = eps_length_for(ends["start"], ends["goal"], moves_, n_l, blocked)
         no_walk = math.isinf(eps_length)  # S or G in a zone (the instance says which), or no walk
@@ -610,7 +614,7 @@ def add_parsers(subparsers) -> None:
     """Add ``cbpp instance`` to the ``cbpp`` sub-command parsers."""
     p = subparsers.add_parser(
         "instance", help="build an instance from a raster (CSV, .npy, image, GeoTIFF)",
-        description="Build an instance (SPEC section 4) from a raster (SPEC section 7). Prints "
+        description="Build an instance (docs/contract.md, section 4) from a raster (docs/contract.md, section 7). Prints "
                     "the instance JSON, or writes it to --out. Negative world coordinates go as "
                     "--start-world=-3.5,40.2.")
     p.add_argument("raster", help=".csv (rows top to bottom), .npy (row 0 on top), .png/.jpg "

@@ -1,4 +1,5 @@
-"""Prior coverage patterns and the priority weights they leave (SPEC section 1, paper eq. 1).
+"""Prior coverage patterns and the priority weights they leave ([contract, section 1][contract-1],
+paper eq. 1).
 
 A prior UAV with a square field of view of side ``fov`` flew a `back_and_forth` or `squarel`
 pattern (paper Fig. 1b) over lane centres ``X x Y``; the weight of a cell is

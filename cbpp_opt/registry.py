@@ -53,7 +53,7 @@ class MethodSpec:
         Full dotted path of the module holding ``Params`` (a frozen dataclass) and ``run``, e.g.
         ``"cbpp_opt.methods.abe"`` or ``"mypkg.mymethod"``; imported on first use.
     problem : str
-        ``"lattice"`` or ``"any-angle"`` (SPEC section 3).
+        ``"lattice"`` or ``"any-angle"`` ([contract, section 3][contract-3]).
     moves : tuple of int
         Lattice moves (4 and/or 8) the method accepts; any-angle methods take both. What it runs
         on for an instance of other moves is :func:`instance_for`'s rule.
@@ -479,8 +479,8 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     Returns
     -------
     Result
-        Status, path and the evaluator's figures (SPEC section 5); ``params`` records every
-        parameter used and the time limit.
+        Status, path and the evaluator's figures ([contract, section 5][contract-5]); ``params``
+        records every parameter used and the time limit.
 
     Raises
     ------

@@ -1,4 +1,4 @@
-"""The one result type (SPEC section 5), as JSON and as a CSV row.
+"""The one result type ([contract, section 5][contract-5]), as JSON and as a CSV row.
 
 A :class:`Result` is only ever built by :func:`make_result`, which re-scores the path with the
 evaluator: ``coverage``, ``length``, ``smoothness`` and ``feasible`` never come from a method.
@@ -19,10 +19,11 @@ from . import status as _status
 from .evaluate import drop_repeats, evaluate
 from .instance import Instance
 
-#: every status (SPEC section 5), in order; the closed set is :data:`cbpp_opt.status.ALL`
+#: every status ([contract, section 5][contract-5]), in order; the closed set is
+#: :data:`cbpp_opt.status.ALL`
 STATUSES = _status.ORDER
 
-#: column order of the CSV row (SPEC section 5 fields, then ``message``)
+#: column order of the CSV row ([contract, section 5][contract-5] fields, then ``message``)
 CSV_FIELDS = ("instance", "method", "status", "path", "coverage", "length", "smoothness",
               "feasible", "bound", "gap", "runtime_s", "seed", "rise", "params", "message")
 
@@ -82,7 +83,7 @@ class Result:
     history: list[dict] | None = field(default=None, compare=False)
 
     def __post_init__(self):
-        _status.check(self.status)  # the closed set of SPEC section 5
+        _status.check(self.status)  # the closed set of [contract, section 5][contract-5]
 
     def to_dict(self, with_history: bool = True) -> dict:
         d = {k: getattr(self, k) for k in CSV_FIELDS}
@@ -135,7 +136,8 @@ def _plain_point(p) -> list:
 
 def gap(bound: float | None, coverage: float | None) -> float | None:
     """The relative gap ``(bound - coverage) / bound`` of a coverage below a bound or an optimum
-    (SPEC section 5): the one rule of a result's ``gap`` and of a study's gap columns.
+    ([contract, section 5][contract-5]): the one rule of a result's ``gap`` and of a study's gap
+    columns.
 
     None when either is missing. A bound that is not positive leaves no room to measure: a
     coverage that reaches it (a bound of 0 and a coverage of 0: the path is optimal) has gap 0.0;
@@ -160,7 +162,8 @@ def make_result(instance: Instance, method: str, status: str, path: Any, *,
                 bound: float | None = None, runtime_s: float = 0.0, seed: int | None = None,
                 rise: float | None = None, params: dict | None = None, message: str | None = None,
                 history: list[dict] | None = None) -> Result:
-    """Build a :class:`Result`, re-scoring ``path`` with the evaluator (SPEC section 5).
+    """Build a :class:`Result`, re-scoring ``path`` with the evaluator
+    ([contract, section 5][contract-5]).
 
     ``status`` must be one of :data:`cbpp_opt.status.ALL`, else :class:`ValueError`."""
     _status.check(status)

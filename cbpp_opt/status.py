@@ -1,10 +1,11 @@
-"""The statuses of a result (SPEC section 5) as named constants, with named groups.
+"""The statuses of a result ([contract, section 5][contract-5]) as named constants, with named
+groups.
 
 As cvxpy's ``settings.py`` does for its solver statuses: every module compares against these
 constants and groups, never against a string literal, and :func:`cbpp_opt.result.make_result`
 rejects any status outside :data:`ALL`.
 
-SPEC section 5 defines the six statuses:
+[contract, section 5][contract-5] defines the six statuses:
 
 - :data:`OPTIMAL` ``"optimal"``: a feasible path, proven optimal.
 - :data:`FEASIBLE` ``"feasible"``: a feasible path, no proof of optimality.
@@ -27,7 +28,7 @@ INFEASIBLE = "infeasible"
 NOT_FOUND = "not_found"
 ERROR = "error"
 
-#: every status, in SPEC section 5's order (for messages and table columns)
+#: every status, in [contract, section 5][contract-5]'s order (for messages and table columns)
 ORDER: tuple[str, ...] = (OPTIMAL, FEASIBLE, TIME_LIMIT, INFEASIBLE, NOT_FOUND, ERROR)
 #: the closed set of statuses: a result with any other status is rejected
 ALL: frozenset[str] = frozenset(ORDER)

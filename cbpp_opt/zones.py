@@ -1,9 +1,9 @@
-"""No-fly zones (SPEC section 8): which cells are blocked, which segments touch them, and the
-shortest walk around them.
+"""No-fly zones ([contract, section 8][contract-8]): which cells are blocked, which segments touch
+them, and the shortest walk around them.
 
 A no-fly cell ``(x, y)`` is the **closed** square ``[x - 0.5, x + 0.5] x [y - 0.5, y + 0.5]``; the
 zones of an instance are the boolean mask ``blocked[y, x]`` (row-major like ``weights``), built by
-:func:`blocked_mask`. This module owns these rules of SPEC section 8:
+:func:`blocked_mask`. This module owns these rules of [contract, section 8][contract-8]:
 
 - *a feasible path has no point in a closed no-fly cell*: :func:`segments_blocked` (any segments,
   points as segments of length 0) and :func:`paths_blocked` (a padded batch of paths) say whether
@@ -26,7 +26,7 @@ a zone exactly is therefore reported blocked despite rounding (which is some 1e-
 lattice steps the slack changes nothing (their clearance is 0 or at least 0.5).
 
 Cells outside the area are no zones: whether a point lies in the area is the evaluator's other
-rule (SPEC section 2).
+rule ([contract, section 2][contract-2]).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ import numpy as np
 from .geometry import DIRECTIONS, STEP_LENGTH, headings
 
 #: the slack of "touches" (cells): a segment within this max-norm distance of a closed no-fly cell
-#: is blocked (boundary included, SPEC section 8, errs on the side of blocked)
+#: is blocked (boundary included, [contract, section 8][contract-8], errs on the side of blocked)
 TOUCH_TOL = 1e-9
 #: (segment, column) pairs examined at once by the any-angle predicate: bounds its memory
 _CHUNK_PAIRS = 1 << 18
@@ -77,7 +77,8 @@ def _step_blocked(pad: np.ndarray, ux, uy, vx, vy) -> np.ndarray:
 
 
 def lattice_steps_blocked(U, V, blocked: np.ndarray) -> np.ndarray:
-    """Whether each unit lattice step ``U[i] -> V[i]`` touches a no-fly cell (SPEC section 8).
+    """Whether each unit lattice step ``U[i] -> V[i]`` touches a no-fly cell
+    ([contract, section 8][contract-8]).
 
     An axis step (or a step of length 0) is blocked when one of its two cells is; a diagonal step
     when one of the four cells around the corner it passes through is: its target, its origin, or
@@ -157,7 +158,8 @@ def _major_axis_blocked(pu, pv, qu, qv, mask: np.ndarray, tol: float) -> np.ndar
 
 def segments_blocked(P, Q, blocked: np.ndarray, tol: float = TOUCH_TOL,
                      lattice: bool = True) -> np.ndarray:
-    """Whether each segment ``[P[i], Q[i]]`` touches a closed no-fly cell (SPEC section 8).
+    """Whether each segment ``[P[i], Q[i]]`` touches a closed no-fly cell
+    ([contract, section 8][contract-8]).
 
     Exact up to the slack ``tol`` (module docstring): a segment that touches a zone, at a corner or
     along an edge, is blocked. Unit lattice steps go through :func:`lattice_steps_blocked`, the
@@ -211,7 +213,8 @@ def points_blocked(P, blocked: np.ndarray, tol: float = TOUCH_TOL) -> np.ndarray
 
 
 def paths_blocked(paths, blocked: np.ndarray, lengths=None, tol: float = TOUCH_TOL) -> np.ndarray:
-    """Whether each path of a padded batch touches a no-fly cell anywhere (SPEC section 8).
+    """Whether each path of a padded batch touches a no-fly cell anywhere
+    ([contract, section 8][contract-8]).
 
     Parameters
     ----------
@@ -252,8 +255,9 @@ def paths_blocked(paths, blocked: np.ndarray, lengths=None, tol: float = TOUCH_T
 
 
 def walk_distance(start, goal, moves: int, blocked: np.ndarray) -> float:
-    """The length of the shortest S-G lattice walk of ``moves`` that touches no zone (SPEC section
-    8: ``d_min`` for ``N_l``); ``math.inf`` when the zones leave none.
+    """The length of the shortest S-G lattice walk of ``moves`` that touches no zone
+    ([contract, section 8][contract-8]: ``d_min`` for ``N_l``); ``math.inf`` when the zones leave
+    none.
 
     Steps of cost 1 (axis) and sqrt(2) (diagonal) allowed by :func:`lattice_steps_blocked`.
     Dijkstra in buckets of width 1 (delta-stepping with delta = the cheapest step): a node within 1
@@ -315,7 +319,8 @@ def walk_distance(start, goal, moves: int, blocked: np.ndarray) -> float:
 def open_steps(width: int, height: int, blocked: np.ndarray | None = None) -> np.ndarray:
     """The lattice moves a walk may take: ``ok[b, y, x]`` is True when the unit step from cell
     ``(x, y)`` along heading ``b`` (:data:`cbpp_opt.geometry.DIRECTIONS`) ends in the area and, with
-    zones, touches none (:func:`lattice_steps_blocked`; SPEC sections 2 and 8).
+    zones, touches none (:func:`lattice_steps_blocked`; [contract, sections 2][contract-2] and
+    [8][contract-8]).
 
     Every lattice graph of the package (the exact solvers' time graph, the shortest walk, the
     Dijkstra grid, lns's windows, the bounds' relaxations) takes its moves from here, so the zones

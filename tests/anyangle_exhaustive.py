@@ -2,13 +2,13 @@
 
 Depth-first enumeration of every polyline S = v_0, v_1, ..., v_k = G whose vertices are cell
 centres (any cell centre to any other one, not only neighbours), within ``eps_l`` and ``eps_s``
-(SPEC sections 2-3). Pruning: the length so far plus the straight-line distance to G must stay
-within ``eps_l`` (no shorter way to G exists). Vertices may repeat (a polyline with a repeated
-non-consecutive vertex is a SPEC path); consecutive vertices differ, so every segment is at least 1
-long and the vertex count is bounded by the budget. Junctions that go straight on are skipped: the
-path ``a, b, c`` with ``b`` inside the segment ``a c`` is the path ``a, c`` (same swept area, same
-length, same turns elsewhere), which the enumeration visits anyway. Every candidate is scored by the
-one evaluator (:func:`cbpp_opt.evaluate.evaluate_batch`, in batches).
+([contract, sections 2-3][contract-2]). Pruning: the length so far plus the straight-line distance
+to G must stay within ``eps_l`` (no shorter way to G exists). Vertices may repeat (a polyline with a
+repeated non-consecutive vertex is a path of the contract); consecutive vertices differ, so every
+segment is at least 1 long and the vertex count is bounded by the budget. Junctions that go straight
+on are skipped: the path ``a, b, c`` with ``b`` inside the segment ``a c`` is the path ``a, c``
+(same swept area, same length, same turns elsewhere), which the enumeration visits anyway. Every
+candidate is scored by the one evaluator (:func:`cbpp_opt.evaluate.evaluate_batch`, in batches).
 
 The optimum over this class is a lower bound on the any-angle optimum (its paths are any-angle
 paths), so every valid any-angle upper bound must be at least :func:`best_centre_path`'s value.

@@ -1,4 +1,5 @@
-"""The one file writer: whole or untouched, with the umask's mode (SPEC section 6)."""
+"""The one file writer: whole or untouched, with the umask's mode
+([contract, section 6][contract-6])."""
 
 import gzip
 import os

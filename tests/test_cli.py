@@ -1,4 +1,5 @@
-"""The command line: SPEC section 6 (exit status, one-line errors, nothing half-written)."""
+"""The command line: [contract, section 6][contract-6] (exit status, one-line errors, nothing
+half-written)."""
 
 import json
 import shutil

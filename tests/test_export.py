@@ -1,6 +1,6 @@
-"""Flights out (SPEC sections 7 and 9): a result's path as GeoJSON (RFC 7946, WGS84), CSV waypoints
-and missions (QGroundControl plan, QGC WPL 110, KML, GPX), in world coordinates that are the
-raster's cell centres; the camera's footprint."""
+"""Flights out ([contract, sections 7][contract-7] and [9][contract-9]): a result's path as GeoJSON
+(RFC 7946, WGS84), CSV waypoints and missions (QGroundControl plan, QGC WPL 110, KML, GPX), in world
+coordinates that are the raster's cell centres; the camera's footprint."""
 
 import csv
 import io
@@ -50,7 +50,7 @@ def inst(tif):
 
 def cell_centres_by_rasterio(tif, path, height):
     """World coordinates of the path's cells as rasterio gives them: transform @ (col+.5, row+.5),
-    with cell (x, y) = raster col x, row height - 1 - y (SPEC section 7)."""
+    with cell (x, y) = raster col x, row height - 1 - y ([contract, section 7][contract-7])."""
     with rasterio.open(tif) as src:
         t = src.transform
     return np.array([t @ (x + 0.5, (height - 1 - y) + 0.5) for x, y in path])
@@ -494,8 +494,9 @@ def test_turns_and_reversals_are_kept(tmp_path):
 # --- the geofence: one exclusion polygon per connected no-fly zone --------------------------------
 
 def with_zones(instance, cells):
-    """The instance with ``no_fly`` cells (SPEC section 8): through the instance format once it has
-    the field, else set on the frozen instance as the attribute the export reads."""
+    """The instance with ``no_fly`` cells ([contract, section 8][contract-8]): through the instance
+    format once it has the field, else set on the frozen instance as the attribute the export
+    reads."""
     import dataclasses
 
     if "no_fly" in {f.name for f in dataclasses.fields(instance)}:

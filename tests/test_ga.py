@@ -60,9 +60,9 @@ def _outcome(feasible: bool, stopped: bool) -> ga.Outcome:
 
 
 def test_to_output_status_rule():
-    """SPEC section 5: feasible / time_limit with the best feasible path; without one, time_limit
-    if the limit stopped the run, else not_found with the best infeasible path; never error
-    (a crash) nor a proven status (a heuristic proves nothing)."""
+    """[contract, section 5][contract-5]: feasible / time_limit with the best feasible path; without
+    one, time_limit if the limit stopped the run, else not_found with the best infeasible path;
+    never error (a crash) nor a proven status (a heuristic proves nothing)."""
     from cbpp_opt import status
 
     p = _Problem()

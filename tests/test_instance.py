@@ -164,7 +164,7 @@ def test_numpy_arrays_are_accepted():
         instance_from_dict(bad(weights=np.ones(3)))
 
 
-# --- geo (SPEC section 7) -----------------------------------------------------------------------
+# --- geo ([contract, section 7][contract-7]) ----------------------------------------------------
 
 GEO = {"crs": "EPSG:32633", "transform": [25.0, 0.0, 512000.0, 0.0, -25.0, 5153000.0]}
 
@@ -212,7 +212,7 @@ def test_bad_geo_names_the_field(geo, field):
     assert "\n" not in str(e.value)
 
 
-# --- no_fly (SPEC section 8) --------------------------------------------------------------------
+# --- no_fly ([contract, section 8][contract-8]) -------------------------------------------------
 
 ZONED = {"name": "z", "weights": [[1.0] * 4] * 3, "start": [0, 0], "goal": [3, 0], "fov": 1,
          "eps_length": 3.0, "eps_smoothness": math.pi, "moves": 4}
@@ -243,8 +243,8 @@ def test_no_fly_is_kept_sorted_masked_written_and_survives_with_and_save(tmp_pat
 
 
 def test_budget_check_stays_the_free_distance_and_d_min_goes_around_the_zones():
-    """SPEC section 8: eps_length 3 passes the check (the free distance), although the zones make
-    every walk longer; d_min, the N_l base, is the walk around them."""
+    """[contract, section 8][contract-8]: eps_length 3 passes the check (the free distance),
+    although the zones make every walk longer; d_min, the N_l base, is the walk around them."""
     inst = instance_from_dict({**ZONED, "no_fly": [[1, 0], [2, 0], [1, 1], [2, 1]]})
     assert inst.eps_length == 3.0
     assert inst.d_min == 7.0  # up to row 2, across, down

@@ -1,6 +1,7 @@
-"""No-fly zones from maps (SPEC section 8, ``cbpp instance RASTER --no-fly ZONES``): a cell is
-no-fly exactly when a polygon intersects the closed cell, in any CRS and file format; a mask raster
-marks its non-zero pixels; every bad zone file is one line and exit 2."""
+"""No-fly zones from maps ([contract, section 8][contract-8],
+``cbpp instance RASTER --no-fly ZONES``): a cell is no-fly exactly when a polygon intersects the
+closed cell, in any CRS and file format; a mask raster marks its non-zero pixels; every bad zone
+file is one line and exit 2."""
 
 import json
 import sys
@@ -28,7 +29,7 @@ def node(col, row):
 
 
 def spec(col, row):
-    """The SPEC cell ``(x, y)`` of raster ``(col, row)``."""
+    """The cell ``(x, y)`` of raster ``(col, row)``."""
     return col, H - 1 - row
 
 
@@ -48,7 +49,7 @@ def save(tmp_path, geoms, name="z.gpkg", crs=CRS, to=None, layer=None):
 
 
 def cells(raster_path, zones, cells_=None):
-    """The no-fly cells as a set of SPEC ``(x, y)``, on the grid of ``cells_`` (default the
+    """The no-fly cells as a set of cells ``(x, y)``, on the grid of ``cells_`` (default the
     raster's)."""
     raster = read_raster(raster_path)
     h0, w0 = raster.shape
@@ -164,7 +165,7 @@ def test_resampled_grid_takes_the_polygons_on_its_own_cells(tmp_path, tif):
 
 def test_a_mask_raster_marks_its_non_zero_pixels(tmp_path, tif):
     mask = np.zeros((H, W))
-    mask[0, 8] = 1.0  # raster row 0 (top), col 8: SPEC (8, 5)
+    mask[0, 8] = 1.0  # raster row 0 (top), col 8: cell (8, 5)
     mask[4, 2] = -3.5  # non-zero counts, whatever its sign
     np.save(tmp_path / "mask.npy", mask)
     assert cells(tif, tmp_path / "mask.npy") == {spec(8, 0), spec(2, 4)}
@@ -243,7 +244,8 @@ def test_n_l_budget_is_of_the_walk_around_the_zones(capsys, tmp_path):
                              "8,0", "--no-fly", tmp_path / "wall.npy", "--out", out_file)
     assert code == 2 and out == "" and err.startswith("cbpp: error: n_l: the zones leave no walk")
     assert not out_file.exists()
-    # with its own budget it is a valid instance, whose exact answer is infeasible (SPEC 8)
+    # with its own budget it is a valid instance, whose exact answer is infeasible
+    # ([contract, section 8][contract-8])
     inst = instance_from_raster(tmp_path / "m.npy", start=(0, 0), goal=(8, 0),
                                 no_fly=tmp_path / "wall.npy", eps_length=20.0)
     assert len(inst.no_fly) == H and inst.eps_length == 20.0

@@ -1,5 +1,6 @@
-"""Maps in (SPEC section 7): rasters to instances: row order, georeferencing, resampling, nodata,
-normalisation, start and goal in world coordinates, and every bad raster as an InputError."""
+"""Maps in ([contract, section 7][contract-7]): rasters to instances: row order, georeferencing,
+resampling, nodata, normalisation, start and goal in world coordinates, and every bad raster as an
+InputError."""
 
 import json
 import math

@@ -1,5 +1,5 @@
-"""cbpp_opt.status: the six statuses of SPEC section 5 as constants, their groups, and no status
-literal left in the package."""
+"""cbpp_opt.status: the six statuses of [contract, section 5][contract-5] as constants, their
+groups, and no status literal left in the package."""
 
 import ast
 from pathlib import Path

@@ -1,6 +1,7 @@
-"""The zone geometry of SPEC section 8 (cbpp_opt.zones), checked against two independent references:
-exact rational clipping (fractions.Fraction) on segments of a 1/8 grid, so that many graze cell
-edges and corners exactly, and shapely (GEOS: touching is intersecting) on random float segments."""
+"""The zone geometry of [contract, section 8][contract-8] (cbpp_opt.zones), checked against two
+independent references: exact rational clipping (fractions.Fraction) on segments of a 1/8 grid, so
+that many graze cell edges and corners exactly, and shapely (GEOS: touching is intersecting) on
+random float segments."""
 
 import itertools
 import math
@@ -75,7 +76,7 @@ def grid_segments(rng, n, w, h, denom=8):
 
 def test_lattice_rule_is_the_exact_predicate_on_every_step_around_every_3x3_configuration():
     """All 512 zone patterns of a 3 x 3 block, every step from its centre: the lattice rule, the
-    any-angle scan, exact rationals and shapely agree, and the rule is SPEC's (no corner cutting)."""
+    any-angle scan, exact rationals and shapely agree, and the rule is the contract's (no corner cutting)."""
     U = np.array([[1, 1]] * 9)
     V = U + np.array([(0, 0)] + DIRS)
     for bits in range(512):
@@ -246,7 +247,8 @@ def test_paths_blocked_equals_any_segment_on_random_batches():
 # --- the shortest walk around the zones --------------------------------------------------------------
 
 def _walk_reference(start, goal, moves, mask):
-    """networkx on the graph of SPEC section 8's moves, written from the SPEC sentence."""
+    """networkx on the graph of [contract, section 8][contract-8]'s moves, written from the
+    contract's sentence."""
     h, w = mask.shape
     g = nx.Graph()
     free = lambda x, y: 0 <= x < w and 0 <= y < h and not mask[y, x]  # noqa: E731

@@ -1,4 +1,5 @@
-"""Upper bounds on the any-angle optimum (SPEC sections 2-3; proofs in formulations/anyangle_bound.md).
+"""Upper bounds on the any-angle optimum ([contract, sections 2-3][contract-2]; proofs in
+formulations/anyangle_bound.md).
 
 The any-angle problem: paths with real vertices anywhere in the area, from S to G, within the
 instance's ``eps_l`` and ``eps_s``; coverage ``f_c = sum_c W_c H_c`` with ``H_c`` the area of cell

@@ -278,10 +278,10 @@ def coverage_bits(instance, graph: TimeGraph):
     4 moves: one bit per cell (``c``), set when the cell is covered in full. 8 moves: four bits
     per cell, one per quarter triangle (``4 c + k``, :data:`cbpp_opt.geometry.Q_TOP` ...): a cell
     covered in full has all four set, a half cell of a diagonal step (:func:`cbpp_opt.geometry.
-    half_cells`) gets its two quarters. Then ``H_c = (bits of c set) / k`` exactly (SPEC section
-    2: ``H = 1`` in full, else swept quarters / 4; all four quarters swept is ``H = 1`` as well), so
-    a walk's coverage is the weighted count of its bits, each bit of cell ``c`` weighing
-    ``W_c / k``.
+    half_cells`) gets its two quarters. Then ``H_c = (bits of c set) / k`` exactly
+    ([contract, section 2][contract-2]: ``H = 1`` in full, else swept quarters / 4; all four
+    quarters swept is ``H = 1`` as well), so a walk's coverage is the weighted count of its bits,
+    each bit of cell ``c`` weighing ``W_c / k``.
 
     Returns
     -------

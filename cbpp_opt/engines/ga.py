@@ -31,12 +31,12 @@ candidate chromosomes of which the fittest becomes the offspring: a plain operat
 together with the parent, so that its offspring is better than the parent or the parent itself.
 The whole generation's candidates are scored in one batch (``problem.score``).
 
-Status rule shared by every heuristic of the project (SPEC section 5, :mod:`cbpp_opt.status`;
-written also in each method's docstring): the best *feasible* path ever evaluated is returned with
-status ``feasible`` (``time_limit`` when the time limit stopped the run before ``g_max``). When no
-feasible path was found, the best path is still returned so users see it, with status
-``time_limit`` if the limit stopped the run, else ``not_found``, with a message that starts "no
-feasible path found" and says that the path given is infeasible (the evaluator then shows
+Status rule shared by every heuristic of the project ([contract, section 5][contract-5],
+:mod:`cbpp_opt.status`; written also in each method's docstring): the best *feasible* path ever
+evaluated is returned with status ``feasible`` (``time_limit`` when the time limit stopped the run
+before ``g_max``). When no feasible path was found, the best path is still returned so users see it,
+with status ``time_limit`` if the limit stopped the run, else ``not_found``, with a message that
+starts "no feasible path found" and says that the path given is infeasible (the evaluator then shows
 ``feasible: false``). ``infeasible`` is never used, because a heuristic proves nothing, and
 ``error`` is kept for a crash (turned into a result by :func:`cbpp_opt.registry.solve`) or a
 solver failure.

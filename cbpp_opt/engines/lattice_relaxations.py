@@ -1,7 +1,7 @@
 """Valid upper bounds on the lattice optimum for instances too large to prove (formulations/bounds.md).
 
-Three relaxations of SPEC section 3's lattice problem, all cheap for any grid size; the bound
-reported is the smallest of them:
+Three relaxations of [contract, section 3][contract-3]'s lattice problem, all cheap for any grid
+size; the bound reported is the smallest of them:
 
 - **Entering-line walk bound** (:func:`walk_bound`). Every cell a walk covers is either in the
   start block ``B(S)`` or enters the field-of-view block at some step: the first time the walk

@@ -1,10 +1,10 @@
 """``anyangle``: the any-angle planner: lattice search, NBE, continuous refinement and exact polish
 in one time limit.
 
-The problem is SPEC section 3's any-angle problem (paper eq. 11 with real vertices): maximise
-``f_c`` over paths S -> G inside the area with ``f_l <= eps_l`` and ``f_s <= eps_s``. Every lattice
-walk is such a path, so the planner may start from the best lattice walk. In rounds, each with
-new seeds (``seed``, ``seed + 1``, ...):
+The problem is [contract, section 3][contract-3]'s any-angle problem (paper eq. 11 with real
+vertices): maximise ``f_c`` over paths S -> G inside the area with ``f_l <= eps_l`` and
+``f_s <= eps_s``. Every lattice walk is such a path, so the planner may start from the best lattice
+walk. In rounds, each with new seeds (``seed``, ``seed + 1``, ...):
 
 1. *Lattice search*: ``lns`` on the instance's 8-move copy ``instance.with_(moves=8)`` (same
    weights, S, G, ``eps_l``, ``eps_s``; skipped if that copy is not valid), for ``lns_share`` of the
@@ -266,7 +266,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                 if target8 is None:
                     try:
                         target8 = instance.with_(moves=8)
-                    except InputError as exc:  # no 8-move copy (cannot happen for SPEC budgets)
+                    except InputError as exc:  # no 8-move copy (cannot happen for the contract's budgets)
                         skipped.add(name)
                         notes.append(f"lns skipped: 8-move copy invalid ({exc.field}: {exc.message})")
                         continue

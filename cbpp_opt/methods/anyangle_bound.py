@@ -1,9 +1,10 @@
-"""``anyangle-bound``: a proven upper bound on the any-angle optimum (SPEC section 3).
+"""``anyangle-bound``: a proven upper bound on the any-angle optimum
+([contract, section 3][contract-3]).
 
 The bound is :func:`cbpp_opt.engines.anyangle_relaxations.upper_bound`: the smallest of the mass bound,
 the slice bound (one LP), the Lagrangian checkpoint relaxation (the smallest bound its
 cutting-plane search meets) and, when ``eps_s = 0``, the coverage of the segment S-G
-(formulations/anyangle_bound.md). It holds for every SPEC path: real vertices anywhere
+(formulations/anyangle_bound.md). It holds for every path of the contract: real vertices anywhere
 in the area, the instance's ``eps_l`` and ``eps_s``; so it also bounds every lattice optimum and
 NBE's class. ``cbpp compare`` measures the rows of any-angle methods against it
 (``gap_kind = anyangle-bound``).

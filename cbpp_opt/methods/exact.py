@@ -1,4 +1,5 @@
-"""``exact``: the lattice optimum (paper eq. 11, SPEC section 3) proven fast (issue 11).
+"""``exact``: the lattice optimum (paper eq. 11, [contract, section 3][contract-3]) proven fast
+(issue 11).
 
 The same problem and the same time-expanded model as ``milp`` (``formulations/milp.md``), closed
 by an incumbent, Lagrangian bounds and a branch and bound instead of a MILP solver alone

@@ -1,4 +1,5 @@
-"""``lns``: large-neighbourhood search on the lattice problem (SPEC section 3, 4 and 8 moves).
+"""``lns``: large-neighbourhood search on the lattice problem ([contract, section 3][contract-3], 4
+and 8 moves).
 
 The problem is paper eq. 11 on the lattice: maximise ``f_c`` (eq. 3) of a walk S -> G subject to
 ``f_l <= eps_l`` (eq. 4-5) and ``f_s <= eps_s`` (eq. 7).

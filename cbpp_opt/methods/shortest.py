@@ -1,4 +1,5 @@
-"""``shortest``: a shortest feasible lattice walk from S to G, the baseline (SPEC section 6).
+"""``shortest``: a shortest feasible lattice walk from S to G, the baseline
+([contract, section 6][contract-6]).
 
 Dijkstra on the state graph ``(x, y, heading)``: an arc follows one 4- or 8-neighbour step whose
 turn from the incoming heading is within ``eps_s`` (paper eq. 7), costing the step's length

@@ -201,8 +201,9 @@ def _world_labels(instance: Instance) -> tuple[str, str, str]:
 
 
 def _world_axes(ax, instance: Instance, fontsize: float) -> None:
-    """World coordinates (SPEC section 7) as a second pair of axes, top and right, beside the cell
-    axes: cell ``x`` is world ``X = a (x + 0.5) + c`` and cell ``y`` is ``Y = e (height - 0.5 - y)
+    """World coordinates ([contract, section 7][contract-7]) as a second pair of axes, top and
+    right, beside the cell axes: cell ``x`` is world ``X = a (x + 0.5) + c`` and cell ``y`` is ``Y =
+    e (height - 0.5 - y)
     + f``. A rotated grid (``b`` or ``d`` not 0) has no such axes: its labels say so."""
     from matplotlib.ticker import ScalarFormatter
 
@@ -235,13 +236,14 @@ def plot_path(instance: Instance | str | os.PathLike, result: Any, ax=None, *,
     view it sweeps.
 
     The weights are an image with a colour bar ("priority weight W"); cell ``(x, y)`` is centred
-    on the integer point ``(x, y)``, ``x`` to the right and ``y`` up (SPEC section 1). The swept
-    field of view is hatched: the evaluator's own region (:func:`cbpp_opt.evaluate.swept_region`,
-    whose area in each cell is the swept fraction ``H`` of ``f_c = sum W H``), clipped to the area.
-    The title gives the method, the status and the coverage ``f_c`` (recomputed on ``instance``
-    from the path), with the length and smoothness against their limits. A result of a method
-    whose answer is a bound (:attr:`~cbpp_opt.registry.MethodSpec.is_bound`: ``bound``,
-    ``anyangle-bound``) shows its upper bound, not its incumbent path.
+    on the integer point ``(x, y)``, ``x`` to the right and ``y`` up
+    ([contract, section 1][contract-1]). The swept field of view is hatched: the evaluator's own
+    region (:func:`cbpp_opt.evaluate.swept_region`, whose area in each cell is the swept fraction
+    ``H`` of ``f_c = sum W H``), clipped to the area. The title gives the method, the status and the
+    coverage ``f_c`` (recomputed on ``instance`` from the path), with the length and smoothness
+    against their limits. A result of a method whose answer is a bound
+    (:attr:`~cbpp_opt.registry.MethodSpec.is_bound`: ``bound``, ``anyangle-bound``) shows its upper
+    bound, not its incumbent path.
 
     Parameters
     ----------

@@ -56,8 +56,8 @@ def _spec(method: str):
 
 
 def problem_of(method: str) -> str:
-    """The problem a method solves (SPEC section 3): ``any-angle`` or ``lattice``; empty for a
-    method the registry does not know."""
+    """The problem a method solves ([contract, section 3][contract-3]): ``any-angle`` or
+    ``lattice``; empty for a method the registry does not know."""
     spec = _spec(method)
     return "" if spec is None else spec.problem
 
@@ -298,13 +298,13 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              f"{len(df)} runs: {df['instance'].nunique()} instances, methods "
              f"{', '.join(planners)}" + (f"; bounds {', '.join(bounds)}" if bounds else "") +
              ". Every figure is the evaluator's, "
-             "recomputed from the path (SPEC section 2). Coverage, gap, length, smoothness and rise "
+             "recomputed from the path (docs/contract.md, section 2). Coverage, gap, length, smoothness and rise "
              "statistics are over the feasible runs; `runs`, `feasible_rate`, `not_found` (a "
              "heuristic ended without a feasible path) and `errors` (a crash or a solver failure) "
              "over all. A method marked `(4-move restriction)` is a 4-move method that solved an "
              "8-move instance's 4-move restriction (column `solved_as` of results.csv); its walk is "
              "scored on the 8-move instance as given, and its gap is against the 8-move optimum. "
-             "Column `problem` says which problem each method solves (SPEC section 3). For a "
+             "Column `problem` says which problem each method solves (docs/contract.md, section 3). For a "
              "**lattice** method, `gap = (optimum - coverage) / optimum` against the proven optimum "
              "of the same lattice problem (`gap_kind = proven`), or against the exact solver's or "
              "the `bound` method's upper bound (`gap_kind = bound`, an upper bound on the true gap). "

@@ -32,8 +32,8 @@ cannot run on a variant at all (the restriction does not exist because ``eps_l``
 4-move S-G distance, or the method solves no such problem), :func:`plan` records a :class:`Skip`
 with the reason, ``run_study`` keeps it in ``skipped.json`` and the report lists it.
 
-Gap columns (SPEC section 3: an any-angle method can beat the lattice optimum, so a gap may be
-negative; it is never clipped):
+Gap columns ([contract, section 3][contract-3]: an any-angle method can beat the lattice optimum, so
+a gap may be negative; it is never clipped):
 
 - ``optimum``: the proven optimum of the instance variant's lattice problem, when the exact solver
   proved it; ``gap = (optimum - coverage) / optimum`` and ``gap_kind = "proven"``.
@@ -49,7 +49,8 @@ negative; it is never clipped):
   named), and their rows get ``gap = (bound - coverage) / bound`` with
   ``gap_kind = "anyangle-bound"``: never negative for a feasible path. A lattice row without a lattice optimum or bound falls back to it as well (every
   lattice walk is an any-angle path).
-- ``method_gap`` keeps SPEC section 5's ``gap`` of the row itself (exact solvers: bound vs incumbent).
+- ``method_gap`` keeps [contract, section 5][contract-5]'s ``gap`` of the row itself (exact solvers:
+  bound vs incumbent).
 """
 
 

@@ -6,10 +6,10 @@ A study folder (``--out``) holds:
   written in one SQLite transaction (``synchronous = FULL``), so neither is ever kept without the
   other, and a kill at any moment (SIGINT, SIGTERM, SIGKILL, a full disk) loses at most the run
   that was being written;
-- ``results.csv``: the user's export of the same rows (SPEC section 5 fields, then the study's;
-  inside the program a row is a typed :class:`RunRecord`, which becomes strings only here),
-  rewritten atomically when the store opens and closes and appended one row per finished run in
-  between, so a kill can cut at most its last line, which the next open repairs and
+- ``results.csv``: the user's export of the same rows ([contract, section 5][contract-5] fields,
+  then the study's; inside the program a row is a typed :class:`RunRecord`, which becomes strings
+  only here), rewritten atomically when the store opens and closes and appended one row per finished
+  run in between, so a kill can cut at most its last line, which the next open repairs and
   :func:`read_results` skips;
 - ``histories.jsonl.gz`` (the GAs' per-generation records, one gzip member per run, appended before
   the run's row is committed) and ``instances.json`` (the instance variants, for the plots):
@@ -64,7 +64,7 @@ try:  # POSIX; elsewhere the folder is not locked
 except ImportError:  # pragma: no cover - Windows
     fcntl = None  # type: ignore[assignment]
 
-#: columns of results.csv: SPEC section 5 fields, then the study's own
+#: columns of results.csv: [contract, section 5][contract-5] fields, then the study's own
 #: (``solved_as``: "4-move restriction" when a 4-move method solved an 8-move instance's 4-move
 #: restriction, the row's figures being the 8-move instance's; empty otherwise;
 #: ``instance_hash``: the first 10 hex digits of :func:`content_hash` of the study's instance as
@@ -99,9 +99,9 @@ def content_hash(inst: Instance) -> str:
             "fov": int(inst.fov), "moves": int(inst.moves),
             "eps_length": float(inst.eps_length).hex(),
             "eps_smoothness": float(inst.eps_smoothness).hex()}
-    if getattr(inst, "geo", None):  # the map's placement is content too (SPEC section 7)
+    if getattr(inst, "geo", None):  # the map's placement is content too ([contract, section 7][contract-7])
         head["geo"] = inst.geo
-    if inst.no_fly:  # the zones are content (SPEC section 8); none: the hash of before
+    if inst.no_fly:  # the zones are content ([contract, section 8][contract-8]); none: the hash of before
         head["no_fly"] = [list(c) for c in inst.no_fly]
     h = hashlib.sha256(json.dumps(head, sort_keys=True).encode("utf-8"))
     h.update(b"\0")
@@ -163,14 +163,13 @@ class RunRecord:
     becomes strings, which it does only where it is written (:meth:`csv_row`) and read back
     (:meth:`from_csv_row`).
 
-    ``result`` is the run's :class:`~cbpp_opt.result.Result` as the method gave it: the SPEC
-    section 5 columns, its own ``gap`` (column ``method_gap``: an exact solver's bound against its
-    incumbent) and its ``history`` (the GAs' per-generation records, ``histories.jsonl.gz``). The
-    run's and its instance variant's columns follow (:data:`STUDY_FIELDS`; ``eps_s_sweep`` is the
-    swept ``eps_s``, ``sweep`` the swept method parameters); ``optimum``, ``gap_kind`` and ``gap``
-    are the study's reference and gap (column ``gap``), which the runner sets
-    (:mod:`cbpp_opt.study.runner`, "Gap columns").
-    """
+    ``result`` is the run's :class:`~cbpp_opt.result.Result` as the method gave it: the
+    [contract, section 5][contract-5] columns, its own ``gap`` (column ``method_gap``: an exact
+    solver's bound against its incumbent) and its ``history`` (the GAs' per-generation records,
+    ``histories.jsonl.gz``). The run's and its instance variant's columns follow
+    (:data:`STUDY_FIELDS`; ``eps_s_sweep`` is the swept ``eps_s``, ``sweep`` the swept method
+    parameters); ``optimum``, ``gap_kind`` and ``gap`` are the study's reference and gap (column
+    ``gap``), which the runner sets (:mod:`cbpp_opt.study.runner`, "Gap columns"). """
 
     result: Result
     key: str
