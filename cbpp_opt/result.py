@@ -1,4 +1,4 @@
-"""The one result type (SPEC section 5), as JSON and as a CSV row.
+"""The one result type ([contract, section 5][contract-5]), as JSON and as a CSV row.
 
 A :class:`Result` is only ever built by :func:`make_result`, which re-scores the path with the
 evaluator: ``coverage``, ``length``, ``smoothness`` and ``feasible`` never come from a method.
@@ -19,16 +19,52 @@ from . import status as _status
 from .evaluate import drop_repeats, evaluate
 from .instance import Instance
 
-#: every status (SPEC section 5), in order; the closed set is :data:`cbpp_opt.status.ALL`
+#: every status ([contract, section 5][contract-5]), in order; the closed set is
+#: :data:`cbpp_opt.status.ALL`
 STATUSES = _status.ORDER
 
-#: column order of the CSV row (SPEC section 5 fields, then ``message``)
+#: column order of the CSV row ([contract, section 5][contract-5] fields, then ``message``)
 CSV_FIELDS = ("instance", "method", "status", "path", "coverage", "length", "smoothness",
               "feasible", "bound", "gap", "runtime_s", "seed", "rise", "params", "message")
 
 
 @dataclass(frozen=True)
 class Result:
+    """The result of one solve: the fields of [contract, section 5][contract-5].
+
+    Made by :func:`make_result` (through :func:`cbpp_opt.solve`), which re-scores the path, so
+    ``coverage``, ``length``, ``smoothness`` and ``feasible`` are always the evaluator's.
+
+    Attributes
+    ----------
+    instance, method : str
+        The instance's name and the method's.
+    status : str
+        One of the six statuses of :mod:`cbpp_opt.status`.
+    path : list of [x, y] or None
+        The path, repeated consecutive points dropped.
+    coverage, length, smoothness : float or None
+        The evaluator's figures of ``path`` (None without a path).
+    feasible : bool
+        The evaluator's feasibility of ``path``.
+    bound : float or None
+        A proven upper bound on the optimum of the problem solved.
+    gap : float or None
+        ``(bound - coverage) / bound`` where there is a bound.
+    runtime_s : float
+        Wall-clock seconds of the solve.
+    seed : int or None
+        The seed of the solve's random generator.
+    rise : float or None
+        The paper's ``f_R`` (eq. 13) for generational methods, 1 for the others.
+    params : dict
+        Every parameter used, defaults filled in, and the time limit.
+    message : str or None
+        What the method has to say (an error's traceback, a proof's summary), else None.
+    history : list of dict or None
+        Per-generation records of generational methods; not part of the CSV row.
+    """
+
     instance: str
     method: str
     status: str
@@ -47,7 +83,7 @@ class Result:
     history: list[dict] | None = field(default=None, compare=False)
 
     def __post_init__(self):
-        _status.check(self.status)  # the closed set of SPEC section 5
+        _status.check(self.status)  # the closed set of [contract, section 5][contract-5]
 
     def to_dict(self, with_history: bool = True) -> dict:
         d = {k: getattr(self, k) for k in CSV_FIELDS}
@@ -100,7 +136,8 @@ def _plain_point(p) -> list:
 
 def gap(bound: float | None, coverage: float | None) -> float | None:
     """The relative gap ``(bound - coverage) / bound`` of a coverage below a bound or an optimum
-    (SPEC section 5): the one rule of a result's ``gap`` and of a study's gap columns.
+    ([contract, section 5][contract-5]): the one rule of a result's ``gap`` and of a study's gap
+    columns.
 
     None when either is missing. A bound that is not positive leaves no room to measure: a
     coverage that reaches it (a bound of 0 and a coverage of 0: the path is optimal) has gap 0.0;
@@ -125,7 +162,8 @@ def make_result(instance: Instance, method: str, status: str, path: Any, *,
                 bound: float | None = None, runtime_s: float = 0.0, seed: int | None = None,
                 rise: float | None = None, params: dict | None = None, message: str | None = None,
                 history: list[dict] | None = None) -> Result:
-    """Build a :class:`Result`, re-scoring ``path`` with the evaluator (SPEC section 5).
+    """Build a :class:`Result`, re-scoring ``path`` with the evaluator
+    ([contract, section 5][contract-5]).
 
     ``status`` must be one of :data:`cbpp_opt.status.ALL`, else :class:`ValueError`."""
     _status.check(status)

@@ -1,5 +1,6 @@
-"""The studies show the no-fly zones (SPEC section 8): the figures hatch each no-fly cell, the report
-says how many cells of each variant are no-fly, and a study without zones shows neither."""
+"""The studies show the no-fly zones (the contract's section 8): the figures hatch each no-fly cell,
+the report says how many cells of each variant are no-fly, and a study without zones shows
+neither."""
 
 import math
 from pathlib import Path

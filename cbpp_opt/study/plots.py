@@ -42,8 +42,8 @@ SWEPT_COLOUR = "#1f4e9c"
 SWEPT_FACE = (0.12, 0.31, 0.61, 0.10)
 START_COLOUR = "limegreen"
 GOAL_COLOUR = "deepskyblue"
-#: the no-fly cells (SPEC section 8): cross-hatched, unlike the swept field of view's "///", over
-#: a grey veil that leaves the weights readable (the camera still sees into a zone)
+#: the no-fly cells ([contract, section 8][contract-8]): cross-hatched, unlike the swept field of
+#: view's "///", over a grey veil that leaves the weights readable (the camera sees into a zone)
 NO_FLY_FACE = (0.2, 0.2, 0.2, 0.35)
 NO_FLY_EDGE = "black"
 NO_FLY_HATCH = "xx"
@@ -224,8 +224,9 @@ def _world_labels(instance: Instance) -> tuple[str, str, str]:
 
 
 def _world_axes(ax, instance: Instance, fontsize: float) -> None:
-    """World coordinates (SPEC section 7) as a second pair of axes, top and right, beside the cell
-    axes: cell ``x`` is world ``X = a (x + 0.5) + c`` and cell ``y`` is ``Y = e (height - 0.5 - y)
+    """World coordinates ([contract, section 7][contract-7]) as a second pair of axes, top and
+    right, beside the cell axes: cell ``x`` is world ``X = a (x + 0.5) + c`` and cell ``y`` is ``Y =
+    e (height - 0.5 - y)
     + f``. A rotated grid (``b`` or ``d`` not 0) has no such axes: its labels say so."""
     from matplotlib.ticker import ScalarFormatter
 
@@ -258,15 +259,16 @@ def plot_path(instance: Instance | str | os.PathLike, result: Any, ax=None, *,
     and the field of view it sweeps.
 
     The weights are an image with a colour bar ("priority weight W"); cell ``(x, y)`` is centred
-    on the integer point ``(x, y)``, ``x`` to the right and ``y`` up (SPEC section 1). The swept
-    field of view is hatched: the evaluator's own region (:func:`cbpp_opt.evaluate.swept_region`,
-    whose area in each cell is the swept fraction ``H`` of ``f_c = sum W H``), clipped to the area.
-    Each no-fly cell (SPEC section 8) is cross-hatched over its weight (legend entry "no-fly"); an
-    instance without zones has no such patch.
-    The title gives the method, the status and the coverage ``f_c`` (recomputed on ``instance``
-    from the path), with the length and smoothness against their limits. A result of a method
-    whose answer is a bound (:attr:`~cbpp_opt.registry.MethodSpec.is_bound`: ``bound``,
-    ``anyangle-bound``) shows its upper bound, not its incumbent path.
+    on the integer point ``(x, y)``, ``x`` to the right and ``y`` up
+    ([contract, section 1][contract-1]). The swept field of view is hatched: the evaluator's own
+    region (:func:`cbpp_opt.evaluate.swept_region`, whose area in each cell is the swept fraction
+    ``H`` of ``f_c = sum W H``), clipped to the area. Each no-fly cell
+    ([contract, section 8][contract-8]) is cross-hatched over its weight (legend entry "no-fly"); an
+    instance without zones has no such patch. The title gives the method, the status and the
+    coverage ``f_c`` (recomputed on ``instance`` from the path), with the length and smoothness
+    against their limits. A result of a method whose answer is a bound
+    (:attr:`~cbpp_opt.registry.MethodSpec.is_bound`: ``bound``, ``anyangle-bound``) shows its upper
+    bound, not its incumbent path.
 
     Parameters
     ----------

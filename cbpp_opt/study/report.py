@@ -58,8 +58,8 @@ def _spec(method: str):
 
 
 def problem_of(method: str) -> str:
-    """The problem a method solves (SPEC section 3): ``any-angle`` or ``lattice``; empty for a
-    method the registry does not know."""
+    """The problem a method solves ([contract, section 3][contract-3]): ``any-angle`` or
+    ``lattice``; empty for a method the registry does not know."""
     spec = _spec(method)
     return "" if spec is None else spec.problem
 
@@ -129,10 +129,10 @@ def _best(rows: pd.DataFrame, value: str, lowest: bool = False) -> tuple[float, 
 
 
 def no_fly_cells(df: pd.DataFrame, instances: Mapping[str, Instance]) -> dict[str, int]:
-    """The number of no-fly cells (SPEC section 8) of each instance variant of ``df`` (its label,
-    as the tables' ``variant``), from ``instances`` (variant key -> :class:`Instance`, as
-    :func:`cbpp_opt.study.store.read_instances`); empty when no variant has a zone, so that the
-    report of a study without zones shows none."""
+    """The number of no-fly cells ([contract, section 8][contract-8]) of each instance variant of
+    ``df`` (its label, as the tables' ``variant``), from ``instances`` (variant key ->
+    :class:`Instance`, as :func:`cbpp_opt.study.store.read_instances`); empty when no variant has
+    a zone, so that the report of a study without zones shows none."""
     if df.empty or "key" not in df:
         return {}
     d = _with_variant(df)
@@ -321,13 +321,13 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              f"{len(df)} runs: {df['instance'].nunique()} instances, methods "
              f"{', '.join(planners)}" + (f"; bounds {', '.join(bounds)}" if bounds else "") +
              ". Every figure is the evaluator's, "
-             "recomputed from the path (SPEC section 2). Coverage, gap, length, smoothness and rise "
+             "recomputed from the path (docs/contract.md, section 2). Coverage, gap, length, smoothness and rise "
              "statistics are over the feasible runs; `runs`, `feasible_rate`, `not_found` (a "
              "heuristic ended without a feasible path) and `errors` (a crash or a solver failure) "
              "over all. A method marked `(4-move restriction)` is a 4-move method that solved an "
              "8-move instance's 4-move restriction (column `solved_as` of results.csv); its walk is "
              "scored on the 8-move instance as given, and its gap is against the 8-move optimum. "
-             "Column `problem` says which problem each method solves (SPEC section 3). For a "
+             "Column `problem` says which problem each method solves (docs/contract.md, section 3). For a "
              "**lattice** method, `gap = (optimum - coverage) / optimum` against the proven optimum "
              "of the same lattice problem (`gap_kind = proven`), or against the exact solver's or "
              "the `bound` method's upper bound (`gap_kind = bound`, an upper bound on the true gap). "
@@ -338,9 +338,9 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              "together: the gap tables have one row per gap kind.\n",
              "## References per instance variant\n",
              "What the gaps of each variant refer to, and the best paths found. " +
-             ("`no_fly`: the variant's number of no-fly cells (SPEC section 8: a feasible path has "
-              "no point in one; the field of view still sees into them), hatched in the path "
-              "figures. " if no_fly else "") +
+             ("`no_fly`: the variant's number of no-fly cells (docs/contract.md, section 8: a "
+              "feasible path has no point in one; the field of view still sees into them), "
+              "hatched in the path figures. " if no_fly else "") +
              "`lattice_reference`: the proven optimum of the lattice problem (`lattice_kind = "
              "proven`) or an upper bound on it (`bound`), found by `lattice_by`; "
              "`anyangle_bound`: the proven upper bound on the any-angle optimum; `best_lattice`, "

@@ -32,8 +32,8 @@ cannot run on a variant at all (the restriction does not exist because ``eps_l``
 4-move S-G distance, or the method solves no such problem), :func:`plan` records a :class:`Skip`
 with the reason, ``run_study`` keeps it in ``skipped.json`` and the report lists it.
 
-Gap columns (SPEC section 3: an any-angle method can beat the lattice optimum, so a gap may be
-negative; it is never clipped):
+Gap columns ([contract, section 3][contract-3]: an any-angle method can beat the lattice optimum, so
+a gap may be negative; it is never clipped):
 
 - ``optimum``: the proven optimum of the instance variant's lattice problem, when the exact solver
   proved it; ``gap = (optimum - coverage) / optimum`` and ``gap_kind = "proven"``.
@@ -49,7 +49,8 @@ negative; it is never clipped):
   named), and their rows get ``gap = (bound - coverage) / bound`` with
   ``gap_kind = "anyangle-bound"``: never negative for a feasible path. A lattice row without a lattice optimum or bound falls back to it as well (every
   lattice walk is an any-angle path).
-- ``method_gap`` keeps SPEC section 5's ``gap`` of the row itself (exact solvers: bound vs incumbent).
+- ``method_gap`` keeps [contract, section 5][contract-5]'s ``gap`` of the row itself (exact solvers:
+  bound vs incumbent).
 """
 
 
@@ -463,6 +464,29 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
     The folder ``study.out`` is locked for the study's duration (:class:`ResultsStore`): a second
     study on it is refused with an :class:`InputError`; the lock is released at the end, on an
     error and on an interrupt, and by the kernel if the process is killed.
+
+    Parameters
+    ----------
+    study : Study
+        What to run (:func:`make_study`, :func:`load_study`); results go to ``study.out``.
+    jobs : int, optional
+        Local worker processes; default all cores (1: everything in this process).
+    scheduler : str, optional
+        A Dask distributed scheduler's address, instead of local processes.
+    progress : bool
+        Show a progress bar on stderr.
+    runs : list of Run, optional
+        The runs to make instead of the study's own plan.
+
+    Returns
+    -------
+    pathlib.Path
+        The study's ``results.csv`` (beside it ``report.md``, ``results.sqlite``, ...).
+
+    Raises
+    ------
+    InputError
+        When another study holds the folder's lock, or an instance of the study is bad.
     """
     if runs is None:
         runs, skips = plan(study)
