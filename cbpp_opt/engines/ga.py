@@ -17,6 +17,8 @@ What is here, and the equations it implements:
   fitness of generation ``g`` (elitist, so non-decreasing) over the generations actually run
   (``g = 1 ..`` the last; the initial population, generation 0, is logged but not counted). When
   ``F(g_max) <= 0`` the ratio means nothing and ``f_R`` is NaN (``null`` in the result JSON).
+- :func:`zone_free_walk`, a shortest lattice walk around the no-fly zones (SPEC section 8), from
+  which ABE and NBE seed their initial populations on an instance with zones.
 - :func:`evolve`, the generation loop. The paper says only that fitter individuals reproduce more
   often, so this module decides: each generation makes ``n_offspring`` (default ``pop``) operator
   applications; each picks its operator by Adaptive Pursuit and its parent(s) by tournament of size
@@ -44,14 +46,17 @@ solver failure.
 
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
+from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
+from ..zones import instance_steps
 
 NO_FEASIBLE = "no feasible path found"
 
@@ -162,6 +167,63 @@ class AdaptivePursuit:
 
     def probabilities(self) -> dict[str, float]:
         return {n: float(p) for n, p in zip(self.names, self.s)}
+
+
+# --- a walk around the zones --------------------------------------------------------------------------
+
+def zone_free_walk(instance, moves: int, deadline: Deadline | None = None) -> list | None:
+    """A shortest S-G lattice walk of ``moves`` that touches no no-fly zone, as its cells
+    ``[(x, y), ...]``: the seed of a feasible initial population (ABE, NBE) on an instance with zones.
+
+    The shortest ``eps_s``-smooth one: Dijkstra on ``(cell, heading)`` states, the moves from
+    :func:`cbpp_opt.zones.instance_steps`, the turns from :func:`cbpp_opt.geometry.allowed_turns`
+    (ties broken by a counter: deterministic). So it is feasible whenever any ``moves`` walk is
+    (it is then at most as long). When the smoothness limit leaves none, the shortest walk with
+    any turns (touching no zone, but not smooth); None when the zones leave no walk at all. Then no
+    path of any kind avoids them: a path passes from one free cell to another only across their
+    shared edge or through a corner of four free cells (every other point lies in a closed no-fly
+    cell), so it follows a 4-move walk of free cells.
+
+    Raises :class:`~cbpp_opt.runtime.DeadlineExpired` when the deadline passes (checked every 4096
+    states): the method then has no path to give (a ``time_limit`` result).
+    """
+    deadline = Deadline.of(deadline)
+    w = instance.width
+    s = instance.start[1] * w + instance.start[0]
+    g = instance.goal[1] * w + instance.goal[0]
+    if s == g:
+        return [tuple(instance.start)]
+    ok = instance_steps(instance)
+    hs = headings(moves)
+    open_ = {b: ok[b].ravel().tolist() for b in hs}
+    offset = {b: int(DIRECTIONS[b][0]) + w * int(DIRECTIONS[b][1]) for b in hs}
+    cost = {b: float(STEP_LENGTH[b]) for b in hs}
+    for eps_s in dict.fromkeys((instance.eps_smoothness, math.pi)):  # smooth first, then any turns
+        turns = allowed_turns(moves, eps_s)
+        dist, pred, done = {}, {}, set()
+        heap, counter, pops = [(0.0, 0, s, -1)], 1, 0  # (distance, counter, cell, heading)
+        while heap:
+            d, _, c, a = heapq.heappop(heap)
+            if (c, a) in done:
+                continue
+            done.add((c, a))
+            if c == g:
+                cells = [c]
+                while (c, a) in pred:
+                    c, a = pred[c, a]
+                    cells.append(c)
+                return [(v % w, v // w) for v in reversed(cells)]
+            pops += 1
+            if not pops & 4095:
+                deadline.check("seeding the population with a walk around the no-fly zones")
+            for b in (hs if a < 0 else turns[a]):
+                if open_[b][c]:
+                    u, du = c + offset[b], d + cost[b]
+                    if du < dist.get((u, b), math.inf):
+                        dist[u, b], pred[u, b] = du, (c, a)
+                        heapq.heappush(heap, (du, counter, u, b))
+                        counter += 1
+    return None
 
 
 # --- the generation loop -----------------------------------------------------------------------------
