@@ -31,7 +31,10 @@ dict (DEAP-like); ``ctx`` is the method's read-only problem context. A *group* i
 candidate chromosomes of which the fittest becomes the offspring: a plain operator returns
 ``[[child]]`` (or ``[[c1], [c2]]``), an "improvement"-type operator returns its trial candidates
 together with the parent, so that its offspring is better than the parent or the parent itself.
-The whole generation's candidates are scored in one batch (``problem.score``).
+The whole generation's candidates are scored in one batch (``problem.score``). A problem may
+reject candidates before that (``problem.reject``, one call on the whole generation: NBE's
+polylines that touch a no-fly zone); a rejected one is replaced by its parent, so the population
+holds only admissible chromosomes if the initial one does.
 
 Status rule shared by every heuristic of the project ([contract, section 5][contract-5],
 :mod:`cbpp_opt.status`; written also in each method's docstring): the best *feasible* path ever
@@ -247,6 +250,9 @@ class Problem(Protocol):
     def key(self, chrom) -> bytes: ...
     def score(self, chroms: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
     def path(self, chrom) -> list: ...
+    # optional: ``cost(chrom) -> int``, the scoring work of a chromosome; ``reject``, None or a
+    # function ``reject(chroms) -> bool array``: the candidates an operator may not return (they
+    # are replaced by their parent before scoring; NBE: polylines touching a no-fly zone)
 
 
 @dataclass
@@ -290,6 +296,7 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
     nevals = [0]
 
     cost = getattr(problem, "cost", None) or (lambda c: len(c) + 1)
+    reject = getattr(problem, "reject", None)
 
     def score(chroms: list) -> np.ndarray:
         """Fitness of ``chroms``, scored in batches of at most ``SCORE_BATCH`` work units (one
@@ -349,7 +356,7 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
         if stopped or deadline.expired():
             stopped, gen = True, gen - 1
             break
-        groups, meta = [], []
+        groups, meta, fallback = [], [], []
         for _ in range(n_off):
             if deadline.expired():
                 stopped = True
@@ -358,13 +365,17 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
             op = ops[i]
             idx = _tournament(fit, op.arity, params.tournament, rng)
             parent_f = max(fit[j] for j in idx)
-            for grp in op.fn(ctx, [pop[j] for j in idx], rng):
+            parents = [pop[j] for j in idx]
+            for k, grp in enumerate(op.fn(ctx, parents, rng)):
                 groups.append(grp)
                 meta.append((i, parent_f))
+                fallback.append(parents[min(k, len(parents) - 1)])
         if stopped:  # the deadline passed while the offspring were made: drop the generation
             gen -= 1
             break
         flat = [c for grp in groups for c in grp]
+        if reject is not None:
+            groups, flat = _reject(groups, flat, fallback, reject)
         try:
             flat_f = score(flat)
         except _Stopped:  # the generation is dropped; its scored candidates may still be the
@@ -387,6 +398,20 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
     return Outcome(best=pop[b], best_fitness=float(fit[b]), best_feasible=best_feas[0],
                    history=history, rise=rise(best_curve), stopped_by_limit=stopped,
                    generations=gen)
+
+
+def _reject(groups: list, flat: list, fallback: list, reject: Callable) -> tuple[list, list]:
+    """The groups with every candidate that ``reject`` flags (one call on the whole generation)
+    replaced by its group's parent (the k-th parent for the k-th group of a two-parent operator):
+    the operator's offspring is then that parent, as when an operator cannot apply."""
+    bad = reject(flat)
+    if not np.any(bad):
+        return groups, flat
+    out, pos = [], 0
+    for grp, parent in zip(groups, fallback):
+        out.append([parent if bad[pos + n] else c for n, c in enumerate(grp)])
+        pos += len(grp)
+    return out, [c for grp in out for c in grp]
 
 
 def _survivors(problem: Problem, chroms: list, fit: np.ndarray, n: int):

@@ -10,6 +10,11 @@ is positive. Dijkstra finds the cheapest S-G path; among equal ones the one netw
 ``dijkstra_path`` finds first on that graph (deterministic): :func:`cheapest_path` runs the same
 search without building the graph, and stops at the deadline (status ``time_limit``, no path).
 
+No-fly zones (SPEC section 8): the blocked nodes and edges are removed, i.e. the search takes only
+the moves of :func:`cbpp_opt.zones.instance_steps` (a 4-move into or out of a no-fly cell is
+closed). When G cannot be reached around them the status is ``not_found``, without a path.
+(Without zones those moves are the grid's, checked inline: the same graph, no mask to build.)
+
 As in the paper, the weights are static (a cell seen twice is counted twice by the edge weights,
 though the evaluator counts it once) and neither ``eps_l`` nor ``eps_s`` enters the graph: the path
 is a simple lattice path, scored as it is.
@@ -36,8 +41,11 @@ from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..engines.ga import NO_FEASIBLE
 from ..geometry import shift
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
+from ..zones import instance_steps
 
 DIRS = (("R", (1, 0)), ("L", (-1, 0)), ("U", (0, 1)), ("D", (0, -1)))
+#: the heading (:data:`cbpp_opt.geometry.DIRECTIONS`) of each direction
+_HEADING = {"R": 0, "U": 2, "L": 4, "D": 6}
 #: most entries of the index arrays of :func:`direction_weights`'s direct sums
 GATHER_MAX = 1 << 20
 
@@ -102,22 +110,26 @@ def _direction_weights_cumulative(instance: Instance) -> dict[str, np.ndarray]:
 
 def coverage_graph(instance: Instance, K: float) -> nx.DiGraph:
     """The directed grid graph with edge weights ``K - W^dir`` (eq. 24), as a networkx graph (for
-    inspection; :func:`run` searches the same graph without building it)."""
+    inspection; :func:`run` searches the same graph without building it). Its edges are the
+    moves of :func:`cbpp_opt.zones.instance_steps`; the no-fly cells are no nodes."""
     wd = direction_weights(instance)
+    ok = instance_steps(instance)
     g = nx.DiGraph()
     h, w = instance.height, instance.width
-    g.add_nodes_from((x, y) for y in range(h) for x in range(w))
+    zone = instance.blocked if instance.no_fly else np.zeros((h, w), dtype=bool)
+    g.add_nodes_from((x, y) for y in range(h) for x in range(w) if not zone[y, x])
     for name, (dx, dy) in DIRS:
+        b = _HEADING[name]
         for y in range(h):
             for x in range(w):
-                if 0 <= x + dx < w and 0 <= y + dy < h:
+                if ok[b, y, x]:
                     g.add_edge((x, y), (x + dx, y + dy), weight=K - float(wd[name][y, x]))
     return g
 
 
 def cheapest_path(instance: Instance, K: float, deadline: Deadline | None = None):
     """The cheapest S-G path of :func:`coverage_graph` as ``[[x, y], ...]``, or None when the
-    deadline stopped the search first.
+    deadline stopped the search first; ``[]`` when the no-fly zones leave no path to G.
 
     The search is networkx's ``dijkstra_path`` on that graph step for step (the same heap of
     ``(distance, counter, node)``, the successors in the graph's order R, L, U, D, a node's
@@ -144,6 +156,9 @@ def cheapest_path(instance: Instance, K: float, deadline: Deadline | None = None
     pops = 0
     push, pop = heapq.heappush, heapq.heappop
     last_row = n - w
+    # with zones, the open moves of each cell (R, L, U, D), flat: one lookup per move
+    steps = (None if not instance.no_fly else
+             [memoryview(instance_steps(instance)[_HEADING[name]].ravel()) for name, _ in DIRS])
     while heap:
         d, _, v = pop(heap)
         if done[v]:
@@ -155,8 +170,13 @@ def cheapest_path(instance: Instance, K: float, deadline: Deadline | None = None
         if not pops & 4095 and deadline.expired():
             return None
         x = v % w
-        for u, c, ok in ((v + 1, cR, x + 1 < w), (v - 1, cL, x > 0), (v + w, cU, v < last_row),
-                         (v - w, cD, v >= w)):
+        if steps is None:
+            moves = ((v + 1, cR, x + 1 < w), (v - 1, cL, x > 0), (v + w, cU, v < last_row),
+                     (v - w, cD, v >= w))
+        else:
+            moves = ((v + 1, cR, steps[0][v]), (v - 1, cL, steps[1][v]), (v + w, cU, steps[2][v]),
+                     (v - w, cD, steps[3][v]))
+        for u, c, ok in moves:
             if ok and not done[u]:
                 vu = d + c[v]
                 if vu < seen[u]:
@@ -164,6 +184,8 @@ def cheapest_path(instance: Instance, K: float, deadline: Deadline | None = None
                     push(heap, (vu, counter, u))
                     counter += 1
                     pred[u] = v
+    if not done[t]:  # only the zones can cut G off
+        return []
     path, v = [], t
     while v != -1:
         path.append([v % w, v // w])
@@ -178,6 +200,9 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     path = cheapest_path(instance, K, deadline)
     if path is None:
         return MethodOutput(TIME_LIMIT, None, message="time limit reached before Dijkstra reached G")
+    if not path:
+        return MethodOutput(NOT_FOUND, None, message=f"{NO_FEASIBLE}: the no-fly zones leave no "
+                                                     "path from S to G")
     pts = np.array(path, dtype=np.float64)
     length, smooth = path_length(pts), path_smoothness(pts)
     if is_feasible(instance, pts, length, smooth):

@@ -13,6 +13,19 @@ Initial population (section 4: "a random number of intermediate nodes"): ``k`` u
 (the ellipse of the length budget; all nodes when it is infinite), visited in the order of their
 projection on S->G so that the path is not a random zig-zag.
 
+No-fly zones (SPEC section 8). No chromosome's polyline touches a zone: :func:`touches_zone` is
+the one check, made on a whole batch of chromosomes at once (``zones.paths_blocked``). The
+operators are unchanged; a candidate they make that touches a zone is rejected and the offspring
+is its parent (``NBEProblem.reject``, applied by :func:`cbpp_opt.engines.ga.evolve` to the whole
+generation before scoring), as when an operator cannot apply. The initial population draws its
+nodes among the free ones; a drawn chromosome that touches a zone is drawn again (all of them at
+once, at most :data:`INIT_TRIES` rounds) and is then the *seed*: the polyline through the cell
+centres of the shortest smooth 8-move walk around the zones
+(:func:`cbpp_opt.engines.ga.zone_free_walk`, its collinear runs merged), which is also the first
+chromosome; it is feasible whenever a feasible lattice walk exists. When the zones leave no path
+from S to G the result is ``not_found`` without a path. An instance without zones draws exactly
+as before.
+
 The paper only names its seven operators (Fig. 8, refs. 20, 25, 41); here each is defined exactly.
 "Interior" means ``v_2 .. v_{n-1}``; the "sharpest junction" is the interior node with the largest
 turning angle (the one that sets ``f_s``, eq. 7). An operator that cannot apply (too few interior
@@ -45,10 +58,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..evaluate import evaluate_batch
+from ..evaluate import evaluate_batch, pad_paths
 from ..instance import Instance
 from ..runtime import Deadline, Interval, MethodOutput, param
+from ..status import NOT_FOUND
 from ..engines import ga
+from ..zones import paths_blocked
+
+#: rounds of redrawing the initial chromosomes that touch a no-fly zone, before the seed walk
+INIT_TRIES = 20
 
 
 @dataclass(frozen=True)
@@ -120,6 +138,35 @@ def _sharpest(c: np.ndarray) -> int:
     return 1 + int(np.argmax(turn_angles(c)))
 
 
+def touches_zone(instance: Instance, chroms) -> np.ndarray:
+    """Whether each chromosome's polyline touches a no-fly zone (SPEC section 8), the whole batch
+    in one call of :func:`cbpp_opt.zones.paths_blocked`: NBE's one zone check.
+
+    Parameters
+    ----------
+    instance : Instance
+    chroms : sequence of ndarray, shape (n_i, 2)
+
+    Returns
+    -------
+    ndarray of bool, shape (len(chroms),); all False without zones
+    """
+    if not instance.no_fly or not len(chroms):
+        return np.zeros(len(chroms), dtype=bool)
+    return paths_blocked(pad_paths(chroms), instance.blocked, [len(c) for c in chroms])
+
+
+def polyline(cells) -> np.ndarray:
+    """The chromosome of a lattice walk given by its cells: its ends and the cells where it turns
+    (a node inside a straight run turns by 0, so the polyline and its measures are the walk's)."""
+    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    if len(c) <= 2:
+        return clean(np.vstack([c[0], c[-1]]))
+    d = np.diff(c, axis=0)
+    turn = np.flatnonzero(np.any(d[1:] != d[:-1], axis=1)) + 1
+    return c[np.concatenate(([0], turn, [len(c) - 1]))]
+
+
 # --- initial population ------------------------------------------------------------------------------
 
 def initial_population(ctx: Context, instance: Instance, params: Params,
@@ -129,18 +176,42 @@ def initial_population(ctx: Context, instance: Instance, params: Params,
     ys, xs = np.mgrid[0: ctx.height, 0: ctx.width]
     nodes = np.stack([xs.ravel(), ys.ravel()], axis=1)
     detour = np.hypot(*(nodes - ctx.start).T) + np.hypot(*(nodes - ctx.goal).T)
-    allowed = nodes[detour <= instance.eps_length + 1e-9]
+    ok = detour <= instance.eps_length + 1e-9
+    seed = None
+    if instance.no_fly:
+        walk = ga.zone_free_walk(instance, 8, deadline)
+        if walk is None:
+            return []
+        seed = polyline(walk)
+        ok &= ~instance.blocked.ravel()
+        if not ok.any():  # no free node within the budget: the seed alone
+            return [seed]
+    allowed = nodes[ok]
     axis = (ctx.goal - ctx.start).astype(np.float64)
-    del ys, xs, nodes, detour  # a grid's worth each
-    pop = []
-    for _ in range(params.pop):
-        if pop and deadline.expired():
-            break
+    del ys, xs, nodes, detour, ok  # a grid's worth each
+
+    def draw():
         k = int(rng.integers(1, params.n_nodes_max + 1))
         mid = allowed[rng.integers(0, len(allowed), size=k)]
         proj = (mid - ctx.start) @ axis
         mid = mid[np.argsort(proj, kind="stable")]
-        pop.append(clean(np.vstack([ctx.start, mid, ctx.goal])))
+        return clean(np.vstack([ctx.start, mid, ctx.goal]))
+
+    pop = [] if seed is None else [seed]
+    for _ in range(params.pop - len(pop)):
+        if pop and deadline.expired():
+            break
+        pop.append(draw())
+    if seed is not None:
+        bad = np.flatnonzero(touches_zone(instance, pop))
+        for _ in range(INIT_TRIES):
+            if not bad.size or deadline.expired():
+                break
+            for i in bad:
+                pop[i] = draw()
+            bad = bad[touches_zone(instance, [pop[i] for i in bad])]
+        for i in bad:
+            pop[i] = seed
     return pop
 
 
@@ -224,6 +295,8 @@ OPERATORS = ga.registry(
 class NBEProblem:
     def __init__(self, instance: Instance, params: Params):
         self.instance, self.params = instance, params
+        #: the candidates :func:`ga.evolve` rejects: those touching a zone (nothing without zones)
+        self.reject = (lambda chroms: touches_zone(instance, chroms)) if instance.no_fly else None
 
     def key(self, chrom) -> bytes:
         return np.asarray(chrom, dtype=np.int64).tobytes()
@@ -248,5 +321,8 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     ctx = Context.of(instance, params)
     problem = NBEProblem(instance, params)
     init = initial_population(ctx, instance, params, rng, deadline)
+    if not init:
+        return MethodOutput(NOT_FOUND, None, message=f"{ga.NO_FEASIBLE}: the no-fly zones leave no "
+                                                     "path from S to G")
     out = ga.evolve(problem, ctx, init, OPERATORS, params, rng, deadline)
     return ga.to_output(problem, out)
