@@ -1,4 +1,4 @@
-"""abe, nbe and dijkstra honour the no-fly zones (SPEC section 8, issue 20 part 2).
+"""abe, nbe and dijkstra honour the no-fly zones (the contract, section 8; issue 20 part 2).
 
 Every returned path is checked twice: by the evaluator (its one feasibility rule with the budget
 waived) and by shapely, written out here from the contract's sentence (no point of the path in a
@@ -153,7 +153,8 @@ def zone_instances(draw):
     return instance_from_dict({
         "name": "hz", "start": list(s), "goal": list(g), "fov": 3, "eps_length": eps_l,
         "eps_smoothness": eps_s, "moves": moves, "no_fly": [list(z) for z in zones],
-        "weights": np.random.default_rng(draw(st.integers(0, 99))).random((h, w)).round(2).tolist()})
+        "weights": np.random.default_rng(draw(st.integers(0, 99))).random((h, w)).round(2).tolist(),
+    })
 
 
 @settings(max_examples=60, deadline=None)

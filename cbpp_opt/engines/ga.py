@@ -17,8 +17,9 @@ What is here, and the equations it implements:
   fitness of generation ``g`` (elitist, so non-decreasing) over the generations actually run
   (``g = 1 ..`` the last; the initial population, generation 0, is logged but not counted). When
   ``F(g_max) <= 0`` the ratio means nothing and ``f_R`` is NaN (``null`` in the result JSON).
-- :func:`zone_free_walk`, a shortest lattice walk around the no-fly zones (SPEC section 8), from
-  which ABE and NBE seed their initial populations on an instance with zones.
+- :func:`zone_free_walk`, a shortest lattice walk around the no-fly zones
+  ([contract, section 8][contract-8]), from which ABE and NBE seed their initial populations on an
+  instance with zones.
 - :func:`evolve`, the generation loop. The paper says only that fitter individuals reproduce more
   often, so this module decides: each generation makes ``n_offspring`` (default ``pop``) operator
   applications; each picks its operator by Adaptive Pursuit and its parent(s) by tournament of size
@@ -172,11 +173,12 @@ class AdaptivePursuit:
         return {n: float(p) for n, p in zip(self.names, self.s)}
 
 
-# --- a walk around the zones --------------------------------------------------------------------------
+# --- a walk around the zones -------------------------------------------------------------------
 
 def zone_free_walk(instance, moves: int, deadline: Deadline | None = None) -> list | None:
     """A shortest S-G lattice walk of ``moves`` that touches no no-fly zone, as its cells
-    ``[(x, y), ...]``: the seed of a feasible initial population (ABE, NBE) on an instance with zones.
+    ``[(x, y), ...]``: the seed of a feasible initial population (ABE, NBE) on an instance with
+    zones.
 
     The shortest ``eps_s``-smooth one: Dijkstra on ``(cell, heading)`` states, the moves from
     :func:`cbpp_opt.zones.instance_steps`, the turns from :func:`cbpp_opt.geometry.allowed_turns`
@@ -187,8 +189,33 @@ def zone_free_walk(instance, moves: int, deadline: Deadline | None = None) -> li
     shared edge or through a corner of four free cells (every other point lies in a closed no-fly
     cell), so it follows a 4-move walk of free cells.
 
-    Raises :class:`~cbpp_opt.runtime.DeadlineExpired` when the deadline passes (checked every 4096
-    states): the method then has no path to give (a ``time_limit`` result).
+    Parameters
+    ----------
+    instance : Instance
+        Its area, S, G, ``eps_smoothness`` and zones.
+    moves : {4, 8}
+        The lattice of the walk (ABE: 4; NBE: 8, whose walks include the 4-move ones).
+    deadline : Deadline, optional
+
+    Returns
+    -------
+    list of (int, int) or None
+        The cells from S to G (``[S]`` when S is G).
+
+    Raises
+    ------
+    DeadlineExpired
+        When the deadline passes (checked every 4096 states): the method then has no path to give
+        (a ``time_limit`` result).
+
+    Examples
+    --------
+    >>> from cbpp_opt.instance import instance_from_dict
+    >>> inst = instance_from_dict({"name": "wall", "weights": [[1.0] * 3] * 3, "start": [0, 1],
+    ...                            "goal": [2, 1], "fov": 1, "eps_length": 10, "moves": 4,
+    ...                            "eps_smoothness": 3.14159, "no_fly": [[1, 0], [1, 1]]})
+    >>> zone_free_walk(inst, 4)
+    [(0, 1), (0, 2), (1, 2), (2, 2), (2, 1)]
     """
     deadline = Deadline.of(deadline)
     w = instance.width

@@ -3,11 +3,12 @@
 A chromosome is a string of actions R, U, L, D (stored as ``int8`` codes 0, 1, 2, 3, so that the
 opposite of ``a`` is ``(a + 2) % 4``). It is an *organised path* (section 3.1): ``#R - #L = x_g - x_s``
 and ``#U - #D = y_g - y_s``, so the walk from S always ends at G; besides, every cell it visits lies in
-the area and, on an instance with no-fly zones, no step touches a zone (SPEC section 8; the steps
-of :func:`cbpp_opt.zones.instance_steps`): :func:`inside` is that one check. Every operator returns
-organised paths that pass it: a candidate that fails it is rejected and the operator tries again,
-at most ``max_tries`` times, then returns the parent unchanged. (Crossover needs no check: its
-children are made of the steps of its parents.) Fitness is eq. 12 on the evaluator's figures (:func:`lattice_batch`, one batch per
+the area and, on an instance with no-fly zones, no step touches a zone
+([contract, section 8][contract-8]; the steps of :func:`cbpp_opt.zones.instance_steps`):
+:func:`inside` is that one check. Every operator returns organised paths that pass it: a candidate
+that fails it is rejected and the operator tries again, at most ``max_tries`` times, then returns
+the parent unchanged. (Crossover needs no check: its children are made of the steps of its
+parents.) Fitness is eq. 12 on the evaluator's figures (:func:`lattice_batch`, one batch per
 generation); selection, Adaptive Pursuit (eq. 14-15) and the rise ``f_R`` (eq. 13) are in
 :mod:`cbpp_opt.engines.ga`.
 
@@ -20,9 +21,9 @@ they are drawn one by one from the multiset, avoiding an immediate reversal (whi
 ``max_tries`` times, then replaced by a random shortest walk (a shuffle of the net moves, which
 never leaves the S-G bounding box).
 
-With no-fly zones ``d_min`` is the shortest walk around them (:attr:`Instance.d_min`), which needs
-``(d_min - |G - S|_1) / 2`` opposite pairs besides the net moves: a draw has those and ``k`` more. Its
-first chromosome is the shortest smooth walk around the zones
+With no-fly zones ``d_min`` is the shortest walk around them (:attr:`Instance.d_min`), which
+needs ``(d_min - |G - S|_1) / 2`` opposite pairs besides the net moves: a draw has those and ``k``
+more. Its first chromosome is the shortest smooth walk around the zones
 (:func:`cbpp_opt.engines.ga.zone_free_walk`: feasible whenever a feasible walk exists), and a draw
 that still touches a zone after ``max_tries`` is replaced by that walk with ``k`` random pairs
 inserted (each as ``add_ud`` / ``add_rl`` would, with their rejection), not by a shuffle of the net
@@ -98,7 +99,8 @@ class Context(ga.GAContext):
 
 
 def next_cells(instance: Instance) -> np.ndarray:
-    """:attr:`Context.next_cell` of an instance (the open steps of headings 0, 2, 4, 6: R, U, L, D)."""
+    """:attr:`Context.next_cell` of an instance (the open steps of headings 0, 2, 4, 6: R, U, L,
+    D)."""
     w, n = instance.width, instance.width * instance.height
     ok = instance_steps(instance)[::2].reshape(4, n)
     offset = np.array([1, w, -1, -w])[:, None]
@@ -220,8 +222,9 @@ def initial_population(ctx: Context, instance: Instance, params: Params,
         base = (int(round(instance.d_min)) - len(net_moves(ctx))) // 2
     spare = instance.eps_length - instance.d_min
     cells = instance.width * instance.height
+    # spare < 0 when the zones leave no walk within the budget: no pairs beyond the shortest
     k_max = (instance.width + instance.height if not math.isfinite(spare)
-             else int(min(max(spare // 2, 0), cells)))  # below 0 when the zones leave no feasible walk
+             else int(min(max(spare // 2, 0), cells)))
     if params.init_pairs_max >= 0:
         k_max = min(k_max, params.init_pairs_max)
     for _ in range(params.pop - len(pop)):

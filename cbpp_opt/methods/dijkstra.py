@@ -10,10 +10,11 @@ is positive. Dijkstra finds the cheapest S-G path; among equal ones the one netw
 ``dijkstra_path`` finds first on that graph (deterministic): :func:`cheapest_path` runs the same
 search without building the graph, and stops at the deadline (status ``time_limit``, no path).
 
-No-fly zones (SPEC section 8): the blocked nodes and edges are removed, i.e. the search takes only
-the moves of :func:`cbpp_opt.zones.instance_steps` (a 4-move into or out of a no-fly cell is
-closed). When G cannot be reached around them the status is ``not_found``, without a path.
-(Without zones those moves are the grid's, checked inline: the same graph, no mask to build.)
+No-fly zones ([contract, section 8][contract-8]): the blocked nodes and edges are removed, i.e.
+the search takes only the moves of :func:`cbpp_opt.zones.instance_steps` (a 4-move into or out of
+a no-fly cell is closed). When G cannot be reached around them the status is ``not_found``,
+without a path. (Without zones those moves are the grid's, checked inline: the same graph, no
+mask to build.)
 
 As in the paper, the weights are static (a cell seen twice is counted twice by the edge weights,
 though the evaluator counts it once) and neither ``eps_l`` nor ``eps_s`` enters the graph: the path

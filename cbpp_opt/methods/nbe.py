@@ -13,8 +13,9 @@ Initial population (section 4: "a random number of intermediate nodes"): ``k`` u
 (the ellipse of the length budget; all nodes when it is infinite), visited in the order of their
 projection on S->G so that the path is not a random zig-zag.
 
-No-fly zones (SPEC section 8). No chromosome's polyline touches a zone: :func:`touches_zone` is
-the one check, made on a whole batch of chromosomes at once (``zones.paths_blocked``). The
+No-fly zones ([contract, section 8][contract-8]). No chromosome's polyline touches a zone:
+:func:`touches_zone` is the one check, made on a whole batch of chromosomes at once
+(:func:`cbpp_opt.zones.paths_blocked`). The
 operators are unchanged; a candidate they make that touches a zone is rejected and the offspring
 is its parent (``NBEProblem.reject``, applied by :func:`cbpp_opt.engines.ga.evolve` to the whole
 generation before scoring), as when an operator cannot apply. The initial population draws its
@@ -139,8 +140,8 @@ def _sharpest(c: np.ndarray) -> int:
 
 
 def touches_zone(instance: Instance, chroms) -> np.ndarray:
-    """Whether each chromosome's polyline touches a no-fly zone (SPEC section 8), the whole batch
-    in one call of :func:`cbpp_opt.zones.paths_blocked`: NBE's one zone check.
+    """Whether each chromosome's polyline touches a no-fly zone ([contract, section 8][contract-8]),
+    the whole batch in one call of :func:`cbpp_opt.zones.paths_blocked`: NBE's one zone check.
 
     Parameters
     ----------
