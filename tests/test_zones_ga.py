@@ -65,6 +65,7 @@ def lattice_problem(instance):
 def test_zone_cases(case):
     inst = make_zone_case(case)
     lat = lattice_problem(inst)
+    assert lat is not None  # every case's budget admits its 4-move restriction
     runs = [(lat, "abe", SMALL), (inst, "nbe", SMALL), (lat, "dijkstra", None)]
     for target, method, params in runs:
         r = solve(target, method, seed=0, params=params)
