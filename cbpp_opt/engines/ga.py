@@ -17,6 +17,9 @@ What is here, and the equations it implements:
   fitness of generation ``g`` (elitist, so non-decreasing) over the generations actually run
   (``g = 1 ..`` the last; the initial population, generation 0, is logged but not counted). When
   ``F(g_max) <= 0`` the ratio means nothing and ``f_R`` is NaN (``null`` in the result JSON).
+- :func:`zone_free_walk`, a shortest lattice walk around the no-fly zones
+  ([contract, section 8][contract-8]), from which ABE and NBE seed their initial populations on an
+  instance with zones.
 - :func:`evolve`, the generation loop. The paper says only that fitter individuals reproduce more
   often, so this module decides: each generation makes ``n_offspring`` (default ``pop``) operator
   applications; each picks its operator by Adaptive Pursuit and its parent(s) by tournament of size
@@ -29,7 +32,10 @@ dict (DEAP-like); ``ctx`` is the method's read-only problem context. A *group* i
 candidate chromosomes of which the fittest becomes the offspring: a plain operator returns
 ``[[child]]`` (or ``[[c1], [c2]]``), an "improvement"-type operator returns its trial candidates
 together with the parent, so that its offspring is better than the parent or the parent itself.
-The whole generation's candidates are scored in one batch (``problem.score``).
+The whole generation's candidates are scored in one batch (``problem.score``). A problem may
+reject candidates before that (``problem.reject``, one call on the whole generation: NBE's
+polylines that touch a no-fly zone); a rejected one is replaced by its parent, so the population
+holds only admissible chromosomes if the initial one does.
 
 Status rule shared by every heuristic of the project ([contract, section 5][contract-5],
 :mod:`cbpp_opt.status`; written also in each method's docstring): the best *feasible* path ever
@@ -44,14 +50,17 @@ solver failure.
 
 from __future__ import annotations
 
+import heapq
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
+from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
+from ..zones import instance_steps
 
 NO_FEASIBLE = "no feasible path found"
 
@@ -164,6 +173,89 @@ class AdaptivePursuit:
         return {n: float(p) for n, p in zip(self.names, self.s)}
 
 
+# --- a walk around the zones -------------------------------------------------------------------
+
+def zone_free_walk(instance, moves: int, deadline: Deadline | None = None) -> list | None:
+    """A shortest S-G lattice walk of ``moves`` that touches no no-fly zone, as its cells
+    ``[(x, y), ...]``: the seed of a feasible initial population (ABE, NBE) on an instance with
+    zones.
+
+    The shortest ``eps_s``-smooth one: Dijkstra on ``(cell, heading)`` states, the moves from
+    :func:`cbpp_opt.zones.instance_steps`, the turns from :func:`cbpp_opt.geometry.allowed_turns`
+    (ties broken by a counter: deterministic). So it is feasible whenever any ``moves`` walk is
+    (it is then at most as long). When the smoothness limit leaves none, the shortest walk with
+    any turns (touching no zone, but not smooth); None when the zones leave no walk at all. Then no
+    path of any kind avoids them: a path passes from one free cell to another only across their
+    shared edge or through a corner of four free cells (every other point lies in a closed no-fly
+    cell), so it follows a 4-move walk of free cells.
+
+    Parameters
+    ----------
+    instance : Instance
+        Its area, S, G, ``eps_smoothness`` and zones.
+    moves : {4, 8}
+        The lattice of the walk (ABE: 4; NBE: 8, whose walks include the 4-move ones).
+    deadline : Deadline, optional
+
+    Returns
+    -------
+    list of (int, int) or None
+        The cells from S to G (``[S]`` when S is G).
+
+    Raises
+    ------
+    DeadlineExpired
+        When the deadline passes (checked every 4096 states): the method then has no path to give
+        (a ``time_limit`` result).
+
+    Examples
+    --------
+    >>> from cbpp_opt.instance import instance_from_dict
+    >>> inst = instance_from_dict({"name": "wall", "weights": [[1.0] * 3] * 3, "start": [0, 1],
+    ...                            "goal": [2, 1], "fov": 1, "eps_length": 10, "moves": 4,
+    ...                            "eps_smoothness": 3.14159, "no_fly": [[1, 0], [1, 1]]})
+    >>> zone_free_walk(inst, 4)
+    [(0, 1), (0, 2), (1, 2), (2, 2), (2, 1)]
+    """
+    deadline = Deadline.of(deadline)
+    w = instance.width
+    s = instance.start[1] * w + instance.start[0]
+    g = instance.goal[1] * w + instance.goal[0]
+    if s == g:
+        return [tuple(instance.start)]
+    ok = instance_steps(instance)
+    hs = headings(moves)
+    open_ = {b: ok[b].ravel().tolist() for b in hs}
+    offset = {b: int(DIRECTIONS[b][0]) + w * int(DIRECTIONS[b][1]) for b in hs}
+    cost = {b: float(STEP_LENGTH[b]) for b in hs}
+    for eps_s in dict.fromkeys((instance.eps_smoothness, math.pi)):  # smooth first, then any turns
+        turns = allowed_turns(moves, eps_s)
+        dist, pred, done = {}, {}, set()
+        heap, counter, pops = [(0.0, 0, s, -1)], 1, 0  # (distance, counter, cell, heading)
+        while heap:
+            d, _, c, a = heapq.heappop(heap)
+            if (c, a) in done:
+                continue
+            done.add((c, a))
+            if c == g:
+                cells = [c]
+                while (c, a) in pred:
+                    c, a = pred[c, a]
+                    cells.append(c)
+                return [(v % w, v // w) for v in reversed(cells)]
+            pops += 1
+            if not pops & 4095:
+                deadline.check("seeding the population with a walk around the no-fly zones")
+            for b in (hs if a < 0 else turns[a]):
+                if open_[b][c]:
+                    u, du = c + offset[b], d + cost[b]
+                    if du < dist.get((u, b), math.inf):
+                        dist[u, b], pred[u, b] = du, (c, a)
+                        heapq.heappush(heap, (du, counter, u, b))
+                        counter += 1
+    return None
+
+
 # --- the generation loop -----------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -185,6 +277,9 @@ class Problem(Protocol):
     def key(self, chrom) -> bytes: ...
     def score(self, chroms: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
     def path(self, chrom) -> list: ...
+    # optional: ``cost(chrom) -> int``, the scoring work of a chromosome; ``reject``, None or a
+    # function ``reject(chroms) -> bool array``: the candidates an operator may not return (they
+    # are replaced by their parent before scoring; NBE: polylines touching a no-fly zone)
 
 
 @dataclass
@@ -228,6 +323,7 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
     nevals = [0]
 
     cost = getattr(problem, "cost", None) or (lambda c: len(c) + 1)
+    reject = getattr(problem, "reject", None)
 
     def score(chroms: list) -> np.ndarray:
         """Fitness of ``chroms``, scored in batches of at most ``SCORE_BATCH`` work units (one
@@ -287,7 +383,7 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
         if stopped or deadline.expired():
             stopped, gen = True, gen - 1
             break
-        groups, meta = [], []
+        groups, meta, fallback = [], [], []
         for _ in range(n_off):
             if deadline.expired():
                 stopped = True
@@ -296,13 +392,17 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
             op = ops[i]
             idx = _tournament(fit, op.arity, params.tournament, rng)
             parent_f = max(fit[j] for j in idx)
-            for grp in op.fn(ctx, [pop[j] for j in idx], rng):
+            parents = [pop[j] for j in idx]
+            for k, grp in enumerate(op.fn(ctx, parents, rng)):
                 groups.append(grp)
                 meta.append((i, parent_f))
+                fallback.append(parents[min(k, len(parents) - 1)])
         if stopped:  # the deadline passed while the offspring were made: drop the generation
             gen -= 1
             break
         flat = [c for grp in groups for c in grp]
+        if reject is not None:
+            groups, flat = _reject(groups, flat, fallback, reject)
         try:
             flat_f = score(flat)
         except _Stopped:  # the generation is dropped; its scored candidates may still be the
@@ -325,6 +425,20 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
     return Outcome(best=pop[b], best_fitness=float(fit[b]), best_feasible=best_feas[0],
                    history=history, rise=rise(best_curve), stopped_by_limit=stopped,
                    generations=gen)
+
+
+def _reject(groups: list, flat: list, fallback: list, reject: Callable) -> tuple[list, list]:
+    """The groups with every candidate that ``reject`` flags (one call on the whole generation)
+    replaced by its group's parent (the k-th parent for the k-th group of a two-parent operator):
+    the operator's offspring is then that parent, as when an operator cannot apply."""
+    bad = reject(flat)
+    if not np.any(bad):
+        return groups, flat
+    out, pos = [], 0
+    for grp, parent in zip(groups, fallback):
+        out.append([parent if bad[pos + n] else c for n, c in enumerate(grp)])
+        pos += len(grp)
+    return out, [c for grp in out for c in grp]
 
 
 def _survivors(problem: Problem, chroms: list, fit: np.ndarray, n: int):
