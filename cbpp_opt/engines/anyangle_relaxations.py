@@ -74,12 +74,16 @@ class AnyAngleBound:
     lower: float = 0.0  #: best feasible coverage seen (incumbent or a walk the search scored)
     iterations: int = 0  #: checkpoint programs solved
     slice: float = math.inf
+    #: why no feasible path exists, when ``value`` is ``-inf`` (a proof, formulations/anyangle_bound.md, 5.1)
+    proof: str = ""
+    zones: str = ""  #: how the zones were used (empty without zones)
 
 
 # --- the straight and mass bounds -----------------------------------------------------------------
 
 def straight_bound(instance: Instance) -> float:
-    """The coverage of the segment S-G when ``eps_s = 0`` (the only feasible path), else ``inf``."""
+    """The coverage of the segment S-G when ``eps_s = 0`` (the only candidate path), else ``inf``;
+    ``-inf`` when that segment is infeasible (it touches a zone: then no feasible path exists)."""
     if instance.eps_smoothness > TOL:
         return math.inf
     m = evaluate(instance, [list(instance.start), list(instance.goal)])
@@ -94,9 +98,11 @@ def _box_distance(px, py, cx, cy, r):
     return np.hypot(dx, dy)
 
 
-def touchable_cells(instance: Instance) -> np.ndarray:
+def touchable_cells(instance: Instance, reach: "ZoneReach | None" = None) -> np.ndarray:
     """Cells that some feasible path can sweep: within Chebyshev ``(f + 1)/2`` (open) of a point
-    ``p`` of the area with ``|S p| + |p G| <= eps_l``. Boolean (height, width)."""
+    ``p`` of the area with ``|S p| + |p G| <= eps_l``. Boolean (height, width). With ``reach``
+    (:func:`zone_reach`), also of a sub-cell that a path around the zones reaches within ``eps_l``
+    (formulations/anyangle_bound.md, 5.4)."""
     r = (instance.fov + 1) / 2.0
     # p lies in the square of half-side r around the cell centre, clipped to the area; the sum of
     # the distances to S and G over that box is at least the sum of the two box distances. The box
@@ -112,7 +118,8 @@ def touchable_cells(instance: Instance) -> np.ndarray:
     ys, yg = axis(instance.height, sy, gy)
     d = np.hypot(xs[None, :], ys[:, None])
     d += np.hypot(xg[None, :], yg[:, None])
-    return d <= instance.eps_length + TOL
+    touch = d <= instance.eps_length + TOL
+    return touch if reach is None else touch & reach.touchable(instance)
 
 
 def end_squares(instance: Instance) -> tuple[np.ndarray, float]:
@@ -127,18 +134,19 @@ def end_squares(instance: Instance) -> tuple[np.ndarray, float]:
     return inside, float(union - inside.sum())
 
 
-def mass_bound(instance: Instance, threshold: bool = False):
+def mass_bound(instance: Instance, threshold: bool = False, reach: "ZoneReach | None" = None):
     """``sum_c W_c H_c`` over ``sum_c H_c <= f^2 + sqrt2 f eps_l - a_out``, ``H_c = 1`` on the cells of
     the squares at S and G, ``0 <= H_c <= 1`` elsewhere, ``H_c = 0`` off the touchable cells; ``a_out``
     the area of those two squares outside the cells (formulations/anyangle_bound.md, 1). The largest
     weights first. With ``threshold``, ``(bound, tau)``: ``tau`` the weight of the marginal cell (the
-    knapsack's dual price; 0 when every touchable cell fits)."""
+    knapsack's dual price; 0 when every touchable cell fits). ``reach``: the touchable cells around
+    the zones (:func:`touchable_cells`)."""
     f = instance.fov
     ends, outside = end_squares(instance)
     W = instance.weights
     mass = max(f * f + SQRT2 * f * instance.eps_length - outside - float(ends.sum()), 0.0)
     forced = float(W[ends].sum())
-    w = W[touchable_cells(instance) & ~ends]
+    w = W[touchable_cells(instance, reach) & ~ends]
     n = int(math.floor(mass))
     if n >= len(w):
         tau, value = 0.0, float(w.sum())
@@ -147,6 +155,234 @@ def mass_bound(instance: Instance, threshold: bool = False):
         tau = float(part[n])
         value = float(part[:n].sum() + (mass - n) * tau)
     return (forced + value, tau) if threshold else forced + value
+
+
+# --- the zones: reach around them (formulations/anyangle_bound.md, 5) ----------------------------
+
+#: sub-cells per cell side of the zone distance field, finest first: the finest whose sub-cells
+#: number at most :data:`ZONE_QUERIES` is used
+ZONE_SUBS = (4, 2, 1)
+ZONE_QUERIES = 20_000
+#: most corners of the visibility graph (its edges are tested pairwise); beyond it no zone field
+ZONE_NODES = 1500
+#: most share of the time left for the zone field (the slice and checkpoint bounds get the rest)
+ZONE_SHARE = 0.25
+#: the zones' interior is shrunk by this (cells) in the visibility test: a segment that only grazes
+#: a zone (a corner, an edge) is visible despite rounding; one that enters the interior deeper
+#: than this is not. Erring towards visible only lowers the distances (still lower bounds)
+ZONE_EPS = 1e-9
+#: (queries x candidate corners) floats held at once by the query rounds
+ZONE_CHUNK = 4_000_000
+
+
+@dataclass(frozen=True)
+class ZoneReach:
+    """Lower bounds on the distance a feasible path flies from S and to G around the zones, per
+    sub-cell (formulations/anyangle_bound.md, 5). Sub-cell ``(i, j)`` is the closed box
+    ``[xlo[j], xhi[j]] x [ylo[i], yhi[i]]`` (each cell clipped to the area, cut into ``sub x sub``);
+    every path point ``p`` in it has ``dist(S, p) >= dS[i, j]`` and ``dist(p, G) >= dG[i, j]``
+    along the path, or lies within no feasible path (``inf`` in zones and in free cells that S
+    cannot reach)."""
+
+    sub: int
+    xlo: np.ndarray
+    xhi: np.ndarray
+    ylo: np.ndarray
+    yhi: np.ndarray
+    dS: np.ndarray  #: (height * sub, width * sub)
+    dG: np.ndarray
+    geodesic: float  #: lower bound on the length of every feasible path (inf: none exists)
+    proof: str = ""  #: why no feasible path exists, when ``geodesic`` exceeds the budget
+
+    def _ranges(self, lo, hi, a0, a1, closed: bool):
+        """Sub-cell index ranges ``[j0, j1]`` meeting ``[a0, a1]`` (closed) or ``(a0, a1)``."""
+        side = ("left", "right") if closed else ("right", "left")
+        return np.searchsorted(hi, a0, side[0]), np.searchsorted(lo, a1, side[1]) - 1
+
+    def lower(self, x0, x1, y0, y1) -> tuple[np.ndarray, np.ndarray]:
+        """``(dS, dG)`` of boxes ``[x0, x1] x [y0, y1]`` (arrays of one shape): the least over the
+        sub-cells the closed box meets (``inf`` where it meets none)."""
+        j0, j1 = self._ranges(self.xlo, self.xhi, x0, x1, True)
+        i0, i1 = self._ranges(self.ylo, self.yhi, y0, y1, True)
+        out = []
+        for d in (self.dS, self.dG):
+            best = np.full(np.shape(x0), np.inf)
+            for di in range(int(np.max(i1 - i0, initial=-1)) + 1):
+                for dj in range(int(np.max(j1 - j0, initial=-1)) + 1):
+                    ok = (i0 + di <= i1) & (j0 + dj <= j1)
+                    ii = np.clip(i0 + di, 0, d.shape[0] - 1)
+                    jj = np.clip(j0 + dj, 0, d.shape[1] - 1)
+                    best = np.where(ok, np.minimum(best, d[ii, jj]), best)
+            out.append(best)
+        return out[0], out[1]
+
+    def touchable(self, instance: Instance) -> np.ndarray:
+        """Cells within Chebyshev ``(f + 1)/2`` (open) of a sub-cell with ``dS + dG <= eps_l``:
+        boolean (height, width); by a summed-area table of those sub-cells."""
+        r = (instance.fov + 1) / 2.0
+        reach = (self.dS + self.dG <= instance.eps_length + TOL).astype(np.int64)
+        sat = np.zeros((reach.shape[0] + 1, reach.shape[1] + 1), dtype=np.int64)
+        sat[1:, 1:] = reach.cumsum(0).cumsum(1)
+        cx, cy = np.arange(instance.width, dtype=np.float64), np.arange(instance.height, dtype=np.float64)
+        j0, j1 = self._ranges(self.xlo, self.xhi, cx - r, cx + r, False)
+        i0, i1 = self._ranges(self.ylo, self.yhi, cy - r, cy + r, False)
+        i0, i1, j0, j1 = i0[:, None], i1[:, None] + 1, j0[None, :], j1[None, :] + 1
+        count = sat[i1, j1] - sat[i0, j1] - sat[i1, j0] + sat[i0, j0]
+        return count > 0
+
+
+def _pieces(n: int, sub: int):
+    """Along one axis: cell ``i``'s extent ``[i - 1/2, i + 1/2]`` clipped to ``[0, n - 1]``, cut
+    into ``sub`` equal pieces: ``(lo, hi, cell)`` per piece, in order."""
+    i = np.repeat(np.arange(n), sub)
+    k = np.tile(np.arange(sub), n)
+    lo, hi = np.maximum(i - 0.5, 0.0), np.maximum(np.minimum(i + 0.5, n - 1.0), np.maximum(i - 0.5, 0.0))
+    step = (hi - lo) / sub
+    return lo + k * step, lo + (k + 1) * step, i
+
+
+class _Sight:
+    """Whether segments stay out of the zones' open interior and off their pinches (two zone cells
+    meeting at a corner only, whose corner no path crosses): the visibility of 5.2."""
+
+    def __init__(self, blocked: np.ndarray):
+        ys, xs = np.nonzero(blocked)
+        union = shapely.union_all(shapely.box(xs - 0.5, ys - 0.5, xs + 0.5, ys + 0.5))
+        self.inner = shapely.buffer(union, -ZONE_EPS, join_style="mitre")
+        shapely.prepare(self.inner)
+        pad = np.pad(blocked, 1)
+        sw, se, nw, ne = pad[:-1, :-1], pad[:-1, 1:], pad[1:, :-1], pad[1:, 1:]  # around corner (j, i)
+        plugs = []
+        for a, sgn in ((sw & ne & ~se & ~nw, 1.0), (se & nw & ~sw & ~ne, -1.0)):
+            jy, ix = np.nonzero(a)
+            cx, cy = ix - 0.5, jy - 0.5  # corner (ix - 1/2, jy - 1/2) of the padded index
+            # the pinch's plug: the diagonal through it between the two zone cells' centres, inside
+            # the closed zones (so no feasible path touches it), crossed by every segment through it
+            plugs += [((x - 0.5, y - 0.5 * sgn), (x + 0.5, y + 0.5 * sgn)) for x, y in zip(cx, cy)]
+        self.plugs = shapely.multilinestrings(plugs) if plugs else None
+        if self.plugs is not None:
+            shapely.prepare(self.plugs)
+
+    def __call__(self, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+        out = np.all(P == Q, axis=1)  # a point of the free area sees itself
+        lines = shapely.linestrings(np.stack([P[~out], Q[~out]], axis=1))
+        hit = shapely.intersects(lines, self.inner)
+        if self.plugs is not None:
+            hit |= shapely.intersects(lines, self.plugs)
+        out[~out] = ~hit
+        return out
+
+
+def _rounds(src, D, nodes, Q, limit, sight, deadline) -> np.ndarray:
+    """Lower bounds on the distance from ``src`` to the points ``Q`` (5.3): the least
+    ``D[v] + |v q|`` over ``src`` (``D = 0``) and the corners ``v`` that see ``q``, tested cheapest
+    first. A point whose cheapest untested candidate costs more than its ``limit`` keeps that cost
+    (every cheaper one was tested and does not see it); one seen by none, ``inf``."""
+    pts = np.vstack([np.asarray(src, dtype=np.float64)[None], nodes])
+    Dv = np.r_[0.0, D]
+    keep = np.isfinite(Dv)
+    pts, Dv = pts[keep], Dv[keep]
+    out = np.full(len(Q), np.inf)
+    size = max(1, ZONE_CHUNK // max(len(pts), 1))
+    for a in range(0, len(Q), size):
+        q, lim = Q[a: a + size], limit[a: a + size]
+        cost = Dv[None, :] + np.hypot(q[:, None, 0] - pts[None, :, 0], q[:, None, 1] - pts[None, :, 1])
+        order = np.argsort(cost, axis=1, kind="stable")
+        cost = np.take_along_axis(cost, order, 1)
+        res = np.full(len(q), np.inf)
+        todo = np.arange(len(q))
+        for r in range(len(pts)):
+            deadline.check("the distances around the zones")
+            c = cost[todo, r]
+            over = c > lim[todo]
+            res[todo[over]] = c[over]
+            todo = todo[~over]
+            if not todo.size:
+                break
+            seen = sight(q[todo], pts[order[todo, r]])
+            res[todo[seen]] = cost[todo[seen], r]
+            todo = todo[~seen]
+            if not todo.size:
+                break
+        out[a: a + size] = res
+    return out
+
+
+def zone_reach(instance: Instance, deadline=None) -> ZoneReach | None:
+    """The :class:`ZoneReach` of an instance with zones (formulations/anyangle_bound.md, 5): the
+    free cells S reaches (4-connected), the visibility graph of the zones' convex corners, and per
+    sub-cell the distances of its centre less its half-diagonal. None without zones, beyond
+    :data:`ZONE_NODES` corners, or when the deadline passes (the Euclidean reach then stands)."""
+    from scipy.ndimage import label
+    from scipy.sparse.csgraph import dijkstra
+
+    if not instance.no_fly:
+        return None
+    deadline = Deadline.of(deadline)
+    B = np.asarray(instance.blocked, dtype=bool)
+    H, Wd = B.shape
+    el = instance.eps_length
+    (sx, sy), (gx, gy) = instance.start, instance.goal
+    sub = next((s for s in ZONE_SUBS if H * Wd * s * s <= ZONE_QUERIES), ZONE_SUBS[-1])
+    xlo, xhi, xc = _pieces(Wd, sub)
+    ylo, yhi, yc = _pieces(H, sub)
+    inf = np.full((H * sub, Wd * sub), np.inf)
+    comp, _ = label(~B)  # 4-connected free cells: the open pieces of the free area (5.1)
+    if comp[sy, sx] != comp[gy, gx]:
+        return ZoneReach(sub, xlo, xhi, ylo, yhi, inf, inf.copy(), math.inf,
+                         "S and G lie in different pieces of the free area (4-connected free cells)")
+    # convex corners of the zones strictly inside the area: one zone cell of the four around it
+    pad = np.pad(B, 1)
+    count = (pad[:-1, :-1].astype(int) + pad[:-1, 1:] + pad[1:, :-1] + pad[1:, 1:])
+    jy, ix = np.nonzero(count == 1)
+    cx, cy = ix - 0.5, jy - 0.5
+    inside = (cx > 0) & (cx < Wd - 1) & (cy > 0) & (cy < H - 1)
+    cx, cy = cx[inside], cy[inside]
+    # corners whose every path is longer than the budget plus two sub-cell half-diagonals are
+    # dropped: no point within that of a feasible path has a shortest path through them (5.3)
+    slack = 2.0 * math.hypot(1.0 / sub, 1.0 / sub) / 2.0 + TOL
+    near = np.hypot(cx - sx, cy - sy) + np.hypot(cx - gx, cy - gy) <= el + slack
+    corners = np.c_[cx[near], cy[near]]
+    if len(corners) + 2 > ZONE_NODES:
+        return None
+    try:
+        sight = _Sight(B)
+        pts = np.vstack([[sx, sy], [gx, gy], corners]).astype(np.float64)
+        n = len(pts)
+        iu, ju = np.triu_indices(n, 1)
+        seen = np.zeros(len(iu), dtype=bool)
+        for a in range(0, len(iu), 20_000):
+            deadline.check("the visibility graph of the zones")
+            seen[a: a + 20_000] = sight(pts[iu[a: a + 20_000]], pts[ju[a: a + 20_000]])
+        from scipy.sparse import coo_matrix
+
+        length = np.hypot(*(pts[iu[seen]] - pts[ju[seen]]).T)
+        graph = coo_matrix((np.maximum(length, 1e-300), (iu[seen], ju[seen])), shape=(n, n)).tocsr()
+        D = dijkstra(graph, directed=False, indices=[0, 1])
+        geodesic = float(D[0, 1])
+        if geodesic > el + TOL:
+            return ZoneReach(sub, xlo, xhi, ylo, yhi, inf, inf.copy(), geodesic,
+                             f"the shortest way around the zones is {geodesic:.6g} long, "
+                             f"more than eps_l = {el:.6g}")
+        # the sub-cells to price: in S's piece of the free area, within the Euclidean ellipse
+        mx, my = ((xlo + xhi) / 2)[None, :], ((ylo + yhi) / 2)[:, None]
+        hx, hy = ((xhi - xlo) / 2)[None, :], ((yhi - ylo) / 2)[:, None]
+        rad = np.broadcast_to(np.hypot(hx, hy), inf.shape)
+        eS = np.hypot(np.maximum(np.abs(mx - sx) - hx, 0.0), np.maximum(np.abs(my - sy) - hy, 0.0))
+        eG = np.hypot(np.maximum(np.abs(mx - gx) - hx, 0.0), np.maximum(np.abs(my - gy) - hy, 0.0))
+        free = comp[yc[:, None], xc[None, :]] == comp[sy, sx]
+        ask = free & (eS + eG <= el + TOL)
+        q = np.c_[np.broadcast_to(mx, inf.shape)[ask], np.broadcast_to(my, inf.shape)[ask]]
+        r = rad[ask]
+        dq = _rounds((sx, sy), D[0, 2:], corners, q, el + r - eG[ask] + TOL, sight, deadline)
+        dS = np.maximum(dq - r, eS[ask])
+        dq = _rounds((gx, gy), D[1, 2:], corners, q, el + r - dS + TOL, sight, deadline)
+        dG = np.maximum(dq - r, eG[ask])
+    except DeadlineExpired:
+        return None
+    outS, outG = inf.copy(), inf.copy()
+    outS[ask], outG[ask] = np.maximum(dS, 0.0), np.maximum(dG, 0.0)
+    return ZoneReach(sub, xlo, xhi, ylo, yhi, outS, outG, geodesic)
 
 
 # --- the slice bound ------------------------------------------------------------------------------
@@ -166,13 +402,14 @@ SLICE_MARGIN = 1e-6  #: added to the LP's optimum per unit of the total weight (
 
 
 def slice_bound(instance: Instance, sub: int | None = None, widen: tuple[float, ...] = SLICE_WIDEN,
-                angles: int = SLICE_ANGLES, deadline=None) -> float:
+                angles: int = SLICE_ANGLES, deadline=None, reach: "ZoneReach | None" = None) -> float:
     """The slice bound (formulations/anyangle_bound.md, 3): an LP over the coverage of
     ``delta x delta`` pixels (``delta = 1 / sub``) and the path's x- and y-variation per height
     slab and per abscissa slab, whose line inequalities hold for every horizontal and vertical line
     of the area and whose slab lengths are at least the Euclidean norm of their variations.
     ``sub`` None: the finest of :data:`SLICE_GRIDS` that fits (``inf``, not computed, beyond them).
-    Also ``inf`` when the deadline passes or HiGHS does not prove the LP's optimum."""
+    Also ``inf`` when the deadline passes or HiGHS does not prove the LP's optimum. ``reach``: the
+    touchable cells around the zones (:func:`touchable_cells`)."""
     from scipy.sparse import coo_matrix, vstack
 
     deadline = Deadline.of(deadline)
@@ -187,7 +424,7 @@ def slice_bound(instance: Instance, sub: int | None = None, widen: tuple[float, 
     m, f = int(sub), instance.fov
     r, d = f / 2.0, 1.0 / m
     qs = sorted({int(round(w * m)) for w in widen if w >= 0 and abs(w * m - round(w * m)) < 1e-9})
-    touch = touchable_cells(instance)
+    touch = touchable_cells(instance, reach)
     ends, _ = end_squares(instance)
     nx, ny = Wd * m, H * m  # pixel columns and rows
     nsx, nsy = (Wd - 1) * m + 1, (H - 1) * m + 1  # abscissa and height slabs [j d, (j + 1) d)
@@ -412,12 +649,14 @@ def program_size(instance: Instance, sub: int = 4, steps: int = 2,
 class CheckpointProgram:
     """The checkpoint relaxation of one instance (formulations/anyangle_bound.md, 2): :meth:`solve`
     gives the bound ``U(mu, lam)`` and a walk attaining it, :meth:`claims` that walk's ``A_c``.
-    With a ``deadline``, :meth:`rewards` and :meth:`solve` raise
+    With ``reach`` (:func:`zone_reach`), the distances from S and to G of each lattice point are
+    those around the zones (5.5). With a ``deadline``, :meth:`rewards` and :meth:`solve` raise
     :class:`cbpp_opt.runtime.DeadlineExpired` once it has passed (a dynamic programme cut short
     proves nothing, so there is no partial value)."""
 
     def __init__(self, instance: Instance, sub: int = 4, steps: int = 2,
-                 betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4), deadline=None):
+                 betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4), deadline=None,
+                 reach: "ZoneReach | None" = None):
         self.inst = instance
         self.deadline = Deadline.of(deadline)
         self.st = st = stencils(instance.fov, int(sub), int(steps), tuple(betas))
@@ -434,6 +673,15 @@ class CheckpointProgram:
         (sx, sy), (gx, gy) = instance.start, instance.goal
         self.dS = _box_distance(sx, sy, ax, ay, h / 2.0)
         self.dG = _box_distance(gx, gy, ax, ay, h / 2.0)
+        if reach is not None:  # around the zones: the lattice point's rounding box (5.5)
+            x0, x1 = np.maximum(ax - h / 2.0, 0.0), np.minimum(ax + h / 2.0, Wd - 1.0)
+            y0, y1 = np.maximum(ay - h / 2.0, 0.0), np.minimum(ay + h / 2.0, H - 1.0)
+            zS, zG = reach.lower(x0, x1, y0, y1)
+            # inf (no path point rounds there) becomes a finite distance beyond the budget: as
+            # valid, masked all the same, and no inf * 0 in the final pieces' pricing
+            big = 2.0 * instance.eps_length + 1.0
+            self.dS = np.minimum(np.maximum(self.dS, zS), big)
+            self.dG = np.minimum(np.maximum(self.dG, zG), big)
         self.s_idx = (sy * st.sub, sx * st.sub)
         self.final_ok = np.maximum(np.abs(ax - gx), np.abs(ay - gy)) <= st.g + 1e-12
         self.groups = []  # lattice points by sub-offset: (py, px, iy, ix, flat cell index)
@@ -848,7 +1096,8 @@ def minimise_convex(oracle, starts, lo: np.ndarray, hi: np.ndarray, iterations: 
 
 def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
                      betas: tuple[float, ...] = (1 / 32, 1 / 8, 1 / 4), iterations: int = 80,
-                     incumbent: float = 0.0, others: int = 4, deadline=None, stall: int = 6):
+                     incumbent: float = 0.0, others: int = 4, deadline=None, stall: int = 6,
+                     reach: "ZoneReach | None" = None):
     """The Lagrangian checkpoint bound (formulations/anyangle_bound.md, 2.6): the smallest
     ``U(mu, lam)`` that :func:`minimise_convex` meets, from the mass bound's dual point and from
     ``mu = W, lam = 0`` (worth ``sum W``), ending after ``iterations`` relaxations, ``stall`` in a
@@ -856,7 +1105,9 @@ def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
     :data:`MAX_FOV_CHECKPOINT`, programmes beyond :data:`MAX_WORK` or :data:`MAX_BYTES` (checked
     before anything is allocated), or when the deadline passes before the first relaxation ends.
     Returns ``(bound, lower, oracle calls)``; ``lower`` is the best feasible coverage known
-    (``incumbent``, or a walk's checkpoint polyline the evaluator finds feasible)."""
+    (``incumbent``, or a walk's checkpoint polyline the evaluator finds feasible). ``reach``: the
+    distances around the zones (:class:`CheckpointProgram`); ``-inf`` then proves that no feasible
+    path exists (no rounded walk does)."""
     deadline = Deadline.of(deadline)
     if instance.fov + 2 * steps / sub > MAX_FOV_CHECKPOINT:
         return math.inf, float(incumbent), 0
@@ -866,7 +1117,7 @@ def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
     if deadline.expired():
         return math.inf, float(incumbent), 0
     try:
-        prog = CheckpointProgram(instance, sub, steps, betas, deadline=deadline)
+        prog = CheckpointProgram(instance, sub, steps, betas, deadline=deadline, reach=reach)
     except DeadlineExpired:
         return math.inf, float(incumbent), 0
     W = prog.W.ravel()
@@ -893,7 +1144,7 @@ def checkpoint_bound(instance: Instance, sub: int = 4, steps: int = 2,
 
     # the mass bound's dual point (cell prices above its marginal weight tau, length priced at the
     # mass it buys, sqrt2 f tau) is worth about the mass bound; mu = W, lam = 0 is worth sum W
-    _, tau = mass_bound(instance, threshold=True)
+    _, tau = mass_bound(instance, threshold=True, reach=reach)
     starts = [np.r_[np.maximum(W - tau, 0.0), SQRT2 * instance.fov * tau], np.r_[W, 0.0]]
     best, _, calls = minimise_convex(oracle, starts, lo, hi, iterations=iterations, deadline=deadline,
                                      stall=stall)
@@ -904,18 +1155,39 @@ def upper_bound(instance: Instance, checkpoint: bool = True, incumbent: float = 
                 mass: float | None = None, slices: bool = True, **kwargs) -> AnyAngleBound:
     """The smallest of the any-angle bounds (``kwargs`` go to :func:`checkpoint_bound`; ``mass``, if
     given, is :func:`mass_bound` of the instance, computed already). The slice bound (one LP) runs
-    before the checkpoint relaxation, which gets the time left."""
+    before the checkpoint relaxation, which gets the time left. With zones, :func:`zone_reach`
+    runs first (at most :data:`ZONE_SHARE` of the time left) and every bound uses it; a value of
+    ``-inf`` proves that no feasible path exists (``proof`` says why)."""
     deadline = Deadline.of(deadline)
     mass = mass_bound(instance) if mass is None else float(mass)
     straight = straight_bound(instance)
+    reach, zones = None, ""
+    if straight == -math.inf:  # eps_s = 0 and the segment S-G touches a zone (5.1)
+        return AnyAngleBound(-math.inf, mass, straight=straight, lower=float(incumbent),
+                             proof="eps_s = 0 and the segment S-G, the only candidate, touches a zone",
+                             zones="segment S-G blocked")
+    if instance.no_fly and straight == math.inf:
+        sub = (None if deadline.seconds is None
+               else Deadline(max(min(deadline.remaining(), ZONE_SHARE * deadline.remaining()), 0.0)))
+        reach = zone_reach(instance, deadline=sub)
+        if reach is None:
+            zones = "distances around the zones not computed (time or size): Euclidean reach"
+        elif reach.geodesic > instance.eps_length + TOL:
+            return AnyAngleBound(-math.inf, mass, lower=float(incumbent), proof=reach.proof,
+                                 zones=f"geodesic {reach.geodesic:.6g}")
+        else:
+            mass = min(mass, mass_bound(instance, reach=reach))
+            zones = f"geodesic {reach.geodesic:.6g}, reach at 1/{reach.sub} cell"
     cp, sl, lower, n = math.inf, math.inf, float(incumbent), 0
     if straight == math.inf:
         if slices:
             sub = (None if deadline.seconds is None
                    else Deadline(max(min(deadline.remaining(), SLICE_SHARE * deadline.remaining()), 0.0)))
-            sl = slice_bound(instance, deadline=sub)
+            sl = slice_bound(instance, deadline=sub, reach=reach)
         if checkpoint:
-            cp, lower, n = checkpoint_bound(instance, incumbent=incumbent, deadline=deadline, **kwargs)
-            if not math.isfinite(cp):  # no rounded walk: impossible, the segment S-G is feasible
+            cp, lower, n = checkpoint_bound(instance, incumbent=incumbent, deadline=deadline,
+                                            reach=reach, **kwargs)
+            if cp == -math.inf and reach is None:  # no rounded walk: impossible, S-G is feasible
                 cp = math.inf
-    return AnyAngleBound(min(mass, cp, straight, sl), mass, cp, straight, lower, n, sl)
+    proof = "no rounded checkpoint walk reaches G around the zones" if cp == -math.inf else ""
+    return AnyAngleBound(min(mass, cp, straight, sl), mass, cp, straight, lower, n, sl, proof, zones)

@@ -17,6 +17,14 @@ limit (the registry's default limit for it is 10 s, which is what ``cbpp compare
 phase 0; on the paper's scenarios it stalls after 7 relaxations, in about 2 s). Status
 ``feasible``, or ``time_limit`` when the time limit stopped a phase (the bound given is valid, only
 weaker: formulations/anyangle_bound.md, 2.8).
+
+With no-fly zones (SPEC section 8) every bound stays valid (the zones only remove paths; a zone
+cell still counts its weight where seen), and the reach around the zones tightens them
+(formulations/anyangle_bound.md, 5). The incumbent is the segment S-G or the walk only when the
+evaluator finds it feasible, zones included; without one the status is ``not_found`` (the bound
+given). Status ``infeasible`` (a proof, no path, no bound) when no feasible path exists: S and G in
+different pieces of the free area, the shortest way around the zones longer than ``eps_l``,
+``eps_s = 0`` with the segment S-G touching a zone, or no rounded checkpoint walk around them.
 """
 
 from __future__ import annotations
@@ -28,7 +36,7 @@ from ..engines.anyangle_relaxations import mass_bound, upper_bound
 from ..evaluate import evaluate
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
-from ..status import FEASIBLE, TIME_LIMIT
+from ..status import FEASIBLE, INFEASIBLE, NOT_FOUND, TIME_LIMIT
 from . import shortest
 
 
@@ -51,7 +59,9 @@ class Params(CheckedParams):
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
     mass = mass_bound(instance)  # first: a valid bound whatever stops the rest
     seg = [list(instance.start), list(instance.goal)]
-    path, cov = seg, evaluate(instance, seg).coverage
+    m = evaluate(instance, seg)
+    # the segment may touch a zone: then no incumbent until a feasible walk is found
+    path, cov = (seg, m.coverage) if m.feasible else (None, 0.0)
     limited = False
     if params.shortest_share > 0 and not deadline.expired():
         sub = Deadline(min(deadline.remaining(), params.shortest_share * deadline.remaining()))
@@ -59,16 +69,21 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         limited |= base.status == TIME_LIMIT and sub.expired() and deadline.expired()
         if base.path is not None:
             m = evaluate(instance, base.path)
-            if m.feasible and m.coverage >= cov:
+            if m.feasible and (path is None or m.coverage >= cov):
                 path, cov = base.path, m.coverage
     b = upper_bound(instance, checkpoint=params.checkpoint, incumbent=cov, deadline=deadline,
                     mass=mass, slices=params.slices, sub=params.sub, steps=params.steps,
                     iterations=params.iterations,
                     stall=params.stall)
     limited |= deadline.expired()
+    if b.value == -math.inf:  # proven: no feasible path (formulations/anyangle_bound.md, 5.1)
+        return MethodOutput(INFEASIBLE, None, message=f"no feasible path: {b.proof}")
     fmt = lambda v: "not run" if v == math.inf else f"{v:.6g}"  # noqa: E731
-    return MethodOutput(TIME_LIMIT if limited else FEASIBLE, path, bound=b.value,
+    status = TIME_LIMIT if limited else (FEASIBLE if path is not None else NOT_FOUND)
+    return MethodOutput(status, path, bound=b.value,
                         message=f"mass {fmt(b.mass)}, slice {fmt(b.slice)}, checkpoint {fmt(b.checkpoint)}, "
                                 f"straight {fmt(b.straight)}, relaxations {b.iterations}"
+                                + (f"; zones: {b.zones}" if b.zones else "")
+                                + ("" if path is not None else "; no feasible incumbent path")
                                 + ("; stopped by the time limit (the bound is valid, maybe weaker)"
                                    if limited else ""))
