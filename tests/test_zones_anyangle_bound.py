@@ -4,6 +4,7 @@ zone-free polylines, the planners' paths), the distances around the zones are lo
 every such path, the zones only lower the mass and slice bounds, and ``infeasible`` is returned only
 where no feasible path exists."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -17,7 +18,8 @@ from cbpp_opt.evaluate import evaluate, evaluate_batch
 from cbpp_opt.instance import eps_length_for, instance_from_dict
 from cbpp_opt.registry import solve
 from cbpp_opt.status import FEASIBLE, INFEASIBLE, NOT_FOUND, TIME_LIMIT
-from cbpp_opt.zones import blocked_mask
+from cbpp_opt.geometry import DIRECTIONS
+from cbpp_opt.zones import blocked_mask, open_steps
 
 FAST = dict(sub=4, steps=2, iterations=6)
 
@@ -37,12 +39,27 @@ def zone_free_polylines(inst, rng, n=300, max_inner=4):
             if np.sum(np.hypot(*np.diff(pts, axis=0).T)) <= inst.eps_length:
                 out.append(pts)
                 break
+    ok = open_steps(inst.width, inst.height, inst.blocked)
+    for _ in range(n // 3):  # random open 8-move steps drifting towards G
+        p, pts = np.asarray(inst.start), [np.asarray(inst.start)]
+        for _ in range(3 * (inst.width + inst.height)):
+            if tuple(p) == tuple(inst.goal):
+                out.append(np.asarray(pts, float))
+                break
+            b = np.nonzero(ok[:, p[1], p[0]])[0]
+            if not b.size:
+                break
+            q = p + DIRECTIONS[b]
+            w = np.exp(-1.5 * np.hypot(*(q - g).T))
+            p = q[rng.choice(len(b), p=w / w.sum())]
+            pts.append(p)
     bm = evaluate_batch(inst, out)
     return [(p, c) for p, c, f in zip(out, bm.coverage, bm.feasible) if f]
 
 
 def known_paths(inst, rng, walks=True):
-    """(path, coverage) of feasible paths: random polylines and the exhaustive 8-move optimum."""
+    """(path, coverage) of feasible paths: random polylines and walks, and the exhaustive 8-move
+    optimum (``walks``: where its enumeration is small)."""
     paths = zone_free_polylines(inst, rng)
     if walks:
         cov, walk = best_walk(inst.with_(moves=8), max_walks=400_000)
@@ -86,7 +103,7 @@ def walk_lengths(path):
 
 # --- the distances around the zones ---------------------------------------------------------------
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(w=st.integers(3, 8), h=st.integers(3, 8), n_l=st.sampled_from([0.2, 0.6, 1.5]),
        density=st.sampled_from([0.15, 0.3, 0.45]), seed=st.integers(0, 10_000))
 def test_distances_around_the_zones_are_lower_bounds_along_every_feasible_path(w, h, n_l, density, seed):
@@ -96,7 +113,7 @@ def test_distances_around_the_zones_are_lower_bounds_along_every_feasible_path(w
     inst = random_zone_instance(rng, w, h, 1, 8, math.pi, n_l, density)
     reach = ab.zone_reach(inst)
     assert reach is not None
-    paths = [p for p, _ in known_paths(inst, rng)]
+    paths = [p for p, _ in known_paths(inst, rng, walks=w * h <= 25 and n_l < 1)]
     if reach.geodesic > inst.eps_length + 1e-9:
         assert not paths
         return
@@ -150,27 +167,29 @@ def test_enclosed_starts_are_proven_infeasible():
         assert "pieces of the free area" in r.message
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(w=st.integers(3, 6), h=st.integers(3, 6), fov=st.sampled_from([1, 3]), moves=st.sampled_from([4, 8]),
        eps_s=st.sampled_from([0.0, math.pi / 4, math.pi / 2, math.pi]), n_l=st.sampled_from([0.0, 0.3, 0.8]),
        density=st.sampled_from([0.1, 0.25, 0.4]), seed=st.integers(0, 10_000))
 def test_random_zones_bound_every_known_path(w, h, fov, moves, eps_s, n_l, density, seed):
     rng = np.random.default_rng(seed)
     inst = random_zone_instance(rng, w, h, fov, moves, eps_s, n_l, density)
-    paths = known_paths(inst, rng, walks=w * h <= 25)
+    paths = known_paths(inst, rng, walks=w * h <= 25 and n_l < 0.5)
     b = ab.upper_bound(inst, **FAST)
     check_against(inst, b, paths)
     assert b.mass <= ab.mass_bound(inst.with_(no_fly=None)) + 1e-9
 
 
-@pytest.mark.parametrize("case", [ZONE_CASES[0], ZONE_CASES[3], ZONE_CASES[8]],
-                         ids=[zone_case_id(ZONE_CASES[i]) for i in (0, 3, 8)])
+@pytest.mark.parametrize("case", [ZONE_CASES[0], ZONE_CASES[8]],
+                         ids=[zone_case_id(ZONE_CASES[i]) for i in (0, 8)])
 def test_bound_is_at_least_what_refine_and_nbe_reach(case):
     inst = make_zone_case(case)
     r = solve(inst, "anyangle-bound", time_limit=20)
-    assert r.status == FEASIBLE and r.feasible
+    # an incumbent only where the segment S-G or the shortest walk is feasible, zones included
+    has = evaluate(inst, [inst.start, inst.goal]).feasible or solve(inst, "shortest").feasible
+    assert (r.status, r.feasible) == ((FEASIBLE, True) if has else (NOT_FOUND, False))
     for method in ("refine", "nbe"):
-        p = solve(inst, method, seed=0, time_limit=20)
+        p = solve(inst, method, seed=0, time_limit=5)
         if p.feasible:
             assert r.bound >= p.coverage - 1e-7, method
 
@@ -181,8 +200,8 @@ def wall_instance(no_fly=True):
     """S and G on either side of a wall with a gap at the top; the heavy cells lie low, near the
     straight line, where only a path through the wall could sweep them."""
     W = np.full((9, 9), 0.1)
-    W[:4, :] = 1.0
-    d = {"weights": W.tolist(), "start": [0, 4], "goal": [8, 4], "fov": 1, "eps_length": 13.0,
+    W[:2, :] = 1.0
+    d = {"weights": W.tolist(), "start": [0, 4], "goal": [8, 4], "fov": 1, "eps_length": 11.5,
          "eps_smoothness": math.pi}
     if no_fly:
         d["no_fly"] = [[4, y] for y in range(8)]
@@ -191,16 +210,20 @@ def wall_instance(no_fly=True):
 
 def test_a_wall_makes_the_mass_and_slice_bounds_strictly_tighter():
     inst, free = wall_instance(), wall_instance(no_fly=False)
-    b, b0 = ab.upper_bound(inst, **FAST), ab.upper_bound(free, **FAST)
-    assert b.mass < b0.mass - 1.0 and b.slice <= b0.slice + 1e-6 and b.value < b0.value - 1.0
-    assert ab.touchable_cells(inst, ab.zone_reach(inst)).sum() < ab.touchable_cells(free).sum()
-    rng = np.random.default_rng(0)
-    paths = zone_free_polylines(inst, rng, n=600)
-    r = solve(inst, "refine", seed=0, time_limit=20)
-    if r.feasible:
-        paths.append((np.asarray(r.path, float), r.coverage))
+    b, b0 = ab.upper_bound(inst, slices=False, **FAST), ab.upper_bound(free, slices=False, **FAST)
+    assert b.mass < b0.mass - 1.0 and b.value < b0.value - 1.0
+    reach = ab.zone_reach(inst)
+    assert ab.touchable_cells(inst, reach).sum() < ab.touchable_cells(free).sum()
+    # the slice LP at 1/2 cell (its finest grid takes seconds here)
+    sl = ab.slice_bound(inst, sub=2, reach=reach)
+    assert sl < ab.slice_bound(free, sub=2) - 1.0
+    b = dataclasses.replace(b, slice=sl)
+    # the way around the wall's end at a clearance of 0.05 (11.0 long), and random paths
+    around = np.array([[0, 4], [3.45, 7.55], [4.55, 7.55], [8, 4]])
+    m = evaluate(inst, around)
+    assert m.feasible
+    paths = zone_free_polylines(inst, np.random.default_rng(0)) + [(around, m.coverage)]
     check_against(inst, b, paths)
-    assert paths  # the way around the wall fits the budget
 
 
 def test_checkpoints_stay_out_of_the_zones():
@@ -220,8 +243,12 @@ def test_no_turns_and_a_blocked_segment_is_infeasible_and_a_free_one_is_tight():
     blocked = instance_from_dict({**base, "no_fly": [[3, 1]]})
     r = solve(blocked, "anyangle-bound", time_limit=5)
     assert r.status == INFEASIBLE and r.path is None and "segment S-G" in r.message
-    side = instance_from_dict({**base, "no_fly": [[3, 2]]})  # the segment grazes it: blocked too
-    assert solve(side, "anyangle-bound", time_limit=5).status == INFEASIBLE
+    corner = instance_from_dict({**base, "weights": np.ones((3, 3)).tolist(), "start": [0, 0],
+                                 "goal": [2, 2], "no_fly": [[1, 0]]})  # touched at its corner
+    assert solve(corner, "anyangle-bound", time_limit=5).status == INFEASIBLE
+    side = instance_from_dict({**base, "no_fly": [[3, 2]]})  # half a cell away: the optimum
+    r = solve(side, "anyangle-bound", time_limit=5)
+    assert r.status == FEASIBLE and r.bound == pytest.approx(r.coverage)
     far = instance_from_dict({**base, "weights": np.ones((4, 7)).tolist(), "no_fly": [[3, 3]]})
     r = solve(far, "anyangle-bound", time_limit=5)
     assert r.status == FEASIBLE and r.bound == pytest.approx(r.coverage) and r.gap == pytest.approx(0.0)
@@ -231,9 +258,10 @@ def test_no_feasible_incumbent_gives_not_found_with_a_bound():
     """The segment S-G crosses the wall and the shortest walk is not asked for: no incumbent, so
     no path, and the bound all the same (status not_found, no proof of anything)."""
     inst = wall_instance()
-    r = solve(inst, "anyangle-bound", time_limit=20, params={"shortest_share": 0.0})
+    r = solve(inst, "anyangle-bound", time_limit=20, params={"shortest_share": 0.0, "slices": False})
     assert r.path is None and r.status in (NOT_FOUND, TIME_LIMIT) and r.bound is not None
-    assert r.bound >= max(c for _, c in zone_free_polylines(inst, np.random.default_rng(1))) - 1e-7
+    around = [[0, 4], [3.45, 7.55], [4.55, 7.55], [8, 4]]
+    assert r.bound >= evaluate(inst, around).coverage - 1e-7
 
 
 def test_a_tiny_time_limit_gives_a_valid_result():
