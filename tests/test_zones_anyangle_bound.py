@@ -140,6 +140,15 @@ def test_a_wall_makes_the_way_around_it_the_geodesic():
     assert ab.zone_reach(inst.with_(no_fly=None)) is None
 
 
+def test_no_path_crosses_a_pinch():
+    """A staircase of zone cells meeting at corners only is a wall (its corners are zone points):
+    the way from (0, 0) to (4, 4) goes around its end, not through a pinch (5.83 through one)."""
+    inst = instance_from_dict({"weights": np.ones((5, 5)).tolist(), "start": [0, 0], "goal": [4, 4],
+                               "fov": 1, "eps_length": 12.0, "eps_smoothness": math.pi,
+                               "no_fly": [[1, 3], [2, 2], [3, 1]]})
+    assert ab.zone_reach(inst).geodesic == pytest.approx(2 * math.hypot(0.5, 3.5), abs=1e-9)
+
+
 # --- the bound against the feasible paths known ---------------------------------------------------
 
 @pytest.mark.parametrize("case", ZONE_CASES, ids=[zone_case_id(c) for c in ZONE_CASES])
