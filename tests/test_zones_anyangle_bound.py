@@ -239,7 +239,8 @@ def test_checkpoints_stay_out_of_the_zones():
     """The checkpoint programme drops lattice points whose rounding box lies in a zone."""
     inst = wall_instance()
     prog = ab.CheckpointProgram(inst, 4, 2, reach=ab.zone_reach(inst))
-    inside = (np.abs(np.arange(prog.nx) / 4 - 4) < 0.5 - 0.125)[None, :] & (np.arange(prog.ny) / 4 < 7.5 - 0.125)[:, None]
+    x, y = np.arange(prog.nx) / 4, np.arange(prog.ny) / 4
+    inside = (np.abs(x - 4) < 0.5 - 0.125)[None, :] & (y < 7.5 - 0.125)[:, None]
     for k in range(1, 6):
         assert not prog.mask(k)[inside].any()
 

@@ -33,6 +33,14 @@ segments of the convex hull of the squares at their ends). Four bounds, the smal
   the bound is convex in them, and cutting planes in a trust region (:func:`minimise_convex`)
   search for a small one.
 
+With no-fly zones (SPEC section 8) each bound stays valid as it is (the zones only remove paths;
+a zone cell still counts its weight where seen), and :func:`zone_reach` tightens them: lower
+bounds on the distance from S and to G *around* the zones (a visibility graph of the zones'
+convex corners, per sub-cell of the area) replace the Euclidean ones in the touchable cells of
+the mass and slice bounds and in the checkpoint programme's masks, so checkpoints never sit in a
+zone. ``-inf`` then proves that no feasible path exists (:class:`AnyAngleBound` ``proof``;
+formulations/anyangle_bound.md, 5).
+
 The smoothness limit is used only by the straight bound: a path may turn by up to ``eps_s`` at
 each of arbitrarily many junctions, so any ``eps_s > 0`` allows tight turns.
 """
