@@ -1,6 +1,7 @@
-"""``anyangle-bound`` with no-fly zones (SPEC section 8; formulations/anyangle_bound.md, 5): every
-bound stays at least every feasible path known (the exhaustive 8-move lattice optimum, random
-zone-free polylines, the planners' paths), the distances around the zones are lower bounds along
+"""``anyangle-bound`` with no-fly zones ([contract, section 8][contract-8];
+formulations/anyangle_bound.md, 5): every bound stays at least every feasible path known (the
+exhaustive 8-move lattice optimum, random zone-free polylines and walks, the planners' paths), the
+distances around the zones are lower bounds along
 every such path, the zones only lower the mass and slice bounds, and ``infeasible`` is returned only
 where no feasible path exists."""
 

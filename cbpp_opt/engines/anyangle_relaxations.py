@@ -34,8 +34,8 @@ segments of the convex hull of the squares at their ends). Four bounds, the smal
   the bound is convex in them, and cutting planes in a trust region (:func:`minimise_convex`)
   search for a small one.
 
-With no-fly zones (SPEC section 8) each bound stays valid as it is (the zones only remove paths;
-a zone cell still counts its weight where seen), and :func:`zone_reach` tightens them: lower
+With no-fly zones ([contract, section 8][contract-8]) each bound stays valid as it is (the zones
+only remove paths; a zone cell still counts its weight where seen), and :func:`zone_reach` tightens them: lower
 bounds on the distance from S and to G *around* the zones (a visibility graph of the zones'
 convex corners, per sub-cell of the area) replace the Euclidean ones in the touchable cells of
 the mass and slice bounds and in the checkpoint programme's masks, so checkpoints never sit in a

@@ -19,13 +19,14 @@ phase 0; on the paper's scenarios it stalls after 7 relaxations, in about 2 s). 
 ``feasible``, or ``time_limit`` when the time limit stopped a phase (the bound given is valid, only
 weaker: formulations/anyangle_bound.md, 2.8).
 
-With no-fly zones (SPEC section 8) every bound stays valid (the zones only remove paths; a zone
-cell still counts its weight where seen), and the reach around the zones tightens them
-(formulations/anyangle_bound.md, 5). The incumbent is the segment S-G or the walk only when the
-evaluator finds it feasible, zones included; without one the status is ``not_found`` (the bound
-given). Status ``infeasible`` (a proof, no path, no bound) when no feasible path exists: S and G in
-different pieces of the free area, the shortest way around the zones longer than ``eps_l``,
-``eps_s = 0`` with the segment S-G touching a zone, or no rounded checkpoint walk around them.
+With no-fly zones ([contract, section 8][contract-8]) every bound stays valid (the zones only
+remove paths; a zone cell still counts its weight where seen), and the reach around the zones
+tightens them (formulations/anyangle_bound.md, 5). The incumbent is the segment S-G or the walk
+only when the evaluator finds it feasible, zones included; without one the status is
+``not_found`` (the bound given). Status ``infeasible`` (a proof, no path, no bound) when no
+feasible path exists: S and G in different pieces of the free area, the shortest way around the
+zones longer than ``eps_l``, ``eps_s = 0`` with the segment S-G touching a zone, or no rounded
+checkpoint walk around them.
 """
 
 from __future__ import annotations
