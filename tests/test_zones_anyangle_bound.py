@@ -113,7 +113,9 @@ def test_distances_around_the_zones_are_lower_bounds_along_every_feasible_path(w
     rng = np.random.default_rng(seed)
     inst = random_zone_instance(rng, w, h, 1, 8, math.pi, n_l, density)
     reach = ab.zone_reach(inst)
-    assert reach is not None
+    assert (reach is None) == (not inst.no_fly)  # no zones drawn: nothing to do, the Euclidean reach
+    if reach is None:
+        return
     paths = [p for p, _ in known_paths(inst, rng, walks=w * h <= 25 and n_l < 1)]
     if reach.geodesic > inst.eps_length + 1e-9:
         assert not paths
