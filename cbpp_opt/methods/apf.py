@@ -28,9 +28,25 @@ The flight stops when G is within one ``step`` (a final segment into G) or after
 steps (then too a final straight segment into G), so the path always ends at G; the loop is also
 bounded by the deadline. The path may break ``eps_l`` or ``eps_s``: section 5 ignores both.
 
+No-fly zones (SPEC section 8; the paper has none). The classic potential field's repulsive term
+(Khatib 1986) is added to eq. 22: with ``d`` the distance from the UAV to the nearest closed
+no-fly cell and ``n`` the unit vector from that cell's nearest point to the UAV,
+``F_rep = zone_gain (1 / d - 1 / zone_radius) / d^2 n`` while ``d < zone_radius``, else 0. A
+repulsion alone has an equilibrium in front of every zone that lies across the way to G (the
+classic local minimum: ``F_tg`` and ``F_rep`` cancel), so it comes with a vortex term (De Luca and
+Oriolo 1994), ``zone_vortex`` times ``F_rep`` turned by 90 degrees to the side the UAV is heading
+(its last step; the side of G when that is square to it, the left on an exact tie), which makes
+the UAV slide along the zone's edge, always the same way round, instead of stopping before it. Every
+step is checked with :func:`cbpp_opt.zones.segments_blocked`: a step that would touch a zone is
+turned by ``ZONE_TURNS`` (the smallest turn first, left before right), then halved, until one is
+free; if none is, the flight stops. The flight ends at G only through a free final segment (when G
+is within one ``step`` but the segment into it is blocked, the UAV flies on). A flight that cannot
+end at G so (stopped, or ``max_steps`` with a blocked last segment) gives no path and
+``not_found``: a path never touches a zone. Instances without zones fly exactly as before.
+
 Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): ``feasible`` when the
 returned path meets the constraints (``time_limit`` if the limit stopped the flight); otherwise the
-(infeasible) path is still returned, with status ``time_limit`` if the limit stopped it, else
+(infeasible, zone-free) path is still returned, with status ``time_limit`` if the limit stopped it, else
 ``not_found`` and a message starting "no feasible path found" that gives the path's length and
 smoothness against the budget. ``error`` is only a crash. ``rise`` is 1 (section 7.1).
 """
@@ -43,6 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..evaluate import drop_repeats, is_feasible, path_length, path_smoothness
+from ..zones import segments_blocked
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..engines.ga import NO_FEASIBLE
@@ -60,6 +77,20 @@ class Params(CheckedParams):
     #: factor applied to the weights of cells the UAV has seen
     seen_discount: float = param(0.0, Interval(0, 1))
     max_steps: int = param(0, Interval(0))  #: bound on the steps; 0 means 4 (width + height) / step
+    #: eta, gain of the zones' repulsive (and vortex) force; 1 balances the toward-goal force of
+    #: C = 0.5 at about 0.75 cells from a zone
+    zone_gain: float = param(1.0, Interval(0, closed="neither"))
+    #: d0, the repulsion's influence radius (cells): zones farther than this exert no force
+    zone_radius: float = param(2.0, Interval(0, closed="neither"))
+    #: size of the vortex term relative to F_rep; 2 carries the UAV along a wall across the way
+    #: to G where 1 lets the pull of G turn it back (tried on a 15 x 15 grid with a wall)
+    zone_vortex: float = param(2.0, Interval(0))
+
+
+#: turns (radians) tried, smallest first, for a step that would touch a zone; each also to the right
+ZONE_TURNS = np.radians([0, 15, 30, 45, 60, 75, 90, 105, 120, 135, 150, 165, 180])
+#: halvings of a step tried after every turn failed at the full length
+ZONE_HALVINGS = 4
 
 
 def _half_offsets(radius: int) -> np.ndarray:
@@ -94,8 +125,72 @@ def priority_force(weights: np.ndarray, u: np.ndarray, radius: int) -> np.ndarra
     return total / f_max
 
 
-def fly(instance: Instance, params: Params, deadline: Deadline | None = None) -> tuple[np.ndarray, bool]:
-    """The APF path from S to G, and whether the deadline cut the flight short."""
+def zone_force(blocked: np.ndarray, u: np.ndarray, gain: float, radius: float) -> np.ndarray:
+    """The zones' repulsive force ``F_rep`` (module docstring) at ``u``; ``blocked[y, x]``.
+
+    Only the cells within ``radius`` (per axis) of ``u`` are looked at. Zero when no zone is
+    within ``radius``; the nearest one decides (the gradient of the distance to the zones' union).
+    """
+    h, w = blocked.shape
+    x0, y0 = max(int(math.floor(u[0] - radius - 0.5)), 0), max(int(math.floor(u[1] - radius - 0.5)), 0)
+    x1 = min(int(math.ceil(u[0] + radius + 0.5)) + 1, w)
+    y1 = min(int(math.ceil(u[1] + radius + 0.5)) + 1, h)
+    ys, xs = np.nonzero(blocked[y0:y1, x0:x1])
+    if not len(xs):
+        return np.zeros(2)
+    cells = np.stack([xs + x0, ys + y0], axis=1).astype(np.float64)
+    away = u - np.clip(u, cells - 0.5, cells + 0.5)  # from each cell's nearest point to u
+    dist = np.hypot(away[:, 0], away[:, 1])
+    k = int(np.argmin(dist))
+    d = max(float(dist[k]), 1e-9)  # the flight never touches a zone; guard the division anyway
+    if d >= radius:
+        return np.zeros(2)
+    n = away[k] / d
+    rep = gain * (1.0 / d - 1.0 / radius) / d ** 2
+    return rep * n
+
+
+def _vortex(rep: np.ndarray, heading: np.ndarray, to_goal: np.ndarray) -> np.ndarray:
+    """``rep`` turned by 90 degrees to the side of ``heading``, else of ``to_goal``, else left.
+    Following the heading keeps the UAV going round a zone the way it started; choosing the side
+    of G at every step would flip it whenever G lies straight behind the zone."""
+    left = np.array([-rep[1], rep[0]])
+    tie = 1e-9 * float(np.hypot(*left))
+    for ref in (heading, to_goal):
+        side = float(left @ ref)
+        if abs(side) > tie * float(np.hypot(*ref)):
+            return left if side > 0 else -left
+    return left
+
+
+def _free_step(blocked: np.ndarray, u: np.ndarray, direction: np.ndarray, step: float,
+               top: np.ndarray) -> np.ndarray | None:
+    """The first step from ``u`` touching no zone: along ``direction`` (a unit vector) turned by
+    :data:`ZONE_TURNS` (left, then right), at ``step``, then halved; clipped to the area. None
+    if none is free."""
+    tries = []
+    for length in step * 0.5 ** np.arange(ZONE_HALVINGS + 1):
+        for a in ZONE_TURNS:
+            for t in ((a, -a) if 0 < a < math.pi else (a,)):
+                c, s = math.cos(t), math.sin(t)
+                d = np.array([c * direction[0] - s * direction[1], s * direction[0] + c * direction[1]])
+                tries.append(np.clip(u + length * d, 0.0, top))
+    tries = np.array(tries)
+    # one batch per length keeps the common case (the first try is free) cheap
+    per = len(tries) // (ZONE_HALVINGS + 1)
+    for i in range(0, len(tries), per):
+        batch = tries[i: i + per]
+        free = ~segments_blocked(np.broadcast_to(u, batch.shape), batch, blocked)
+        free &= np.any(batch != u, axis=1)
+        if free.any():
+            return batch[int(np.argmax(free))]
+    return None
+
+
+def fly(instance: Instance, params: Params, deadline: Deadline | None = None
+        ) -> tuple[np.ndarray | None, bool]:
+    """The APF path from S to G, and whether the deadline cut the flight short; the path is None
+    when the zones kept the flight from ending at G (module docstring)."""
     deadline = Deadline.of(deadline)
     weights = np.array(instance.weights, dtype=np.float64)
     h, w = weights.shape
@@ -115,29 +210,49 @@ def fly(instance: Instance, params: Params, deadline: Deadline | None = None) ->
         weights[y0:y1, x0:x1][seen] *= params.seen_discount
 
     max_steps = params.max_steps or int(math.ceil(4 * (w + h) / params.step))
+    zones = instance.blocked if instance.no_fly else None
+    top = np.array([w - 1.0, h - 1.0])
     pts = [u.copy()]
     see(u)
     stopped = False
+    heading = goal - u
     for _ in range(max_steps):
         to_goal = goal - u
         dist = float(np.hypot(*to_goal))
-        if dist <= params.step:
+        if dist <= params.step and (zones is None or not segments_blocked([u], [goal], zones)[0]):
             break
         if deadline.expired():
             stopped = True
             break
         f_tg = to_goal / dist  # eq. 20-21
         force = (2.0 - params.C) * f_tg + params.C * priority_force(weights, u, params.radius)  # eq. 22
-        u = u + params.step * force / np.hypot(*force)
-        u = np.clip(u, [0.0, 0.0], [w - 1.0, h - 1.0])
+        if zones is None:
+            u = u + params.step * force / np.hypot(*force)
+            u = np.clip(u, [0.0, 0.0], top)
+        else:
+            rep = zone_force(zones, u, params.zone_gain, params.zone_radius)
+            if rep.any():
+                force = force + rep + params.zone_vortex * _vortex(rep, heading, to_goal)
+            norm = float(np.hypot(*force))
+            # a vanishing total force (a measure-zero balance): go the way of G
+            v = _free_step(zones, u, force / norm if norm > 1e-12 else f_tg, params.step, top)
+            if v is None:  # walled in: no step is free
+                return None, stopped
+            heading, u = v - u, v
         pts.append(u.copy())
         see(u)
+    if zones is not None and segments_blocked([u], [goal], zones)[0]:
+        return None, stopped  # the final segment into G would touch a zone
     pts.append(goal.copy())  # the final segment into G
     return drop_repeats(np.array(pts)), stopped
 
 
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
     pts, stopped = fly(instance, params, deadline)
+    if pts is None:
+        return MethodOutput(TIME_LIMIT if stopped else NOT_FOUND, None, rise=1.0,
+                            message=f"{NO_FEASIBLE}: the no-fly zones kept the APF flight from "
+                                    f"reaching G" + (" before the time limit" if stopped else ""))
     length, smooth = path_length(pts), path_smoothness(pts)
     ok = is_feasible(instance, pts, length, smooth)
     path = pts.tolist()
