@@ -30,6 +30,20 @@ become the continuous variables ``X`` of a nonlinear program; the model is writt
   then ``starts - 1`` copies with Gaussian noise (``jitter``, from the solve's rng) on the interior
   points.
 
+No-fly zones (SPEC section 8): corridor constraints keep every vertex and segment out of them.
+Before each stage the path, which touches no zone, is cut into pieces that each lie in a box of
+free cells (:func:`corridors`: a segment whose box of the cells it meets holds a zone is halved,
+up to ``CORRIDOR_SPLITS`` times; lattice steps never need it), each box is grown cell by cell
+within the free cells and the trust region, and shrunk by :data:`ZONE_MARGIN`. Both ends of a
+piece must stay in its box (bounds on the vertices: a vertex shared by two pieces lies in the
+intersection of their boxes, which holds it), so the piece, a segment between two points of a
+convex free box, stays in it and out of the zones. A piece that no box takes after the halvings
+(it passes a zone closer than the margin) keeps both ends where they are. The evaluator checks
+the zones too, so a point that touched one anyway would be pulled back or dropped like any
+infeasible point; a jittered start that touches a zone is pulled back towards the base path
+until it touches none; a base path that touches one is not refined (and not returned). Without
+zones nothing of this runs: the same model as before.
+
 Every stage's point is clipped into the area and scored by the exact evaluator; a point that
 breaks a constraint (IPOPT stopped early) is pulled back towards the last feasible one by
 bisection (:func:`pull_back`). The best feasible point is returned only if it beats the base
@@ -52,6 +66,7 @@ from ..evaluate import as_path, drop_repeats, evaluate, is_feasible, path_length
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, PROVEN, TIME_LIMIT
+from ..zones import segments_blocked
 
 LENGTH_MARGIN = 1e-6  # cells, kept off eps_l so IPOPT's tolerance cannot break the exact check
 ANGLE_MARGIN = 1e-6  # radians, likewise for eps_s
@@ -65,6 +80,11 @@ QUAD_NEAR = 1 << 16
 MAX_PAIRS = 1_000_000
 PAIRS_PER_SECOND = 100_000
 TOO_LARGE = "model too large"
+#: cells kept between a corridor box and the zones: well above IPOPT's bound relaxation (1e-8)
+#: and the zones' TOUCH_TOL, so that a point IPOPT returns within its box touches no zone
+ZONE_MARGIN = 1e-6
+#: most halvings of a segment whose cells hold a zone (up to 2^5 pieces), before it is kept fixed
+CORRIDOR_SPLITS = 5
 
 
 def _base_method(name) -> str | None:
@@ -148,19 +168,102 @@ def add_waypoints(pts: np.ndarray, k: int, split_length: float) -> np.ndarray:
     return pts
 
 
-def pull_back(instance: Instance, anchor: np.ndarray, x: np.ndarray, steps: int = 30):
+def pull_back(instance: Instance, anchor: np.ndarray, x: np.ndarray, steps: int = 30, ok=None):
     """Largest ``lam`` found by bisection with ``anchor + lam (x - anchor)`` feasible (exact
     length and smoothness; the area is convex, so the points stay in it); ``anchor`` is feasible.
-    Used when IPOPT stops (iterations, time) at a point that breaks a constraint."""
+    Used when IPOPT stops (iterations, time) at a point that breaks a constraint. ``ok(y)``
+    replaces feasibility as the test when given (``anchor`` passes it)."""
+    if ok is None:
+        def ok(y):
+            return is_feasible(instance, y, path_length(y), path_smoothness(y))
     lo, hi = 0.0, 1.0
     for _ in range(steps):
         mid = 0.5 * (lo + hi)
         y = anchor + mid * (x - anchor)
-        if is_feasible(instance, y, path_length(y), path_smoothness(y)):
+        if ok(y):
             lo = mid
         else:
             hi = mid
     return anchor + lo * (x - anchor)
+
+
+# --- the corridors around the zones ---------------------------------------------------------------
+
+def touches_zone(instance: Instance, pts: np.ndarray) -> bool:
+    """Whether the path ``pts`` touches a no-fly cell (:func:`cbpp_opt.zones.segments_blocked`)."""
+    if not instance.no_fly:
+        return False
+    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    return bool(segments_blocked(pts[:max(len(pts) - 1, 1)], pts[min(1, len(pts) - 1):],
+                                 instance.blocked).any())
+
+
+def _cell_box(blocked: np.ndarray, a: np.ndarray, b: np.ndarray, margin: float):
+    """The cells ``(i0, i1, j0, j1)`` (columns, rows, inclusive) whose closed squares, shrunk by
+    ``margin``, are needed to hold the segment ``[a, b]``'s bounding box; None if one is a zone."""
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    i0, j0 = np.floor(lo + 0.5 - margin).astype(int)
+    i1, j1 = np.ceil(hi - 0.5 + margin).astype(int)
+    h, w = blocked.shape
+    i0, j0, i1, j1 = max(i0, 0), max(j0, 0), min(i1, w - 1), min(j1, h - 1)
+    return None if blocked[j0:j1 + 1, i0:i1 + 1].any() else [i0, i1, j0, j1]
+
+
+def _grow(blocked: np.ndarray, box: list, cap: list) -> list:
+    """``box`` grown one row or column of free cells at a time, within ``cap`` (same layout)."""
+    i0, i1, j0, j1 = box
+    grew = True
+    while grew:  # each pass grows a side or ends; the cap bounds the passes
+        grew = False
+        if i0 > cap[0] and not blocked[j0:j1 + 1, i0 - 1].any():
+            i0, grew = i0 - 1, True
+        if i1 < cap[1] and not blocked[j0:j1 + 1, i1 + 1].any():
+            i1, grew = i1 + 1, True
+        if j0 > cap[2] and not blocked[j0 - 1, i0:i1 + 1].any():
+            j0, grew = j0 - 1, True
+        if j1 < cap[3] and not blocked[j1 + 1, i0:i1 + 1].any():
+            j1, grew = j1 + 1, True
+    return [i0, i1, j0, j1]
+
+
+def corridors(instance: Instance, x: np.ndarray, trust: float, margin: float = ZONE_MARGIN):
+    """The corridor constraints of a path that touches no zone (module docstring).
+
+    Returns ``(x', lo, hi)``: the path with the vertices inserted where a segment was halved (the
+    same geometry), and per vertex the box ``lo <= x'_i <= hi`` (shape ``(n', 2)``) that is the
+    intersection of the boxes of its pieces (a point for the ends of a piece kept fixed).
+    """
+    blocked = instance.blocked
+    h, w = blocked.shape
+    pts, boxes = [x[0]], []
+    for a, b in zip(x[:-1], x[1:]):
+        todo = [(a, b, 0)]  # a stack, last piece first: the pieces come out in order
+        while todo:
+            p, q, depth = todo.pop()
+            box = _cell_box(blocked, p, q, margin)
+            if box is None and depth < CORRIDOR_SPLITS:
+                m = (p + q) / 2.0
+                todo += [(m, q, depth + 1), (p, m, depth + 1)]
+                continue
+            if box is not None:
+                lo, hi = np.minimum(p, q) - trust, np.maximum(p, q) + trust
+                cap = [max(int(math.floor(lo[0])), 0), min(int(math.ceil(hi[0])), w - 1),
+                       max(int(math.floor(lo[1])), 0), min(int(math.ceil(hi[1])), h - 1)]
+                i0, i1, j0, j1 = _grow(blocked, box, cap)
+                box = (np.array([i0 - 0.5 + margin, j0 - 0.5 + margin]),
+                       np.array([i1 + 0.5 - margin, j1 + 0.5 - margin]))
+            pts.append(q)
+            boxes.append(box)
+    pts = np.array(pts)
+    lo, hi = np.full(pts.shape, -np.inf), np.full(pts.shape, np.inf)
+    for i, box in enumerate(boxes):  # piece i joins vertices i and i + 1
+        for v in (i, i + 1):
+            if box is None:  # no box holds this piece: its ends stay
+                lo[v], hi[v] = pts[v], pts[v]
+            else:
+                lo[v], hi[v] = np.maximum(lo[v], box[0]), np.minimum(hi[v], box[1])
+    # the boxes hold the pieces, so every vertex lies in its bounds; rounding must not say otherwise
+    return pts, np.minimum(lo, pts), np.maximum(hi, pts)
 
 
 # --- the surrogate ---------------------------------------------------------------------------------
@@ -272,9 +375,10 @@ def interacting_pairs(instance: Instance, P0: np.ndarray, params: Params, beta: 
 
 
 def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float,
-                 seconds: float) -> tuple[np.ndarray, str, int]:
+                 seconds: float, box: tuple | None = None) -> tuple[np.ndarray, str, int]:
     """One IPOPT solve from ``x0`` within ``seconds`` (the model's build included); returns
-    (point, IPOPT return status, iterations). A model of more pairs than :data:`MAX_PAIRS`, or
+    (point, IPOPT return status, iterations). ``box``: the corridors' bounds ``(lo, hi)`` on
+    every vertex (:func:`corridors`), None without zones. A model of more pairs than :data:`MAX_PAIRS`, or
     than :data:`PAIRS_PER_SECOND` times ``seconds``, is not built (status :data:`TOO_LARGE`)."""
     import casadi as ca
     import scipy.sparse as sp
@@ -309,6 +413,9 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
         for col, top in ((0, instance.width - 1), (1, instance.height - 1)):
             lo = np.maximum(0.0, x0[1:n - 1, col] - t)
             hi = np.minimum(float(top), x0[1:n - 1, col] + t)
+            if box is not None:
+                lo = np.maximum(lo, box[0][1:n - 1, col])
+                hi = np.minimum(hi, box[1][1:n - 1, col])
             opti.subject_to(opti.bounded(ca.DM(lo), X[1:n - 1, col], ca.DM(hi)))
     D = X[1:, :] - X[:-1, :]
     sq = D[:, 0] ** 2 + D[:, 1] ** 2
@@ -384,8 +491,12 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     stages = len(history)
     status = TIME_LIMIT if limited else FEASIBLE
     if not base_m.feasible and best is None:
-        return MethodOutput(TIME_LIMIT if limited else NOT_FOUND, base.path,
-                            message=f"base {params.base} path infeasible and refinement found no feasible path")
+        # a path that touches a zone is never returned, not even as the best infeasible one
+        zoned = touches_zone(instance, base_pts)
+        return MethodOutput(TIME_LIMIT if limited else NOT_FOUND, None if zoned else base.path,
+                            message=f"base {params.base} path infeasible"
+                                    f"{' (it touches a no-fly zone)' if zoned else ''} and "
+                                    f"refinement found no feasible path")
     if best is not None and (not base_m.feasible or best_cov > base_m.coverage + 1e-9):
         gain = best_cov - base_m.coverage
         return MethodOutput(status, best, rise=1.0, history=history,
@@ -411,6 +522,8 @@ def refine_starts(instance: Instance, x_start: np.ndarray, params: Params, rng: 
     and the status of a stage whose model was too large (it ends the refinement), else None.
     """
     starts = params.starts if starts is None else starts
+    if touches_zone(instance, x_start):  # no corridor around it: nothing to refine
+        return None, -math.inf, [], False, None
     stop = deadline.elapsed() + (deadline.remaining() if seconds is None
                                  else min(seconds, deadline.remaining()))
     best, best_cov, history, limited, too_large = None, -math.inf, [], False, None
@@ -425,6 +538,8 @@ def refine_starts(instance: Instance, x_start: np.ndarray, params: Params, rng: 
             x[1:-1] += rng.normal(0.0, params.jitter, size=(len(x) - 2, 2))
             x[1:-1, 0] = np.clip(x[1:-1, 0], 0, instance.width - 1)
             x[1:-1, 1] = np.clip(x[1:-1, 1], 0, instance.height - 1)
+            if touches_zone(instance, x):  # back towards the base path, out of the zones
+                x = pull_back(instance, x_start, x, ok=lambda y: not touches_zone(instance, y))
         if len(x) < 2 or np.min(np.hypot(*np.diff(x, axis=0).T)) <= 0:
             continue
         anchor = x if is_feasible(instance, x, path_length(x), path_smoothness(x)) else None
@@ -434,7 +549,16 @@ def refine_starts(instance: Instance, x_start: np.ndarray, params: Params, rng: 
                 limited = True
                 break
             beta = params.sharpness * 2.0 ** j
-            x, ipopt_status, iters = _solve_stage(instance, x, params, beta, left)
+            box = None
+            if instance.no_fly:
+                if touches_zone(instance, x):  # a stage left the corridors (and no anchor)
+                    break
+                x, lo, hi = corridors(instance, x, params.trust)
+                box = (lo, hi)
+                # the anchor is None or x itself here (a stage ends feasible, pulled back or
+                # without one), and the cut pieces keep x's geometry: it stays the anchor
+                anchor = None if anchor is None else x
+            x, ipopt_status, iters = _solve_stage(instance, x, params, beta, left, box)
             if ipopt_status.startswith(TOO_LARGE):
                 too_large = ipopt_status
                 limited |= "time left" in ipopt_status
