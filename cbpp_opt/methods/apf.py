@@ -77,14 +77,16 @@ class Params(CheckedParams):
     #: factor applied to the weights of cells the UAV has seen
     seen_discount: float = param(0.0, Interval(0, 1))
     max_steps: int = param(0, Interval(0))  #: bound on the steps; 0 means 4 (width + height) / step
-    #: eta, gain of the zones' repulsive (and vortex) force; 1 balances the toward-goal force of
-    #: C = 0.5 at about 0.75 cells from a zone
+    #: eta, gain of the zones' repulsive (and vortex) force; with d0 = 1 it balances the
+    #: toward-goal force of C = 0.5 at about 0.63 cells from a zone
     zone_gain: float = param(1.0, Interval(0, closed="neither"))
-    #: d0, the repulsion's influence radius (cells): zones farther than this exert no force
-    zone_radius: float = param(2.0, Interval(0, closed="neither"))
-    #: size of the vortex term relative to F_rep; 2 carries the UAV along a wall across the way
-    #: to G where 1 lets the pull of G turn it back (tried on a 15 x 15 grid with a wall)
-    zone_vortex: float = param(2.0, Interval(0))
+    #: d0, the repulsion's influence radius (cells): zones farther away exert no force. 1 lets the
+    #: UAV through a gap one cell wide (2 holds it off at the gap's mouth) and reached G most
+    #: often on small random zones (tried: 1, 1.5, 2)
+    zone_radius: float = param(1.0, Interval(0, closed="neither"))
+    #: size of the vortex term relative to F_rep; 3 carries the UAV along a wall across the way
+    #: to G where 1 lets the pull of G turn it back (tried: 1 to 4 on walls, gaps and random zones)
+    zone_vortex: float = param(3.0, Interval(0))
 
 
 #: turns (radians) tried, smallest first, for a step that would touch a zone; each also to the right
