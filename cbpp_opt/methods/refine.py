@@ -240,7 +240,9 @@ def corridors(instance: Instance, x: np.ndarray, trust: float, margin: float = Z
         todo = [(a, b, 0)]  # a stack, last piece first: the pieces come out in order
         while todo:
             p, q, depth = todo.pop()
-            box = _cell_box(blocked, p, q, margin)
+            # half the margin for the fit: a piece IPOPT left on its box's edge (at the margin
+            # from a zone, up to rounding) fits the next stage's box without being cut again
+            box = _cell_box(blocked, p, q, margin / 2)
             if box is None and depth < CORRIDOR_SPLITS:
                 m = (p + q) / 2.0
                 todo += [(m, q, depth + 1), (p, m, depth + 1)]
@@ -429,7 +431,7 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
         opti.subject_to(dot - c * norm[:-1] * norm[1:] >= 0)
 
     # one entry per interacting pair: the sample's position is row kj of M X (linear in X)
-    Mp = ca.DM(sp.csc_matrix(M[kj]))
+    Mp = ca.DM(sp.csc_matrix(sp.csr_matrix(M)[kj]))  # rows picked sparse: paths cut by corridors are long
     dx = ca.DM(Q[qi, 0]) - ca.mtimes(Mp, X[:, 0])
     dy = ca.DM(Q[qi, 1]) - ca.mtimes(Mp, X[:, 1])
     S = ca.DM(sp.csc_matrix((np.ones(len(qi)), (qi, np.arange(len(qi)))), shape=(len(Q), len(qi))))
