@@ -1,5 +1,5 @@
-"""Flights out: a result's path in world coordinates, as GeoJSON and CSV waypoints (SPEC section 7,
-``cbpp export``).
+"""Flights out: a result's path in world coordinates, as GeoJSON and CSV waypoints
+([contract, section 7][contract-7], ``cbpp export``).
 
 A path point ``(px, py)`` of an instance with ``geo`` is raster ``(col, row) = (px + 0.5,
 height - 0.5 - py)`` and world ``X = a col + b row + c``, ``Y = d col + e row + f`` (the
@@ -16,12 +16,13 @@ for a geographic CRS, the geodesic length on the WGS84 ellipsoid (``pyproj.Geod`
 which differs from the grid distance by the projection's scale factor (< 0.1% in UTM, but a factor
 ``1 / cos(latitude)`` in Web Mercator, EPSG:3857).
 
-Missions (SPEC section 9): :func:`to_plan` (a QGroundControl plan), :func:`to_waypoints` (QGC WPL
-110, ArduPilot and Mission Planner), :func:`to_kml` and :func:`to_gpx`, at ``altitude`` metres
-above the launch point S. Consecutive collinear waypoints are merged into one leg
-(:func:`mission_points`); the plan's geofence has one exclusion polygon per connected no-fly zone
-(:func:`zone_polygons`). Every export, GeoJSON and CSV included, refuses a result whose path is not
-a feasible S-G path of the instance it is exported on (a flight over the wrong map).
+Missions ([contract, section 9][contract-9]): :func:`to_plan` (a QGroundControl plan),
+:func:`to_waypoints` (QGC WPL 110, ArduPilot and Mission Planner), :func:`to_kml` and
+:func:`to_gpx`, at ``altitude`` metres above the launch point S. Consecutive collinear waypoints are
+merged into one leg (:func:`mission_points`); the plan's geofence has one exclusion polygon per
+connected no-fly zone (:func:`zone_polygons`). Every export, GeoJSON and CSV included, refuses a
+result whose path is not a feasible S-G path of the instance it is exported on (a flight over the
+wrong map).
 
 The camera's footprint: :func:`camera_footprint` and :func:`fov_from_camera` set ``fov`` to the
 largest odd number of cells inside ``2 M tan(DEG / 2)`` (``cbpp instance --camera-fov``).
@@ -48,7 +49,7 @@ from .result import Result
 
 MISSION_FORMATS = ("plan", "waypoints", "kml", "gpx")
 FORMATS = ("geojson", "csv") + MISSION_FORMATS
-#: the flight height in metres above the launch point S (SPEC section 9)
+#: the flight height in metres above the launch point S ([contract, section 9][contract-9])
 DEFAULT_ALTITUDE = 50.0
 #: MAVLink: MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL (altitude above mean sea level) and
 #: MAV_FRAME_GLOBAL_RELATIVE_ALT (altitude above home)
@@ -73,7 +74,7 @@ CSV_GEO_COLUMNS = ("world_x", "world_y", "lon", "lat")
 def _require_geo(instance: Instance, what: str) -> dict:
     if instance.geo is None:
         raise InputError("instance.geo", f"instance {instance.name!r} has no geo (CRS and "
-                                         f"transform, SPEC section 7): {what} needs world "
+                                         f"transform, docs/contract.md, section 7): {what} needs world "
                                          "coordinates; build it from a GeoTIFF with 'cbpp instance'")
     return instance.geo
 
@@ -81,7 +82,21 @@ def _require_geo(instance: Instance, what: str) -> dict:
 def world_points(path: Any, instance: Instance) -> np.ndarray:
     """World coordinates ``(X, Y)`` in the instance's CRS of the path points, shape ``(n, 2)``.
 
-    ``(px, py)`` is raster ``(col, row) = (px + 0.5, height - 0.5 - py)`` (SPEC section 7)."""
+    ``(px, py)`` is raster ``(col, row) = (px + 0.5, height - 0.5 - py)``
+    ([contract, section 7][contract-7]).
+
+    Parameters
+    ----------
+    path : sequence of [x, y]
+        Path points in cells.
+    instance : Instance
+        An instance with ``geo``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(n, 2)``: ``X, Y`` in the instance's CRS.
+    """
     geo = _require_geo(instance, "world coordinates")
     pts = as_path(path)
     a, b, c, d, e, f = geo["transform"]
@@ -91,7 +106,20 @@ def world_points(path: Any, instance: Instance) -> np.ndarray:
 
 
 def lonlat_points(path: Any, instance: Instance) -> np.ndarray:
-    """WGS84 longitude and latitude (degrees) of the path points, shape ``(n, 2)``."""
+    """WGS84 longitude and latitude (degrees) of the path points.
+
+    Parameters
+    ----------
+    path : sequence of [x, y]
+        Path points in cells.
+    instance : Instance
+        An instance with ``geo``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(n, 2)``: longitude, then latitude.
+    """
     return _lonlat(world_points(path, instance), instance)
 
 
@@ -119,7 +147,20 @@ def _geodesic_length(lonlat: np.ndarray) -> float:
 
 def path_length_m(path: Any, instance: Instance) -> float:
     """The path's length in metres (see the module's docstring: grid distance for a projected CRS,
-    geodesic for a geographic one)."""
+    geodesic for a geographic one).
+
+    Parameters
+    ----------
+    path : sequence of [x, y]
+        Path points in cells.
+    instance : Instance
+        An instance with ``geo``.
+
+    Returns
+    -------
+    float
+        Metres.
+    """
     world = world_points(path, instance)
     crs = parse_crs(instance.geo["crs"], "instance.geo.crs")
     if crs.is_projected:
@@ -215,9 +256,25 @@ def to_geojson(result: Any, instance: Instance) -> dict:
     ``seq`` from 0 at S, ``role`` start / waypoint / goal, the cell ``x``, ``y`` and the world
     ``world_x``, ``world_y``). A path of one point gives a LineString of that point twice.
 
-    Raises :class:`InputError` naming ``instance.geo`` when the instance has no ``geo``, and
-    ``result.path`` when the result has no path or its path is not a feasible S-G path of the
-    instance (off its area, other ends, over its budgets or into a no-fly zone)."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved; it must have ``geo``.
+
+    Returns
+    -------
+    dict
+        The FeatureCollection, ready for ``json.dump``.
+
+    Raises
+    ------
+    InputError
+        ``instance.geo`` when the instance has no ``geo``; ``result.path`` when the result has no
+        path or its path is not a feasible S-G path of the instance (off its area, other ends, over
+        its budgets or into a no-fly zone).
+    """
     geo = _require_geo(instance, "GeoJSON")
     rec = _checked(result, instance)
     pts = rec["path"]
@@ -256,7 +313,23 @@ def to_waypoints_csv(result: Any, instance: Instance) -> str:
     """The path's waypoints as CSV: ``seq, x, y`` (cells, ``seq`` from 0 at S) and, when the
     instance has ``geo``, ``world_x, world_y`` (its CRS) and ``lon, lat`` (WGS84 degrees).
 
-    Raises :class:`InputError` naming ``result.path`` as :func:`to_geojson` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict.
+    instance : Instance
+        The instance the result solved, with or without ``geo``.
+
+    Returns
+    -------
+    str
+        The CSV text, a header line and one line per path point.
+
+    Raises
+    ------
+    InputError
+        ``result.path`` as :func:`to_geojson` does.
+    """
     rec = _checked(result, instance)
     pts = rec["path"]
     buf = io.StringIO()
@@ -275,7 +348,7 @@ def to_waypoints_csv(result: Any, instance: Instance) -> str:
     return buf.getvalue()
 
 
-# --- missions: QGroundControl plan, QGC WPL 110, KML, GPX (SPEC section 9) -----------------------
+# --- missions: QGroundControl plan, QGC WPL 110, KML, GPX ([contract, section 9][contract-9]) ----
 
 def _positive(value: Any, field: str, what: str) -> float:
     """``value`` as a positive finite float, else an :class:`InputError` naming ``field``."""
@@ -288,7 +361,18 @@ def _positive(value: Any, field: str, what: str) -> float:
 
 def check_altitude(altitude: Any) -> float:
     """The flight height in metres above S: a positive finite number, else an :class:`InputError`
-    naming ``altitude``."""
+    naming ``altitude``.
+
+    Parameters
+    ----------
+    altitude : Any
+        The value given (a number; ``--altitude``).
+
+    Returns
+    -------
+    float
+        The height in metres.
+    """
     return _positive(altitude, "altitude", "metres above the launch point S")
 
 
@@ -298,7 +382,23 @@ def mission_points(result: Any, instance: Instance) -> np.ndarray:
     a lattice path's runs of unit steps become single legs; a reversal is kept), S first and G
     last.
 
-    Raises :class:`InputError` as :func:`to_geojson` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(n, 2)``: longitude, then latitude, of each waypoint.
+
+    Raises
+    ------
+    InputError
+        As :func:`to_geojson` does.
+    """
     return _mission(result, instance, DEFAULT_ALTITUDE)[1]
 
 
@@ -313,11 +413,23 @@ def _mission(result: Any, instance: Instance, altitude: Any) -> tuple[dict, np.n
 
 
 def zone_polygons(instance: Instance) -> list:
-    """The instance's connected no-fly zones (``instance.no_fly``, SPEC section 8), each the union
-    of its closed cells, as shapely polygons in path coordinates (cell ``(x, y)`` is the square
-    ``[x - 0.5, x + 0.5] x [y - 0.5, y + 0.5]``). Cells that share an edge are one zone; cells that
-    touch only at a corner are two (two polygons that share that corner). Collinear vertices are
-    dropped. An empty list when the instance has no zones."""
+    """The instance's connected no-fly zones (``instance.no_fly``,
+    [contract, section 8][contract-8]), each the union of its closed cells, as shapely polygons in
+    path coordinates (cell ``(x, y)`` is the square ``[x - 0.5, x + 0.5] x [y - 0.5, y + 0.5]``).
+    Cells that share an edge are one zone; cells that touch only at a corner are two (two polygons
+    that share that corner). Collinear vertices are dropped. An empty list when the instance has no
+    zones.
+
+    Parameters
+    ----------
+    instance : Instance
+        The instance whose ``no_fly`` cells are joined.
+
+    Returns
+    -------
+    list of shapely.Polygon
+        One polygon per connected zone, in path coordinates (cells).
+    """
     import shapely
     from scipy.ndimage import label
 
@@ -369,6 +481,20 @@ def to_plan(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE)
     needs. ``geoFence``: one exclusion polygon per connected no-fly zone (:func:`zone_polygons`);
     ``rallyPoints``: none.
 
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+    altitude : float
+        The flight height in metres above S (default 50).
+
+    Returns
+    -------
+    dict
+        The plan, ready for ``json.dump`` (``fileType`` "Plan", ``version`` 1).
+
     Raises
     ------
     InputError
@@ -408,7 +534,25 @@ def to_waypoints(result: Any, instance: Instance, altitude: float = DEFAULT_ALTI
     row 0 with the vehicle's home); rows 1..n are the waypoints of :func:`mission_points`
     (``frame`` 3 relative to home, ``command`` 16, altitude ``altitude``).
 
-    Raises :class:`InputError` as :func:`to_plan` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+    altitude : float
+        The flight height in metres above S (default 50).
+
+    Returns
+    -------
+    str
+        The file's text.
+
+    Raises
+    ------
+    InputError
+        As :func:`to_plan` does.
+    """
     _, ll, alt = _mission(result, instance, altitude)
     rows = [[0, 1, MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, ll[0, 1], ll[0, 0], 0.0, 1]]
     rows += [[i, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, lat, lon, alt,
@@ -441,7 +585,25 @@ def to_kml(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
     metres above the ground under each point, which is the plan's height above S on flat ground)
     of the waypoints of :func:`mission_points`, and S and G as Point Placemarks.
 
-    Raises :class:`InputError` as :func:`to_plan` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+    altitude : float
+        The flight height in metres above S (default 50).
+
+    Returns
+    -------
+    str
+        The KML document.
+
+    Raises
+    ------
+    InputError
+        As :func:`to_plan` does.
+    """
     rec, ll, alt = _mission(result, instance, altitude)
     name, description = _titles(rec, instance, alt)
     kml = ET.Element("kml", xmlns=KML_NS)
@@ -468,7 +630,25 @@ def to_gpx(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
     named S, WP1, ..., G. No ``ele``: GPX's elevation is above sea level, the flight height is
     relative to S (it is in the route's ``desc``).
 
-    Raises :class:`InputError` as :func:`to_plan` does."""
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict (as read from ``cbpp solve --out``).
+    instance : Instance
+        The instance the result solved, with ``geo``.
+    altitude : float
+        The flight height in metres above S (default 50).
+
+    Returns
+    -------
+    str
+        The GPX document.
+
+    Raises
+    ------
+    InputError
+        As :func:`to_plan` does.
+    """
     rec, ll, alt = _mission(result, instance, altitude)
     name, description = _titles(rec, instance, alt)
     gpx = ET.Element("gpx", version="1.1", creator="cbpp-opt", xmlns=GPX_NS)
@@ -484,7 +664,24 @@ def to_gpx(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
 
 def export_text(result: Any, instance: Instance, fmt: str, altitude: float | None = None) -> str:
     """The text of one export format (``FORMATS``) as ``cbpp export`` writes it; ``altitude`` (for
-    the mission formats only) defaults to :data:`DEFAULT_ALTITUDE`."""
+    the mission formats only) defaults to :data:`DEFAULT_ALTITUDE`.
+
+    Parameters
+    ----------
+    result : Result or dict
+        A result, or its JSON as a dict.
+    instance : Instance
+        The instance the result solved.
+    fmt : str
+        ``geojson``, ``csv``, ``plan``, ``waypoints``, ``kml`` or ``gpx``.
+    altitude : float, optional
+        The flight height in metres above S, for the mission formats.
+
+    Returns
+    -------
+    str
+        The file's text.
+    """
     if fmt not in FORMATS:
         raise InputError("format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}")
     if fmt not in MISSION_FORMATS:
@@ -500,13 +697,29 @@ def export_text(result: Any, instance: Instance, fmt: str, altitude: float | Non
     return {"waypoints": to_waypoints, "kml": to_kml, "gpx": to_gpx}[fmt](result, instance, alt)
 
 
-# --- the camera's footprint (SPEC section 9, cbpp instance --camera-fov) -------------------------
+# --- the camera's footprint ([contract, section 9][contract-9], cbpp instance --camera-fov) ------
 
 def camera_footprint(altitude: Any, camera_fov: Any) -> float:
     """The side in metres of a camera's ground footprint, ``2 M tan(DEG / 2)``, at ``altitude``
     ``M`` metres (> 0) with a field of view of ``camera_fov`` ``DEG`` degrees in (0, 180).
 
-    Raises :class:`InputError` naming ``altitude`` or ``camera_fov``."""
+    Parameters
+    ----------
+    altitude : float
+        Metres above the ground, > 0.
+    camera_fov : float
+        The camera's field of view in degrees, in (0, 180).
+
+    Returns
+    -------
+    float
+        The footprint's side in metres.
+
+    Raises
+    ------
+    InputError
+        Naming ``altitude`` or ``camera_fov``.
+    """
     alt = check_altitude(altitude)
     deg = _positive(camera_fov, "camera_fov", "degrees below 180")
     if deg >= 180:
@@ -518,7 +731,18 @@ def camera_footprint(altitude: Any, camera_fov: Any) -> float:
 def cell_size_m(instance: Instance) -> tuple[float, float]:
     """The sides in metres of the instance's cells (along a column step, along a row step): through
     the transform and the CRS's unit for a projected CRS; for a geographic one, the geodesic lengths
-    of the sides of the middle cell."""
+    of the sides of the middle cell.
+
+    Parameters
+    ----------
+    instance : Instance
+        An instance with ``geo``.
+
+    Returns
+    -------
+    tuple of float
+        The cell's sides in metres: along a column step, along a row step.
+    """
     from pyproj import Geod
 
     geo = _require_geo(instance, "a cell size in metres")
@@ -539,6 +763,17 @@ def fov_from_camera(instance: Instance, altitude: Any, camera_fov: Any,
     camera's footprint (:func:`camera_footprint`): ``fov * cell <= footprint``, with ``cell`` the
     larger side of a cell (:func:`cell_size_m`), or ``cell_size`` metres when the instance has no
     ``geo``.
+
+    Parameters
+    ----------
+    instance : Instance
+        The instance whose ``fov`` is set.
+    altitude : float
+        Metres above the ground.
+    camera_fov : float
+        The camera's field of view in degrees.
+    cell_size : float, optional
+        The cell's side in metres, for an instance without ``geo`` only.
 
     Returns
     -------
@@ -583,7 +818,7 @@ def add_parsers(subparsers) -> None:
     p = subparsers.add_parser(
         "export", help="a result's path as GeoJSON, CSV or a mission (QGroundControl plan, "
                        "WPL 110, KML, GPX)",
-        description="Export a result's path (SPEC sections 7 and 9): GeoJSON and the missions need "
+        description="Export a result's path (docs/contract.md, sections 7 and 9): GeoJSON and the missions need "
                     "an instance with geo; CSV carries cells, and world and lon/lat columns when "
                     "the instance has geo. The path must be a feasible S-G path of the instance. "
                     "Prints the document, or writes it to --out.")

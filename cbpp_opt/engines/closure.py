@@ -78,7 +78,7 @@ class Multipliers:
         """The multipliers of the entering-line walk bound (``formulations/bounds.md`` 1): each
         entry row priced at its cell's weight, each quarter row at its quarter's weight, all else
         0. No linear programme is needed; the bound they give on the time graph is at most the walk
-        bound of :func:`cbpp_opt.engines.bounds.walk_bound` with the same ``lam = length`` (the
+        bound of :func:`cbpp_opt.engines.lattice_relaxations.walk_bound` with the same ``lam = length`` (the
         model's entry links do not count a block re-entered one step after leaving it). On 8 moves
         a positive ``length`` prices the length row, which the time graph alone does not enforce."""
         n = model.graph.instance.width * model.graph.instance.height
@@ -278,10 +278,10 @@ def coverage_bits(instance, graph: TimeGraph):
     4 moves: one bit per cell (``c``), set when the cell is covered in full. 8 moves: four bits
     per cell, one per quarter triangle (``4 c + k``, :data:`cbpp_opt.geometry.Q_TOP` ...): a cell
     covered in full has all four set, a half cell of a diagonal step (:func:`cbpp_opt.geometry.
-    half_cells`) gets its two quarters. Then ``H_c = (bits of c set) / k`` exactly (SPEC section
-    2: ``H = 1`` in full, else swept quarters / 4; all four quarters swept is ``H = 1`` as well), so
-    a walk's coverage is the weighted count of its bits, each bit of cell ``c`` weighing
-    ``W_c / k``.
+    half_cells`) gets its two quarters. Then ``H_c = (bits of c set) / k`` exactly
+    ([contract, section 2][contract-2]: ``H = 1`` in full, else swept quarters / 4; all four
+    quarters swept is ``H = 1`` as well), so a walk's coverage is the weighted count of its bits,
+    each bit of cell ``c`` weighing ``W_c / k``.
 
     Returns
     -------

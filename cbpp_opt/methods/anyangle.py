@@ -1,10 +1,10 @@
 """``anyangle``: the any-angle planner: lattice search, NBE, continuous refinement and exact polish
 in one time limit.
 
-The problem is SPEC section 3's any-angle problem (paper eq. 11 with real vertices): maximise
-``f_c`` over paths S -> G inside the area with ``f_l <= eps_l`` and ``f_s <= eps_s``. Every lattice
-walk is such a path, so the planner may start from the best lattice walk. In rounds, each with
-new seeds (``seed``, ``seed + 1``, ...):
+The problem is [contract, section 3][contract-3]'s any-angle problem (paper eq. 11 with real
+vertices): maximise ``f_c`` over paths S -> G inside the area with ``f_l <= eps_l`` and
+``f_s <= eps_s``. Every lattice walk is such a path, so the planner may start from the best lattice
+walk. In rounds, each with new seeds (``seed``, ``seed + 1``, ...):
 
 1. *Lattice search*: ``lns`` on the instance's 8-move copy ``instance.with_(moves=8)`` (same
    weights, S, G, ``eps_l``, ``eps_s``; skipped if that copy is not valid), for ``lns_share`` of the
@@ -31,7 +31,7 @@ noise (``kick`` cells), the result is pulled back towards the best path until it
 polished, and it is kept if it covers more; it ends after ``kick_patience`` kicks in a row that
 fail, or at the time limit. Everything stops early once the best path is worth the mass bound (or,
 with ``eps_s = 0``, the straight bound: the segment S-G is then the only path) of
-:mod:`cbpp_opt.engines.anyangle_bound` (then it is optimal, and the message says so).
+:mod:`cbpp_opt.engines.anyangle_relaxations` (then it is optimal, and the message says so).
 
 The result is the best feasible path met, scored by the evaluator on the instance as given; it is
 never worse than the best of 1.-2. Status ``time_limit`` when the time limit ended the search (it
@@ -240,7 +240,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
 
     # a path worth the mass bound or the straight bound (formulations/anyangle_bound.md, 1) is
     # optimal: stop there
-    from ..engines.anyangle_bound import upper_bound
+    from ..engines.anyangle_relaxations import upper_bound
 
     ceiling = (upper_bound(instance, checkpoint=False, slices=False).value - 1e-9
                if instance.width * instance.height <= CEILING_CELLS else math.inf)
@@ -273,7 +273,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                 if target8 is None:
                     try:
                         target8 = instance.with_(moves=8)
-                    except InputError as exc:  # no 8-move copy (cannot happen for SPEC budgets)
+                    except InputError as exc:  # no 8-move copy (cannot happen for the contract's budgets)
                         skipped.add(name)
                         notes.append(f"lns skipped: 8-move copy invalid ({exc.field}: {exc.message})")
                         continue

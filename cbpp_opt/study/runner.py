@@ -32,24 +32,25 @@ cannot run on a variant at all (the restriction does not exist because ``eps_l``
 4-move S-G distance, or the method solves no such problem), :func:`plan` records a :class:`Skip`
 with the reason, ``run_study`` keeps it in ``skipped.json`` and the report lists it.
 
-Gap columns (SPEC section 3: an any-angle method can beat the lattice optimum, so a gap may be
-negative; it is never clipped):
+Gap columns ([contract, section 3][contract-3]: an any-angle method can beat the lattice optimum, so
+a gap may be negative; it is never clipped):
 
 - ``optimum``: the proven optimum of the instance variant's lattice problem, when the exact solver
   proved it; ``gap = (optimum - coverage) / optimum`` and ``gap_kind = "proven"``.
 - Otherwise, where the exact solver stopped at its limit with a bound, or the variant is larger
-  than a study's ``exact_max_cells`` and the ``bound`` method gave one (:mod:`cbpp_opt.engines.bounds`),
+  than a study's ``exact_max_cells`` and the ``bound`` method gave one (:mod:`cbpp_opt.engines.lattice_relaxations`),
   ``gap = (bound - coverage) / bound`` (for a lattice method an upper bound on its true gap) and
   ``gap_kind = "bound"``; else both are empty.
 - Rows of **any-angle** methods (``MethodSpec.problem == "any-angle"``: ``nbe``, ``apf``,
   ``refine``, ``anyangle``, ...) solve a larger problem than the lattice one, so the lattice optimum
-  is no reference for them. Phase 0 also runs ``anyangle-bound`` (:mod:`cbpp_opt.engines.anyangle_bound`,
+  is no reference for them. Phase 0 also runs ``anyangle-bound`` (:mod:`cbpp_opt.engines.anyangle_relaxations`,
   a proven upper bound on the any-angle optimum) on every variant that any-angle methods of the
   study run on (when ``bounds`` is on beside an exact solver, or when ``anyangle-bound`` is
   named), and their rows get ``gap = (bound - coverage) / bound`` with
   ``gap_kind = "anyangle-bound"``: never negative for a feasible path. A lattice row without a lattice optimum or bound falls back to it as well (every
   lattice walk is an any-angle path).
-- ``method_gap`` keeps SPEC section 5's ``gap`` of the row itself (exact solvers: bound vs incumbent).
+- ``method_gap`` keeps [contract, section 5][contract-5]'s ``gap`` of the row itself (exact solvers:
+  bound vs incumbent).
 """
 
 
@@ -463,6 +464,29 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
     The folder ``study.out`` is locked for the study's duration (:class:`ResultsStore`): a second
     study on it is refused with an :class:`InputError`; the lock is released at the end, on an
     error and on an interrupt, and by the kernel if the process is killed.
+
+    Parameters
+    ----------
+    study : Study
+        What to run (:func:`make_study`, :func:`load_study`); results go to ``study.out``.
+    jobs : int, optional
+        Local worker processes; default all cores (1: everything in this process).
+    scheduler : str, optional
+        A Dask distributed scheduler's address, instead of local processes.
+    progress : bool
+        Show a progress bar on stderr.
+    runs : list of Run, optional
+        The runs to make instead of the study's own plan.
+
+    Returns
+    -------
+    pathlib.Path
+        The study's ``results.csv`` (beside it ``report.md``, ``results.sqlite``, ...).
+
+    Raises
+    ------
+    InputError
+        When another study holds the folder's lock, or an instance of the study is bad.
     """
     if runs is None:
         runs, skips = plan(study)

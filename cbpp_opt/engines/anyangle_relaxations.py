@@ -1,4 +1,5 @@
-"""Upper bounds on the any-angle optimum (SPEC sections 2-3; proofs in formulations/anyangle_bound.md).
+"""Upper bounds on the any-angle optimum ([contract, sections 2-3][contract-2]; proofs in
+formulations/anyangle_bound.md).
 
 The any-angle problem: paths with real vertices anywhere in the area, from S to G, within the
 instance's ``eps_l`` and ``eps_s``; coverage ``f_c = sum_c W_c H_c`` with ``H_c`` the area of cell
@@ -29,7 +30,7 @@ segments of the convex hull of the squares at their ends). Four bounds, the smal
   piece's length priced by ``lambda`` (the length budget dualised). A dynamic program over rounded
   checkpoint walks maximises the sum of step rewards, which dominate every such piece; each cell's
   double counting is priced by multipliers ``0 <= mu_c <= W_c`` as in
-  :func:`cbpp_opt.engines.bounds.lagrangian_bound`. Every ``(mu, lambda)`` gives a valid bound;
+  :func:`cbpp_opt.engines.lattice_relaxations.lagrangian_bound`. Every ``(mu, lambda)`` gives a valid bound;
   the bound is convex in them, and cutting planes in a trust region (:func:`minimise_convex`)
   search for a small one.
 
