@@ -1,4 +1,4 @@
-"""The any-angle methods (apf, refine, anyangle) honour the no-fly zones (SPEC section 8): every
+"""The any-angle methods (apf, refine, anyangle) honour the no-fly zones (contract section 8): every
 path they return is zone-free, by the evaluator and by an independent shapely check per zone cell;
 apf goes around a block on its straight way; refine's corridors keep IPOPT out of the zones; an
 enclosed start gives ``not_found`` and no path."""
@@ -62,7 +62,8 @@ def zone_instances(draw):
     zones = draw(st.lists(st.sampled_from(free), unique=True, max_size=len(free) // 4))
     inst = make_instance(w, h, pattern=draw(st.sampled_from(["squarel", "back_and_forth"])),
                          start=s, goal=g, moves=draw(st.sampled_from([4, 8])),
-                         eps_length=2.0 * (w + h), eps_smoothness=draw(st.sampled_from([math.pi / 2, math.pi])))
+                         eps_length=2.0 * (w + h),
+                         eps_smoothness=draw(st.sampled_from([math.pi / 2, math.pi])))
     return with_zones(inst, zones)
 
 

@@ -38,17 +38,18 @@ never worse than the best of 1.-2. Status ``time_limit`` when the time limit end
 cut a stage short, or the iterated local search was still improving), ``feasible`` when a stopping
 rule of its own did (rounds, patience, the mass bound). Stages 1 and 2 are skipped when their share
 of the limit is below :data:`STAGE_SECONDS_PER_CELL` times the cells (their uninterruptible set-up
-would overrun it), so that the planner keeps its limit on grids up to the size cap. ``not_found`` is possible only if no stage found a feasible path, and
-without zones the segment S-G always is one. The message names the source of the path (e.g.
-``kicked polished refined lns (8-move copy)``) and the figures of every stage; ``history`` holds one
-record per stage and per IPOPT stage.
+would overrun it), so that the planner keeps its limit on grids up to the size cap. ``not_found`` is
+possible only if no stage found a feasible path, and without zones the segment S-G always is one.
+The message names the source of the path (e.g. ``kicked polished refined lns (8-move copy)``) and
+the figures of every stage; ``history`` holds one record per stage and per IPOPT stage.
 
-No-fly zones (SPEC section 8): every stage is given them, the 8-move copy too (``with_`` keeps
-``no_fly``): lns and nbe search around them, the refinement keeps its paths in corridors of free
-cells (:mod:`cbpp_opt.methods.refine`), and the polish, the kicks' pull-back and the choice of
-the best path score with the evaluator, whose feasibility includes the zones; only feasible paths
-are kept, so the result never touches a zone. The segment S-G is then no longer always feasible: where the
-zones leave no path the stages find, the status is ``not_found``, without a path.
+No-fly zones ([contract, section 8][contract-8]): every stage is given them, the 8-move copy too
+(``with_`` keeps ``no_fly``): lns and nbe search around them, the refinement keeps its paths in
+corridors of free cells (:mod:`cbpp_opt.methods.refine`), and the polish, the kicks' pull-back and
+the choice of the best path score with the evaluator, whose feasibility includes the zones; only
+feasible paths are kept, so the result never touches a zone. The segment S-G is then no longer
+always feasible: where the zones leave no path the stages find, the status is ``not_found``, without
+a path.
 """
 
 from __future__ import annotations

@@ -28,21 +28,21 @@ The flight stops when G is within one ``step`` (a final segment into G) or after
 steps (then too a final straight segment into G), so the path always ends at G; the loop is also
 bounded by the deadline. The path may break ``eps_l`` or ``eps_s``: section 5 ignores both.
 
-No-fly zones (SPEC section 8; the paper has none). The classic potential field's repulsive term
-(Khatib 1986) is added to eq. 22: with ``d`` the distance from the UAV to the nearest closed
-no-fly cell and ``n`` the unit vector from that cell's nearest point to the UAV,
+No-fly zones ([contract, section 8][contract-8]; the paper has none). The classic potential field's
+repulsive term (Khatib 1986) is added to eq. 22: with ``d`` the distance from the UAV to the nearest
+closed no-fly cell and ``n`` the unit vector from that cell's nearest point to the UAV,
 ``F_rep = zone_gain (1 / d - 1 / zone_radius) / d^2 n`` while ``d < zone_radius``, else 0. A
-repulsion alone has an equilibrium in front of every zone that lies across the way to G (the
-classic local minimum: ``F_tg`` and ``F_rep`` cancel), so it comes with a vortex term (De Luca and
-Oriolo 1994), ``zone_vortex`` times ``F_rep`` turned by 90 degrees to the side the UAV is heading
-(its last step; the side of G when that is square to it, the left on an exact tie), which makes
-the UAV slide along the zone's edge, always the same way round, instead of stopping before it. Every
-step is checked with :func:`cbpp_opt.zones.segments_blocked`: a step that would touch a zone is
-turned by ``ZONE_TURNS`` (the smallest turn first, left before right), then halved, until one is
-free; if none is, the flight stops. The flight ends at G only through a free final segment (when G
-is within one ``step`` but the segment into it is blocked, the UAV flies on). A flight that cannot
-end at G so (stopped, or ``max_steps`` with a blocked last segment) gives no path and
-``not_found``: a path never touches a zone. Instances without zones fly exactly as before.
+repulsion alone has an equilibrium in front of every zone that lies across the way to G (the classic
+local minimum: ``F_tg`` and ``F_rep`` cancel), so it comes with a vortex term (De Luca and Oriolo
+1994), ``zone_vortex`` times ``F_rep`` turned by 90 degrees to the side the UAV is heading (its last
+step; the side of G when that is square to it, the left on an exact tie), which makes the UAV slide
+along the zone's edge, always the same way round, instead of stopping before it. Every step is
+checked with :func:`cbpp_opt.zones.segments_blocked`: a step that would touch a zone is turned by
+``ZONE_TURNS`` (the smallest turn first, left before right), then halved, until one is free; if none
+is, the flight stops. The flight ends at G only through a free final segment (when G is within one
+``step`` but the segment into it is blocked, the UAV flies on). A flight that cannot end at G so
+(stopped, or ``max_steps`` with a blocked last segment) gives no path and ``not_found``: a path
+never touches a zone. Instances without zones fly exactly as before.
 
 Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): ``feasible`` when the
 returned path meets the constraints (``time_limit`` if the limit stopped the flight); otherwise the

@@ -30,19 +30,19 @@ become the continuous variables ``X`` of a nonlinear program; the model is writt
   then ``starts - 1`` copies with Gaussian noise (``jitter``, from the solve's rng) on the interior
   points.
 
-No-fly zones (SPEC section 8): corridor constraints keep every vertex and segment out of them.
-Before each stage the path, which touches no zone, is cut into pieces that each lie in a box of
-free cells (:func:`corridors`: a segment whose box of the cells it meets holds a zone is halved,
-up to ``CORRIDOR_SPLITS`` times; lattice steps never need it), each box is grown cell by cell
-within the free cells and the trust region, and shrunk by :data:`ZONE_MARGIN`. Both ends of a
+No-fly zones ([contract, section 8][contract-8]): corridor constraints keep every vertex and segment
+out of them. Before each stage the path, which touches no zone, is cut into pieces that each lie in
+a box of free cells (:func:`corridors`: a segment whose box of the cells it meets holds a zone is
+halved, up to ``CORRIDOR_SPLITS`` times; lattice steps never need it), each box is grown cell by
+cell within the free cells and the trust region, and shrunk by :data:`ZONE_MARGIN`. Both ends of a
 piece must stay in its box (bounds on the vertices: a vertex shared by two pieces lies in the
-intersection of their boxes, which holds it), so the piece, a segment between two points of a
-convex free box, stays in it and out of the zones. A piece that no box takes after the halvings
-(it passes a zone closer than the margin) keeps both ends where they are. The evaluator checks
-the zones too, so a point that touched one anyway would be pulled back or dropped like any
-infeasible point; a jittered start that touches a zone is pulled back towards the base path
-until it touches none; a base path that touches one is not refined (and not returned). Without
-zones nothing of this runs: the same model as before.
+intersection of their boxes, which holds it), so the piece, a segment between two points of a convex
+free box, stays in it and out of the zones. A piece that no box takes after the halvings (it passes
+a zone closer than the margin) keeps both ends where they are. The evaluator checks the zones too,
+so a point that touched one anyway would be pulled back or dropped like any infeasible point; a
+jittered start that touches a zone is pulled back towards the base path until it touches none; a
+base path that touches one is not refined (and not returned). Without zones nothing of this runs:
+the same model as before.
 
 Every stage's point is clipped into the area and scored by the exact evaluator; a point that
 breaks a constraint (IPOPT stopped early) is pulled back towards the last feasible one by
