@@ -25,6 +25,10 @@ reported is the smallest of them:
   running the same DP on the weights ``W - mu`` is valid for every ``mu``, and the best ``mu`` is
   sought by projected subgradient steps. It is never weaker than the walk bound and much tighter
   where the budget is generous enough for the walk bound to re-enter high cells.
+
+No-fly zones (SPEC section 8) only remove walks, so every bound above stays valid with them; the
+walk DPs take their moves from :func:`cbpp_opt.zones.instance_steps` (a relaxation over the open
+moves only is still one of the problem with zones, and tighter).
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ import numpy as np
 
 from ..instance import TOL, Instance
 from ..runtime import Deadline
+from ..zones import instance_steps
 from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_rect, half_cells, headings, shift,
                         sweep_reach)
 
@@ -145,6 +150,7 @@ def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool, d
     sx, sy = instance.start
     m = instance.m
     to_goal = _steps_to(instance, instance.goal)
+    open_ = instance_steps(instance) if instance.no_fly else None  # the moves around the zones
     start_val = float(_rect_sums(weights, *block_rect(np.array(sx), np.array(sy), m)))
     best, best_at = (start_val, (0, None)) if (sx, sy) == (gx, gy) else (-np.inf, None)
     r_max = max(float(r[b].max()) - lam * STEP_LENGTH[b] for b in hs)  # the most one step adds
@@ -186,6 +192,8 @@ def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool, d
                     src = V[preds[0]].copy()
                     for a in preds[1:]:
                         np.maximum(src, V[a], out=src)
+            if open_ is not None:  # a step that touches a zone is no move
+                src = np.where(open_[b], src, -np.inf)
             val = shift(src, dx, dy, -np.inf) + r[b] - lam * STEP_LENGTH[b]
             new[b] = np.where(reach, val, -np.inf)
             if track:

@@ -40,6 +40,7 @@ import math
 import numpy as np
 
 from ..instance import TOL
+from ..zones import instance_steps
 from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_cells, half_cells, headings,
                         in_block)
 
@@ -60,10 +61,13 @@ def _allow(hs, turns) -> np.ndarray:
     return np.array([[b in turns[a] for b in hs] for a in hs], dtype=bool)
 
 
-def to_goal(mask: np.ndarray, goal, moves: int, eps_s: float, ends, cap: float) -> np.ndarray:
+def to_goal(mask: np.ndarray, goal, moves: int, eps_s: float, ends, cap: float,
+            open_: np.ndarray | None = None) -> np.ndarray:
     """``g[a, y, x]``: least length of a smooth walk from cell ``(x, y)``, entered with heading
     ``a``, to ``goal`` entered with a heading in ``ends`` (None: any), standing only on ``mask``
-    cells; ``inf`` beyond ``cap``. Bellman-Ford by value iteration on the small crop."""
+    cells and taking only the moves ``open_`` allows (:func:`cbpp_opt.zones.open_steps`; None:
+    every move in the crop); ``inf`` beyond ``cap``. Bellman-Ford by value iteration on the small
+    crop."""
     hs = headings(moves)
     turns = allowed_turns(moves, eps_s)
     h, w = mask.shape
@@ -78,9 +82,12 @@ def to_goal(mask: np.ndarray, goal, moves: int, eps_s: float, ends, cap: float) 
         g[hs.index(a), gy, gx] = 0.0
     blocked = ~mask
     views = _neighbour_views(pad, hs, h, w)
+    closed = None if open_ is None else ~open_[hs]  # the moves that touch a no-fly zone
     for _ in range(int(math.floor(cap)) + 2):
         # S[k, y, x]: step hs[k] from (x, y), then the best continuation from the neighbour
         S = np.stack(views) + steps
+        if closed is not None:
+            S[closed] = math.inf
         new = np.where(allow, S[None], math.inf).min(axis=1)
         new[:, blocked] = math.inf
         new = np.minimum(g, new)
@@ -117,7 +124,9 @@ def enumerate_window(win, max_states: int, beat: float, lam: float, value: list 
     hs = headings(moves)
     turns = allowed_turns(moves, sub.eps_smoothness)
     last = set(hs) if win.end_headings is None else set(win.end_headings) & set(hs)
-    g = to_goal(mask, goal, moves, sub.eps_smoothness, win.end_headings, budget)
+    # the moves around the no-fly zones (SPEC section 8); without zones the crop test alone
+    open_ = instance_steps(sub) if sub.no_fly else None
+    g = to_goal(mask, goal, moves, sub.eps_smoothness, win.end_headings, budget, open_)
 
     wy = np.concatenate([np.asarray(win.wy, dtype=np.float64), [0.0]])  # dummy cell weighs 0
     if moves == 8:
@@ -192,7 +201,10 @@ def enumerate_window(win, max_states: int, beat: float, lam: float, value: list 
         ok = allow[hd[rows], b]
         rows, b = rows[ok], b[ok]
         nx, ny = x[rows] + dirs[b, 0], y[rows] + dirs[b, 1]
-        inside = (nx >= 0) & (nx < cw) & (ny >= 0) & (ny < ch)
+        if open_ is None:
+            inside = (nx >= 0) & (nx < cw) & (ny >= 0) & (ny < ch)
+        else:
+            inside = open_[b, y[rows], x[rows]]
         rows, b, nx, ny = rows[inside], b[inside], nx[inside], ny[inside]
         nl = ln[rows] + STEP_LENGTH[b]
         ok = mask[ny, nx] & (nl + g[b, ny, nx] <= budget + TOL)

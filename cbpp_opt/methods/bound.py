@@ -8,7 +8,9 @@ instance variant larger than its exact-solver limit, and measures every heuristi
 (``gap_kind = bound``). Status ``feasible`` (a feasible walk, the optimum not proven), or
 ``infeasible`` when no smooth walk fits the budget (proven by ``shortest``), or ``time_limit`` when
 the deadline stopped a bound's dynamic programme (every DP layer checks it): the bound given is
-then still valid, only weaker.
+then still valid, only weaker. With no-fly zones the bounds stay valid (zones only remove walks;
+the walk DPs take only the moves around them) and the shortest walk goes around them; if the
+deadline stops that search there is no walk, only the bound.
 """
 
 from __future__ import annotations
@@ -33,7 +35,9 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         return base
     from ..evaluate import evaluate
 
-    b = upper_bound(instance, incumbent=evaluate(instance, base.path).coverage, deadline=deadline)
+    # (no path only when the deadline stopped the search around no-fly zones: no incumbent then)
+    known = 0.0 if base.path is None else evaluate(instance, base.path).coverage
+    b = upper_bound(instance, incumbent=known, deadline=deadline)
     limited = base.status == TIME_LIMIT or deadline.expired()
     return MethodOutput(TIME_LIMIT if limited else FEASIBLE, base.path, bound=b.value,
                         message=f"walk bound {b.walk:.6g}, distinct-cell bound {b.cells:.6g}, "

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..evaluate import evaluate
-from ..instance import Instance
+from ..instance import TOL as LENGTH_TOL, Instance
 from ..runtime import CheckedParams, Deadline, DeadlineExpired, Interval, MethodOutput, param
 from ..status import INFEASIBLE, OPTIMAL, TIME_LIMIT
 from ..engines.closure import (TOL, Multipliers, arc_layers, branch_and_bound, fixing_keep,
@@ -241,11 +241,28 @@ def _score(instance: Instance, points) -> float:
     return float(m.coverage) if m.feasible else -math.inf
 
 
+def _no_walk_around_zones(instance: Instance, deadline: Deadline) -> str | None:
+    """Why no walk fits around the no-fly zones (SPEC section 8), or None if that is not proven:
+    ``d_min`` (the shortest walk around them, smoothness aside) beyond ``eps_l``, or the shortest
+    smooth walk (``shortest``, exact when it ends) beyond it or missing."""
+    from . import shortest
+
+    if instance.d_min > instance.eps_length + LENGTH_TOL:
+        return (f"the shortest walk around the no-fly zones has length {instance.d_min:.6g} > "
+                f"eps_length" if math.isfinite(instance.d_min) else "the no-fly zones leave no walk")
+    out = shortest.run(instance, shortest.Params(), None, Deadline(max(deadline.remaining(), 0.0)))
+    return out.message if out.status == INFEASIBLE else None
+
+
 def _without_graph(instance: Instance, params: Params, rng, deadline: Deadline, why: str):
     """No time graph (too large, or the deadline): ``lns`` and the bounds of ``bounds.py``."""
     from ..engines.lattice_relaxations import cell_bound, upper_bound
 
     path, L = incumbent(instance, params, rng, deadline)
+    if path is None and instance.no_fly:
+        proof = _no_walk_around_zones(instance, deadline)
+        if proof is not None:
+            return MethodOutput(INFEASIBLE, None, message=f"{why}; {proof}")
     st = _State(path, L, notes=[why, f"incumbent {L:.6g}" if path else "no incumbent"])
     st.bound(cell_bound(instance))  # cheap: prefix sums
     if not st.proven and not deadline.expired():

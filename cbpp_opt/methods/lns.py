@@ -273,10 +273,13 @@ def make_window(instance: Instance, walk: np.ndarray, i: int, j: int, params: Pa
         a_out = heading_of(walk[j], walk[j + 1])
         ends = [b for b in headings(instance.moves) if a_out in turns[b]]
     off = (int(clo[0]), int(clo[1]))
+    # the zones of the crop (every cell a step between region cells touches lies in the crop)
+    no_fly = tuple((x - off[0], y - off[1]) for x, y in instance.no_fly
+                   if clo[0] <= x <= chi[0] and clo[1] <= y <= chi[1])
     sub = Instance(name=f"{instance.name}[{i}:{j}]", weights=wy_c, start=(int(walk[i][0] - off[0]),
                    int(walk[i][1] - off[1])), goal=(int(walk[j][0] - off[0]), int(walk[j][1] - off[1])),
                    fov=instance.fov, eps_length=float(budget), eps_smoothness=instance.eps_smoothness,
-                   moves=instance.moves)
+                   moves=instance.moves, no_fly=no_fly)
     return Window(sub, off, a_in, ends, mask, wy_c.ravel(), wq_c, wy, win_len)
 
 

@@ -18,6 +18,10 @@ and only when S and G lie on one line of the lattice. The same length either way
 is the same; only the choice among equally short walks differs. Either way the solve is bounded:
 the search checks the deadline every 4096 states, and if the deadline stops it the written-down
 walk is returned with status ``time_limit``.
+
+With no-fly zones (SPEC section 8) the moves come from :func:`cbpp_opt.zones.instance_steps` and
+the written-down walk is no longer valid: the search runs on every grid size (still under the
+deadline), and if it is stopped the status is ``time_limit`` with no path.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import networkx as nx
 
 from ..instance import TOL, Instance, lattice_distance
 from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings, in_area
+from ..zones import instance_steps
 from ..runtime import CheckedParams, Deadline, MethodOutput
 from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT
 
@@ -49,9 +54,10 @@ def state_graph(instance: Instance) -> nx.DiGraph:
     turns = allowed_turns(instance.moves, instance.eps_smoothness)
     g = nx.DiGraph()
     sx, sy = instance.start
+    open_ = instance_steps(instance) if instance.no_fly else None  # moves around the zones
     for d in headings(instance.moves):
         nx_, ny_ = sx + DIRECTIONS[d][0], sy + DIRECTIONS[d][1]
-        if in_area(nx_, ny_, w, h):
+        if in_area(nx_, ny_, w, h) and (open_ is None or open_[d, sy, sx]):
             g.add_edge("S", (int(nx_), int(ny_), d), weight=float(STEP_LENGTH[d]))
     for y in range(h):
         for x in range(w):
@@ -60,7 +66,7 @@ def state_graph(instance: Instance) -> nx.DiGraph:
                     g.add_edge((x, y, a), "G", weight=0.0)
                 for b in turns[a]:
                     nx_, ny_ = x + DIRECTIONS[b][0], y + DIRECTIONS[b][1]
-                    if in_area(nx_, ny_, w, h):
+                    if in_area(nx_, ny_, w, h) and (open_ is None or open_[b, y, x]):
                         g.add_edge((x, y, a), (int(nx_), int(ny_), b), weight=float(STEP_LENGTH[b]))
     return g
 
@@ -83,6 +89,8 @@ def dijkstra_walk(instance: Instance, deadline: Deadline | None = None):
     sx, sy = instance.start
     gx, gy = instance.goal
     S, G = 8 * w * h, 8 * w * h + 1
+    # the moves around the zones (SPEC section 8); without zones the area test alone, as before
+    open_ = instance_steps(instance) if instance.no_fly else None
 
     def successors(v):
         if v == S:
@@ -94,7 +102,7 @@ def dijkstra_walk(instance: Instance, deadline: Deadline | None = None):
             out = [(G, 0.0)] if (x, y) == (gx, gy) else []
         for b in nxt:
             u, t = x + int(DIRECTIONS[b][0]), y + int(DIRECTIONS[b][1])
-            if 0 <= u < w and 0 <= t < h:
+            if 0 <= u < w and 0 <= t < h and (open_ is None or open_[b, y, x]):
                 out.append(((t * w + u) * 8 + b, float(STEP_LENGTH[b])))
         return out
 
@@ -131,7 +139,7 @@ def dijkstra_walk(instance: Instance, deadline: Deadline | None = None):
 
 def straight_walk(instance: Instance):
     """A shortest smooth walk S -> G with at most one turn (module docstring), or None if none
-    exists; S != G."""
+    exists; S != G. Valid only without no-fly zones."""
     (sx, sy), (gx, gy) = instance.start, instance.goal
     dx, dy = gx - sx, gy - sy
     ux, uy = (dx > 0) - (dx < 0), (dy > 0) - (dy < 0)
@@ -154,17 +162,23 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     if tuple(instance.start) == tuple(instance.goal):
         return MethodOutput(FEASIBLE, [list(instance.start)])
     stopped = False
-    if instance.width * instance.height <= SEARCH_MAX_CELLS:
+    # with zones no walk can be written down: search on any grid size
+    search = bool(instance.no_fly) or instance.width * instance.height <= SEARCH_MAX_CELLS
+    if search:
         try:
             length, path = dijkstra_walk(instance, deadline)
         except _Stopped:
             stopped = True
-    if stopped or instance.width * instance.height > SEARCH_MAX_CELLS:
+    if stopped and instance.no_fly:
+        return MethodOutput(TIME_LIMIT, None, message="time limit reached in the search around "
+                                                      "the no-fly zones; no walk found")
+    if stopped or not search:
         path = straight_walk(instance)
         length = math.inf if path is None else lattice_distance(instance.start, instance.goal,
                                                                 instance.moves)
     if path is None:
-        return MethodOutput(INFEASIBLE, None, message="no eps_s-smooth walk from S to G")
+        return MethodOutput(INFEASIBLE, None, message="no eps_s-smooth walk from S to G"
+                            + (" around the no-fly zones" if instance.no_fly else ""))
     if length > instance.eps_length + TOL:
         return MethodOutput(INFEASIBLE, None,
                             message=f"shortest eps_s-smooth walk has length {length:.6g} > eps_length")
