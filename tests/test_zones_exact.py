@@ -75,7 +75,7 @@ def test_exact_without_the_time_graph(i):
     """The fallback when the graph is too large (lns and the grid bounds) keeps out of the zones,
     its bound is above the optimum, and it proves infeasible where no walk exists."""
     inst = make_zone_case(ZONE_CASES[i])
-    r = solve(inst, "exact", time_limit=20, params={"max_arcs": 1})
+    r = solve(inst, "exact", time_limit=6, params={"max_arcs": 1})
     opt = _optimum(i)
     _check_path(inst, r)
     if opt is None:
@@ -90,7 +90,7 @@ def test_lns_and_bound_keep_out_of_the_zones(i):
     inst = make_zone_case(ZONE_CASES[i])
     opt = _optimum(i)
     for method in ("lns", "bound"):
-        r = solve(inst, method, seed=1, time_limit=20)
+        r = solve(inst, method, seed=1, time_limit=5)
         _check_path(inst, r)
         if opt is None:
             assert r.path is None and r.status in ("infeasible", "not_found"), (method, r.message)

@@ -28,7 +28,8 @@ reported is the smallest of them:
 
 No-fly zones (SPEC section 8) only remove walks, so every bound above stays valid with them; the
 walk DPs take their moves from :func:`cbpp_opt.zones.instance_steps` (a relaxation over the open
-moves only is still one of the problem with zones, and tighter).
+moves only is still one of the problem with zones, and tighter), and the DPs and the distinct-cell
+bound measure the steps to S and G around the zones (:func:`_open_steps_to`).
 """
 
 from __future__ import annotations
@@ -116,6 +117,27 @@ def _steps_to(instance: Instance, target) -> np.ndarray:
     return ax + ay if instance.moves == 4 else np.maximum(ax, ay)
 
 
+def _open_steps_to(instance: Instance, open_: np.ndarray, target, cap: int) -> np.ndarray:
+    """Fewest open moves (:func:`cbpp_opt.zones.instance_steps`) from each cell to ``target``
+    (``inf`` beyond ``cap`` or where none leads there): breadth first, one shift per heading and
+    layer. A move is open in both directions (its cells and corners are the same), so this is
+    also the count from ``target`` to each cell. Each step is at least 1 long, so it bounds the
+    length around the zones from below (on 4 moves it is that length)."""
+    dist = np.full((instance.height, instance.width), np.inf)
+    dist[target[1], target[0]] = 0.0
+    hs = headings(instance.moves)
+    for k in range(int(cap)):
+        new = np.zeros(dist.shape, dtype=bool)
+        for b in hs:  # a cell one open step before a cell at distance k
+            dx, dy = DIRECTIONS[b]
+            new |= open_[b] & (shift(dist, -int(dx), -int(dy), np.inf) == k)
+        new &= np.isinf(dist)
+        if not new.any():
+            break
+        dist[new] = k + 1
+    return dist
+
+
 #: most entries (layers x headings x cells, one byte each) of the walk DP's back pointers; a DP
 #: that would need more tracks no walk (:func:`lagrangian_bound` is then not computed)
 TRACK_MAX = 1 << 28
@@ -150,7 +172,10 @@ def _walk_dp(instance: Instance, weights: np.ndarray, lam: float, track: bool, d
     sx, sy = instance.start
     m = instance.m
     to_goal = _steps_to(instance, instance.goal)
-    open_ = instance_steps(instance) if instance.no_fly else None  # the moves around the zones
+    open_ = None
+    if instance.no_fly:  # only the moves around the zones, and the steps to G around them
+        open_ = instance_steps(instance)
+        to_goal = _open_steps_to(instance, open_, instance.goal, T)
     start_val = float(_rect_sums(weights, *block_rect(np.array(sx), np.array(sy), m)))
     best, best_at = (start_val, (0, None)) if (sx, sy) == (gx, gy) else (-np.inf, None)
     r_max = max(float(r[b].max()) - lam * STEP_LENGTH[b] for b in hs)  # the most one step adds
@@ -331,6 +356,10 @@ def cell_bound(instance: Instance) -> float:
     else:
         from_s = _steps_to(instance, instance.start).astype(float)
         from_g = _steps_to(instance, instance.goal).astype(float)
+    if instance.no_fly:  # the walk stands only on cells it can reach around the zones
+        open_ = instance_steps(instance)
+        from_s = np.maximum(from_s, _open_steps_to(instance, open_, instance.start, T))
+        from_g = np.maximum(from_g, _open_steps_to(instance, open_, instance.goal, T))
     reach = (from_s + from_g <= instance.eps_length + TOL).astype(np.int32)
     r = sweep_reach(m, instance.moves)  # the cells within Chebyshev r of a reachable point
     c = np.pad(reach, r).cumsum(0).cumsum(1)
