@@ -52,7 +52,7 @@ import numpy as np
 from ..evaluate import evaluate
 from ..instance import TOL as LENGTH_TOL, Instance
 from ..runtime import CheckedParams, Deadline, DeadlineExpired, Interval, MethodOutput, param
-from ..status import INFEASIBLE, OPTIMAL, TIME_LIMIT
+from ..status import FEASIBLE, INFEASIBLE, OPTIMAL, TIME_LIMIT
 from ..engines.closure import (TOL, Multipliers, arc_layers, branch_and_bound, fixing_keep,
                                lagrangian, restrict, through_bounds)
 from ..engines.lattice_model import TrailError, guarded_time_graph
@@ -111,8 +111,9 @@ class Params(CheckedParams):
 
 def incumbent(instance: Instance, params: Params, rng, deadline: Deadline):
     """``(points, L)``: the best walk of ``lns`` run for ``incumbent_share`` of the time left (at
-    most ``incumbent_max_s``), with the solve's rng; the shortest walk if ``lns`` found none;
-    ``(None, -inf)`` if neither found a feasible walk."""
+    most ``incumbent_max_s``), with the solve's rng (with no-fly zones, and further runs in that
+    time: :func:`_restarts`); the shortest walk if ``lns`` found none; ``(None, -inf)`` if neither
+    found a feasible walk."""
     from . import lns, shortest
 
     seconds = min(params.incumbent_share * max(deadline.remaining(), 0.0), params.incumbent_max_s)
@@ -120,8 +121,11 @@ def incumbent(instance: Instance, params: Params, rng, deadline: Deadline):
     try:
         if deadline.expired():  # no time for lns: the shortest walk
             raise DeadlineExpired("time limit reached before lns")
-        out = lns.run(instance, lns.Params(), rng, Deadline(max(seconds, 0.01)))
+        share = Deadline(max(seconds, 0.01))
+        out = lns.run(instance, lns.Params(), rng, share)
         cands = [out.path]
+        if instance.no_fly:
+            cands += _restarts(instance, rng, share, out)
     except DeadlineExpired:
         cands = []
     except Exception:  # noqa: BLE001  an incumbent is only a help: the shortest walk will do
@@ -137,6 +141,30 @@ def incumbent(instance: Instance, params: Params, rng, deadline: Deadline):
         if m.feasible and m.coverage > L:
             best, L = [[round(x), round(y)] for x, y in p], float(m.coverage)
     return best, L
+
+
+#: most further ``lns`` runs of the incumbent on an instance with no-fly zones (:func:`_restarts`)
+ZONE_RESTARTS = 4
+
+
+def _restarts(instance: Instance, rng, share: Deadline, out: MethodOutput) -> list:
+    """The paths of further ``lns`` runs (the same rng, so deterministic) while ``share`` lasts,
+    at most :data:`ZONE_RESTARTS`, each after one that ended at its proven local optimum and
+    improved on the runs before. Around no-fly zones lns's local optimum depends more on its start
+    (on data/maps/lost-person-nofly.json six runs gave 132.9 to 135.6, each in about 5 s)."""
+    from . import lns
+
+    paths, best = [], _score(instance, out.path) if out.path is not None else -math.inf
+    for _ in range(ZONE_RESTARTS):
+        if out.status != FEASIBLE or share.expired():  # stopped by its limit, or no walk
+            break
+        out = lns.run(instance, lns.Params(), rng, Deadline(share.remaining()))
+        value = _score(instance, out.path) if out.path is not None else -math.inf
+        paths.append(out.path)
+        if value <= best + TOL:
+            break
+        best = value
+    return paths
 
 
 def lp_multipliers(model: WalkModel, time_limit: float, threads: int = 1):
