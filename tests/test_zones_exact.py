@@ -1,4 +1,5 @@
-"""The lattice methods honour the no-fly zones exactly (SPEC section 8, issue 20 part 2).
+"""The lattice methods honour the no-fly zones exactly ([contract, section 8][contract-8], issue 20
+part 2).
 
 ``exact``, ``milp`` and ``milp-casadi`` equal the exhaustive optimum of ``tests/exhaustive.py``
 (written apart from ``zones.py``) on every ZONE_CASES row and on random zones, and prove

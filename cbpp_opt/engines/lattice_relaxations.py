@@ -26,10 +26,10 @@ size; the bound reported is the smallest of them:
   sought by projected subgradient steps. It is never weaker than the walk bound and much tighter
   where the budget is generous enough for the walk bound to re-enter high cells.
 
-No-fly zones (SPEC section 8) only remove walks, so every bound above stays valid with them; the
-walk DPs take their moves from :func:`cbpp_opt.zones.instance_steps` (a relaxation over the open
-moves only is still one of the problem with zones, and tighter), and the DPs and the distinct-cell
-bound measure the steps to S and G around the zones (:func:`_open_steps_to`).
+No-fly zones ([contract, section 8][contract-8]) only remove walks, so every bound above stays valid
+with them; the walk DPs take their moves from :func:`cbpp_opt.zones.instance_steps` (a relaxation
+over the open moves only is still one of the problem with zones, and tighter), and the DPs and the
+distinct-cell bound measure the steps to S and G around the zones (:func:`_open_steps_to`).
 """
 
 from __future__ import annotations

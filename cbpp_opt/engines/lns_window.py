@@ -124,7 +124,8 @@ def enumerate_window(win, max_states: int, beat: float, lam: float, value: list 
     hs = headings(moves)
     turns = allowed_turns(moves, sub.eps_smoothness)
     last = set(hs) if win.end_headings is None else set(win.end_headings) & set(hs)
-    # the moves around the no-fly zones (SPEC section 8); without zones the crop test alone
+    # the moves around the no-fly zones ([contract, section 8][contract-8]); without zones the crop
+    # test alone
     open_ = instance_steps(sub) if sub.no_fly else None
     g = to_goal(mask, goal, moves, sub.eps_smoothness, win.end_headings, budget, open_)
 

@@ -271,9 +271,9 @@ def _score(instance: Instance, points) -> float:
 
 
 def _no_walk_around_zones(instance: Instance, deadline: Deadline) -> str | None:
-    """Why no walk fits around the no-fly zones (SPEC section 8), or None if that is not proven:
-    ``d_min`` (the shortest walk around them, smoothness aside) beyond ``eps_l``, or the shortest
-    smooth walk (``shortest``, exact when it ends) beyond it or missing."""
+    """Why no walk fits around the no-fly zones ([contract, section 8][contract-8]), or None if that
+    is not proven: ``d_min`` (the shortest walk around them, smoothness aside) beyond ``eps_l``, or
+    the shortest smooth walk (``shortest``, exact when it ends) beyond it or missing."""
     from . import shortest
 
     if instance.d_min > instance.eps_length + LENGTH_TOL:

@@ -20,10 +20,10 @@ is the same; only the choice among equally short walks differs. Either way the s
 the search checks the deadline every 4096 states, and if the deadline stops it the written-down
 walk is returned with status ``time_limit``.
 
-With no-fly zones (SPEC section 8) the moves come from :func:`cbpp_opt.zones.instance_steps` and
-the written-down walk is no longer valid: the search runs on every grid size (still under the
-deadline), and if it is stopped the status is ``time_limit`` with no path.
-"""
+With no-fly zones ([contract, section 8][contract-8]) the moves come from
+:func:`cbpp_opt.zones.instance_steps` and the written-down walk is no longer valid: the search runs
+on every grid size (still under the deadline), and if it is stopped the status is ``time_limit``
+with no path. """
 
 from __future__ import annotations
 
@@ -90,7 +90,8 @@ def dijkstra_walk(instance: Instance, deadline: Deadline | None = None):
     sx, sy = instance.start
     gx, gy = instance.goal
     S, G = 8 * w * h, 8 * w * h + 1
-    # the moves around the zones (SPEC section 8); without zones the area test alone, as before
+    # the moves around the zones ([contract, section 8][contract-8]); without zones the area test
+    # alone, as before
     open_ = instance_steps(instance) if instance.no_fly else None
 
     def successors(v):
