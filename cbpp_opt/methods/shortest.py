@@ -23,7 +23,8 @@ walk is returned with status ``time_limit``.
 With no-fly zones ([contract, section 8][contract-8]) the moves come from
 :func:`cbpp_opt.zones.instance_steps` and the written-down walk is no longer valid: the search runs
 on every grid size (still under the deadline), and if it is stopped the status is ``time_limit``
-with no path. """
+with no path.
+"""
 
 from __future__ import annotations
 
