@@ -86,6 +86,19 @@ def test_exact_without_the_time_graph(i):
         assert r.bound is None or r.bound >= opt - 1e-6
 
 
+@pytest.mark.parametrize("i", [i for i in ROWS if _optimum(i) is None] + [0])
+def test_exact_proves_infeasible_without_the_graph(i):
+    """The path taken when no time graph is built (the grid too large for it): with no walk
+    around the zones the status is infeasible, a proof by d_min or the shortest smooth walk."""
+    from cbpp_opt.methods import exact
+    from cbpp_opt.runtime import Deadline
+
+    inst = make_zone_case(ZONE_CASES[i])
+    out = exact._without_graph(inst, exact.Params(), np.random.default_rng(0), Deadline(5), "test")
+    assert (out.status == "infeasible") == (_optimum(i) is None), out.message
+    assert out.status == "infeasible" or out.path is not None
+
+
 @pytest.mark.parametrize("i", ROWS, ids=IDS)
 def test_lns_and_bound_keep_out_of_the_zones(i):
     inst = make_zone_case(ZONE_CASES[i])
