@@ -222,7 +222,7 @@ def _check_solves(pts: np.ndarray, instance: Instance, rec: dict) -> None:
         why.append(f"smoothness {m.smoothness:.6g} > eps_smoothness "
                    f"{instance.eps_smoothness:.6g}")
     if not why:
-        why.append("it enters a no-fly cell" if getattr(instance, "no_fly", ()) else
+        why.append("it enters a no-fly cell" if instance.no_fly else
                    "the evaluator finds it infeasible")
     raise InputError("result.path", f"is not a feasible path of {of}: {'; '.join(why)}")
 
@@ -433,11 +433,9 @@ def zone_polygons(instance: Instance) -> list:
     import shapely
     from scipy.ndimage import label
 
-    cells = np.asarray(getattr(instance, "no_fly", ()) or (), dtype=int).reshape(-1, 2)
-    if not len(cells):
+    if not instance.no_fly:
         return []
-    mask = np.zeros((instance.height, instance.width), dtype=bool)
-    mask[cells[:, 1], cells[:, 0]] = True
+    mask = instance.blocked
     labels, _ = label(mask)  # scipy's default structure: 4-connectivity
     ys, xs = np.nonzero(mask)
     lab = labels[ys, xs]

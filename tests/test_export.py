@@ -494,15 +494,8 @@ def test_turns_and_reversals_are_kept(tmp_path):
 # --- the geofence: one exclusion polygon per connected no-fly zone --------------------------------
 
 def with_zones(instance, cells):
-    """The instance with ``no_fly`` cells ([contract, section 8][contract-8]): through the instance
-    format once it has the field, else set on the frozen instance as the attribute the export
-    reads."""
-    import dataclasses
-
-    if "no_fly" in {f.name for f in dataclasses.fields(instance)}:
-        return instance.with_(no_fly=[list(c) for c in cells])
-    object.__setattr__(instance, "no_fly", tuple(tuple(c) for c in cells))
-    return instance
+    """The instance with ``no_fly`` cells ([contract, section 8][contract-8])."""
+    return instance.with_(no_fly=[list(c) for c in cells])
 
 
 def test_plan_geofence_from_no_fly_zones(tif):
