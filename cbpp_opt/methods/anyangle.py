@@ -55,6 +55,7 @@ a path.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,6 +144,7 @@ _DIRS = np.array([[1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1], [-
 _DIRS = _DIRS / np.hypot(*_DIRS.T)[:, None]
 POLISH_STEPS = (1.0, 0.5, 0.25, 0.1, 0.05)  #: vertex moves of the polish (cells)
 POLISH_INSERT = (0.25, 0.5, 1.0)  #: offsets of inserted vertices from a segment's midpoint (cells)
+CHUNK_SECONDS = 0.1  #: the polish scores its candidates in chunks of about this time
 
 
 def polish(instance: Instance, path, deadline: Deadline, seconds: float | None = None,
@@ -157,6 +159,10 @@ def polish(instance: Instance, path, deadline: Deadline, seconds: float | None =
     more, or else one that covers as much and is shorter (it frees budget). Passes repeat until one
     changes nothing (a local optimum of these moves) or the time is up.
 
+    The batch is scored in chunks sized from the measured time per candidate, so that the time
+    limit is kept on large grids too (a batch of 89 paths of a 2000 x 2000 area takes about 2 s):
+    a chunk that would not finish before the stop is not started.
+
     Returns ``(path, coverage, passes)``; the path returned is feasible, never worse than the input.
     """
     from ..evaluate import evaluate_batch
@@ -164,9 +170,31 @@ def polish(instance: Instance, path, deadline: Deadline, seconds: float | None =
     rng = rng if rng is not None else np.random.default_rng(0)
     stop = deadline.elapsed() + (deadline.remaining() if seconds is None else min(seconds, deadline.remaining()))
     P = refine.simplify(as_path(path))
+    t0 = time.perf_counter()
     m = evaluate(instance, P)
+    per = time.perf_counter() - t0  # seconds per candidate, updated by every chunk
     if not m.feasible:
         raise ValueError("polish needs a feasible path")
+
+    def score(cands):
+        """(feasible, coverage, length) of the candidates scored before the stop (a prefix)."""
+        nonlocal per
+        out, k = [], 0
+        while k < len(cands):
+            left = stop - deadline.elapsed()
+            n = min(len(cands) - k, max(int(CHUNK_SECONDS / per), 1))
+            if n * per > left:
+                n = int(left / per)
+                if n < 1:
+                    break
+            t = time.perf_counter()
+            bm = evaluate_batch(instance, cands[k:k + n])
+            per = max((time.perf_counter() - t) / n, 1e-7)
+            out.append(bm)
+            k += n
+        if not out:
+            return None
+        return tuple(np.concatenate([getattr(b, f) for b in out]) for f in ("feasible", "coverage", "length"))
     cov, length = m.coverage, m.length
     lo, hi = np.zeros(2), np.array([instance.width - 1.0, instance.height - 1.0])
     passes = 0
@@ -194,19 +222,21 @@ def polish(instance: Instance, path, deadline: Deadline, seconds: float | None =
                             cands.append(np.insert(P, j + 1, np.clip(mid + st * d, lo, hi), axis=0))
             if not cands:
                 continue
-            bm = evaluate_batch(instance, cands)
-            ok = bm.feasible
+            scored = score(cands)
+            if scored is None:
+                break
+            ok, bcov, blen = scored
             if not ok.any():
                 continue
-            c = np.where(ok, bm.coverage, -np.inf)
+            c = np.where(ok, bcov, -np.inf)
             k = int(np.argmax(c))
             if c[k] > cov + 1e-9:
-                P, cov, length, changed = cands[k], float(c[k]), float(bm.length[k]), True
+                P, cov, length, changed = cands[k], float(c[k]), float(blen[k]), True
                 continue
-            same = ok & (bm.coverage >= cov - 1e-12) & (bm.length < length - 1e-6)
+            same = ok & (bcov >= cov - 1e-12) & (blen < length - 1e-6)
             if same.any():
-                k = int(np.argmin(np.where(same, bm.length, np.inf)))
-                P, length, changed = cands[k], float(bm.length[k]), True
+                k = int(np.argmin(np.where(same, blen, np.inf)))
+                P, length, changed = cands[k], float(blen[k]), True
         if not changed:
             break
     return P.tolist(), cov, passes
