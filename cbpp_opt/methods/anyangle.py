@@ -61,7 +61,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..evaluate import as_path, evaluate
+from ..evaluate import as_path, drop_repeats, evaluate
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
@@ -98,6 +98,22 @@ class Params(CheckedParams):
     rounds: int = param(0, Interval(0))
     #: a new round starts only with at least this share of the limit left
     round_min: float = param(0.3, Interval(0, 1, closed="left"))
+    #: share of the limit kept for the dense search after the rounds (0: none; the rounds then
+    #: have the whole limit, and their shares above are shares of what they are given)
+    dense_share: float = param(0.6, Interval(0, 1, closed="left"))
+    #: most points of a dense path, S and G included
+    dense_vertices: int = param(60, Interval(2))
+    dense_batch: int = param(16, Interval(1))  #: neighbours the dense search scores per iteration
+    #: first temperature of the dense search (coverage units); it falls to 1/50 of it
+    dense_temperature: float = param(0.05, Interval(0, closed="neither"))
+    #: first move size of the dense search (cells); it falls to 1/15 of it
+    dense_step: float = param(0.3, Interval(0, closed="neither"))
+    #: dense searches, each from the best path of another stage's line (lns, nbe), best first;
+    #: they share the time left equally
+    dense_starts: int = param(2, Interval(1))
+    #: most iterations of the dense search (0: no cap); without a time limit, the search runs only
+    #: with a cap
+    dense_iterations: int = param(0, Interval(0))
 
     def relations(self):
         if self.lns_share + self.nbe_share >= 1:
@@ -147,6 +163,61 @@ POLISH_INSERT = (0.25, 0.5, 1.0)  #: offsets of inserted vertices from a segment
 CHUNK_SECONDS = 0.1  #: the polish scores its candidates in chunks of about this time
 
 
+
+class ChunkScorer:
+    """Scores candidate paths with the evaluator (:func:`cbpp_opt.evaluate.evaluate_batch`) in
+    chunks sized from the measured time per path, starting none that would end after ``stop``.
+
+    The exact evaluation of one path costs from microseconds (11 x 11) to about 20 ms (2000 x
+    2000), so a fixed batch size either wastes calls or overruns a short limit; the chunks take
+    about :data:`CHUNK_SECONDS` each, and the last one is cut to what the time left allows.
+
+    Parameters
+    ----------
+    instance : Instance
+        The problem the paths are scored on.
+    deadline : Deadline
+        The solve's deadline; ``stop`` is measured on its clock.
+    stop : float
+        ``deadline.elapsed()`` at which scoring must have ended.
+    per : float
+        A first estimate of the seconds per path (updated by every chunk).
+
+    Examples
+    --------
+    >>> from cbpp_opt.datasets import paper_instances
+    >>> inst = paper_instances()[0]
+    >>> score = ChunkScorer(inst, Deadline(None), math.inf, 1e-3)
+    >>> ok, cov, length = score([[list(inst.start), list(inst.goal)]])
+    >>> bool(ok[0])
+    True
+    """
+
+    def __init__(self, instance: Instance, deadline: Deadline, stop: float, per: float):
+        self.instance, self.deadline, self.stop, self.per = instance, deadline, stop, per
+
+    def __call__(self, cands):
+        """``(feasible, coverage, length)`` arrays of the candidates scored before the stop (a
+        prefix of ``cands``), or None if there was no time for one."""
+        from ..evaluate import evaluate_batch
+
+        out, k = [], 0
+        while k < len(cands):
+            left = self.stop - self.deadline.elapsed()
+            n = min(len(cands) - k, max(int(CHUNK_SECONDS / self.per), 1))
+            if n * self.per > left:
+                n = int(left / self.per)
+                if n < 1:
+                    break
+            t = time.perf_counter()
+            bm = evaluate_batch(self.instance, cands[k:k + n])
+            self.per = max((time.perf_counter() - t) / n, 1e-7)
+            out.append(bm)
+            k += n
+        if not out:
+            return None
+        return tuple(np.concatenate([getattr(b, f) for b in out]) for f in ("feasible", "coverage", "length"))
+
 def polish(instance: Instance, path, deadline: Deadline, seconds: float | None = None,
            rng: np.random.Generator | None = None):
     """Exact local search on a feasible path's vertices, scored by the evaluator itself (the
@@ -165,8 +236,6 @@ def polish(instance: Instance, path, deadline: Deadline, seconds: float | None =
 
     Returns ``(path, coverage, passes)``; the path returned is feasible, never worse than the input.
     """
-    from ..evaluate import evaluate_batch
-
     rng = rng if rng is not None else np.random.default_rng(0)
     stop = deadline.elapsed() + (deadline.remaining() if seconds is None else min(seconds, deadline.remaining()))
     P = refine.simplify(as_path(path))
@@ -176,25 +245,7 @@ def polish(instance: Instance, path, deadline: Deadline, seconds: float | None =
     if not m.feasible:
         raise ValueError("polish needs a feasible path")
 
-    def score(cands):
-        """(feasible, coverage, length) of the candidates scored before the stop (a prefix)."""
-        nonlocal per
-        out, k = [], 0
-        while k < len(cands):
-            left = stop - deadline.elapsed()
-            n = min(len(cands) - k, max(int(CHUNK_SECONDS / per), 1))
-            if n * per > left:
-                n = int(left / per)
-                if n < 1:
-                    break
-            t = time.perf_counter()
-            bm = evaluate_batch(instance, cands[k:k + n])
-            per = max((time.perf_counter() - t) / n, 1e-7)
-            out.append(bm)
-            k += n
-        if not out:
-            return None
-        return tuple(np.concatenate([getattr(b, f) for b in out]) for f in ("feasible", "coverage", "length"))
+    score = ChunkScorer(instance, deadline, stop, per)
     cov, length = m.coverage, m.length
     lo, hi = np.zeros(2), np.array([instance.width - 1.0, instance.height - 1.0])
     passes = 0
@@ -242,10 +293,197 @@ def polish(instance: Instance, path, deadline: Deadline, seconds: float | None =
     return P.tolist(), cov, passes
 
 
+
+#: the moves of :func:`dense` and how often each is drawn: a vertex moved anywhere, a vertex slid
+#: along the ellipse through it whose foci are its neighbours (its two legs keep their summed
+#: length: most paths worth having use the whole budget, and 60% of the free moves break it), two
+#: neighbouring vertices together (a leg shifted sideways), an inserted vertex, a deleted one, a
+#: zig-zag (a leg split into 2-4 pieces with alternating sideways offsets)
+DENSE_MOVES = {"vertex": 0.25, "slide": 0.2, "leg": 0.1, "insert": 0.15, "delete": 0.1, "zigzag": 0.2}
+
+
+def _slide(P: np.ndarray, i: int, shift: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``P`` with vertex ``i`` moved about ``shift`` cells along the ellipse through it whose foci
+    are its neighbours (the sum of its two legs is kept, up to the clip to the area)."""
+    a, v, b = P[i - 1], P[i], P[i + 1]
+    c, half = (a + b) / 2, (b - a) / 2
+    f = math.hypot(*half)
+    major = (math.hypot(*(v - a)) + math.hypot(*(v - b))) / 2
+    if major < 1e-9:
+        return P.copy()
+    u = half / f if f > 1e-12 else np.array([1.0, 0.0])  # the major axis
+    minor = math.sqrt(max(major ** 2 - f ** 2, 0.0))
+    x, y = (v - c) @ u, (v - c) @ np.array([-u[1], u[0]])
+    t = math.atan2(y / minor if minor > 1e-12 else 0.0, x / major) + shift / major
+    Q = P.copy()
+    Q[i] = np.clip(c + major * math.cos(t) * u + minor * math.sin(t) * np.array([-u[1], u[0]]), lo, hi)
+    return Q
+
+
+def _propose(P: np.ndarray, rng: np.random.Generator, sigma: float, max_vertices: int,
+             lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """One random neighbour of the polyline ``P`` (its ends fixed, every point clipped to the area,
+    at most ``max_vertices`` points) by a move of :data:`DENSE_MOVES` of size about ``sigma`` cells."""
+    n = len(P)
+    names = list(DENSE_MOVES)
+    w = np.array([DENSE_MOVES[k] for k in names])
+    if n <= 2:  # no interior vertex to move or delete
+        w[[names.index(k) for k in ("vertex", "slide", "leg", "delete")]] = 0
+    if n >= max_vertices:
+        w[names.index("insert")] = 0
+    if n + 1 >= max_vertices:
+        w[names.index("zigzag")] = 0
+    if n <= 3:
+        w[names.index("leg")] = 0
+    if w.sum() == 0 or n < 2:  # n = 1: S = G, a path of one point
+        return P.copy()
+    move = names[rng.choice(len(names), p=w / w.sum())]
+    if move == "vertex":
+        Q = P.copy()
+        i = rng.integers(1, n - 1)
+        Q[i] = np.clip(Q[i] + rng.normal(0.0, sigma, 2), lo, hi)
+        return Q
+    if move == "slide":
+        i = rng.integers(1, n - 1)
+        return _slide(P, i, rng.normal(0.0, sigma), lo, hi)
+    if move == "leg":
+        Q = P.copy()
+        i = rng.integers(1, n - 2)
+        Q[i:i + 2] = np.clip(Q[i:i + 2] + rng.normal(0.0, sigma, 2), lo, hi)
+        return Q
+    if move == "delete":
+        return np.delete(P, rng.integers(1, n - 1), axis=0)
+    j = rng.integers(0, n - 1)  # the leg P[j] -> P[j + 1]
+    a, b = P[j], P[j + 1]
+    if move == "insert":
+        p = a + rng.uniform(0.2, 0.8) * (b - a) + rng.normal(0.0, sigma, 2)
+        return np.insert(P, j + 1, np.clip(p, lo, hi), axis=0)
+    k = int(rng.integers(2, min(4, max_vertices - n + 1) + 1))  # pieces; k - 1 new vertices
+    d = b - a
+    normal = np.array([-d[1], d[0]]) / max(math.hypot(*d), 1e-12)
+    off = abs(rng.normal(0.0, sigma)) * (1 if rng.random() < 0.5 else -1)
+    pts = [a + t * d + off * (-1) ** m * normal for m, t in enumerate(np.arange(1, k) / k)]
+    return np.insert(P, j + 1, np.clip(pts, lo, hi), axis=0)
+
+
+def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = None,
+          rng: np.random.Generator | None = None, max_vertices: int = 60, batch: int = 16,
+          temperature: tuple[float, float] = (0.05, 0.001), step: tuple[float, float] = (0.3, 0.02),
+          iterations: int | None = None):
+    """Simulated annealing over dense polylines, scored by the evaluator itself.
+
+    The square field of view sweeps more per unit of length on a diagonal leg (about 1.4 times an
+    axis-aligned one) and on slight zig-zags; polylines with many short legs express that, and the
+    few-vertex paths of the other stages do not. Each iteration draws ``batch`` random neighbours
+    of the current path (:func:`_propose`: vertex and leg moves, insertion, deletion, zig-zags),
+    scores them in one call (:class:`ChunkScorer`), and takes the best feasible one (more coverage,
+    then less length) by the Metropolis rule: always if it covers at least as much, else with
+    probability ``exp(delta / T)``. Feasibility (the area, the budget, the smoothness limit, the
+    zones) is the evaluator's alone. The temperature ``T`` and the move size fall geometrically
+    from the first to the second value of ``temperature`` and ``step`` over the run: over
+    ``iterations`` if given, else over ``seconds``.
+
+    Parameters
+    ----------
+    instance : Instance
+        The problem.
+    path : sequence of [x, y]
+        A feasible start path (the best one known).
+    deadline : Deadline
+        The solve's deadline; the search never runs past it.
+    seconds : float, optional
+        Most time the search may take (default: all the deadline leaves).
+    rng : numpy.random.Generator, optional
+        The random stream (default: seed 0).
+    max_vertices : int
+        Most points of a path, S and G included (the vertex cap).
+    batch : int
+        Neighbours scored per iteration.
+    temperature, step : (float, float)
+        First and last temperature (coverage units) and move size (cells).
+    iterations : int, optional
+        Most iterations; with it the schedule, and so the result, depends on the seed alone
+        (given time enough), not on the machine's speed.
+
+    Returns
+    -------
+    path : list of [x, y]
+        The best path met: feasible, never worse than ``path``, at most ``max(max_vertices,
+        len(path))`` points.
+    coverage : float
+        Its coverage (the evaluator's).
+    iterations : int
+        The iterations run.
+
+    Raises
+    ------
+    ValueError
+        If ``path`` is not feasible.
+
+    Examples
+    --------
+    >>> from cbpp_opt.datasets import paper_instances
+    >>> inst = paper_instances()[0]
+    >>> p, c, it = dense(inst, [list(inst.start), list(inst.goal)], Deadline(None), iterations=20)
+    >>> it, evaluate(inst, p).feasible, c >= evaluate(inst, [inst.start, inst.goal]).coverage
+    (20, True, True)
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    began = deadline.elapsed()
+    span = deadline.remaining() if seconds is None else min(seconds, deadline.remaining())
+    stop = began + span
+    cur = drop_repeats(as_path(path)).astype(np.float64)
+    t = time.perf_counter()
+    m = evaluate(instance, cur)
+    if not m.feasible:
+        raise ValueError("dense needs a feasible path")
+    score = ChunkScorer(instance, deadline, stop, time.perf_counter() - t)
+    cur_cov = best_cov = m.coverage
+    best = cur
+    lo, hi = np.zeros(2), np.array([instance.width - 1.0, instance.height - 1.0])
+    it = 0
+    while deadline.elapsed() < stop and (iterations is None or it < iterations):
+        if iterations is not None:
+            frac = it / iterations
+        else:
+            frac = min((deadline.elapsed() - began) / span, 1.0) if span < math.inf else 0.0
+        T = temperature[0] * (temperature[1] / temperature[0]) ** frac
+        sigma = step[0] * (step[1] / step[0]) ** frac
+        cands = [_propose(cur, rng, sigma, max_vertices, lo, hi) for _ in range(batch)]
+        scored = score(cands)
+        if scored is None:
+            break
+        it += 1
+        ok, cov, length = scored
+        # each candidate passes the Metropolis rule on its own draw, as if tried alone; of those
+        # that pass, the best is taken (while most are rejected, a batch does the work of as many
+        # single steps, at the evaluator's batch cost)
+        delta = np.where(ok, cov, -np.inf) - cur_cov
+        draws = rng.random(len(delta))
+        passed = ok & ((delta >= 0) | (draws < np.exp(np.minimum(delta, 0) / T)))
+        if passed.any():
+            k = int(np.argmax(np.where(passed, cov, -np.inf)))
+            cur, cur_cov = cands[k], float(cov[k])
+            if cur_cov > best_cov + 1e-12:
+                best, best_cov = cur, cur_cov
+    return best.tolist(), best_cov, it
+
+
+def _line(source: str) -> str:
+    """The stage a path's source goes back to (``polished refined nbe #2`` -> ``nbe``)."""
+    words = source.split(" #")[0].split()
+    return next((w for w in words if w in ("lns", "nbe")), source)
+
+
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
     from ..registry import solve
 
     seed = refine._seed(rng)
+    # the rounds run on a deadline of their own, which leaves dense_share of the limit to the
+    # dense search; their shares are shares of what they are given
+    full = deadline
+    if deadline.seconds is not None and params.dense_share > 0:
+        deadline = Deadline(full.remaining() * (1 - params.dense_share))
     total = deadline.remaining() if deadline.seconds is not None else None
     rparams = params.stage_params("refine")
     found: dict[tuple, tuple[float, list, str]] = {}  # feasible paths: key -> (coverage, path, source)
@@ -314,7 +552,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                             params=params.stage_params(name))
             except InputError as exc:
                 raise InputError(f"param.{name}_params", f"{exc.field}: {exc.message}") from None
-            limited |= res.status == TIME_LIMIT and deadline.expired()
+            limited |= res.status == TIME_LIMIT and full.expired()
             history.append({"stage": name + tag, "status": res.status, "coverage": res.coverage,
                             "runtime_s": res.runtime_s, "elapsed_s": deadline.elapsed()})
             if res.path is not None:
@@ -330,7 +568,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
             left = deadline.remaining()
             seconds = min(left / (len(todo) - i), params.refine_share * total) if total is not None else None
             p, c, hist, lim = refine_path(instance, path, rparams, rng, deadline, params.starts, seconds)
-            limited |= lim and deadline.expired()
+            limited |= lim and full.expired()
             history += [{**h, "stage": f"refine {source}", "ipopt_stage": h["stage"]} for h in hist]
             start, where = (p, f"refined {source}") if p is not None and c > cov else (path, source)
             c0 = max(c, cov)
@@ -350,6 +588,29 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         # a round with new seeds found nothing better (or, with zones, nothing at all)
         if r > 1 and (best()[0] if found else -math.inf) <= before + 1e-9:
             break
+    deadline = full  # done() and the stages below run to the solve's own limit
+    total = deadline.remaining() if deadline.seconds is not None else None
+    # the dense search from the best path of each stage's line (lns, nbe, ...): the best path of
+    # one line can sit in a basin the dense moves do not leave (on paper-bf-11x11 lns's polished
+    # walk, 74.9, reached 75.5 in 10 s where refined nbe's path, 73.9, reached 75.8)
+    if (params.dense_share > 0 and found and not done()
+            and (deadline.seconds is not None or params.dense_iterations > 0)):
+        lines: dict[str, tuple] = {}
+        for cov, path, source in sorted(found.values(), key=lambda t: -t[0]):
+            lines.setdefault(_line(source), (cov, path, source))
+        starts = list(lines.values())[: params.dense_starts]
+        for i, (cov, path, source) in enumerate(starts):
+            if done():
+                break
+            seconds = deadline.remaining() / (len(starts) - i) if deadline.seconds is not None else None
+            dp, dc, its = dense(instance, path, deadline, seconds, rng, params.dense_vertices,
+                                params.dense_batch, (params.dense_temperature, params.dense_temperature / 50),
+                                (params.dense_step, params.dense_step / 15), params.dense_iterations or None)
+            history.append({"stage": f"dense {source}", "coverage": dc, "iterations": its,
+                            "vertices": len(dp), "elapsed_s": deadline.elapsed()})
+            notes.append(f"dense {source}: {cov:.6g} -> {dc:.6g} ({its} iterations, {len(dp)} points)")
+            if dc > cov + 1e-9:
+                consider(dp, f"dense {source}", note=False)
     # iterated local search on the best path: perturb its interior vertices, polish, keep if better
     kicks = stale = 0
     while (params.kick > 0 and total is not None and not done() and found
