@@ -12,6 +12,10 @@ Forth and Squarel instances of ``benchmarks/anyangle.py`` (``N_l = 0.5``).
 
     python benchmarks/anyangle_primal.py [--time-limit 20] [--seeds 2] [--grids]
                                          [--param KEY=VALUE ...] [--instances A,B]
+                                         [--given NAME=R0,R1/A0,A1 ...]
+
+``--given`` takes refine's and the annealing's figures of an instance from an earlier run (they do
+not depend on the planner), so that a change of the planner is measured in ``T`` a seed.
 
 The figures of docs/figures.md ("Dense any-angle search") come from this script.
 """
@@ -107,7 +111,12 @@ def main(argv=None) -> int:
     ap.add_argument("--grids", action="store_true", help="the two 30x30 instances too")
     ap.add_argument("--param", action="append", default=[], help="anyangle parameter KEY=VALUE")
     ap.add_argument("--instances", default="", help="comma-separated instance names (default all)")
+    ap.add_argument("--given", action="append", default=[],
+                    help="refine's and the annealing's coverages of an instance, measured already, one "
+                         "per seed: NAME=R0,R1/A0,A1 (then only anyangle runs there)")
     a = ap.parse_args(argv)
+    given = {k: [[float(x) for x in part.split(",")] for part in v.split("/")]
+             for k, v in (kv.split("=", 1) for kv in a.given)}
     extra = dict(kv.split("=", 1) for kv in a.param)
     insts = sorted(paper_instances(), key=lambda i: i.name)
     if a.grids:
@@ -121,15 +130,21 @@ def main(argv=None) -> int:
     for inst in insts:
         rc, ac, sc = [], [], []
         for seed in range(a.seeds):
-            r = solve(inst, "refine", seed=seed, time_limit=T)
             p = solve(inst, "anyangle", seed=seed, time_limit=T, params=extra)
-            sp, s_cov, steps = plain_annealing(inst, r.path, 4 * T, seed)
-            m = evaluate(inst, sp)
-            assert r.feasible and p.feasible and m.feasible, (inst.name, seed)
-            rc.append(r.coverage), ac.append(p.coverage), sc.append(m.coverage)
-            print(f"  {inst.name} seed {seed}: refine {r.coverage:.3f}, anyangle {p.coverage:.3f} "
-                  f"({p.message[:120]}), annealing {m.coverage:.3f} ({steps} moves, {len(sp)} points)",
-                  file=sys.stderr, flush=True)
+            assert p.feasible, (inst.name, seed)
+            ac.append(p.coverage)
+            if inst.name in given:
+                rc.append(given[inst.name][0][seed]), sc.append(given[inst.name][1][seed])
+                how = "given"
+            else:
+                r = solve(inst, "refine", seed=seed, time_limit=T)
+                sp, _, steps = plain_annealing(inst, r.path, 4 * T, seed)
+                m = evaluate(inst, sp)
+                assert r.feasible and m.feasible, (inst.name, seed)
+                rc.append(r.coverage), sc.append(m.coverage)
+                how = f"{steps} moves, {len(sp)} points"
+            print(f"  {inst.name} seed {seed}: refine {rc[-1]:.3f}, anyangle {p.coverage:.3f} "
+                  f"({p.message[:120]}), annealing {sc[-1]:.3f} ({how})", file=sys.stderr, flush=True)
         med = [statistics.median(v) for v in (rc, ac, sc)]
         cells = [", ".join(f"{c:.2f}" for c in v) for v in (rc, ac, sc)]
         print(f"| {inst.name} | {cells[0]} | {cells[1]} | {cells[2]} | "

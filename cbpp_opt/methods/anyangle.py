@@ -24,12 +24,25 @@ walk. In rounds, each with new seeds (``seed``, ``seed + 1``, ...):
    polish finds it: on the paper's 11x11 Back and Forth scenario the 8-move ``lns`` walk (74.4) is
    a local optimum of the surrogate, and the polish takes it to 75.3.
 
-A new round starts while at least ``round_min`` of the limit is left and the last round (from the
-second on) improved the best path (``rounds`` caps their number; 0: no cap). The rest of the time
-goes to an iterated local search on the best path: its interior vertices are kicked by Gaussian
-noise (``kick`` cells), the result is pulled back towards the best path until it is feasible, then
-polished, and it is kept if it covers more; it ends after ``kick_patience`` kicks in a row that
-fail, or at the time limit. Everything stops early once the best path is worth the mass bound (or,
+The rounds run on ``1 - dense_share`` of the limit, and their shares above are shares of that. A
+new round starts while at least ``round_min`` of it is left and the last round (from the second on)
+improved the best path (``rounds`` caps their number; 0: no cap).
+
+5. *Dense search* (:func:`dense`), for the time left: a simulated annealing over polylines of up
+   to ``dense_vertices`` points, from the best path of each of the ``dense_starts`` best stage
+   lines (lns, nbe), the time shared equally. The square field of view sweeps about 1.4 times as
+   much on a diagonal leg as on an axis-aligned one, and more on slight zig-zags; paths of many
+   short legs express that, the few-vertex paths of the stages above do not. Its moves (a vertex
+   moved, or slid along the ellipse that keeps its two legs' summed length; a leg shifted; a
+   vertex inserted or deleted; a leg turned into a zig-zag) are scored in batches by the
+   evaluator, whose feasibility alone decides what is kept (docs/figures.md, "Dense any-angle
+   search").
+
+Without a time limit the dense search runs only with ``dense_iterations`` set. The time it leaves,
+if any (``dense_share = 0``, or an iteration cap), goes to an iterated local search on the best
+path: its interior vertices are kicked by Gaussian noise (``kick`` cells), the result is pulled
+back towards the best path until it is feasible, then polished, and it is kept if it covers more;
+it ends after ``kick_patience`` kicks in a row that fail, or at the time limit. Everything stops early once the best path is worth the mass bound (or,
 with ``eps_s = 0``, the straight bound: the segment S-G is then the only path) of
 :mod:`cbpp_opt.engines.anyangle_relaxations` (then it is optimal, and the message says so).
 
@@ -40,14 +53,14 @@ rule of its own did (rounds, patience, the mass bound). Stages 1 and 2 are skipp
 of the limit is below :data:`STAGE_SECONDS_PER_CELL` times the cells (their uninterruptible set-up
 would overrun it), so that the planner keeps its limit on grids up to the size cap. ``not_found`` is
 possible only if no stage found a feasible path, and without zones the segment S-G always is one.
-The message names the source of the path (e.g. ``kicked polished refined lns (8-move copy)``) and
+The message names the source of the path (e.g. ``dense polished refined lns (8-move copy)``) and
 the figures of every stage; ``history`` holds one record per stage and per IPOPT stage.
 
 No-fly zones ([contract, section 8][contract-8]): every stage is given them, the 8-move copy too
 (``with_`` keeps ``no_fly``): lns and nbe search around them, the refinement keeps its paths in
-corridors of free cells (:mod:`cbpp_opt.methods.refine`), and the polish, the kicks' pull-back and
-the choice of the best path score with the evaluator, whose feasibility includes the zones; only
-feasible paths are kept, so the result never touches a zone. The segment S-G is then no longer
+corridors of free cells (:mod:`cbpp_opt.methods.refine`), and the polish, the kicks' pull-back,
+the dense search and the choice of the best path score with the evaluator, whose feasibility
+includes the zones; only feasible paths are kept, so the result never touches a zone. The segment S-G is then no longer
 always feasible: where the zones leave no path the stages find, the status is ``not_found``, without
 a path.
 """
@@ -85,7 +98,7 @@ class Params(CheckedParams):
     refine_params: str = ""  #: refine parameters for the refinement stage (its base ones unused)
     candidates: int = param(2, Interval(1))  #: distinct paths refined per round, best first
     #: refinement starts per candidate: the path, then jittered copies
-    starts: int = param(2, Interval(1))
+    starts: int = param(1, Interval(1))
     #: most of the time limit one candidate's refinement may take
     refine_share: float = param(0.25, Interval(0, 1, closed="right"))
     #: most of the time limit one exact polish may take (0: none)
@@ -100,7 +113,7 @@ class Params(CheckedParams):
     round_min: float = param(0.3, Interval(0, 1, closed="left"))
     #: share of the limit kept for the dense search after the rounds (0: none; the rounds then
     #: have the whole limit, and their shares above are shares of what they are given)
-    dense_share: float = param(0.6, Interval(0, 1, closed="left"))
+    dense_share: float = param(0.5, Interval(0, 1, closed="left"))
     #: most points of a dense path, S and G included
     dense_vertices: int = param(60, Interval(2))
     dense_batch: int = param(16, Interval(1))  #: neighbours the dense search scores per iteration
@@ -111,11 +124,16 @@ class Params(CheckedParams):
     #: dense searches, each from the best path of another stage's line (lns, nbe), best first;
     #: they share the time left equally
     dense_starts: int = param(2, Interval(1))
+    #: with several dense starts, the share of the dense search's time each is annealed for before
+    #: the best goes on alone
+    dense_probe: float = param(0.25, Interval(0, 1, closed="right"))
     #: most iterations of the dense search (0: no cap); without a time limit, the search runs only
     #: with a cap
     dense_iterations: int = param(0, Interval(0))
 
     def relations(self):
+        if self.dense_starts * self.dense_probe > 1:
+            yield "dense_probe", "dense_starts * dense_probe must be at most 1"
         if self.lns_share + self.nbe_share >= 1:
             yield "nbe_share", "lns_share + nbe_share must be below 1 (refinement needs time)"
         for stage in ("lns", "nbe", "refine"):  # checked here, so that a bad one is bad input
@@ -369,7 +387,7 @@ def _propose(P: np.ndarray, rng: np.random.Generator, sigma: float, max_vertices
 def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = None,
           rng: np.random.Generator | None = None, max_vertices: int = 60, batch: int = 16,
           temperature: tuple[float, float] = (0.05, 0.001), step: tuple[float, float] = (0.3, 0.02),
-          iterations: int | None = None):
+          iterations: int | None = None, first: bool = False):
     """Simulated annealing over dense polylines, scored by the evaluator itself.
 
     The square field of view sweeps more per unit of length on a diagonal leg (about 1.4 times an
@@ -455,14 +473,14 @@ def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = 
             break
         it += 1
         ok, cov, length = scored
-        # each candidate passes the Metropolis rule on its own draw, as if tried alone; of those
-        # that pass, the best is taken (while most are rejected, a batch does the work of as many
-        # single steps, at the evaluator's batch cost)
+        # the candidates are tried in turn by the Metropolis rule, as if scored one at a time: the
+        # first that passes is taken and the rest of the batch is dropped (they were neighbours
+        # of the path it replaces); with few accepted, a batch does the work of as many steps
         delta = np.where(ok, cov, -np.inf) - cur_cov
         draws = rng.random(len(delta))
         passed = ok & ((delta >= 0) | (draws < np.exp(np.minimum(delta, 0) / T)))
         if passed.any():
-            k = int(np.argmax(np.where(passed, cov, -np.inf)))
+            k = int(np.argmax(passed)) if first else int(np.argmax(np.where(passed, cov, -np.inf)))
             cur, cur_cov = cands[k], float(cov[k])
             if cur_cov > best_cov + 1e-12:
                 best, best_cov = cur, cur_cov
@@ -599,18 +617,32 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         for cov, path, source in sorted(found.values(), key=lambda t: -t[0]):
             lines.setdefault(_line(source), (cov, path, source))
         starts = list(lines.values())[: params.dense_starts]
-        for i, (cov, path, source) in enumerate(starts):
+        span = deadline.remaining()
+        t_first, s_first = params.dense_temperature, params.dense_step
+        schedule = dict(temperature=(t_first, t_first / 50), step=(s_first, s_first / 15))
+        # with several starts, each is annealed for dense_probe of the time, and the best of
+        # them goes on, from the middle of the schedule, for the rest
+        probes = []
+        for cov, path, source in starts:
             if done():
                 break
-            seconds = deadline.remaining() / (len(starts) - i) if deadline.seconds is not None else None
+            seconds = span * params.dense_probe if len(starts) > 1 and deadline.seconds is not None else None
             dp, dc, its = dense(instance, path, deadline, seconds, rng, params.dense_vertices,
-                                params.dense_batch, (params.dense_temperature, params.dense_temperature / 50),
-                                (params.dense_step, params.dense_step / 15), params.dense_iterations or None)
-            history.append({"stage": f"dense {source}", "coverage": dc, "iterations": its,
-                            "vertices": len(dp), "elapsed_s": deadline.elapsed()})
-            notes.append(f"dense {source}: {cov:.6g} -> {dc:.6g} ({its} iterations, {len(dp)} points)")
+                                params.dense_batch, iterations=params.dense_iterations or None, **schedule)
+            probes.append((dc, dp, f"dense {source}", cov, its))
+        if len(probes) > 1 and not done():
+            dc, dp, source, cov, its0 = max(probes, key=lambda t: t[0])
+            mid = dict(temperature=(t_first / math.sqrt(50), t_first / 50),
+                       step=(s_first / math.sqrt(15), s_first / 15))
+            dp, dc, its = dense(instance, dp, deadline, None, rng, params.dense_vertices,
+                                params.dense_batch, iterations=params.dense_iterations or None, **mid)
+            probes.append((dc, dp, source, cov, its0 + its))
+        for dc, dp, source, cov, its in probes:
+            history.append({"stage": source, "coverage": dc, "iterations": its, "vertices": len(dp),
+                            "elapsed_s": deadline.elapsed()})
+            notes.append(f"{source}: {cov:.6g} -> {dc:.6g} ({its} iterations, {len(dp)} points)")
             if dc > cov + 1e-9:
-                consider(dp, f"dense {source}", note=False)
+                consider(dp, source, note=False)
     # iterated local search on the best path: perturb its interior vertices, polish, keep if better
     kicks = stale = 0
     while (params.kick > 0 and total is not None and not done() and found
