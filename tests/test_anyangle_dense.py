@@ -122,7 +122,8 @@ def test_the_planner_runs_the_dense_search_and_keeps_its_best(inst):
                                         ({"dense_vertices": 1}, "param.dense_vertices"),
                                         ({"dense_batch": 0}, "param.dense_batch"),
                                         ({"dense_temperature": 0}, "param.dense_temperature"),
-                                        ({"dense_starts": 0}, "param.dense_starts")])
+                                        ({"dense_starts": 0}, "param.dense_starts"),
+                                        ({"dense_starts": 3, "dense_probe": 0.5}, "param.dense_probe")])
 def test_dense_parameters_are_checked(inst, bad, field):
     with pytest.raises(InputError) as exc:
         solve(inst, "anyangle", params=bad)

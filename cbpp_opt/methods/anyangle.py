@@ -29,8 +29,11 @@ new round starts while at least ``round_min`` of it is left and the last round (
 improved the best path (``rounds`` caps their number; 0: no cap).
 
 5. *Dense search* (:func:`dense`), for the time left: a simulated annealing over polylines of up
-   to ``dense_vertices`` points, from the best path of each of the ``dense_starts`` best stage
-   lines (lns, nbe), the time shared equally. The square field of view sweeps about 1.4 times as
+   to ``dense_vertices`` points from the best path of each of the ``dense_starts`` best stage
+   lines (lns, nbe), each for ``dense_probe`` of that time; the best result goes on alone for the
+   rest, from the middle of the schedule. The lines matter: on the paper's 11x11 Back and Forth
+   scenario the dense search reaches 75.4 in 10 s from lns's polished walk (74.9) and 75.9 from
+   refine's path of nbe (73.9). The square field of view sweeps about 1.4 times as
    much on a diagonal leg as on an axis-aligned one, and more on slight zig-zags; paths of many
    short legs express that, the few-vertex paths of the stages above do not. Its moves (a vertex
    moved, or slid along the ellipse that keeps its two legs' summed length; a leg shifted; a
