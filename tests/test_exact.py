@@ -444,6 +444,8 @@ def test_where_the_limit_stops_it_its_bound_is_as_tight_as_the_bound_method():
     inst = load_instance(Path(__file__).parents[1] / "data" / "maps" / "lost-person.json")
     ref = upper_bound(inst).value
     assert ref < cell_bound(inst) - 10
-    r = solve(inst, "exact", seed=0, time_limit=10, params={"bounds_share": 1.0})
+    # 25 s: under a load of 5 on 2 cores the bound phase of a 10 s run ended before its first
+    # Lagrangian round (CI, Dec 18)
+    r = solve(inst, "exact", seed=0, time_limit=25, params={"bounds_share": 1.0})
     assert r.status in (status.OPTIMAL, status.TIME_LIMIT) and r.feasible, r.message
     assert r.coverage - 1e-9 <= r.bound <= 1.01 * ref, r.message

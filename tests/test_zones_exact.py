@@ -67,8 +67,10 @@ IDS = [zone_case_id(c) for c in ZONE_CASES]
                                         not HAS_CASADI, reason="casadi highs plugin missing"))])
 @pytest.mark.parametrize("i", ROWS, ids=IDS)
 def test_exact_methods_equal_the_exhaustive_optimum(i, method):
+    """A generous limit: the solvers end when they prove (seconds idle), and a loaded machine
+    (37 s for milp-casadi on z37 at a load of 5) must not turn a proof into time_limit."""
     inst = make_zone_case(ZONE_CASES[i])
-    _agrees(inst, solve(inst, method, time_limit=60), _optimum(i))
+    _agrees(inst, solve(inst, method, time_limit=300), _optimum(i))
 
 
 @pytest.mark.parametrize("i", ROWS, ids=IDS)
