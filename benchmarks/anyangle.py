@@ -116,13 +116,16 @@ def main(argv=None) -> int:
                     help="mean coverage of refine (nbe) NAME=VALUE, measured already: refine is not run "
                          "on that instance")
     ap.add_argument("--no-anyangle", action="store_true", help="part planner runs refine only")
+    ap.add_argument("--pixels", default="1,4",
+                    help="part relaxation: pixels per cell side of the count-once rule, comma-separated")
     a = ap.parse_args(argv)
     extra = dict(kv.split("=", 1) for kv in a.param)
     known = {k: float(v) for k, v in (kv.split("=", 1) for kv in a.known)}
     given = {k: float(v) for k, v in (kv.split("=", 1) for kv in a.refine)}
     insts = [i for i in instances() if not a.instances or i.name in a.instances.split(",")]
     if a.only == "relaxation":
-        return relaxation(insts, dict(kv.split("=", 1) for kv in a.path), a.time_limit)
+        return relaxation(insts, dict(kv.split("=", 1) for kv in a.path), a.time_limit,
+                          tuple(int(v) for v in a.pixels.split(",")), known)
     if a.only != "bound":
         print(f"anyangle params: {extra or 'defaults'}; time limit {a.time_limit:g} s; "
               f"seeds {a.seeds}", flush=True)
@@ -179,19 +182,24 @@ def main(argv=None) -> int:
 RELAXATION_GRIDS = ((4, 2), (8, 4), (16, 8))
 
 
-def relaxation(insts, paths: dict, time_limit: float) -> int:
+def relaxation(insts, paths: dict, time_limit: float, pixels=(1, 4), known=None) -> int:
     """Part relaxation: one good path per instance (a result file, or ``anyangle`` with seed 0),
     and its own value in the checkpoint relaxation (``CheckpointProgram.path_relaxation``) on each
-    lattice of :data:`RELAXATION_GRIDS`. An integral search over the relaxation's walks (no
-    Lagrangian mixing) could prove no bound below the largest of these values over all paths."""
+    lattice of :data:`RELAXATION_GRIDS`, with each cell, or each pixel of ``1/p`` of a cell, counted
+    once (``pixels``). An integral search over the relaxation's walks (no Lagrangian mixing) could
+    prove no bound below the largest of these values over all paths: the last column divides the
+    smallest by the best path known (``known``, else the path itself)."""
     import json
 
     from cbpp_opt.engines.anyangle_relaxations import CheckpointProgram
     from cbpp_opt.evaluate import evaluate
 
-    heads = " | ".join(f"h = 1/{s}, g = {t / s:g}" for s, t in RELAXATION_GRIDS)
-    print(f"| instance | path | {heads} | smallest / path |")
-    print("|:--|--:|" + "--:|" * len(RELAXATION_GRIDS) + "--:|")
+    known = known or {}
+    cols = [(s, t, p) for s, t in RELAXATION_GRIDS for p in pixels]
+    heads = " | ".join(f"h = 1/{s}, {p}x{p} px" for s, t, p in cols)
+    print(f"g = 1/2 throughout; pixels per cell side {pixels}")
+    print(f"| instance | path | {heads} | smallest / path | smallest / best known |")
+    print("|:--|--:|" + "--:|" * len(cols) + "--:|--:|")
     for inst in insts:
         if inst.name in paths:
             with open(paths[inst.name]) as fh:
@@ -200,9 +208,10 @@ def relaxation(insts, paths: dict, time_limit: float) -> int:
             path = solve(inst, "anyangle", seed=0, time_limit=time_limit).path
         m = evaluate(inst, path)
         assert m.feasible, inst.name
-        vals = [CheckpointProgram(inst, s, t).path_relaxation(path) for s, t in RELAXATION_GRIDS]
+        vals = [CheckpointProgram(inst, s, t).path_relaxation(path, p) for s, t, p in cols]
+        best = max(known.get(inst.name, m.coverage), m.coverage)
         print(f"| {inst.name} | {m.coverage:.2f} | " + " | ".join(f"{v:.2f}" for v in vals)
-              + f" | {min(vals) / m.coverage:.3f} |", flush=True)
+              + f" | {min(vals) / m.coverage:.3f} | {min(vals) / best:.3f} |", flush=True)
     return 0
 
 

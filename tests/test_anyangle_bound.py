@@ -239,11 +239,11 @@ def test_slice_bound_cuts_below_the_mass_bound_on_the_paper_fig4_scenarios():
 @settings(max_examples=30, deadline=None)
 @given(w=st.integers(3, 7), h=st.integers(3, 7), fov=st.sampled_from([1, 3, 5]),
        grid=st.sampled_from([(4, 2), (2, 2), (8, 4), (4, 1)]), n_l=st.sampled_from([0.2, 0.6, 1.5]),
-       seed=st.integers(0, 10**6))
-def test_path_relaxation_is_at_least_the_paths_coverage(w, h, fov, grid, n_l, seed):
-    """Every path's own relaxation (its rounded walk, each piece's region and mass cap) is at least
-    its coverage: the step model of 2.1-2.5 checked whole, path by path, and the moves of Lemma 1
-    found for every piece."""
+       pixels=st.sampled_from([1, 2, 4]), seed=st.integers(0, 10**6))
+def test_path_relaxation_is_at_least_the_paths_coverage(w, h, fov, grid, n_l, pixels, seed):
+    """Every path's own relaxation (its rounded walk, each piece's region and mass cap, each cell
+    or pixel counted once) is at least its coverage: the step model of 2.1-2.5 checked whole, path
+    by path, and the moves of Lemma 1 found for every piece."""
     rng = np.random.default_rng(seed)
     inst = random_instance(rng, w, h, fov, 4, math.pi, n_l)
     prog = ab.CheckpointProgram(inst, *grid)
@@ -251,7 +251,19 @@ def test_path_relaxation_is_at_least_the_paths_coverage(w, h, fov, grid, n_l, se
         pieces = prog.pieces(pts)
         assert pieces[0][:2] == (inst.start[1] * grid[0], inst.start[0] * grid[0])
         assert sum(p[4] for p in pieces) == pytest.approx(evaluate(inst, pts).length, abs=1e-9)
-        assert prog.path_relaxation(pts) >= cov - 1e-7
+        assert prog.path_relaxation(pts, pixels) >= cov - 1e-7
+
+
+def test_finer_pixels_never_raise_the_path_relaxation():
+    """Counting each pixel once is a restriction of counting each cell once (a cell's pixels sum
+    to it), so the LP's optimum can only fall; on a turning path it does."""
+    inst = instance_from_dict({"weights": np.linspace(0.1, 1.0, 49).reshape(7, 7), "start": [0, 0],
+                               "goal": [6, 6], "fov": 3, "eps_length": 20.0, "eps_smoothness": math.pi})
+    prog = ab.CheckpointProgram(inst, 4, 2)
+    P = [[0, 0], [4.3, 0.7], [1.2, 3.1], [5.6, 4.4], [6, 6]]
+    v1, v2, v4 = (prog.path_relaxation(P, k) for k in (1, 2, 4))
+    assert v4 <= v2 + 1e-7 and v2 <= v1 + 1e-7 and v4 < v1 - 1e-3
+    assert v4 >= evaluate(inst, P).coverage - 1e-7
 
 
 @pytest.mark.parametrize("seed", range(3))

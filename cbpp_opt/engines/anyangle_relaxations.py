@@ -589,6 +589,37 @@ class Stencils:
         return self.hi - self.lo + 1
 
 
+def step_region(a, o, beta: float | None, fov: int, h: float, g: float) -> shapely.Geometry:
+    """Where a piece whose rounded checkpoints are ``a`` and ``a + o`` can sweep beyond its start
+    square (formulations/anyangle_bound.md, 2.4), the one definition of the step regions:
+    ``(hex(a, a + o; f/2 + h/2 + beta) ∩ Sq(a, f/2 + g + h/2)) \\ Sq(a, f/2 - h/2)`` for a length
+    level ``beta``, or the frame ``Sq(a, f/2 + g + h/2) \\ Sq(a, f/2 - h/2)`` when ``beta`` is None
+    (the last level and the final piece).
+
+    Parameters
+    ----------
+    a, o : the start lattice point and the move, in cells.
+    beta : the level's half-width ``B'`` of Lemma 3, or None for the frame.
+    fov, h, g : the field of view, the lattice spacing and the checkpoint spacing.
+
+    Returns
+    -------
+    shapely.Geometry
+        The region, a polygon.
+    """
+    half = fov / 2.0
+    ax, ay = (float(v) for v in a)
+    outer, inner = half + g + h / 2.0, half - h / 2.0
+    box = shapely.box(ax - outer, ay - outer, ax + outer, ay + outer)
+    hole = shapely.box(ax - inner, ay - inner, ax + inner, ay + inner)
+    if beta is None:
+        return shapely.difference(box, hole)
+    R = half + h / 2.0 + beta
+    c = np.array([[-R, -R], [R, -R], [R, R], [-R, R]])
+    hexa = shapely.convex_hull(shapely.multipoints(np.concatenate([c + (ax, ay), c + (ax + o[0], ay + o[1])])))
+    return shapely.difference(shapely.intersection(hexa, box), hole)
+
+
 @functools.lru_cache(maxsize=8)
 def stencils(fov: int, sub: int, steps: int, betas: tuple[float, ...]) -> Stencils:
     """Build the step regions and their exact cell areas (shapely polygons, the evaluator's
@@ -619,18 +650,11 @@ def stencils(fov: int, sub: int, steps: int, betas: tuple[float, ...]) -> Stenci
     polys, frames = [], []
     for py in range(sub):
         for px in range(sub):
-            ax, ay = px * h - lo, py * h - lo  # local frame: cell n + d has index d - lo
-            box = shapely.box(ax - outer, ay - outer, ax + outer, ay + outer)
-            hole = shapely.box(ax - inner, ay - inner, ax + inner, ay + inner)
-            frames.append(shapely.difference(box, hole))
-            for ox, oy in moves:
-                bx, by = ax + ox * h, ay + oy * h
+            a = (px * h - lo, py * h - lo)  # local frame: cell n + d has index d - lo
+            frames.append(step_region(a, None, None, fov, h, g))
+            for o in moves * h:
                 for b in betas:
-                    R = half + h / 2.0 + b
-                    c = np.array([[-R, -R], [R, -R], [R, R], [-R, R]])
-                    hexa = shapely.convex_hull(shapely.multipoints(
-                        np.concatenate([c + (ax, ay), c + (bx, by)])))
-                    polys.append(shapely.difference(shapely.intersection(hexa, box), hole))
+                    polys.append(step_region(a, o, b, fov, h, g))
     areas = cell_areas(polys, k, k)
     frame = cell_areas(frames, k, k)
     # the window must hold each region whole
@@ -950,43 +974,58 @@ class CheckpointProgram:
         out.append((int(y), int(x), None, None, acc))
         return out
 
-    def path_relaxation(self, path) -> float:
-        """The relaxation's value for one path: the largest ``sum_c W_c min(1, A_c)`` over the claims
-        its rounded checkpoint walk allows (each piece's knapsack region and mass cap of 2.5, the
-        start square claimed whole), an LP (HiGHS). At least the path's coverage (the true areas
-        ``|c ∩ N_k|`` are such claims); what it exceeds the coverage by is the step model's own
-        looseness, which no search over walks can remove (formulations/anyangle_bound.md, 4)."""
+    def path_relaxation(self, path, pixels: int = 1) -> float:
+        """The relaxation's value for one path: the largest coverage the claims of its rounded
+        checkpoint walk allow (each piece's region and mass cap of 2.5, the start square claimed
+        whole), with each pixel of side ``1 / pixels`` of a cell counted at most once (``pixels =
+        1``: each cell), an LP (HiGHS). At least the path's coverage (the true areas ``|p ∩ N_k|``
+        are such claims); what it exceeds the coverage by is the step model's own looseness, which
+        no search over walks can remove (formulations/anyangle_bound.md, 4 and 7).
+
+        Parameters
+        ----------
+        path : the polyline, (n, 2) in cells.
+        pixels : the pixels per cell side of the count-once rule.
+
+        Returns
+        -------
+        float
+            The LP's optimum.
+        """
         from scipy.sparse import coo_matrix
 
-        st, f = self.st, self.inst.fov
+        st, f, ps = self.st, self.inst.fov, int(pixels)
+        if ps < 1:
+            raise ValueError("pixels must be at least 1")
         H, Wd = self.W.shape
         J = len(st.betas)
-        d = np.arange(st.lo, st.hi + 1)
-        base = np.zeros((H + 2 * self.pad, Wd + 2 * self.pad))
-        base[self.block] = 1.0
-        base = base[self.pad: self.pad + H, self.pad: self.pad + Wd].ravel()
-        rows, caps = [], []
-        for k, (y, x, i, lv, length) in enumerate(self.pieces(path)):
-            py, px = y % st.sub, x % st.sub
+        regions, caps = [], []
+        for y, x, i, lv, length in self.pieces(path):
+            a = (x * st.h, y * st.h)
             if i is None or lv == J:
-                area, cap = st.frame[py, px], SQRT2 * f * length
+                regions.append(step_region(a, None, None, f, st.h, st.g))
+                caps.append(SQRT2 * f * length)
             else:
-                area, cap = st.areas[py, px][:, i * J + lv], f * (st.capc[i, lv] + st.caps[i, lv] * length)
-            cy, cx = (y // st.sub) + d[:, None], (x // st.sub) + d[None, :]
-            inside = (cy >= 0) & (cy < H) & (cx >= 0) & (cx < Wd) & (area.reshape(st.k, st.k) > 0)
-            rows.append(np.c_[np.full(int(inside.sum()), k), (cy * Wd + cx)[inside],
-                              area.reshape(st.k, st.k)[inside]])
-            caps.append(cap)
-        z = np.concatenate(rows)
-        nz, nc, npieces = len(z), H * Wd, len(caps)
-        piece, cell = z[:, 0].astype(np.int64), z[:, 1].astype(np.int64)
-        # y_c - sum_k z_kc <= base_c ; sum_c z_kc <= cap_k ; 0 <= z <= area, 0 <= y <= 1
-        r = np.r_[cell, nc + piece, np.arange(nc)]
-        c = np.r_[np.arange(nz), np.arange(nz), nz + np.arange(nc)]
-        v = np.r_[-np.ones(nz), np.ones(nz), np.ones(nc)]
-        A = coo_matrix((v, (r, c)), shape=(nc + npieces, nz + nc)).tocsr()
-        bounds = np.c_[np.zeros(nz + nc), np.r_[z[:, 2], np.ones(nc)]]
-        res = linprog(np.r_[np.zeros(nz), -self.W.ravel()], A_ub=A, b_ub=np.r_[base, caps],
+                regions.append(step_region(a, st.moves[i] * st.h, st.betas[lv], f, st.h, st.g))
+                caps.append(f * (st.capc[i, lv] + st.caps[i, lv] * length))
+        sx, sy = self.inst.start
+        regions.append(shapely.box(sx - f / 2, sy - f / 2, sx + f / 2, sy + f / 2))
+        # pixel p of cell c: the cells' lattice scaled by ps (cell_areas works on unit cells)
+        scaled = [shapely.transform(r, lambda xy: (xy + 0.5) * ps - 0.5) for r in regions]
+        areas = cell_areas(scaled, Wd * ps, H * ps).reshape(len(regions), -1) / ps ** 2
+        pa = 1.0 / ps ** 2
+        base = np.minimum(areas[-1], pa)
+        piece, pix = np.nonzero(areas[:-1] > 1e-15)
+        u = areas[:-1][piece, pix]
+        nz, npx = len(u), areas.shape[1]
+        # y_p - sum_k z_kp <= base_p ; sum_p z_kp <= cap_k ; 0 <= z <= area, 0 <= y <= pixel area
+        r = np.r_[pix, npx + piece, np.arange(npx)]
+        c = np.r_[np.arange(nz), np.arange(nz), nz + np.arange(npx)]
+        v = np.r_[-np.ones(nz), np.ones(nz), np.ones(npx)]
+        A = coo_matrix((v, (r, c)), shape=(npx + len(caps), nz + npx)).tocsr()
+        bounds = np.c_[np.zeros(nz + npx), np.r_[u, np.full(npx, pa)]]
+        Wp = np.kron(self.W, np.ones((ps, ps))).ravel()
+        res = linprog(np.r_[np.zeros(nz), -Wp], A_ub=A, b_ub=np.r_[base, caps],
                       bounds=bounds, method="highs")
         if res.status != 0:
             raise RuntimeError(f"path relaxation LP: {res.message}")
