@@ -32,7 +32,8 @@ names them (``auto`` picks the lattice kernel for a lattice path, else the sweep
   paths with a cell crossed by more than :data:`SWEEP_MAX_PIECES` pieces (many short, overlapping
   segments), where the sweep's work grows as the cube of that number.
 
-Feasibility is one rule, :func:`feasible_batch` (no-fly zones included), and "is this a lattice
+Feasibility is one rule, :func:`feasible_batch` (no-fly zones and the shortest leg ``min_leg``
+included; the legs of a path are :func:`legs`), and "is this a lattice
 path" one test, :func:`lattice_mask`: every entry point (:func:`evaluate`, :func:`evaluate_batch`,
 :func:`lattice_batch`, :func:`is_feasible`) calls them.
 
@@ -41,6 +42,7 @@ The tests check every kernel against an exact rational-arithmetic reference and 
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Any, Sequence
 
@@ -150,6 +152,101 @@ def _turns(steps: np.ndarray) -> np.ndarray:
     cross = a[..., 0] * steps[..., 1] - a[..., 1] * steps[..., 0]
     dot = np.sum(a * steps, axis=2)
     return np.where(has, np.arctan2(np.abs(cross), dot), 0.0)
+
+
+# --- legs: the straight runs of a path -----------------------------------------------------------
+
+#: two consecutive segments go straight on (they lie in one leg) when they point the same way and
+#: the sine of their turn is at most this: relative to the two segments' lengths, so that a cluster
+#: of nearly repeated points, whose turns are real however short its segments, is no leg of its own
+STRAIGHT_SINE = 1e-12
+
+
+def _leg_starts(steps: np.ndarray) -> np.ndarray:
+    """Which steps of a batch of step arrays (P, K, 2) begin a leg, a bool array (P, K): a non-zero
+    step after no non-zero step, or one that does not go straight on (:data:`STRAIGHT_SINE`) from
+    the last non-zero step before it. Zero steps (padding, repeats) begin none."""
+    nz = np.any(steps != 0, axis=2)
+    k = np.arange(steps.shape[1])
+    last = np.maximum.accumulate(np.where(nz, k, -1), axis=1)
+    prev = np.concatenate([np.full((steps.shape[0], 1), -1), last[:, :-1]], axis=1)
+    a = np.take_along_axis(steps, np.maximum(prev, 0)[..., None], axis=1)
+    cross = a[..., 0] * steps[..., 1] - a[..., 1] * steps[..., 0]
+    dot = np.sum(a * steps, axis=2)
+    straight = ((np.abs(cross) <= STRAIGHT_SINE * np.hypot(a[..., 0], a[..., 1])
+                 * np.hypot(steps[..., 0], steps[..., 1])) & (dot > 0))
+    return nz & ((prev < 0) | ~straight)
+
+
+def legs(path: Any) -> np.ndarray:
+    """The legs of a path: its points with the repeated ones dropped and the interior ones where it
+    goes straight on (:data:`STRAIGHT_SINE`) left out, shape (n, 2) float.
+
+    A *leg* is a maximal run of consecutive collinear, same-direction segments; the points returned
+    are the ends of the legs, so leg ``i`` runs from point ``i`` to point ``i + 1`` (the same
+    polyline: the same swept area, length and turns). A reversal (U-turn) ends a leg: two legs. A
+    path of one point (S = G) has no leg. The one statement of "the legs of a path": the
+    ``min_leg`` rule (:func:`shortest_leg`), the mission formats' waypoints
+    (:mod:`cbpp_opt.export`) and ``refine``'s start (:func:`cbpp_opt.methods.refine.simplify`).
+
+    Examples
+    --------
+    >>> legs([[0, 0], [1, 0], [2, 0], [2, 0], [2, 1], [2, 0]]).tolist()
+    [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [2.0, 0.0]]
+    """
+    pts = drop_repeats(np.asarray(path, dtype=np.float64).reshape(-1, 2))
+    if len(pts) < 3:
+        return pts
+    start = _leg_starts(np.diff(pts, axis=0)[None])[0]
+    return pts[np.concatenate(([0], np.flatnonzero(start[1:]) + 1, [len(pts) - 1]))]
+
+
+def shortest_leg(points: np.ndarray) -> np.ndarray:
+    """The length of the shortest leg (:func:`legs`) of every path of a padded batch (P, N, 2)
+    (:func:`pad_paths`: the repeated points add no leg), an array (P,); ``inf`` for a path
+    without a leg (one point)."""
+    steps = np.diff(np.asarray(points, dtype=np.float64), axis=1)
+    P, K = steps.shape[:2]
+    if K == 0:
+        return np.full(P, np.inf)
+    start = _leg_starts(steps)
+    leg = np.maximum(np.cumsum(start, axis=1) - 1, 0)  # zero steps before the first leg add 0
+    flat = (np.arange(P)[:, None] * K + leg).ravel()
+    total = np.bincount(flat, weights=np.hypot(steps[..., 0], steps[..., 1]).ravel(),
+                        minlength=P * K).reshape(P, K)
+    real = np.arange(K)[None, :] < start.sum(axis=1)[:, None]
+    return np.where(real, total, np.inf).min(axis=1)
+
+
+def short_legs(instance: Instance, points: np.ndarray) -> np.ndarray:
+    """Which paths of a padded batch (P, N, 2) have a leg shorter than ``instance.min_leg`` (to
+    :data:`~cbpp_opt.instance.TOL`), a bool array (P,): the ``min_leg`` rule of
+    :func:`feasible_batch`, which NBE also uses to reject its candidates. All False when
+    ``min_leg`` is 0, computed then not at all."""
+    if not instance.min_leg:
+        return np.zeros(len(points), dtype=bool)
+    return shortest_leg(points) < instance.min_leg - TOL
+
+
+def merge_short_legs(path: Any, min_leg: float) -> np.ndarray:
+    """A path with the ends of ``path`` whose every segment, hence every leg, is at least
+    ``min_leg`` long: the ends of its legs (:func:`legs`), each dropped that lies closer than
+    ``min_leg`` to the last one kept, then the last ones kept dropped while G is closer than
+    ``min_leg`` to them. A path whose legs are all long enough comes back as its legs (the same
+    polyline); otherwise chords replace the short legs, so the length never grows, while the turns
+    and the swept area change (the caller scores the result). Only S and G are left when no leg
+    fits; that path is feasible only if ``|S G| >= min_leg``."""
+    pts = legs(path)
+    if min_leg <= 0 or len(pts) < 2:
+        return pts
+    keep = [pts[0]]
+    for p in pts[1:-1]:
+        if math.hypot(*(p - keep[-1])) >= min_leg:
+            keep.append(p)
+    while len(keep) > 1 and math.hypot(*(pts[-1] - keep[-1])) < min_leg:
+        keep.pop()
+    keep.append(pts[-1])
+    return legs(np.array(keep))
 
 
 def path_length(pts: np.ndarray) -> float:
@@ -724,9 +821,10 @@ def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
     -------
     np.ndarray of bool
         Starts at S, ends at G, every point inside the area, ``f_l <= eps_length`` and
-        ``f_s <= eps_smoothness``, each to :data:`~cbpp_opt.instance.TOL`, and no point of the
+        ``f_s <= eps_smoothness``, each to :data:`~cbpp_opt.instance.TOL`, no point of the
         path in a closed no-fly cell ([contract, section 8][contract-8],
-        :func:`cbpp_opt.zones.paths_blocked`).
+        :func:`cbpp_opt.zones.paths_blocked`), and every leg (:func:`legs`) at least
+        ``min_leg - TOL`` long (:func:`short_legs`; a path of one point has no leg).
     """
     w, h = instance.width, instance.height
     x, y = points[..., 0], points[..., 1]
@@ -740,6 +838,10 @@ def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
     # Without zones nothing is computed, so an instance without them is scored as before.
     if instance.no_fly:
         ok &= ~paths_blocked(points, instance.blocked)
+    # The shortest leg likewise: only here, and nothing computed when min_leg is 0 (the paper's
+    # model), so that such an instance is scored as before.
+    if instance.min_leg:
+        ok &= ~short_legs(instance, points)
     return ok
 
 

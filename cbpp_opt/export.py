@@ -43,7 +43,7 @@ import numpy as np
 
 from .console import check_writable_file, write_output_file
 from .errors import InputError
-from .evaluate import as_path, evaluate
+from .evaluate import as_path, evaluate, legs, short_legs, shortest_leg
 from .instance import TOL, Instance, load_instance, parse_crs, read_json
 from .result import Result
 
@@ -221,6 +221,9 @@ def _check_solves(pts: np.ndarray, instance: Instance, rec: dict) -> None:
     if m.smoothness > instance.eps_smoothness + TOL:
         why.append(f"smoothness {m.smoothness:.6g} > eps_smoothness "
                    f"{instance.eps_smoothness:.6g}")
+    if instance.min_leg and short_legs(instance, pts[None])[0]:
+        why.append(f"a leg of {shortest_leg(pts[None])[0]:.6g} cells < min_leg "
+                   f"{instance.min_leg:.6g}")
     if not why:
         why.append("it enters a no-fly cell" if instance.no_fly else
                    "the evaluator finds it infeasible")
@@ -378,9 +381,9 @@ def check_altitude(altitude: Any) -> float:
 
 def mission_points(result: Any, instance: Instance) -> np.ndarray:
     """WGS84 longitude and latitude of a mission's waypoints, shape ``(n, 2)``: the result's path
-    with consecutive collinear waypoints merged into one leg (the same polyline, fewer waypoints:
-    a lattice path's runs of unit steps become single legs; a reversal is kept), S first and G
-    last.
+    with consecutive collinear waypoints merged into one leg (:func:`cbpp_opt.evaluate.legs`: the
+    same polyline, fewer waypoints: a lattice path's runs of unit steps become single legs; a
+    reversal is kept), S first and G last.
 
     Parameters
     ----------
@@ -404,12 +407,10 @@ def mission_points(result: Any, instance: Instance) -> np.ndarray:
 
 def _mission(result: Any, instance: Instance, altitude: Any) -> tuple[dict, np.ndarray, float]:
     """The checked result record, :func:`mission_points` and the checked altitude."""
-    from .methods.refine import simplify  # the one rule of "goes straight on"
-
     _require_geo(instance, "a mission")
     alt = check_altitude(altitude)
     rec = _checked(result, instance)
-    return rec, lonlat_points(simplify(rec["path"]), instance), alt
+    return rec, lonlat_points(legs(rec["path"]), instance), alt  # a waypoint per leg end
 
 
 def zone_polygons(instance: Instance) -> list:

@@ -25,6 +25,11 @@ Where the contract is silent this module decides (documented in docs/decisions.m
   (:func:`lattice_distance`); :attr:`Instance.d_min`, the ``d_min`` of ``N_l``, is the shortest
   walk around the zones (:func:`cbpp_opt.zones.walk_distance`). The geometry of the zones is
   :mod:`cbpp_opt.zones`.
+- ``min_leg`` is optional: the shortest leg a path may fly, in cells (a finite number >= 0;
+  default 0, the paper's model, where any leg is allowed). A leg is a maximal straight run of a
+  path (:func:`cbpp_opt.evaluate.legs`); the rule itself is the evaluator's
+  (:func:`cbpp_opt.evaluate.feasible_batch`). It is omitted from :meth:`Instance.to_dict` when 0,
+  so an instance without it reads, writes and hashes exactly as before.
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ from .patterns import PATTERN_KINDS, pattern_weights
 
 TOL = 1e-9
 INSTANCE_KEYS = {"name", "weights", "pattern", "start", "goal", "fov", "eps_length",
-                 "eps_smoothness", "moves", "geo", "no_fly"}
+                 "eps_smoothness", "moves", "geo", "no_fly", "min_leg"}
 PATTERN_KEYS = {"kind", "width", "height", "t_c"}
 GEO_KEYS = {"crs", "transform"}
 #: the largest field of view accepted: a square of side 2 n - 1 centred on any cell of an n x n area
@@ -90,6 +95,9 @@ class Instance:
         ``{"crs": str, "transform": [a, b, c, d, e, f]}``, the placement on the Earth, or None.
     no_fly : tuple of (int, int)
         The no-fly cells ``(x, y)``, sorted, without repeats; empty without zones.
+    min_leg : float
+        The shortest leg a feasible path may have, in cells (:func:`cbpp_opt.evaluate.legs`);
+        0, the paper's model, allows any.
     """
 
     name: str
@@ -107,6 +115,8 @@ class Instance:
     #: [contract, section 8][contract-8]: the no-fly cells ``(x, y)``, sorted, without repeats;
     #: empty without zones
     no_fly: tuple[tuple[int, int], ...] = ()
+    #: the shortest leg a feasible path may fly, in cells; 0 (the paper's model) allows any
+    min_leg: float = 0.0
 
     @property
     def width(self) -> int:
@@ -156,6 +166,8 @@ class Instance:
                  eps_length=self.eps_length, eps_smoothness=self.eps_smoothness, moves=self.moves)
         if self.no_fly:
             d["no_fly"] = [list(c) for c in self.no_fly]
+        if self.min_leg:  # written only when set: files without it stay byte-identical
+            d["min_leg"] = self.min_leg
         if self.geo is not None:
             d["geo"] = {"crs": self.geo["crs"], "transform": list(self.geo["transform"])}
         return d
@@ -468,9 +480,12 @@ def instance_from_dict(data: Any, default_name: str = "instance") -> Instance:
     geo = _geo(data["geo"]) if data.get("geo") is not None else None
     no_fly = (_no_fly(data["no_fly"], width, height, start, goal)
               if data.get("no_fly") is not None else ())
+    min_leg = _number(data.get("min_leg", 0.0), "min_leg")
+    if min_leg < 0:
+        raise InputError("min_leg", f"must be a number of cells >= 0, got {data['min_leg']!r}")
     return Instance(name=name.strip(), weights=weights, start=start, goal=goal, fov=fov,
                     eps_length=eps_l, eps_smoothness=eps_s, moves=moves, pattern=pattern, geo=geo,
-                    no_fly=no_fly)
+                    no_fly=no_fly, min_leg=min_leg + 0.0)
 
 
 def read_json(path: str | os.PathLike, what: str) -> Any:

@@ -486,7 +486,7 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
                          eps_length: float | None = None,
                          eps_smoothness: float = DEFAULT_EPS_SMOOTHNESS, moves: int = 4,
                          cells=None, normalise: str = "max", name: str | None = None,
-                         no_fly: str | os.PathLike | None = None) -> Instance:
+                         no_fly: str | os.PathLike | None = None, min_leg: float = 0.0) -> Instance:
     """An instance from a raster file ([contract, section 7][contract-7]; the formats and steps are
     in this module's docstring).
 
@@ -516,6 +516,8 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         A zone file: polygons (GeoJSON, GeoPackage, shapefile; any CRS) or a mask raster aligned
         with ``path``; the cells it marks on the final grid become ``no_fly``
         (:func:`cbpp_opt.map_zones.no_fly_cells`).
+    min_leg : float, default 0
+        The shortest leg a path may fly, in cells (0: any); written into the instance when set.
 
     Returns
     -------
@@ -601,6 +603,8 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         data["geo"] = geo
     if zones is not None:
         data["no_fly"] = zones
+    if min_leg:
+        data["min_leg"] = min_leg
     inst = instance_from_dict(data)
     if no_walk:
         raise InputError("n_l", "the zones leave no walk from start to goal (d_min is infinite): "
@@ -652,6 +656,8 @@ def add_parsers(subparsers) -> None:
                    help="no-fly zones: polygons (.geojson, .gpkg, .shp; any CRS, reprojected to "
                         "the raster's; a cell touched by a polygon is no-fly) or a mask raster "
                         "aligned with RASTER (non-zero pixels)")
+    p.add_argument("--min-leg", type=float, default=0.0, metavar="L",
+                   help="the shortest leg a path may fly, in cells (default 0: any)")
     p.add_argument("--out", default=None, metavar="INST.json")
     p.set_defaults(handler=cmd_instance)
 
@@ -675,7 +681,8 @@ def cmd_instance(args: argparse.Namespace) -> int:
         args.raster, start=args.start, goal=args.goal, start_world=args.start_world,
         goal_world=args.goal_world, fov=3 if args.fov is None else args.fov, n_l=args.n_l,
         eps_length=args.eps_length, eps_smoothness=args.eps_smoothness, moves=args.moves,
-        cells=args.cells, normalise=args.normalise, name=args.name, no_fly=args.no_fly)
+        cells=args.cells, normalise=args.normalise, name=args.name, no_fly=args.no_fly,
+        min_leg=args.min_leg)
     if camera:
         inst, info = export.fov_from_camera(inst, args.altitude, args.camera_fov, args.cell_size)
         side = max(info["cell_size_m"])

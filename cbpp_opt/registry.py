@@ -37,8 +37,8 @@ from .status import ERROR, TIME_LIMIT
 from .runtime import Deadline, DeadlineExpired, MethodOutput
 
 __all__ = ["Deadline", "DeadlineExpired", "MethodOutput", "MethodSpec", "RunFn",
-           "four_move_restriction", "get", "instance_for", "methods", "nested_params", "register",
-           "resolve_params", "solve"]
+           "four_move_restriction", "get", "instance_for", "methods", "min_leg_refusal",
+           "nested_params", "register", "resolve_params", "solve"]
 
 
 @dataclass(frozen=True)
@@ -244,6 +244,25 @@ def instance_for(spec: MethodSpec, instance: Instance) -> tuple[Instance | None,
                       f"{instance.moves}-move walk is such a walk")
     restriction, why = four_move_restriction(instance)
     return restriction, (f"{solves}, the instance has moves = 8 and {why}" if why else "")
+
+
+def min_leg_refusal(spec: MethodSpec, instance: Instance) -> str:
+    """Why ``spec`` refuses ``instance``'s shortest leg, or ``""``: the one rule of which methods
+    solve ``min_leg``.
+
+    A lattice walk's legs are at least one cell long (a unit step), so with ``min_leg <= 1`` every
+    walk meets it and lattice methods run as before. A larger ``min_leg`` changes the lattice
+    problem (the walks of short runs leave it), which no lattice planner or exact solver models:
+    they refuse it, rather than return a walk the evaluator rejects or a proof of another problem.
+    The bound methods (``is_bound``) and the any-angle ones run: a bound that ignores ``min_leg``
+    bounds a smaller feasible set too, and the any-angle methods honour it (their paths are
+    scored by the evaluator, whose feasibility includes it).
+    """
+    if spec.problem != "lattice" or spec.is_bound or instance.min_leg <= 1.0:
+        return ""
+    return (f"method {spec.name!r} solves the lattice problem, whose walks have legs of 1 cell; "
+            f"it does not model min_leg = {instance.min_leg:.6g} > 1 (use an any-angle method, "
+            f"or min_leg <= 1)")
 
 
 def four_move_restriction(instance: Instance) -> tuple[Instance | None, str]:
@@ -486,7 +505,8 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     ------
     InputError
         Not an :class:`Instance`, an unknown method, a method that does not solve the instance's
-        lattice, a bad time limit (not a positive finite number), a bad seed (not None or a
+        lattice, a lattice method on an instance with ``min_leg > 1`` (:func:`min_leg_refusal`,
+        field ``min_leg``), a bad time limit (not a positive finite number), a bad seed (not None or a
         non-negative integer; numpy integers are accepted), or bad ``params`` (another method's
         ``Params``, an unknown name, a value of the wrong type, a value out of its range).
 
@@ -516,6 +536,9 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         raise InputError("moves", f"method {method!r} solves 4-move lattice problems and the "
                                   "instance has moves = 8; its 4-move restriction "
                                   "instance.with_(moves=4) is one such problem")
+    refusal = min_leg_refusal(spec, instance)
+    if refusal:
+        raise InputError("min_leg", refusal)
     time_limit = _check_time_limit(time_limit)
     seed = _check_seed(seed)
     module = spec.load()

@@ -313,6 +313,10 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                 res = solve(target, name, seed=rseed, time_limit=limit,
                             params=params.stage_params(name))
             except InputError as exc:
+                if exc.field == "min_leg":  # lns refuses min_leg > 1 (a lattice method): no stage
+                    skipped.add(name)
+                    notes.append(f"{name} skipped: it refuses min_leg {instance.min_leg:.6g}")
+                    continue
                 raise InputError(f"param.{name}_params", f"{exc.field}: {exc.message}") from None
             limited |= res.status == TIME_LIMIT and deadline.expired()
             history.append({"stage": name + tag, "status": res.status, "coverage": res.coverage,

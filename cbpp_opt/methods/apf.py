@@ -44,6 +44,14 @@ is, the flight stops. The flight ends at G only through a free final segment (wh
 (stopped, or ``max_steps`` with a blocked last segment) gives no path and ``not_found``: a path
 never touches a zone. Instances without zones fly exactly as before.
 
+The shortest leg ``min_leg`` (the paper has none): the flight's legs, steps of ``step`` cells
+along a curving field, are mostly shorter, so the flight is flown first and then its short legs
+are merged into chords (:func:`fit_min_leg`): each waypoint closer than ``min_leg`` to the last
+one kept is dropped, and so are the last ones closer than that to G. The chords are never longer
+than what they replace, so ``eps_l`` still holds; the turns change and are checked like the rest.
+A merged path that would touch a zone is not used (the flight is then returned, infeasible).
+With ``min_leg = 0`` nothing of this runs.
+
 Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): ``feasible`` when the
 returned path meets the constraints (``time_limit`` if the limit stopped the flight); otherwise the
 (infeasible, zone-free) path is still returned, with status ``time_limit`` if the limit stopped it, else
@@ -58,7 +66,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..evaluate import drop_repeats, is_feasible, path_length, path_smoothness
+from ..evaluate import (drop_repeats, is_feasible, merge_short_legs, path_length,
+                        path_smoothness, shortest_leg)
 from ..zones import segments_blocked
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
@@ -249,12 +258,25 @@ def fly(instance: Instance, params: Params, deadline: Deadline | None = None
     return drop_repeats(np.array(pts)), stopped
 
 
+def fit_min_leg(instance: Instance, pts: np.ndarray) -> np.ndarray:
+    """The flight with its short legs merged into chords (:func:`cbpp_opt.evaluate.merge_short_legs`:
+    every leg at least ``min_leg`` long, the length not longer), or the flight itself when a chord
+    would touch a no-fly zone (a path never does; it is then infeasible, and said so)."""
+    merged = merge_short_legs(pts, instance.min_leg)
+    if (instance.no_fly and len(merged) > 1
+            and segments_blocked(merged[:-1], merged[1:], instance.blocked).any()):
+        return pts
+    return merged
+
+
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
     pts, stopped = fly(instance, params, deadline)
     if pts is None:
         return MethodOutput(TIME_LIMIT if stopped else NOT_FOUND, None, rise=1.0,
                             message=f"{NO_FEASIBLE}: the no-fly zones kept the APF flight from "
                                     f"reaching G" + (" before the time limit" if stopped else ""))
+    if instance.min_leg:
+        pts = fit_min_leg(instance, pts)
     length, smooth = path_length(pts), path_smoothness(pts)
     ok = is_feasible(instance, pts, length, smooth)
     path = pts.tolist()
@@ -266,4 +288,6 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     return MethodOutput(NOT_FOUND, path, rise=1.0,
                         message=f"{NO_FEASIBLE}: the APF path given has length {length:.4g} "
                                 f"(eps_l {instance.eps_length:.4g}), smoothness {smooth:.4g} "
-                                f"(eps_s {instance.eps_smoothness:.4g})")
+                                f"(eps_s {instance.eps_smoothness:.4g})"
+                                + (f", shortest leg {shortest_leg(pts[None])[0]:.4g} (min_leg "
+                                   f"{instance.min_leg:.4g})" if instance.min_leg else ""))

@@ -10,7 +10,9 @@ instance variant larger than its exact-solver limit, and measures every heuristi
 the deadline stopped a bound's dynamic programme (every DP layer checks it): the bound given is
 then still valid, only weaker. With no-fly zones the bounds stay valid (zones only remove walks;
 the walk DPs take only the moves around them) and the shortest walk goes around them; if the
-deadline stops that search there is no walk, only the bound.
+deadline stops that search there is no walk, only the bound. The shortest leg ``min_leg`` is
+ignored by the bounds (it only removes walks: they stay valid); a walk that breaks it is no
+incumbent path, and the status is then ``not_found`` (the bound given).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from dataclasses import dataclass
 from ..engines.lattice_relaxations import upper_bound
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, MethodOutput
-from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT
+from ..status import FEASIBLE, INFEASIBLE, NOT_FOUND, TIME_LIMIT
 from . import shortest
 
 
@@ -33,14 +35,22 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     base = shortest.run(instance, shortest.Params(), rng, deadline)
     if base.status == INFEASIBLE:
         return base
-    from ..evaluate import evaluate
+    from ..evaluate import as_path, evaluate, short_legs
 
     # (no path only when the deadline stopped the search around no-fly zones: no incumbent then)
-    known = 0.0 if base.path is None else evaluate(instance, base.path).coverage
+    m = None if base.path is None else evaluate(instance, base.path)
+    # the walk is feasible without min_leg, so its coverage is an incumbent of what the bound
+    # bounds (min_leg is ignored there: a smaller feasible set, the bound stays valid)
+    known = 0.0 if m is None else m.coverage
     b = upper_bound(instance, incumbent=known, deadline=deadline)
     limited = base.status == TIME_LIMIT or deadline.expired()
-    return MethodOutput(TIME_LIMIT if limited else FEASIBLE, base.path, bound=b.value,
+    # min_leg > 1 may reject the walk (only then is it dropped)
+    path = None if m is None or short_legs(instance, as_path(base.path)[None])[0] else base.path
+    status = TIME_LIMIT if limited else (FEASIBLE if path is not None else NOT_FOUND)
+    return MethodOutput(status, path, bound=b.value,
                         message=f"walk bound {b.walk:.6g}, distinct-cell bound {b.cells:.6g}, "
                                 f"Lagrangian walk bound {b.lagrangian:.6g}"
+                                + ("" if path is not None or base.path is None else
+                                   "; the shortest walk breaks min_leg: no incumbent path")
                                 + ("; stopped by the time limit (the bounds are valid, maybe weaker)"
                                    if limited else ""))

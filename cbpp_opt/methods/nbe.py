@@ -27,6 +27,12 @@ chromosome; it is feasible whenever a feasible lattice walk exists. When the zon
 from S to G the result is ``not_found`` without a path. An instance without zones draws exactly
 as before.
 
+The shortest leg ``min_leg`` (the paper has none) is handled as the zones are: a candidate with
+a leg shorter than it (:func:`inadmissible`) is rejected, and the initial population draws such a
+chromosome again (at most :data:`INIT_TRIES` rounds; one still short stays, scored infeasible by
+the evaluator). Consecutive nodes are distinct grid nodes, so with ``min_leg <= 1`` no chromosome
+is rejected for it.
+
 The paper only names its seven operators (Fig. 8, refs. 20, 25, 41); here each is defined exactly.
 "Interior" means ``v_2 .. v_{n-1}``; the "sharpest junction" is the interior node with the largest
 turning angle (the one that sets ``f_s``, eq. 7). An operator that cannot apply (too few interior
@@ -59,7 +65,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..evaluate import evaluate_batch, pad_paths
+from ..evaluate import evaluate_batch, pad_paths, short_legs
 from ..instance import Instance
 from ..runtime import Deadline, Interval, MethodOutput, param
 from ..status import NOT_FOUND
@@ -157,6 +163,16 @@ def touches_zone(instance: Instance, chroms) -> np.ndarray:
     return paths_blocked(pad_paths(chroms), instance.blocked, [len(c) for c in chroms])
 
 
+def inadmissible(instance: Instance, chroms) -> np.ndarray:
+    """The chromosomes NBE rejects (``NBEProblem.reject``) and draws again: a polyline that
+    touches a no-fly zone (:func:`touches_zone`) or has a leg shorter than ``min_leg``
+    (:func:`cbpp_opt.evaluate.short_legs`, the evaluator's rule); a bool array (len(chroms),)."""
+    bad = touches_zone(instance, chroms)
+    if instance.min_leg and len(chroms):
+        bad |= short_legs(instance, pad_paths(chroms))
+    return bad
+
+
 def polyline(cells) -> np.ndarray:
     """The chromosome of a lattice walk given by its cells: its ends and the cells where it turns
     (a node inside a straight run turns by 0, so the polyline and its measures are the walk's)."""
@@ -203,15 +219,15 @@ def initial_population(ctx: Context, instance: Instance, params: Params,
         if pop and deadline.expired():
             break
         pop.append(draw())
-    if seed is not None:
-        bad = np.flatnonzero(touches_zone(instance, pop))
+    if seed is not None or instance.min_leg:
+        bad = np.flatnonzero(inadmissible(instance, pop))
         for _ in range(INIT_TRIES):
             if not bad.size or deadline.expired():
                 break
             for i in bad:
                 pop[i] = draw()
-            bad = bad[touches_zone(instance, [pop[i] for i in bad])]
-        for i in bad:
+            bad = bad[inadmissible(instance, [pop[i] for i in bad])]
+        for i in bad if seed is not None else ():  # (short legs alone: kept, scored infeasible)
             pop[i] = seed
     return pop
 
@@ -296,8 +312,10 @@ OPERATORS = ga.registry(
 class NBEProblem:
     def __init__(self, instance: Instance, params: Params):
         self.instance, self.params = instance, params
-        #: the candidates :func:`ga.evolve` rejects: those touching a zone (nothing without zones)
-        self.reject = (lambda chroms: touches_zone(instance, chroms)) if instance.no_fly else None
+        #: the candidates :func:`ga.evolve` rejects: those touching a zone or with a leg shorter
+        #: than min_leg (:func:`inadmissible`; nothing without zones and min_leg)
+        self.reject = ((lambda chroms: inadmissible(instance, chroms))
+                       if instance.no_fly or instance.min_leg else None)
 
     def key(self, chrom) -> bytes:
         return np.asarray(chrom, dtype=np.int64).tobytes()

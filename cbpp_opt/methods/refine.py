@@ -62,7 +62,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..evaluate import as_path, drop_repeats, evaluate, is_feasible, path_length, path_smoothness
+from ..evaluate import (as_path, evaluate, is_feasible, legs, merge_short_legs,
+                        path_length, path_smoothness)
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, PROVEN, TIME_LIMIT
@@ -138,19 +139,11 @@ class Params(CheckedParams):
 
 def simplify(pts: np.ndarray) -> np.ndarray:
     """Drop repeated points and interior points where the path goes straight on (same swept area,
-    length and turns). Straight on means the sine of the turn is below 1e-12: relative to the
-    two segments' lengths, so that a cluster of nearly repeated points, whose turns are real
-    however short the segments, is kept (dropping it could make a sharper turn than eps_s)."""
-    pts = drop_repeats(np.asarray(pts, dtype=np.float64))
-    if len(pts) < 3:
-        return pts
-    keep = [0]
-    for i in range(1, len(pts) - 1):
-        u, v = pts[i] - pts[keep[-1]], pts[i + 1] - pts[i]
-        if abs(u[0] * v[1] - u[1] * v[0]) > 1e-12 * math.hypot(*u) * math.hypot(*v) or u @ v < 0:
-            keep.append(i)
-    keep.append(len(pts) - 1)
-    return pts[keep]
+    length and turns): the ends of its legs, :func:`cbpp_opt.evaluate.legs` (straight on means the
+    sine of the turn is below 1e-12 relative to the two segments' lengths, so that a cluster of
+    nearly repeated points, whose turns are real however short the segments, is kept: dropping it
+    could make a sharper turn than eps_s)."""
+    return legs(pts)
 
 
 def add_waypoints(pts: np.ndarray, k: int, split_length: float) -> np.ndarray:
@@ -404,7 +397,14 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
         return x0.copy(), (f"{TOO_LARGE} for the time left: {len(qi):,} point-sample pairs in "
                            f"{left:.3g} s"), 0
     r = instance.fov / 2.0
-    l_min = min(params.min_segment, 0.999 * float(np.min(np.hypot(*np.diff(x0, axis=0).T))))
+    seg = np.hypot(*np.diff(x0, axis=0).T)
+    l_min = min(params.min_segment, 0.999 * float(np.min(seg)))
+    if instance.min_leg:
+        # every leg at least min_leg: each segment at least that long (conservative: a leg is one
+        # or more segments); with zones, a shorter segment of the start (a piece of a segment the
+        # corridors cut) is only kept from shrinking
+        leg = np.full(len(seg), instance.min_leg + LENGTH_MARGIN)
+        l_min = ca.DM(np.maximum(l_min, leg if box is None else np.minimum(leg, seg)))
 
     opti = ca.Opti()
     X = opti.variable(n, 2)
@@ -477,7 +477,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     try:
         base = solve(instance, params.base, seed=_seed(rng), time_limit=share, params=base_params)
     except InputError as exc:  # name the refine parameter that caused it
-        field = "param.base" if exc.field == "moves" else "param.base_params"
+        field = "param.base" if exc.field in ("moves", "min_leg") else "param.base_params"
         raise InputError(field, f"{exc.field}: {exc.message}") from None
     if base.path is None:
         # a lattice base's proof (infeasible) proves nothing about the any-angle problem
@@ -524,6 +524,11 @@ def refine_starts(instance: Instance, x_start: np.ndarray, params: Params, rng: 
     and the status of a stage whose model was too large (it ends the refinement), else None.
     """
     starts = params.starts if starts is None else starts
+    if instance.min_leg:
+        # every segment at least min_leg long (the NLP keeps them so): short legs merged into
+        # chords, then the midpoints again, only on segments whose halves are long enough
+        x_start = add_waypoints(merge_short_legs(x_start, instance.min_leg), params.extra_waypoints,
+                                max(params.split_length, 2.0 * instance.min_leg))
     if touches_zone(instance, x_start):  # no corridor around it: nothing to refine
         return None, -math.inf, [], False, None
     stop = deadline.elapsed() + (deadline.remaining() if seconds is None

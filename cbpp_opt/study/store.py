@@ -93,7 +93,7 @@ _DAMAGED = ("SQLITE_NOTADB", "SQLITE_CORRUPT")
 
 def content_hash(inst: Instance) -> str:
     """SHA-256 (hex) of an instance's canonical content: weights (as float64, whether the file gave
-    them or a pattern), S, G, fov, budgets, moves, ``geo`` and ``no_fly`` where set; not its name.
+    them or a pattern), S, G, fov, budgets, moves, ``geo``, ``no_fly`` and ``min_leg`` where set; not its name.
     Equal content, equal hash; an edited weight, budget or zone changes it."""
     head = {"shape": list(inst.weights.shape), "start": list(inst.start), "goal": list(inst.goal),
             "fov": int(inst.fov), "moves": int(inst.moves),
@@ -103,6 +103,8 @@ def content_hash(inst: Instance) -> str:
         head["geo"] = inst.geo
     if inst.no_fly:  # the zones are content ([contract, section 8][contract-8]); none: the hash of before
         head["no_fly"] = [list(c) for c in inst.no_fly]
+    if getattr(inst, "min_leg", 0.0):  # the shortest leg is content; 0: the hash of before
+        head["min_leg"] = float(inst.min_leg).hex()
     h = hashlib.sha256(json.dumps(head, sort_keys=True).encode("utf-8"))
     h.update(b"\0")
     h.update((np.ascontiguousarray(inst.weights, dtype="<f8") + 0.0).tobytes())  # +0.0: no -0.0
