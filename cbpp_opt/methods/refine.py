@@ -23,7 +23,10 @@ become the continuous variables ``X`` of a nonlinear program; the model is writt
 - constraints, exact or conservative: S and G fixed; every point in ``[0, w-1] x [0, h-1]``;
   ``sum_i sqrt(|d_i|^2 + DELTA) <= eps_l - LENGTH_MARGIN`` (eq. 4-5); at every junction
   ``u.v >= cos(eps_s - ANGLE_MARGIN) |u|_delta |v|_delta`` (eq. 7; left out when ``eps_s >= pi``);
-  ``|d_i|^2 >= l_min^2`` against degenerate segments.
+  ``|d_i|^2 >= l_min^2`` against degenerate segments; with the instance's ``min_leg``,
+  ``l_min >= min_leg + LENGTH_MARGIN`` on every segment (so every leg, one or more segments, is
+  long enough), and the start's short legs merged into chords first
+  (:func:`cbpp_opt.evaluate.merge_short_legs`; its midpoints only where the halves are long enough).
 - continuation: each start is solved for ``beta = sharpness * 2^j``, ``j < rounds``, each stage
   warm-started from the last with the samples re-spaced on the new segment lengths; IPOPT uses the
   L-BFGS Hessian (an exact one costs about 10x more per iteration on 11x11). Starts: the base path,
