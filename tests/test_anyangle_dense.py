@@ -128,3 +128,19 @@ def test_dense_parameters_are_checked(inst, bad, field):
     with pytest.raises(InputError) as exc:
         solve(inst, "anyangle", params=bad)
     assert exc.value.field == field
+
+
+@pytest.mark.parametrize("min_leg", [0.5, 1.0])
+def test_dense_paths_keep_the_shortest_leg(inst, start, min_leg):
+    """With ``min_leg`` (the evaluator's rule), zig-zags and insertions that make a shorter leg
+    are never kept: checked by the evaluator and by the legs' own lengths (straight-on points
+    merged, as the contract measures a leg)."""
+    from cbpp_opt.methods.refine import simplify
+
+    strict = inst.with_(min_leg=min_leg)
+    p, c, _ = _run(strict, start, 0, 120)
+    assert evaluate(strict, p).feasible and c >= evaluate(strict, start).coverage - 1e-12
+    legs = np.hypot(*np.diff(simplify(np.asarray(p)), axis=0).T)
+    assert legs.min() >= min_leg - 1e-9, legs.min()
+    free, _, _ = _run(inst, start, 0, 120)  # without it, the search does make shorter legs
+    assert np.hypot(*np.diff(simplify(np.asarray(free)), axis=0).T).min() < 0.5
