@@ -315,7 +315,7 @@ register(MethodSpec("anyangle-bound", "cbpp_opt.methods.anyangle_bound", "any-an
                     "proven upper bound on the any-angle optimum (mass bound, slice LP, Lagrangian checkpoint relaxation), shortest walk as incumbent",
                     default_time_limit=10.0, in_default_study=False, is_bound=True))
 register(MethodSpec("anyangle", "cbpp_opt.methods.anyangle", "any-angle", (4, 8), False,
-                    "any-angle planner: best of lns on the 8-move copy and nbe, then continuous refinement (refine's NLP) of the best paths",
+                    "any-angle planner: best of lns on the 8-move copy and nbe, continuous refinement (refine's NLP) and an exact polish of the best paths, then a dense search over polylines (simulated annealing scored by the evaluator)",
                     default_time_limit=60.0, stochastic=True, in_default_study=False))
 
 

@@ -55,7 +55,10 @@ cut a stage short, or the iterated local search was still improving), ``feasible
 rule of its own did (rounds, patience, the mass bound). Stages 1 and 2 are skipped when their share
 of the limit is below :data:`STAGE_SECONDS_PER_CELL` times the cells (their uninterruptible set-up
 would overrun it), so that the planner keeps its limit on grids up to the size cap. ``not_found`` is
-possible only if no stage found a feasible path, and without zones the segment S-G always is one.
+possible only if no stage found a feasible path; without zones and without ``min_leg`` (or with
+``min_leg`` at most ``|SG|``) the segment S-G always is one. With ``min_leg`` every stage's paths
+are scored by the evaluator, whose feasibility holds the shortest leg too, and lns is skipped where
+it refuses the instance (``min_leg > 1``).
 The message names the source of the path (e.g. ``dense polished refined lns (8-move copy)``) and
 the figures of every stage; ``history`` holds one record per stage and per IPOPT stage.
 
