@@ -40,9 +40,9 @@ def test_crossover_exchanges_after_an_intersection():
     a, b = abe.from_letters("RRUU"), abe.from_letters("UURR")
     rng = np.random.default_rng(0)
     # the only interior common cells are none: RRUU visits (1,0),(2,0),(2,1); UURR (0,1),(0,2),(1,2)
-    assert [[abe.to_letters(c) for c in g] for g in abe.crossover(ctx, [a, b], rng)] == [["RRUU"], ["UURR"]]
+    assert [[abe.to_letters(c) for c in g] for g in abe.OPERATORS["crossover"].fn(ctx, [a, b], rng)] == [["RRUU"], ["UURR"]]
     a, b = abe.from_letters("RURU"), abe.from_letters("URUR")  # both pass (1,1)
-    kids = {abe.to_letters(g[0]) for g in abe.crossover(ctx, [a, b], rng)}
+    kids = {abe.to_letters(g[0]) for g in abe.OPERATORS["crossover"].fn(ctx, [a, b], rng)}
     assert kids == {"RUUR", "URRU"}
 
 

@@ -31,15 +31,15 @@ def test_operators_do_what_their_docstring_says():
     ctx = nbe.Context.of(inst, nbe.Params())
     rng = np.random.default_rng(1)
     a = np.array([[0, 0], [4, 0], [4, 4], [6, 6]])
-    (c,), = nbe.repair_line(ctx, [a], rng)  # sharpest junction: (4, 0) -> midpoint of (0,0),(4,4)
+    (c,), = nbe.OPERATORS["repair_line"].fn(ctx, [a], rng)  # sharpest junction: (4, 0) -> midpoint of (0,0),(4,4)
     assert c.tolist() == [[0, 0], [2, 2], [4, 4], [6, 6]]
-    (c,), = nbe.smooth(ctx, [a], rng)
+    (c,), = nbe.OPERATORS["smooth"].fn(ctx, [a], rng)
     assert c.tolist() == [[0, 0], [2, 0], [4, 2], [4, 4], [6, 6]]
-    (c,), = nbe.deletion(ctx, [a], rng)
+    (c,), = nbe.OPERATORS["deletion"].fn(ctx, [a], rng)
     assert len(c) == 3 and c[0].tolist() == [0, 0] and c[-1].tolist() == [6, 6]
-    (c,), = nbe.swap(ctx, [a], rng)
+    (c,), = nbe.OPERATORS["swap"].fn(ctx, [a], rng)
     assert c.tolist() == [[0, 0], [4, 4], [4, 0], [6, 6]]
-    grp, = nbe.improvement(ctx, [a], rng)
+    grp, = nbe.OPERATORS["improvement"].fn(ctx, [a], rng)
     assert grp[-1] is a and all(len(x) in (4, 5) for x in grp[:-1])
 
 

@@ -27,11 +27,17 @@ What is here, and the equations it implements:
   (a (mu + lambda) elitist truncation; duplicates are dropped first, and only reused if fewer than
   ``pop`` distinct ones exist). Every loop is bounded by ``g_max`` and the deadline.
 
-Operators are small pure functions ``op(ctx, parents, rng) -> list[group]`` registered by name in a
-dict (DEAP-like); ``ctx`` is the method's read-only problem context. A *group* is a non-empty list of
-candidate chromosomes of which the fittest becomes the offspring: a plain operator returns
-``[[child]]`` (or ``[[c1], [c2]]``), an "improvement"-type operator returns its trial candidates
-together with the parent, so that its offspring is better than the parent or the parent itself.
+Operators are registered by name in a dict (DEAP-like); ``ctx`` is the method's read-only problem
+context. One *application* of an operator to its parent(s) gives a list of *groups*; a group is a
+non-empty list of candidate chromosomes of which the fittest becomes the offspring: a plain
+operator gives ``[[child]]`` (or ``[[c1], [c2]]``), an "improvement"-type operator gives its trial
+candidates together with the parent, so that its offspring is better than the parent or the parent
+itself. An operator is written for a whole generation at once (``Operator.batch``: all the
+applications of that operator in the generation, as numpy arrays, so that the Python work of a
+generation does not grow with its candidates); ``Operator.fn`` is one application, the form the
+tests and a reader use. A generation draws all its operator choices (from the probabilities of
+Adaptive Pursuit, which change only between generations, so one draw for all of them is the same
+rule) and all its tournaments first, then applies each operator once to its share of the parents.
 The whole generation's candidates are scored in one batch (``problem.score``). A problem may
 reject candidates before that (``problem.reject``, one call on the whole generation: NBE's
 polylines that touch a no-fly zone); a rejected one is replaced by its parent, so the population
@@ -153,9 +159,12 @@ class AdaptivePursuit:
         self.q = np.zeros(k)  # reward estimates q_i
         self.s = np.full(k, 1.0 / k)  # selection probabilities s_i
 
-    def select(self, rng: np.random.Generator) -> int:
-        i = int(np.searchsorted(np.cumsum(self.s), rng.random() * self.s.sum(), side="right"))
-        return min(i, len(self.s) - 1)
+    def select(self, rng: np.random.Generator, size: int | None = None):
+        """One operator index drawn with the probabilities ``s_i`` (an int), or ``size`` of them
+        (an array): the probabilities are those of the current generation for every draw."""
+        u = rng.random(size) * self.s.sum()
+        i = np.minimum(np.searchsorted(np.cumsum(self.s), u, side="right"), len(self.s) - 1)
+        return int(i) if size is None else i
 
     def update(self, rewards: dict[int, float]) -> None:
         """One step: ``rewards`` maps the operators applied this generation to their reward r_i."""
@@ -260,11 +269,32 @@ def zone_free_walk(instance, moves: int, deadline: Deadline | None = None) -> li
 
 @dataclass(frozen=True)
 class Operator:
-    """A genetic operator registered by name: ``fn(ctx, parents, rng) -> list of groups``."""
+    """A genetic operator registered by name, given for one application or for a generation.
+
+    ``fn(ctx, parents, rng) -> list of groups``: one application to ``parents`` (``arity``
+    chromosomes). ``batch(ctx, parents, rng) -> list of (list of groups)``: every application of
+    a generation at once, ``parents`` being ``arity`` lists of equal length (the first, second,
+    ... parent of each application), one list of groups per application. Give either; with only
+    ``batch``, ``fn`` is derived from it (the same code, one application)."""
 
     name: str
-    fn: Callable[[Any, list, np.random.Generator], list[list]]
+    fn: Callable[[Any, list, np.random.Generator], list[list]] | None = None
     arity: int = 1
+    batch: Callable[[Any, list, np.random.Generator], list[list[list]]] | None = None
+
+    def __post_init__(self):
+        if self.fn is None and self.batch is None:
+            raise ValueError(f"operator {self.name!r} needs fn or batch")
+        if self.fn is None:
+            batch = self.batch
+            object.__setattr__(self, "fn", lambda ctx, parents, rng:
+                               batch(ctx, [[p] for p in parents], rng)[0])
+
+    def apply(self, ctx, parents: list, rng: np.random.Generator) -> list[list[list]]:
+        """Every application at once (``batch`` form), by ``batch`` or one ``fn`` call each."""
+        if self.batch is not None:
+            return self.batch(ctx, parents, rng)
+        return [self.fn(ctx, list(ps), rng) for ps in zip(*parents)]
 
 
 def registry(*ops: Operator) -> dict[str, Operator]:
@@ -302,9 +332,11 @@ class _Stopped(Exception):
     """The deadline passed between two scoring batches of :func:`evolve`."""
 
 
-def _tournament(fit: np.ndarray, k: int, size: int, rng: np.random.Generator) -> list[int]:
-    picks = rng.integers(0, len(fit), size=(k, size))
-    return [int(row[np.argmax(fit[row])]) for row in picks]
+def _tournaments(fit: np.ndarray, shape: tuple, size: int, rng: np.random.Generator) -> np.ndarray:
+    """Winners of tournaments of ``size`` uniform picks (the first fittest on ties), ``shape`` of
+    them."""
+    picks = rng.integers(0, len(fit), size=(*shape, size))
+    return np.take_along_axis(picks, np.argmax(fit[picks], axis=-1)[..., None], axis=-1)[..., 0]
 
 
 def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator], params: Any,
@@ -313,9 +345,9 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
 
     The deadline is checked before every generation and between the scoring batches of one
     (``SCORE_BATCH``; ``problem.cost(chrom)``, if the problem has it, is a chromosome's work, else
-    its length): a generation the deadline interrupts is dropped, the initial population is cut
-    to what was scored. The offspring of one generation are made before its scoring, which is
-    cheap (operators are linear in the chromosome)."""
+    its length) and before each operator's applications: a generation the deadline interrupts is
+    dropped, the initial population is cut to what was scored. The offspring of one generation
+    are made before its scoring, which is cheap (operators are linear in the chromosome)."""
     ops = list(operators.values())
     ap = AdaptivePursuit([o.name for o in ops], params.p_min, params.alpha, params.beta)
     cache: dict[bytes, tuple[float, float, bool]] = {}
@@ -325,50 +357,49 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
     cost = getattr(problem, "cost", None) or (lambda c: len(c) + 1)
     reject = getattr(problem, "reject", None)
 
-    def score(chroms: list) -> np.ndarray:
-        """Fitness of ``chroms``, scored in batches of at most ``SCORE_BATCH`` work units (one
-        batch on small instances); raises :class:`_Stopped` between batches once the deadline has
-        passed (what was scored stays in the cache)."""
+    def score(chroms: list) -> tuple[np.ndarray, list]:
+        """Fitness and keys of ``chroms``, scored in batches of at most ``SCORE_BATCH`` work units
+        (one batch on small instances); raises :class:`_Stopped` between batches once the deadline
+        has passed (what was scored stays in the cache)."""
         keys = [problem.key(c) for c in chroms]
-        todo, seen = [], set()
-        for c, k in zip(chroms, keys):
-            if k not in cache and k not in seen:
-                seen.add(k)
-                todo.append((k, c))
-        batches, batch, work = [], [], 0
-        for item in todo:
-            w = cost(item[1])
-            if batch and work + w > SCORE_BATCH:
-                batches.append(batch)
-                batch, work = [], 0
-            batch.append(item)
+        todo = {k: c for k, c in zip(keys, chroms) if k not in cache}  # each new one once
+        items = list(todo.items())
+        costs = [cost(c) for c in todo.values()]
+        batches, start, work = [], 0, 0
+        for n, w in enumerate(costs):
+            if n > start and work + w > SCORE_BATCH:
+                batches.append(items[start:n])
+                start, work = n, 0
             work += w
-        if batch:
-            batches.append(batch)
+        if start < len(items):
+            batches.append(items[start:])
         for n, batch in enumerate(batches):
             if n and deadline.expired():
                 raise _Stopped
             f, cov, feas = problem.score([c for _, c in batch])
             nevals[0] += len(batch)
-            for (k, c), fi, ci, ok in zip(batch, f, cov, feas):
-                cache[k] = (float(fi), float(ci), bool(ok))
-                if ok and fi > best_feas[1]:
-                    best_feas[0], best_feas[1] = c, float(fi)
-        return np.array([cache[k][0] for k in keys])
+            for (k, _), fi, ci, ok in zip(batch, f.tolist(), cov.tolist(), feas.tolist()):
+                cache[k] = (fi, ci, bool(ok))
+            ok = np.flatnonzero(feas)
+            if ok.size:
+                b = int(ok[np.argmax(f[ok])])
+                if f[b] > best_feas[1]:
+                    best_feas[0], best_feas[1] = batch[b][1], float(f[b])
+        return np.array([cache[k][0] for k in keys]), keys
 
     stopped = False
     pop = list(init)
     try:
-        fit = score(pop)
+        fit, keys = score(pop)
     except _Stopped:  # the initial population was too large to score in time: keep what was
         stopped = True
         pop = [c for c in pop if problem.key(c) in cache]
-        fit = np.array([cache[problem.key(c)][0] for c in pop])
+        keys = [problem.key(c) for c in pop]
+        fit = np.array([cache[k][0] for k in keys])
     history: list[dict] = []
     best_curve: list[float] = []
 
     def record(gen: int) -> None:
-        keys = [problem.key(c) for c in pop]
         b = int(np.argmax(fit))
         history.append({"gen": gen, "nevals": nevals[0], "best_fitness": float(fit[b]),
                         "best_coverage": cache[keys[b]][1],
@@ -384,19 +415,21 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
             stopped, gen = True, gen - 1
             break
         groups, meta, fallback = [], [], []
-        for _ in range(n_off):
+        chosen = ap.select(rng, n_off)
+        winners = _tournaments(fit, (n_off, max(o.arity for o in ops)), params.tournament, rng)
+        for i in np.unique(chosen).tolist():  # operator by operator, each on all its parents
             if deadline.expired():
                 stopped = True
                 break
-            i = ap.select(rng)
             op = ops[i]
-            idx = _tournament(fit, op.arity, params.tournament, rng)
-            parent_f = max(fit[j] for j in idx)
-            parents = [pop[j] for j in idx]
-            for k, grp in enumerate(op.fn(ctx, parents, rng)):
-                groups.append(grp)
-                meta.append((i, parent_f))
-                fallback.append(parents[min(k, len(parents) - 1)])
+            idx = winners[chosen == i, : op.arity]
+            parent_f = fit[idx].max(axis=1)
+            cols = [[pop[j] for j in col] for col in idx.T.tolist()]
+            for n, app in enumerate(op.apply(ctx, cols, rng)):
+                for k, grp in enumerate(app):
+                    groups.append(grp)
+                    meta.append((i, parent_f[n]))
+                    fallback.append(cols[min(k, op.arity - 1)][n])
         if stopped:  # the deadline passed while the offspring were made: drop the generation
             gen -= 1
             break
@@ -404,21 +437,18 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
         if reject is not None:
             groups, flat = _reject(groups, flat, fallback, reject)
         try:
-            flat_f = score(flat)
+            flat_f, flat_k = score(flat)
         except _Stopped:  # the generation is dropped; its scored candidates may still be the
             stopped, gen = True, gen - 1  # best feasible ones
             break
-        offspring, off_f, credits = [], [], {}
-        pos = 0
-        for grp, (i, parent_f) in zip(groups, meta):
-            gf = flat_f[pos: pos + len(grp)]
-            b = int(np.argmax(gf))
-            pos += len(grp)
-            offspring.append(grp[b])
-            off_f.append(gf[b])
-            credits.setdefault(i, []).append(gf[b] - parent_f)
-        ap.update({i: float(np.mean(c)) for i, c in credits.items()})
-        pop, fit = _survivors(problem, pop + offspring, np.concatenate([fit, off_f]), params.pop)
+        best = _group_best(flat_f, np.array([len(g) for g in groups]))  # the offspring
+        op_i, parent_f = (np.array(x) for x in zip(*meta))
+        credit = flat_f[best] - parent_f  # paper 3.4: offspring minus parent fitness
+        used = np.unique(op_i)
+        mean = np.bincount(op_i, credit)[used] / np.bincount(op_i)[used]
+        ap.update(dict(zip(used.tolist(), mean.tolist())))  # once per generation
+        pop, keys, fit = _survivors(pop + [flat[j] for j in best], keys + [flat_k[j] for j in best],
+                                    np.concatenate([fit, flat_f[best]]), params.pop)
         best_curve.append(float(fit.max()))
         record(gen)
     b = int(np.argmax(fit))
@@ -441,15 +471,25 @@ def _reject(groups: list, flat: list, fallback: list, reject: Callable) -> tuple
     return out, [c for grp in out for c in grp]
 
 
-def _survivors(problem: Problem, chroms: list, fit: np.ndarray, n: int):
-    order = np.argsort(-fit, kind="stable")
+def _group_best(f: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """Index in ``f`` of the first fittest candidate of each group (consecutive runs of
+    ``sizes``)."""
+    starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    group = np.repeat(np.arange(len(sizes)), sizes)
+    top = np.flatnonzero(f == np.maximum.reduceat(f, starts)[group])
+    return top[np.unique(group[top], return_index=True)[1]]
+
+
+def _survivors(chroms: list, keys: list, fit: np.ndarray, n: int):
+    """The ``n`` fittest distinct chromosomes (by key), duplicates only to fill up."""
+    order = np.argsort(-fit, kind="stable").tolist()
     seen, first, rest = set(), [], []
     for j in order:
-        k = problem.key(chroms[j])
-        (rest if k in seen else first).append(int(j))
+        k = keys[j]
+        (rest if k in seen else first).append(j)
         seen.add(k)
     keep = (first + rest)[:n]
-    return [chroms[j] for j in keep], fit[keep]
+    return [chroms[j] for j in keep], [keys[j] for j in keep], fit[keep]
 
 
 def to_output(problem: Problem, out: Outcome) -> MethodOutput:

@@ -118,26 +118,58 @@ def positions(ctx: Context, chrom: np.ndarray) -> np.ndarray:
     return pts
 
 
+def pack(chroms) -> tuple[np.ndarray, np.ndarray]:
+    """A batch of chromosomes as one ``(m, L + 1)`` array of codes padded by :data:`PAD` (at least
+    one pad each, so that every row can be read one place past its end) and their lengths."""
+    lens = np.fromiter((len(c) for c in chroms), dtype=np.int64, count=len(chroms))
+    codes = np.full((len(chroms), (int(lens.max()) if len(chroms) else 0) + 1), PAD, dtype=np.int8)
+    for row, c in zip(codes, chroms):
+        row[: len(c)] = c
+    return codes, lens
+
+
+def unpack(codes: np.ndarray, lens: np.ndarray) -> list[np.ndarray]:
+    return [row[:n].copy() for row, n in zip(codes, lens.tolist())]
+
+
+#: an action's step as one integer, ``dx + dy * 2**32`` (:func:`_walk`; PAD is the zero step)
+_STEP_CODE = np.array([1, 1 << 32, -1, -(1 << 32), 0], dtype=np.int64)
+
+
+def _walk(ctx: Context, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cell ``(x, y)`` after each step of every row of a padded batch, two (m, L) arrays.
+    One cumulative sum over the whole batch, of both coordinates at once (numpy's cumulative
+    sum along short rows costs a call per row), each row then set back to start at S."""
+    m, n = codes.shape
+    run = np.take(_STEP_CODE, codes).ravel().cumsum().reshape(m, n)
+    run[1:] -= run[:-1, -1:].copy()
+    dy = (run + (1 << 31)) >> 32
+    return run - (dy << 32) + int(ctx.start[0]), dy + int(ctx.start[1])
+
+
+def inside_all(ctx: Context, codes: np.ndarray) -> np.ndarray:
+    """:func:`inside` of every row of a padded batch (:func:`pack`) at once, (m,) bool."""
+    if codes.shape[1] == 0:
+        return np.ones(len(codes), dtype=bool)
+    x, y = _walk(ctx, codes)
+    if ctx.next_cell is None:
+        return ((x >= 0) & (x < ctx.width) & (y >= 0) & (y < ctx.height)).all(axis=1)
+    # with zones, the step table says it all (a step out of the area is closed too); the cell
+    # before each step is clipped only where an earlier closed step has already failed the row
+    n = ctx.width * ctx.height
+    before = np.empty_like(x)
+    before[:, 0] = int(ctx.start[1]) * ctx.width + int(ctx.start[0])
+    np.clip(y[:, :-1] * ctx.width + x[:, :-1], 0, n - 1, out=before[:, 1:])
+    real = codes != PAD
+    nxt = ctx.next_cell[np.where(real, codes.astype(np.int64) * n + before, 0)]
+    return ((nxt >= 0) | ~real).all(axis=1)
+
+
 def inside(ctx: Context, chrom: np.ndarray) -> bool:
     """The walk stays inside the area and, with no-fly zones, no step touches one: the one check
-    every operator's retry and rejection applies (module docstring)."""
-    if len(chrom) == 0:
-        return True
-    if ctx.next_cell is not None:
-        # step by step through the table: a few microseconds on the short walks of a retry loop,
-        # where numpy's per-call overhead would dominate
-        table, n = memoryview(ctx.next_cell), ctx.width * ctx.height
-        c = int(ctx.start[1]) * ctx.width + int(ctx.start[0])
-        for a in chrom.tolist():
-            c = table[a * n + c]
-            if c < 0:
-                return False
-        return True
-    z = np.cumsum(CSTEPS[chrom])  # complex x + iy: one cumulative sum for both coordinates
-    x, y = z.real, z.imag
-    sx, sy = int(ctx.start[0]), int(ctx.start[1])
-    return bool(x.min() >= -sx and x.max() < ctx.width - sx
-                and y.min() >= -sy and y.max() < ctx.height - sy)
+    every operator's retry and rejection applies (module docstring; :func:`inside_all` on a
+    batch of one)."""
+    return bool(inside_all(ctx, pack([chrom])[0])[0])
 
 
 def is_organised(ctx: Context, chrom: np.ndarray) -> bool:
@@ -156,14 +188,35 @@ def to_letters(chrom: np.ndarray) -> str:
     return "".join(LETTERS[a] for a in chrom)
 
 
-def _retry(ctx: Context, parent: np.ndarray, make) -> np.ndarray:
-    """``make()`` until it gives a chromosome that passes :func:`inside`, at most ``max_tries``
-    times."""
-    for _ in range(ctx.max_tries):
-        child = make()
-        if child is not None and inside(ctx, child):
-            return child
-    return parent
+#: most actions drawn in one round of :func:`_retry` (tasks x tries x chromosome length)
+_DRAW_CELLS = 1 << 18
+
+
+def _retry(ctx: Context, m: int, width: int, make) -> list:
+    """For each of ``m`` tasks, the first of up to ``max_tries`` independent draws that passes
+    :func:`inside`, else None (the retry rule of the module docstring). ``make(todo)`` draws one
+    candidate for each entry of the index array ``todo`` (tasks repeat, once per try):
+    ``(codes, lens, made)``, a padded batch and whether each draw made a candidate at all;
+    ``width`` is about the length of a candidate. The first two tries of every task are drawn
+    together, then the remaining tries of the tasks still open, in rounds of at most
+    :data:`_DRAW_CELLS` actions: the first passing draw of a task is the same whether its later draws are made or not,
+    so this is the one-task-at-a-time rule, with the Python work per round, not per task."""
+    out = [None] * m
+    todo = np.arange(m)
+    left = ctx.max_tries
+    first = True  # most tasks pass at their first or second try: those two first, the rest later
+    while todo.size and left:
+        tries = int(min(left, 2 if first else max(1, _DRAW_CELLS // (todo.size * max(width, 1)))))
+        first = False
+        left -= tries
+        codes, lens, made = make(np.repeat(todo, tries))
+        good = (made & inside_all(ctx, codes)).reshape(todo.size, tries)
+        hit = good.any(axis=1)
+        pick = np.flatnonzero(hit) * tries + np.argmax(good[hit], axis=1)
+        for task, r in zip(todo[hit].tolist(), pick.tolist()):
+            out[task] = codes[r, : lens[r]].copy()
+        todo = todo[~hit]
+    return out
 
 
 # --- initial population ------------------------------------------------------------------------------
@@ -258,117 +311,200 @@ def with_pairs(ctx: Context, a: np.ndarray, k: int, rng, deadline: Deadline) -> 
     for _ in range(k):
         if deadline.expired():
             break
-        c = _insert_pair(ctx, a, R if rng.random() < 0.5 else U, rng)
+        c = _insert_pairs(ctx, [a], np.array([R if rng.random() < 0.5 else U]), rng)[0]
         a = a if c is None else c
     return a
 
 
-# --- the seven operators (section 3.2) ---------------------------------------------------------------
+# --- the seven operators (section 3.2), each on all its applications of a generation ------------------
+
+def _singles(chroms) -> list:
+    return [[[c]] for c in chroms]
+
+
+def _take(codes: np.ndarray, src: np.ndarray) -> np.ndarray:
+    """Row-wise gather ``codes[r, src[r, t]]`` (``src`` within the rows)."""
+    w = codes.shape[1]
+    return codes.ravel()[src + w * np.arange(len(codes))[:, None]]
+
+
+def _below(rng, high: np.ndarray) -> np.ndarray:
+    """One uniform integer in ``0 .. high - 1`` per entry of ``high`` (all >= 1)."""
+    return np.minimum((rng.random(len(high)) * high).astype(np.int64), high - 1)
+
+
+def _two(rng, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two different uniform positions in ``0 .. n - 1`` per entry (all n >= 2), in order."""
+    i = _below(rng, n)
+    j = _below(rng, n - 1)
+    j += j >= i
+    return np.minimum(i, j), np.maximum(i, j)
+
 
 def reversion(ctx: Context, parents, rng):
-    (a,) = parents
-    if len(a) < 2:
-        return [[a]]
+    (ps,) = parents
+    codes, lens = pack(ps)
+    rows = np.flatnonzero(lens >= 2)
+    t = np.arange(codes.shape[1])
 
-    def make():
-        i, j = sorted(rng.choice(len(a), size=2, replace=False))
-        c = a.copy()
-        c[i: j + 1] = a[i: j + 1][::-1]
-        return c
-    return [[_retry(ctx, a, make)]]
+    def make(todo):
+        r = rows[todo]
+        lo, hi = (x[:, None] for x in _two(rng, lens[r]))
+        src = np.where((t >= lo) & (t <= hi), lo + hi - t, t)  # the slice lo..hi reversed
+        return _take(codes[r], src), lens[r], np.ones(len(r), dtype=bool)
+    out = list(ps)
+    for k, c in zip(rows.tolist(), _retry(ctx, len(rows), codes.shape[1], make)):
+        out[k] = ps[k] if c is None else c
+    return _singles(out)
 
 
 def inversion(ctx: Context, parents, rng):
-    (a,) = parents
-    if len(a) < 2 or np.all(a == a[0]):
-        return [[a]]
+    (ps,) = parents
+    codes, lens = pack(ps)
+    mixed = np.any((codes != codes[:, :1]) & (codes != PAD), axis=1)  # two different actions
+    rows = np.flatnonzero((lens >= 2) & mixed)
 
-    def make():
-        i, j = rng.choice(len(a), size=2, replace=False)
-        if a[i] == a[j]:
-            return None
-        c = a.copy()
-        c[i], c[j] = a[j], a[i]
-        return c
-    return [[_retry(ctx, a, make)]]
+    def make(todo):
+        r = rows[todo]
+        i, j = _two(rng, lens[r])
+        c = codes[r]
+        k = np.arange(len(r))
+        ci, cj = c[k, i], c[k, j]
+        c[k, i], c[k, j] = cj, ci
+        return c, lens[r], ci != cj  # equal actions: a failed try, as one at a time
+    out = list(ps)
+    for k, c in zip(rows.tolist(), _retry(ctx, len(rows), codes.shape[1], make)):
+        out[k] = ps[k] if c is None else c
+    return _singles(out)
+
+
+#: most booleans of one chunk of crossover's "same cell" tables
+_CROSS_CELLS = 1 << 22
 
 
 def crossover(ctx: Context, parents, rng):
-    a, b = parents
-    pa, pb = positions(ctx, a), positions(ctx, b)
-    ca = pa[:, 0] + ctx.width * pa[:, 1]
-    cb = pb[:, 0] + ctx.width * pb[:, 1]
-    i, j = np.nonzero(ca[:, None] == cb[None, :])
-    ok = ~(((i == 0) & (j == 0)) | ((i == len(a)) & (j == len(b))))
-    i, j = i[ok], j[ok]
-    if i.size == 0:
-        return [[a], [b]]
-    k = int(rng.integers(i.size))
-    i, j = int(i[k]), int(j[k])
-    return [[np.concatenate([a[:i], b[j:]])], [np.concatenate([b[:j], a[i:]])]]
+    """Each pair's common cells found at once (a table of "same cell" per pair of positions),
+    in chunks of pairs of at most :data:`_CROSS_CELLS` entries."""
+    a_s, b_s = parents
+    ca, la = _cells(ctx, a_s)
+    cb, lb = _cells(ctx, b_s)
+    per = ca.shape[1] * cb.shape[1]
+    step = max(1, _CROSS_CELLS // max(per, 1))
+    out = []
+    for lo in range(0, len(a_s), step):
+        sl = slice(lo, lo + step)
+        same = ca[sl, :, None] == cb[sl, None, :]
+        r = np.arange(len(same))
+        same[:, 0, 0] = False  # both at S
+        same[r, la[sl], lb[sl]] = False  # both at G
+        flat = same.reshape(len(same), -1)
+        count = flat.sum(axis=1)
+        pick = rng.integers(0, np.maximum(count, 1))  # the k-th common pair, in (i, j) order
+        where = np.argmax(np.cumsum(flat, axis=1) > pick[:, None], axis=1)
+        for n, (c, w) in enumerate(zip(count.tolist(), where.tolist())):
+            a, b = a_s[lo + n], b_s[lo + n]
+            if not c:
+                out.append([[a], [b]])
+                continue
+            i, j = divmod(w, cb.shape[1])
+            out.append([[np.concatenate([a[:i], b[j:]])], [np.concatenate([b[:j], a[i:]])]])
+    return out
 
 
-def _insert_pair(ctx: Context, a: np.ndarray, first: int, rng) -> np.ndarray | None:
-    def make():
-        i, j = sorted(rng.integers(0, len(a) + 1, size=2).tolist())
-        x, y = (first, first + 2) if rng.random() < 0.5 else (first + 2, first)
-        return np.concatenate((a[:i], [x], a[i:j], [y], a[j:])).astype(np.int8)
-    c = _retry(ctx, None, make)
-    return c
+def _cells(ctx: Context, chroms) -> tuple[np.ndarray, np.ndarray]:
+    """The visited cells (``y * width + x``) of a batch, (m, L + 1), -1 past each one's end (a
+    cell no other walk visits), and the lengths."""
+    codes, lens = pack(chroms)
+    x, y = _walk(ctx, codes[:, :-1])
+    cells = np.empty(codes.shape, dtype=np.int64)
+    cells[:, 0] = int(ctx.start[1]) * ctx.width + int(ctx.start[0])
+    cells[:, 1:] = y * ctx.width + x
+    cells[np.arange(codes.shape[1]) > lens[:, None]] = -1
+    return cells, lens
+
+
+def _insert_pairs(ctx: Context, ps: list, first: np.ndarray, rng) -> list:
+    """For each parent ``ps[k]``, an opposite pair (``first[k]`` = R or U and its opposite, in
+    random order) inserted at two random places, retried as :func:`_retry` says; None where
+    every try failed."""
+    codes, lens = pack(ps)
+
+    def make(todo):
+        n, f = lens[todo], first[todo]
+        i = _below(rng, n + 1)
+        j = _below(rng, n + 1)
+        lo, hi = np.minimum(i, j), np.maximum(i, j) + 1  # a[:lo] + [x] + a[lo:hi-1] + [y] + ...
+        flip = rng.random(len(todo)) < 0.5
+        k = np.arange(len(todo))
+        c = np.empty((len(todo), codes.shape[1] + 2), dtype=np.int8)
+        keep = np.ones(c.shape, dtype=bool)
+        keep[k, lo] = keep[k, hi] = False
+        c[keep] = codes[todo].ravel()  # the parent's actions, in order, around the two places
+        c[k, lo] = np.where(flip, f, f + 2)
+        c[k, hi] = np.where(flip, f + 2, f)
+        return c, n + 2, np.ones(len(todo), dtype=bool)
+    return _retry(ctx, len(ps), codes.shape[1], make)
+
+
+def _add(ctx: Context, ps: list, first: int, rng) -> list:
+    kids = _insert_pairs(ctx, ps, np.full(len(ps), first, dtype=np.int64), rng)
+    return _singles([a if c is None else c for a, c in zip(ps, kids)])
 
 
 def add_ud(ctx: Context, parents, rng):
-    (a,) = parents
-    c = _insert_pair(ctx, a, U, rng)
-    return [[a if c is None else c]]
+    return _add(ctx, parents[0], U, rng)
 
 
 def add_rl(ctx: Context, parents, rng):
-    (a,) = parents
-    c = _insert_pair(ctx, a, R, rng)
-    return [[a if c is None else c]]
+    return _add(ctx, parents[0], R, rng)
+
+
+def _groups(ps: list, cands: list, tries: int) -> list:
+    """Per parent, its ``tries`` candidates that exist, then the parent (one group)."""
+    return [[[c for c in cands[k * tries: (k + 1) * tries] if c is not None] + [a]]
+            for k, a in enumerate(ps)]
 
 
 def improvement(ctx: Context, parents, rng):
-    (a,) = parents
-    cands = []
-    for _ in range(ctx.tries):
-        c = _insert_pair(ctx, a, R if rng.random() < 0.5 else U, rng)
-        if c is not None:
-            cands.append(c)
-    return [cands + [a]]
+    (ps,) = parents
+    many = [a for a in ps for _ in range(ctx.tries)]
+    first = np.where(rng.random(len(many)) < 0.5, R, U)
+    return _groups(ps, _insert_pairs(ctx, many, first, rng), ctx.tries)
 
 
 def deletion(ctx: Context, parents, rng):
-    (a,) = parents
-    cnt = np.bincount(a.astype(np.int64), minlength=4)
-    axes = [x for x in (R, U) if cnt[x] and cnt[x + 2]]
-    if not axes:
-        return [[a]]
-    where = [np.flatnonzero(a == x) for x in range(4)]
-    cands = []
-    for _ in range(ctx.tries):
-        def make():
-            x = axes[int(rng.integers(len(axes)))]
-            # arr[rng.integers(len(arr))] is the draw of rng.choice(arr), without its overhead
-            i = where[x][rng.integers(len(where[x]))]
-            j = where[x + 2][rng.integers(len(where[x + 2]))]
-            lo, hi = (i, j) if i < j else (j, i)
-            return np.concatenate((a[:lo], a[lo + 1:hi], a[hi + 1:]))
-        c = _retry(ctx, None, make)
-        if c is not None:
-            cands.append(c)
-    return [cands + [a]]
+    (ps,) = parents
+    many = [a for a in ps for _ in range(ctx.tries)]
+    codes, lens = pack(many)
+    cnt = np.stack([np.sum(codes == x, axis=1) for x in range(4)], axis=1)
+    axes = np.stack([(cnt[:, R] > 0) & (cnt[:, L] > 0), (cnt[:, U] > 0) & (cnt[:, D] > 0)], axis=1)
+    rows = np.flatnonzero(axes.any(axis=1))
+
+    def make(todo):
+        r = rows[todo]
+        both = axes[r].all(axis=1)  # one of the axes that has a pair, uniform
+        x = np.where(both, rng.random(len(r)) < 0.5, axes[r, U]).astype(np.int64)  # R or U
+        c = codes[r]
+        k = np.arange(len(r))
+        keep = np.ones(c.shape, dtype=bool)
+        for code in (x, x + 2):  # a uniform occurrence of x and one of its opposite
+            nth = _below(rng, cnt[r, code])
+            keep[k, np.argmax(np.cumsum(c == code[:, None], axis=1) > nth[:, None], axis=1)] = False
+        return c[keep].reshape(len(r), -1), lens[r] - 2, np.ones(len(r), dtype=bool)
+    cands = [None] * len(many)
+    for k, c in zip(rows.tolist(), _retry(ctx, len(rows), codes.shape[1], make)):
+        cands[k] = c
+    return _groups(ps, cands, ctx.tries)  # a parent without a pair: its group is itself
 
 
 OPERATORS = ga.registry(
-    ga.Operator("reversion", reversion),
-    ga.Operator("inversion", inversion),
-    ga.Operator("crossover", crossover, arity=2),
-    ga.Operator("add_ud", add_ud),
-    ga.Operator("add_rl", add_rl),
-    ga.Operator("improvement", improvement),
-    ga.Operator("deletion", deletion),
+    ga.Operator("reversion", batch=reversion),
+    ga.Operator("inversion", batch=inversion),
+    ga.Operator("crossover", batch=crossover, arity=2),
+    ga.Operator("add_ud", batch=add_ud),
+    ga.Operator("add_rl", batch=add_rl),
+    ga.Operator("improvement", batch=improvement),
+    ga.Operator("deletion", batch=deletion),
 )
 
 
@@ -379,7 +515,7 @@ class ABEProblem:
         self.instance, self.ctx, self.params = instance, ctx, params
 
     def key(self, chrom) -> bytes:
-        return np.asarray(chrom, dtype=np.int8).tobytes()
+        return chrom.tobytes()  # chromosomes are int8 arrays
 
     def score(self, chroms):
         n = max(len(c) for c in chroms)

@@ -1,0 +1,468 @@
+"""The genetic-algorithm machinery shared by ``abe`` and ``nbe`` (paper sections 3.3-3.4, 4).
+
+What is here, and the equations it implements:
+
+- :func:`penalised_fitness`, eq. 12: ``F = f_c`` for a feasible path, else
+  ``F = f_c - C_l (f_l - eps_l) - C_s (f_s - eps_s)``. Each penalty term is clipped at zero
+  (``max(0, f - eps)``): read literally, eq. 12 would *reward* the slack of the constraint that an
+  infeasible path does meet, so a path violating only one constraint could outscore feasible ones.
+- :class:`AdaptivePursuit`, eq. 14-15 (Thierens' Adaptive Pursuit): reward estimates
+  ``q_i <- (1 - alpha) q_i + alpha r_i`` and pursuit of the winner
+  ``s_i* <- s_i* + beta (1 - (K-1) p_min - s_i*)``, ``s_i <- s_i + beta (p_min - s_i)``. The update is
+  once per generation (paper 3.4); ``r_i`` is the mean credit of operator ``i``'s applications in
+  that generation, and operators not applied in a generation keep their estimate. The credit of one
+  application is "offspring fitness minus parent fitness" (paper 3.4); with two parents the parent
+  fitness is the better of the two.
+- :func:`rise`, eq. 13: ``f_R = (1/g_max) sum_g F(g) / F(g_max)`` with ``F(g)`` the best penalised
+  fitness of generation ``g`` (elitist, so non-decreasing) over the generations actually run
+  (``g = 1 ..`` the last; the initial population, generation 0, is logged but not counted). When
+  ``F(g_max) <= 0`` the ratio means nothing and ``f_R`` is NaN (``null`` in the result JSON).
+- :func:`zone_free_walk`, a shortest lattice walk around the no-fly zones
+  ([contract, section 8][contract-8]), from which ABE and NBE seed their initial populations on an
+  instance with zones.
+- :func:`evolve`, the generation loop. The paper says only that fitter individuals reproduce more
+  often, so this module decides: each generation makes ``n_offspring`` (default ``pop``) operator
+  applications; each picks its operator by Adaptive Pursuit and its parent(s) by tournament of size
+  ``tournament``; survivors are the best ``pop`` *distinct* chromosomes of parents plus offspring
+  (a (mu + lambda) elitist truncation; duplicates are dropped first, and only reused if fewer than
+  ``pop`` distinct ones exist). Every loop is bounded by ``g_max`` and the deadline.
+
+Operators are small pure functions ``op(ctx, parents, rng) -> list[group]`` registered by name in a
+dict (DEAP-like); ``ctx`` is the method's read-only problem context. A *group* is a non-empty list of
+candidate chromosomes of which the fittest becomes the offspring: a plain operator returns
+``[[child]]`` (or ``[[c1], [c2]]``), an "improvement"-type operator returns its trial candidates
+together with the parent, so that its offspring is better than the parent or the parent itself.
+The whole generation's candidates are scored in one batch (``problem.score``). A problem may
+reject candidates before that (``problem.reject``, one call on the whole generation: NBE's
+polylines that touch a no-fly zone); a rejected one is replaced by its parent, so the population
+holds only admissible chromosomes if the initial one does.
+
+Status rule shared by every heuristic of the project ([contract, section 5][contract-5],
+:mod:`cbpp_opt.status`; written also in each method's docstring): the best *feasible* path ever
+evaluated is returned with status ``feasible`` (``time_limit`` when the time limit stopped the run
+before ``g_max``). When no feasible path was found, the best path is still returned so users see it,
+with status ``time_limit`` if the limit stopped the run, else ``not_found``, with a message that
+starts "no feasible path found" and says that the path given is infeasible (the evaluator then shows
+``feasible: false``). ``infeasible`` is never used, because a heuristic proves nothing, and
+``error`` is kept for a crash (turned into a result by :func:`cbpp_opt.registry.solve`) or a
+solver failure.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol, Sequence
+
+import numpy as np
+
+from cbpp_opt.geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
+from cbpp_opt.runtime import CheckedParams, Deadline, Interval, MethodOutput, param
+from cbpp_opt.status import FEASIBLE, NOT_FOUND, TIME_LIMIT
+from cbpp_opt.zones import instance_steps
+
+NO_FEASIBLE = "no feasible path found"
+
+
+#: the number K of operators Adaptive Pursuit chooses among (ABE's and NBE's seven), which bounds
+#: ``p_min < 1 / K``
+N_OPERATORS = 7
+
+
+@dataclass(frozen=True)
+class GAParams(CheckedParams):
+    """The parameters ABE and NBE share; defaults are the paper's fixed parameters (Table I).
+
+    Every range stands beside its field and is checked when the parameters are made (``solve``,
+    ``--param``, a study file, ``abe.Params(...)``), so that a bad value is bad input (exit 2),
+    never an ``error`` result."""
+
+    pop: int = param(50, Interval(1))  #: n_pop
+    g_max: int = param(100, Interval(1))  #: g_max
+    #: p_min of Adaptive Pursuit
+    p_min: float = param(0.05, Interval(0, 1.0 / N_OPERATORS, closed="left",
+                                        text=f"must lie in [0, 1/K) = [0, {1.0 / N_OPERATORS:.4g}) "
+                                             f"with K = {N_OPERATORS} operators"))
+    alpha: float = param(0.9, Interval(0, 1, closed="right"))  #: adaptation rate alpha (eq. 14)
+    beta: float = param(0.9, Interval(0, 1, closed="right"))  #: learning rate beta (eq. 15)
+    C_l: float = param(1000.0, Interval(0))  #: length penalty factor (eq. 12)
+    C_s: float = param(1000.0, Interval(0))  #: smoothness penalty factor (eq. 12)
+    #: operator applications per generation; 0 means ``pop``
+    n_offspring: int = param(0, Interval(0))
+    tournament: int = param(2, Interval(1))  #: tournament size of parent selection
+    #: candidates tried by improvement (ABE: and deletion)
+    improvement_tries: int = param(4, Interval(1))
+
+
+@dataclass(frozen=True)
+class GAContext:
+    """The read-only problem data every operator needs (a method's Context adds its own)."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    width: int
+    height: int
+    tries: int  #: candidates tried by improvement (ABE: and deletion)
+
+    @staticmethod
+    def fields_of(instance, params) -> dict:
+        return {"start": np.array(instance.start, dtype=np.int64),
+                "goal": np.array(instance.goal, dtype=np.int64),
+                "width": instance.width, "height": instance.height,
+                "tries": params.improvement_tries}
+
+
+# --- eq. 12 and 13 ---------------------------------------------------------------------------------
+
+def penalised_fitness(coverage, length, smoothness, eps_l: float, eps_s: float,
+                      C_l: float, C_s: float) -> np.ndarray:
+    """Eq. 12: coverage minus ``C_l``/``C_s`` times each constraint's violation (clipped at 0)."""
+    coverage = np.asarray(coverage, dtype=np.float64)
+    over_l = np.maximum(np.asarray(length, dtype=np.float64) - eps_l, 0.0)
+    over_s = np.maximum(np.asarray(smoothness, dtype=np.float64) - eps_s, 0.0)
+    # the evaluator's 1e-9 tolerance: a path it calls feasible must score its coverage exactly
+    over_l = np.where(over_l <= 1e-9, 0.0, over_l)
+    over_s = np.where(over_s <= 1e-9, 0.0, over_s)
+    return coverage - C_l * over_l - C_s * over_s
+
+
+def rise(best_per_generation: Sequence[float]) -> float:
+    """Eq. 13 over the generations run; NaN when there is none or the last best is not positive."""
+    f = np.asarray(best_per_generation, dtype=np.float64)
+    if f.size == 0 or not f[-1] > 0:
+        return math.nan
+    return float(np.mean(f / f[-1]))
+
+
+# --- eq. 14-15 ---------------------------------------------------------------------------------------
+
+class AdaptivePursuit:
+    """Adaptive Pursuit operator selection (eq. 14-15) over ``K`` named operators."""
+
+    def __init__(self, names: Sequence[str], p_min: float, alpha: float, beta: float):
+        k = len(names)
+        if k < 1:
+            raise ValueError("Adaptive Pursuit needs at least one operator")
+        if not (0 <= p_min and (k == 1 or p_min < 1.0 / k)):
+            raise ValueError(f"p_min must lie in [0, 1/K) = [0, {1.0 / k:.4g}), got {p_min}")
+        if not (0 < alpha <= 1 and 0 < beta <= 1):
+            raise ValueError(f"alpha and beta must lie in (0, 1], got {alpha}, {beta}")
+        self.names = list(names)
+        self.p_min, self.alpha, self.beta = float(p_min), float(alpha), float(beta)
+        self.q = np.zeros(k)  # reward estimates q_i
+        self.s = np.full(k, 1.0 / k)  # selection probabilities s_i
+
+    def select(self, rng: np.random.Generator) -> int:
+        i = int(np.searchsorted(np.cumsum(self.s), rng.random() * self.s.sum(), side="right"))
+        return min(i, len(self.s) - 1)
+
+    def update(self, rewards: dict[int, float]) -> None:
+        """One step: ``rewards`` maps the operators applied this generation to their reward r_i."""
+        for i, r in rewards.items():
+            self.q[i] = (1.0 - self.alpha) * self.q[i] + self.alpha * float(r)  # eq. 14
+        k = len(self.s)
+        winner = int(np.argmax(self.q))  # first maximum on ties: deterministic
+        p_max = 1.0 - (k - 1) * self.p_min
+        target = np.full(k, self.p_min)
+        target[winner] = p_max
+        self.s = self.s + self.beta * (target - self.s)  # eq. 15
+        self.s = self.s / self.s.sum()  # rounding only: eq. 15 preserves the sum exactly
+
+    def probabilities(self) -> dict[str, float]:
+        return {n: float(p) for n, p in zip(self.names, self.s)}
+
+
+# --- a walk around the zones -------------------------------------------------------------------
+
+def zone_free_walk(instance, moves: int, deadline: Deadline | None = None) -> list | None:
+    """A shortest S-G lattice walk of ``moves`` that touches no no-fly zone, as its cells
+    ``[(x, y), ...]``: the seed of a feasible initial population (ABE, NBE) on an instance with
+    zones.
+
+    The shortest ``eps_s``-smooth one: Dijkstra on ``(cell, heading)`` states, the moves from
+    :func:`cbpp_opt.zones.instance_steps`, the turns from :func:`cbpp_opt.geometry.allowed_turns`
+    (ties broken by a counter: deterministic). So it is feasible whenever any ``moves`` walk is
+    (it is then at most as long). When the smoothness limit leaves none, the shortest walk with
+    any turns (touching no zone, but not smooth); None when the zones leave no walk at all. Then no
+    path of any kind avoids them: a path passes from one free cell to another only across their
+    shared edge or through a corner of four free cells (every other point lies in a closed no-fly
+    cell), so it follows a 4-move walk of free cells.
+
+    Parameters
+    ----------
+    instance : Instance
+        Its area, S, G, ``eps_smoothness`` and zones.
+    moves : {4, 8}
+        The lattice of the walk (ABE: 4; NBE: 8, whose walks include the 4-move ones).
+    deadline : Deadline, optional
+
+    Returns
+    -------
+    list of (int, int) or None
+        The cells from S to G (``[S]`` when S is G).
+
+    Raises
+    ------
+    DeadlineExpired
+        When the deadline passes (checked every 4096 states): the method then has no path to give
+        (a ``time_limit`` result).
+
+    Examples
+    --------
+    >>> from cbpp_opt.instance import instance_from_dict
+    >>> inst = instance_from_dict({"name": "wall", "weights": [[1.0] * 3] * 3, "start": [0, 1],
+    ...                            "goal": [2, 1], "fov": 1, "eps_length": 10, "moves": 4,
+    ...                            "eps_smoothness": 3.14159, "no_fly": [[1, 0], [1, 1]]})
+    >>> zone_free_walk(inst, 4)
+    [(0, 1), (0, 2), (1, 2), (2, 2), (2, 1)]
+    """
+    deadline = Deadline.of(deadline)
+    w = instance.width
+    s = instance.start[1] * w + instance.start[0]
+    g = instance.goal[1] * w + instance.goal[0]
+    if s == g:
+        return [tuple(instance.start)]
+    ok = instance_steps(instance)
+    hs = headings(moves)
+    open_ = {b: ok[b].ravel().tolist() for b in hs}
+    offset = {b: int(DIRECTIONS[b][0]) + w * int(DIRECTIONS[b][1]) for b in hs}
+    cost = {b: float(STEP_LENGTH[b]) for b in hs}
+    for eps_s in dict.fromkeys((instance.eps_smoothness, math.pi)):  # smooth first, then any turns
+        turns = allowed_turns(moves, eps_s)
+        dist, pred, done = {}, {}, set()
+        heap, counter, pops = [(0.0, 0, s, -1)], 1, 0  # (distance, counter, cell, heading)
+        while heap:
+            d, _, c, a = heapq.heappop(heap)
+            if (c, a) in done:
+                continue
+            done.add((c, a))
+            if c == g:
+                cells = [c]
+                while (c, a) in pred:
+                    c, a = pred[c, a]
+                    cells.append(c)
+                return [(v % w, v // w) for v in reversed(cells)]
+            pops += 1
+            if not pops & 4095:
+                deadline.check("seeding the population with a walk around the no-fly zones")
+            for b in (hs if a < 0 else turns[a]):
+                if open_[b][c]:
+                    u, du = c + offset[b], d + cost[b]
+                    if du < dist.get((u, b), math.inf):
+                        dist[u, b], pred[u, b] = du, (c, a)
+                        heapq.heappush(heap, (du, counter, u, b))
+                        counter += 1
+    return None
+
+
+# --- the generation loop -----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Operator:
+    """A genetic operator registered by name: ``fn(ctx, parents, rng) -> list of groups``."""
+
+    name: str
+    fn: Callable[[Any, list, np.random.Generator], list[list]]
+    arity: int = 1
+
+
+def registry(*ops: Operator) -> dict[str, Operator]:
+    return {op.name: op for op in ops}
+
+
+class Problem(Protocol):
+    """What :func:`evolve` needs to know about an encoding."""
+
+    def key(self, chrom) -> bytes: ...
+    def score(self, chroms: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    def path(self, chrom) -> list: ...
+    # optional: ``cost(chrom) -> int``, the scoring work of a chromosome; ``reject``, None or a
+    # function ``reject(chroms) -> bool array``: the candidates an operator may not return (they
+    # are replaced by their parent before scoring; NBE: polylines touching a no-fly zone)
+
+
+@dataclass
+class Outcome:
+    best: Any  # the best chromosome by penalised fitness
+    best_fitness: float
+    best_feasible: Any | None  # the best feasible chromosome ever evaluated
+    history: list[dict] = field(default_factory=list)
+    rise: float = math.nan
+    stopped_by_limit: bool = False
+    generations: int = 0
+
+
+#: most work units (:func:`evolve`'s ``problem.cost``: path points by default) scored in one batch;
+#: the deadline is checked between batches, so a generation on a large grid stops in time
+SCORE_BATCH = 50_000
+
+
+class _Stopped(Exception):
+    """The deadline passed between two scoring batches of :func:`evolve`."""
+
+
+def _tournament(fit: np.ndarray, k: int, size: int, rng: np.random.Generator) -> list[int]:
+    picks = rng.integers(0, len(fit), size=(k, size))
+    return [int(row[np.argmax(fit[row])]) for row in picks]
+
+
+def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator], params: Any,
+           rng: np.random.Generator, deadline: Deadline) -> Outcome:
+    """Run the GA. ``params`` needs ``pop, g_max, p_min, alpha, beta, tournament, n_offspring``.
+
+    The deadline is checked before every generation and between the scoring batches of one
+    (``SCORE_BATCH``; ``problem.cost(chrom)``, if the problem has it, is a chromosome's work, else
+    its length): a generation the deadline interrupts is dropped, the initial population is cut
+    to what was scored. The offspring of one generation are made before its scoring, which is
+    cheap (operators are linear in the chromosome)."""
+    ops = list(operators.values())
+    ap = AdaptivePursuit([o.name for o in ops], params.p_min, params.alpha, params.beta)
+    cache: dict[bytes, tuple[float, float, bool]] = {}
+    best_feas: list = [None, -math.inf]  # chromosome, fitness (= coverage)
+    nevals = [0]
+
+    cost = getattr(problem, "cost", None) or (lambda c: len(c) + 1)
+    reject = getattr(problem, "reject", None)
+
+    def score(chroms: list) -> np.ndarray:
+        """Fitness of ``chroms``, scored in batches of at most ``SCORE_BATCH`` work units (one
+        batch on small instances); raises :class:`_Stopped` between batches once the deadline has
+        passed (what was scored stays in the cache)."""
+        keys = [problem.key(c) for c in chroms]
+        todo, seen = [], set()
+        for c, k in zip(chroms, keys):
+            if k not in cache and k not in seen:
+                seen.add(k)
+                todo.append((k, c))
+        batches, batch, work = [], [], 0
+        for item in todo:
+            w = cost(item[1])
+            if batch and work + w > SCORE_BATCH:
+                batches.append(batch)
+                batch, work = [], 0
+            batch.append(item)
+            work += w
+        if batch:
+            batches.append(batch)
+        for n, batch in enumerate(batches):
+            if n and deadline.expired():
+                raise _Stopped
+            f, cov, feas = problem.score([c for _, c in batch])
+            nevals[0] += len(batch)
+            for (k, c), fi, ci, ok in zip(batch, f, cov, feas):
+                cache[k] = (float(fi), float(ci), bool(ok))
+                if ok and fi > best_feas[1]:
+                    best_feas[0], best_feas[1] = c, float(fi)
+        return np.array([cache[k][0] for k in keys])
+
+    stopped = False
+    pop = list(init)
+    try:
+        fit = score(pop)
+    except _Stopped:  # the initial population was too large to score in time: keep what was
+        stopped = True
+        pop = [c for c in pop if problem.key(c) in cache]
+        fit = np.array([cache[problem.key(c)][0] for c in pop])
+    history: list[dict] = []
+    best_curve: list[float] = []
+
+    def record(gen: int) -> None:
+        keys = [problem.key(c) for c in pop]
+        b = int(np.argmax(fit))
+        history.append({"gen": gen, "nevals": nevals[0], "best_fitness": float(fit[b]),
+                        "best_coverage": cache[keys[b]][1],
+                        "best_feasible_coverage": (None if best_feas[0] is None else best_feas[1]),
+                        "feasible_share": float(np.mean([cache[k][2] for k in keys])),
+                        "probabilities": ap.probabilities()})
+
+    record(0)
+    n_off = params.n_offspring if params.n_offspring else params.pop
+    gen = 0
+    for gen in range(1, params.g_max + 1):
+        if stopped or deadline.expired():
+            stopped, gen = True, gen - 1
+            break
+        groups, meta, fallback = [], [], []
+        for _ in range(n_off):
+            if deadline.expired():
+                stopped = True
+                break
+            i = ap.select(rng)
+            op = ops[i]
+            idx = _tournament(fit, op.arity, params.tournament, rng)
+            parent_f = max(fit[j] for j in idx)
+            parents = [pop[j] for j in idx]
+            for k, grp in enumerate(op.fn(ctx, parents, rng)):
+                groups.append(grp)
+                meta.append((i, parent_f))
+                fallback.append(parents[min(k, len(parents) - 1)])
+        if stopped:  # the deadline passed while the offspring were made: drop the generation
+            gen -= 1
+            break
+        flat = [c for grp in groups for c in grp]
+        if reject is not None:
+            groups, flat = _reject(groups, flat, fallback, reject)
+        try:
+            flat_f = score(flat)
+        except _Stopped:  # the generation is dropped; its scored candidates may still be the
+            stopped, gen = True, gen - 1  # best feasible ones
+            break
+        offspring, off_f, credits = [], [], {}
+        pos = 0
+        for grp, (i, parent_f) in zip(groups, meta):
+            gf = flat_f[pos: pos + len(grp)]
+            b = int(np.argmax(gf))
+            pos += len(grp)
+            offspring.append(grp[b])
+            off_f.append(gf[b])
+            credits.setdefault(i, []).append(gf[b] - parent_f)
+        ap.update({i: float(np.mean(c)) for i, c in credits.items()})
+        pop, fit = _survivors(problem, pop + offspring, np.concatenate([fit, off_f]), params.pop)
+        best_curve.append(float(fit.max()))
+        record(gen)
+    b = int(np.argmax(fit))
+    return Outcome(best=pop[b], best_fitness=float(fit[b]), best_feasible=best_feas[0],
+                   history=history, rise=rise(best_curve), stopped_by_limit=stopped,
+                   generations=gen)
+
+
+def _reject(groups: list, flat: list, fallback: list, reject: Callable) -> tuple[list, list]:
+    """The groups with every candidate that ``reject`` flags (one call on the whole generation)
+    replaced by its group's parent (the k-th parent for the k-th group of a two-parent operator):
+    the operator's offspring is then that parent, as when an operator cannot apply."""
+    bad = reject(flat)
+    if not np.any(bad):
+        return groups, flat
+    out, pos = [], 0
+    for grp, parent in zip(groups, fallback):
+        out.append([parent if bad[pos + n] else c for n, c in enumerate(grp)])
+        pos += len(grp)
+    return out, [c for grp in out for c in grp]
+
+
+def _survivors(problem: Problem, chroms: list, fit: np.ndarray, n: int):
+    order = np.argsort(-fit, kind="stable")
+    seen, first, rest = set(), [], []
+    for j in order:
+        k = problem.key(chroms[j])
+        (rest if k in seen else first).append(int(j))
+        seen.add(k)
+    keep = (first + rest)[:n]
+    return [chroms[j] for j in keep], fit[keep]
+
+
+def to_output(problem: Problem, out: Outcome) -> MethodOutput:
+    """The shared status rule (module docstring) applied to a GA outcome."""
+    if out.best_feasible is not None:
+        return MethodOutput(TIME_LIMIT if out.stopped_by_limit else FEASIBLE,
+                            problem.path(out.best_feasible), rise=out.rise, history=out.history,
+                            message=None if not out.stopped_by_limit else
+                            f"stopped by the time limit after {out.generations} generations")
+    given = "the path given is the infeasible one of best penalised fitness (eq. 12)"
+    if out.stopped_by_limit:
+        return MethodOutput(TIME_LIMIT, problem.path(out.best), rise=out.rise, history=out.history,
+                            message=f"{NO_FEASIBLE} before the time limit "
+                                    f"({out.generations} generations); {given}")
+    return MethodOutput(NOT_FOUND, problem.path(out.best), rise=out.rise, history=out.history,
+                        message=f"{NO_FEASIBLE} in {out.generations} generations; {given}")

@@ -1,0 +1,88 @@
+"""Shared by ``heuristics.py``, ``scaling.py`` and ``ga_quality.py`` (issue 22): one run of ABE or
+NBE, today's code or the frozen copy of the code before issue 22 (``_baseline_ga``), and the time
+the evaluator alone needs for the candidates that run scored.
+
+A run is ``module.run(instance, Params(), default_rng(seed), Deadline(None))``, the call
+``registry.solve`` makes, timed around it (the re-scoring of the returned path excluded), the
+same for both codes. The evaluator's time: the inputs the run gave the evaluator (``lattice_batch``
+for ABE, ``evaluate_batch`` for NBE) are recorded, then scored again, batch by batch, by the
+evaluator alone: the floor that no GA code can go below without scoring fewer candidates.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+import importlib
+from cbpp_opt.methods import abe, nbe
+from cbpp_opt.runtime import Deadline
+
+# the module (the package's ``cbpp_opt.evaluate`` attribute is the function of that name)
+evaluate = importlib.import_module("cbpp_opt.evaluate")
+
+import _baseline_ga.abe as old_abe
+import _baseline_ga.nbe as old_nbe
+
+CODES = {("abe", "today"): old_abe, ("nbe", "today"): old_nbe, ("abe", "new"): abe, ("nbe", "new"): nbe}
+#: the evaluator entry point each method's module calls (recorded and re-timed)
+ENTRY = {"abe": "lattice_batch", "nbe": "evaluate_batch"}
+
+
+def run(method: str, code: str, instance, seed: int, record: bool = False):
+    """One run: ``(seconds, coverage of the returned path, evaluator inputs or None)``."""
+    module = CODES[method, code]
+    name = ENTRY[method]
+    inputs = []
+    real = getattr(module, name)
+    if record:
+        def spy(inst, batch):
+            inputs.append(batch)
+            return real(inst, batch)
+        setattr(module, name, spy)
+    try:
+        t = time.perf_counter()
+        out = module.run(instance, module.Params(), np.random.default_rng(seed), Deadline(None))
+        dt = time.perf_counter() - t
+    finally:
+        setattr(module, name, real)
+    cov = evaluate.evaluate(instance, out.path).coverage if out.path is not None else 0.0
+    return dt, cov, (inputs if record else None)
+
+
+def evaluator_seconds(method: str, instance, inputs) -> float:
+    """The evaluator alone on the batches one run gave it."""
+    fn = getattr(evaluate, ENTRY[method])
+    t = time.perf_counter()
+    for batch in inputs:
+        fn(instance, batch)
+    return time.perf_counter() - t
+
+
+def n_candidates(inputs) -> int:
+    return sum(len(b) for b in inputs)
+
+
+def compare(method: str, instance, seeds) -> dict:
+    """Median seconds a run of today's and the new code (interleaved seed by seed, so that both
+    see the same load), the evaluator's for the new code's candidates, and the candidates."""
+    old, new, ev, cand = [], [], [], []
+    for s in seeds:
+        old.append(run(method, "today", instance, s)[0])
+        dt, _, inputs = run(method, "new", instance, s, record=True)
+        new.append(dt)
+        ev.append(evaluator_seconds(method, instance, inputs))
+        cand.append(n_candidates(inputs))
+    med = statistics.median
+    return {"today": med(old), "new": med(new), "evaluator": med(ev), "candidates": med(cand)}
+
+
+HEADER = ("| method | instance | today s | new s | today / new | evaluator s | new / evaluator "
+          "| candidates |\n|---|---|---|---|---|---|---|---|")
+
+
+def row(method: str, name: str, r: dict) -> str:
+    return (f"| {method} | {name} | {r['today']:.3f} | {r['new']:.3f} | {r['today'] / r['new']:.1f} "
+            f"| {r['evaluator']:.3f} | {r['new'] / r['evaluator']:.1f} | {r['candidates']:.0f} |")
