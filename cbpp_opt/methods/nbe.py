@@ -111,32 +111,66 @@ def is_valid(ctx: Context, c: np.ndarray) -> bool:
                 and (len(c) == 2 or np.all(np.any(c[1:] != c[:-1], axis=1))))
 
 
+def pack(chroms) -> tuple[np.ndarray, np.ndarray]:
+    """A batch of chromosomes as one ``(m, N, 2)`` array, each padded by repeating its last node
+    (:func:`cbpp_opt.evaluate.pad_paths`), and their lengths."""
+    return pad_paths(chroms).astype(np.int64, copy=False), np.array([len(c) for c in chroms])
+
+
+def _gather(nodes: np.ndarray, src: np.ndarray) -> np.ndarray:
+    """Row-wise ``nodes[r, src[r, t]]``, (m, T, 2), sources clipped to the rows."""
+    return nodes[np.arange(len(nodes))[:, None], np.clip(src, 0, nodes.shape[1] - 1)]
+
+
+def clean_all(nodes: np.ndarray, lens: np.ndarray) -> list[np.ndarray]:
+    """:func:`clean` of every row of a padded batch (its first ``lens[r]`` nodes) at once."""
+    keep = np.ones(nodes.shape[:2], dtype=bool)
+    keep[:, 1:] = np.any(nodes[:, 1:] != nodes[:, :-1], axis=2)
+    keep &= np.arange(nodes.shape[1]) < lens[:, None]
+    ends = (keep.sum(axis=1) == 1) & (lens > 1)  # S == G: keep both ends
+    keep[ends, lens[ends] - 1] = True
+    return [row[k] for row, k in zip(nodes, keep)]
+
+
+def _below(rng, high: np.ndarray) -> np.ndarray:
+    """One uniform integer in ``0 .. high - 1`` per entry of ``high`` (all >= 1)."""
+    return np.minimum((rng.random(len(high)) * high).astype(np.int64), high - 1)
+
+
 def _clip(ctx: Context, p: np.ndarray) -> np.ndarray:
-    return np.array([min(max(int(p[0]), 0), ctx.width - 1), min(max(int(p[1]), 0), ctx.height - 1)])
+    """Points ``(..., 2)`` clipped to the area."""
+    return np.clip(p, 0, [ctx.width - 1, ctx.height - 1])
 
 
 def _round(p: np.ndarray) -> np.ndarray:
     return np.floor(np.asarray(p, dtype=np.float64) + 0.5).astype(np.int64)
 
 
-def _offset(ctx: Context, rng) -> np.ndarray:
-    """A uniform non-zero offset in ``[-radius, radius]^2`` (one draw, no rejection loop)."""
+def _offsets(ctx: Context, rng, m: int) -> np.ndarray:
+    """``m`` uniform non-zero offsets in ``[-radius, radius]^2`` (one draw each, no rejection
+    loop), (m, 2)."""
     side = 2 * ctx.radius + 1
-    i = int(rng.integers(side * side - 1))
+    i = _below(rng, np.full(m, side * side - 1))
     i += i >= (side * side) // 2  # skip the centre
-    return np.array([i % side - ctx.radius, i // side - ctx.radius], dtype=np.int64)
+    return np.stack([i % side - ctx.radius, i // side - ctx.radius], axis=1)
 
 
 def turn_angles(c: np.ndarray) -> np.ndarray:
-    """Turning angle (pi - theta) at each interior node, (n - 2,)."""
-    d = np.diff(c.astype(np.float64), axis=0)
-    a, b = d[:-1], d[1:]
-    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return np.arctan2(np.abs(cross), np.sum(a * b, axis=1))
+    """Turning angle (pi - theta) at each interior node, (n - 2,); on a padded batch
+    ``(m, N, 2)``, (m, N - 2)."""
+    d = np.diff(np.asarray(c, dtype=np.float64), axis=-2)
+    a, b = d[..., :-1, :], d[..., 1:, :]
+    cross = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return np.arctan2(np.abs(cross), np.sum(a * b, axis=-1))
 
 
-def _sharpest(c: np.ndarray) -> int:
-    return 1 + int(np.argmax(turn_angles(c)))
+def _sharpest(nodes: np.ndarray, lens: np.ndarray) -> np.ndarray:
+    """The sharpest junction of each row (the first of the largest turning angles), all lens >= 3."""
+    if not len(nodes):
+        return np.zeros(0, dtype=np.int64)
+    ang = turn_angles(nodes)
+    ang[np.arange(ang.shape[1]) >= (lens - 2)[:, None]] = -1.0  # past the row's interior
+    return 1 + np.argmax(ang, axis=1)
 
 
 def touches_zone(instance: Instance, chroms) -> np.ndarray:
@@ -216,80 +250,119 @@ def initial_population(ctx: Context, instance: Instance, params: Params,
     return pop
 
 
-# --- the seven operators (section 4, Fig. 8) ---------------------------------------------------------
+# --- the seven operators (section 4, Fig. 8), each on all its applications of a generation -----------
+
+def _apply(ps: list, rows: np.ndarray, kids: list) -> list:
+    """One group per parent: its child where ``rows`` made one, else the parent itself."""
+    out = list(ps)
+    for r, c in zip(rows.tolist(), kids):
+        out[r] = c
+    return [[[c]] for c in out]
+
+
+def _splice(nodes: np.ndarray, k: np.ndarray, new: np.ndarray, keep: int) -> np.ndarray:
+    """Each row with the ``new`` nodes ``(m, q, 2)`` placed at ``k``: the nodes before ``k``,
+    the new ones, then the nodes from ``k + keep`` on (``keep`` = 0 inserts, 1 replaces)."""
+    q = new.shape[1]
+    t = np.arange(nodes.shape[1] + q)[None, :]
+    k = k[:, None]
+    out = _gather(nodes, np.where(t < k, t, t - q + keep))
+    for n in range(q):
+        at = t == k + n
+        out = np.where(at[..., None], new[:, n][:, None, :], out)
+    return out
+
 
 def crossover(ctx: Context, parents, rng):
-    a, b = parents
-    i = int(rng.integers(1, len(a)))
-    j = int(rng.integers(1, len(b)))
-    return [[clean(np.vstack([a[:i], b[j:]]))], [clean(np.vstack([b[:j], a[i:]]))]]
+    a_s, b_s = parents
+    A, la = pack(a_s)
+    B, lb = pack(b_s)
+    i = 1 + _below(rng, la - 1)
+    j = 1 + _below(rng, lb - 1)
+    t = np.arange(A.shape[1] + B.shape[1])[None, :]
+    c1 = np.where((t < i[:, None])[..., None], _gather(A, t), _gather(B, j[:, None] + t - i[:, None]))
+    c2 = np.where((t < j[:, None])[..., None], _gather(B, t), _gather(A, i[:, None] + t - j[:, None]))
+    return [[[x], [y]] for x, y in zip(clean_all(c1, i + lb - j), clean_all(c2, j + la - i))]
 
 
 def mutation(ctx: Context, parents, rng):
-    (a,) = parents
-    if len(a) < 3:
-        return [[a]]
-    c = a.copy()
-    k = int(rng.integers(1, len(a) - 1))
-    c[k] = _clip(ctx, c[k] + _offset(ctx, rng))
-    return [[clean(c)]]
+    (ps,) = parents
+    P, lens = pack(ps)
+    rows = np.flatnonzero(lens >= 3)
+    c, n = P[rows], lens[rows]
+    k = 1 + _below(rng, n - 2)
+    r = np.arange(len(rows))
+    c[r, k] = _clip(ctx, c[r, k] + _offsets(ctx, rng, len(rows)))
+    return _apply(ps, rows, clean_all(c, n))
 
 
 def deletion(ctx: Context, parents, rng):
-    (a,) = parents
-    if len(a) < 3:
-        return [[a]]
-    return [[clean(np.delete(a, int(rng.integers(1, len(a) - 1)), axis=0))]]
+    (ps,) = parents
+    P, lens = pack(ps)
+    rows = np.flatnonzero(lens >= 3)
+    n = lens[rows]
+    k = 1 + _below(rng, n - 2)
+    t = np.arange(P.shape[1])[None, :]
+    c = _gather(P[rows], t + (t >= k[:, None]))
+    return _apply(ps, rows, clean_all(c, n - 1))
 
 
 def repair_line(ctx: Context, parents, rng):
-    (a,) = parents
-    if len(a) < 3:
-        return [[a]]
-    k = _sharpest(a)
-    c = a.copy()
-    c[k] = _round((a[k - 1] + a[k + 1]) / 2.0)
-    return [[clean(c)]]
+    (ps,) = parents
+    P, lens = pack(ps)
+    rows = np.flatnonzero(lens >= 3)
+    c, n = P[rows], lens[rows]
+    k = _sharpest(c, n)
+    r = np.arange(len(rows))
+    c[r, k] = _round((c[r, k - 1] + c[r, k + 1]) / 2.0)
+    return _apply(ps, rows, clean_all(c, n))
 
 
 def improvement(ctx: Context, parents, rng):
-    (a,) = parents
-    cands = []
-    for _ in range(ctx.tries):
-        k = int(rng.integers(0, len(a) - 1))
-        p = _clip(ctx, _round((a[k] + a[k + 1]) / 2.0) + _offset(ctx, rng))
-        cands.append(clean(np.concatenate([a[: k + 1], p[None], a[k + 1:]])))
-    return [cands + [a]]
+    (ps,) = parents
+    P, lens = pack(ps)
+    many = np.repeat(np.arange(len(ps)), ctx.tries)
+    c, n = P[many], lens[many]
+    k = _below(rng, n - 1)  # the segment k, k + 1
+    r = np.arange(len(many))
+    p = _clip(ctx, _round((c[r, k] + c[r, k + 1]) / 2.0) + _offsets(ctx, rng, len(many)))
+    cands = clean_all(_splice(c, k + 1, p[:, None], 0), n + 1)
+    return [[cands[q * ctx.tries: (q + 1) * ctx.tries] + [a]] for q, a in enumerate(ps)]
 
 
 def smooth(ctx: Context, parents, rng):
-    (a,) = parents
-    if len(a) < 3:
-        return [[a]]
-    k = _sharpest(a)
-    p = _round((a[k - 1] + a[k]) / 2.0)
-    q = _round((a[k] + a[k + 1]) / 2.0)
-    return [[clean(np.vstack([a[:k], p, q, a[k + 1:]]))]]
+    (ps,) = parents
+    P, lens = pack(ps)
+    rows = np.flatnonzero(lens >= 3)
+    c, n = P[rows], lens[rows]
+    k = _sharpest(c, n)
+    r = np.arange(len(rows))
+    pq = np.stack([_round((c[r, k - 1] + c[r, k]) / 2.0), _round((c[r, k] + c[r, k + 1]) / 2.0)],
+                  axis=1)
+    return _apply(ps, rows, clean_all(_splice(c, k, pq, 1), n + 1))
 
 
 def swap(ctx: Context, parents, rng):
-    (a,) = parents
-    if len(a) < 4:
-        return [[a]]
-    i, j = rng.choice(np.arange(1, len(a) - 1), size=2, replace=False)
-    c = a.copy()
-    c[[i, j]] = a[[j, i]]
-    return [[clean(c)]]
+    (ps,) = parents
+    P, lens = pack(ps)
+    rows = np.flatnonzero(lens >= 4)
+    c, n = P[rows], lens[rows]
+    i = 1 + _below(rng, n - 2)
+    j = 1 + _below(rng, n - 3)
+    j += j >= i  # two different interior nodes, uniform
+    r = np.arange(len(rows))
+    c[r, i], c[r, j] = c[r, j], c[r, i]
+    return _apply(ps, rows, clean_all(c, n))
 
 
 OPERATORS = ga.registry(
-    ga.Operator("crossover", crossover, arity=2),
-    ga.Operator("mutation", mutation),
-    ga.Operator("deletion", deletion),
-    ga.Operator("repair_line", repair_line),
-    ga.Operator("improvement", improvement),
-    ga.Operator("smooth", smooth),
-    ga.Operator("swap", swap),
+    ga.Operator("crossover", batch=crossover, arity=2),
+    ga.Operator("mutation", batch=mutation),
+    ga.Operator("deletion", batch=deletion),
+    ga.Operator("repair_line", batch=repair_line),
+    ga.Operator("improvement", batch=improvement),
+    ga.Operator("smooth", batch=smooth),
+    ga.Operator("swap", batch=swap),
 )
 
 
