@@ -11,7 +11,15 @@
    ``n/a``. NBE solves the any-angle problem, whose optimum is at least the lattice one, so its share
    may exceed 1.
 
+3. The genetic algorithms against their code before issue 22 (``--ga``, alone with
+   ``--skip-timing --skip-share``): on the four paper scenarios (``data/paper``) with the paper's
+   parameters, the median seconds a run of ABE and NBE of today's code and of the frozen copy in
+   ``benchmarks/_baseline_ga`` (interleaved seed by seed, in one process), their ratio, the
+   seconds the evaluator alone needs for the candidates the new code scored, and the ratio
+   new / evaluator (:mod:`_ga_timing`).
+
     python benchmarks/heuristics.py [--runs 5] [--share-runs 3] [--skip-share]
+    python benchmarks/heuristics.py --ga --skip-timing --skip-share [--runs 5]
 """
 
 from __future__ import annotations
@@ -95,6 +103,19 @@ def share(runs: int, exact: str, exact_limit: float) -> None:
     print()
 
 
+def ga_against_today(runs: int) -> None:
+    import _ga_timing
+
+    print(f"## ABE and NBE against their code before issue 22, paper scenarios, paper parameters "
+          f"(median of {runs} seeds)\n")
+    print(_ga_timing.HEADER)
+    for method in ("abe", "nbe"):
+        for inst in paper_instances():
+            r = _ga_timing.compare(method, inst, range(runs))
+            print(_ga_timing.row(method, inst.name, r), flush=True)
+    print()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
@@ -103,12 +124,16 @@ def main(argv=None) -> int:
     ap.add_argument("--exact-time-limit", type=float, default=120.0)
     ap.add_argument("--skip-share", action="store_true")
     ap.add_argument("--skip-timing", action="store_true")
+    ap.add_argument("--ga", action="store_true",
+                    help="ABE and NBE against the frozen code before issue 22 (section 3)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     if not args.skip_timing:
         timing(args.runs)
     if not args.skip_share:
         share(args.share_runs, args.exact, args.exact_time_limit)
+    if args.ga:
+        ga_against_today(args.runs)
     print(f"(total {time.perf_counter() - t0:.0f} s)")
     return 0
 

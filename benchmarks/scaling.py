@@ -2,6 +2,7 @@
 
     python benchmarks/scaling.py [--sizes 10 20 30 50 70 100] [--nl 0.5 1.0] [--methods ...]
                                  [--time-limit 60] [--exact-max 12] [--out reports/scaling] [--merge]
+    python benchmarks/scaling.py --ga [--sizes 30 100] [--nl 0.5] [--runs 3]
 
 Instances: squarel, S = (0, 0), G = (n-1, n-1), fov 3, eps_s = pi/2, 4 moves, eps_l = (1 + N_l) d_min,
 so the budget grows with the grid. Every solve runs in a fresh process, which reports its wall time
@@ -9,6 +10,12 @@ and its peak resident memory (the whole process: Python, numpy, the solver libra
 ``milp`` runs only up to ``--exact-max``. Prints a table and the fitted growth exponent ``k`` of
 ``time ~ n^k`` per method (least squares on log-log, over the sizes where the method finished
 within the limit), and writes a log-log plot ``scaling.png`` and ``scaling.csv``.
+
+``--ga`` (issue 22) prints instead, on the same instances (default sizes 30 and 100), the table of
+``benchmarks/heuristics.py --ga``: the median seconds a run of ABE and NBE (default parameters, no
+time limit) of today's code and of the frozen code before issue 22 (``benchmarks/_baseline_ga``),
+their ratio, the evaluator's seconds for the new code's candidates and the ratio new / evaluator;
+in this process, nothing written.
 """
 
 from __future__ import annotations
@@ -62,6 +69,29 @@ def exponent(ns, ts) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
+def instance(n: int, n_l: float):
+    """The instance of a size and budget (the one ``CHILD`` builds)."""
+    from cbpp_opt.instance import instance_from_dict
+
+    return instance_from_dict({"name": f"sq-{n}", "pattern": {"kind": "squarel", "width": n,
+                                                              "height": n},
+                               "start": [0, 0], "goal": [n - 1, n - 1], "fov": 3, "moves": 4,
+                               "eps_length": (1 + n_l) * 2 * (n - 1),
+                               "eps_smoothness": math.pi / 2})
+
+
+def ga_against_today(sizes, nls, runs: int) -> None:
+    import _ga_timing
+
+    print(f"ABE and NBE against their code before issue 22 (median of {runs} seeds)\n")
+    print(_ga_timing.HEADER)
+    for method in ("abe", "nbe"):
+        for n_l in nls:
+            for n in sizes:
+                r = _ga_timing.compare(method, instance(n, n_l), range(runs))
+                print(_ga_timing.row(method, f"sq-{n}, N_l={n_l:g}", r), flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 20, 30, 50, 70, 100])
@@ -72,7 +102,13 @@ def main() -> None:
     ap.add_argument("--out", default="reports/scaling")
     ap.add_argument("--merge", action="store_true",
                     help="keep the rows of other methods already in OUT/scaling.csv")
+    ap.add_argument("--ga", action="store_true", help="ABE and NBE against the code before issue 22")
+    ap.add_argument("--runs", type=int, default=3, help="seeds per instance of --ga")
     args = ap.parse_args()
+    if args.ga:
+        sizes = args.sizes if args.sizes != ap.get_default("sizes") else [30, 100]
+        ga_against_today(sizes, args.nl, args.runs)
+        return
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []

@@ -121,10 +121,11 @@ def positions(ctx: Context, chrom: np.ndarray) -> np.ndarray:
 def pack(chroms) -> tuple[np.ndarray, np.ndarray]:
     """A batch of chromosomes as one ``(m, L + 1)`` array of codes padded by :data:`PAD` (at least
     one pad each, so that every row can be read one place past its end) and their lengths."""
-    lens = np.fromiter((len(c) for c in chroms), dtype=np.int64, count=len(chroms))
-    codes = np.full((len(chroms), (int(lens.max()) if len(chroms) else 0) + 1), PAD, dtype=np.int8)
-    for row, c in zip(codes, chroms):
-        row[: len(c)] = c
+    lens = np.fromiter(map(len, chroms), dtype=np.int64, count=len(chroms))
+    width = (int(lens.max()) if len(chroms) else 0) + 1
+    codes = np.full((len(chroms), width), PAD, dtype=np.int8)
+    if lens.any():
+        codes[np.arange(width) < lens[:, None]] = np.concatenate(chroms)
     return codes, lens
 
 
@@ -213,8 +214,8 @@ def _retry(ctx: Context, m: int, width: int, make) -> list:
         good = (made & inside_all(ctx, codes)).reshape(todo.size, tries)
         hit = good.any(axis=1)
         pick = np.flatnonzero(hit) * tries + np.argmax(good[hit], axis=1)
-        for task, r in zip(todo[hit].tolist(), pick.tolist()):
-            out[task] = codes[r, : lens[r]].copy()
+        for task, row, n in zip(todo[hit].tolist(), codes[pick], lens[pick].tolist()):
+            out[task] = row[:n]  # a view of the round's array: chromosomes are never written to
         todo = todo[~hit]
     return out
 
@@ -423,11 +424,13 @@ def _cells(ctx: Context, chroms) -> tuple[np.ndarray, np.ndarray]:
     return cells, lens
 
 
-def _insert_pairs(ctx: Context, ps: list, first: np.ndarray, rng) -> list:
-    """For each parent ``ps[k]``, an opposite pair (``first[k]`` = R or U and its opposite, in
-    random order) inserted at two random places, retried as :func:`_retry` says; None where
-    every try failed."""
+def _insert_pairs(ctx: Context, ps: list, first: np.ndarray, rng, copies: int = 1) -> list:
+    """For each parent ``ps[k]``, repeated ``copies`` times (task ``k * copies + c``), an opposite
+    pair (``first[task]`` = R or U and its opposite, in random order) inserted at two random
+    places, retried as :func:`_retry` says; None where every try failed."""
     codes, lens = pack(ps)
+    if copies > 1:
+        codes, lens = np.repeat(codes, copies, axis=0), np.repeat(lens, copies)
 
     def make(todo):
         n, f = lens[todo], first[todo]
@@ -443,7 +446,7 @@ def _insert_pairs(ctx: Context, ps: list, first: np.ndarray, rng) -> list:
         c[k, lo] = np.where(flip, f, f + 2)
         c[k, hi] = np.where(flip, f + 2, f)
         return c, n + 2, np.ones(len(todo), dtype=bool)
-    return _retry(ctx, len(ps), codes.shape[1], make)
+    return _retry(ctx, len(codes), codes.shape[1], make)
 
 
 def _add(ctx: Context, ps: list, first: int, rng) -> list:
@@ -467,15 +470,14 @@ def _groups(ps: list, cands: list, tries: int) -> list:
 
 def improvement(ctx: Context, parents, rng):
     (ps,) = parents
-    many = [a for a in ps for _ in range(ctx.tries)]
-    first = np.where(rng.random(len(many)) < 0.5, R, U)
-    return _groups(ps, _insert_pairs(ctx, many, first, rng), ctx.tries)
+    first = np.where(rng.random(len(ps) * ctx.tries) < 0.5, R, U)
+    return _groups(ps, _insert_pairs(ctx, ps, first, rng, ctx.tries), ctx.tries)
 
 
 def deletion(ctx: Context, parents, rng):
     (ps,) = parents
-    many = [a for a in ps for _ in range(ctx.tries)]
-    codes, lens = pack(many)
+    codes, lens = pack(ps)
+    codes, lens = np.repeat(codes, ctx.tries, axis=0), np.repeat(lens, ctx.tries)  # task k*tries+c
     cnt = np.stack([np.sum(codes == x, axis=1) for x in range(4)], axis=1)
     axes = np.stack([(cnt[:, R] > 0) & (cnt[:, L] > 0), (cnt[:, U] > 0) & (cnt[:, D] > 0)], axis=1)
     rows = np.flatnonzero(axes.any(axis=1))
@@ -491,7 +493,7 @@ def deletion(ctx: Context, parents, rng):
             nth = _below(rng, cnt[r, code])
             keep[k, np.argmax(np.cumsum(c == code[:, None], axis=1) > nth[:, None], axis=1)] = False
         return c[keep].reshape(len(r), -1), lens[r] - 2, np.ones(len(r), dtype=bool)
-    cands = [None] * len(many)
+    cands = [None] * len(codes)
     for k, c in zip(rows.tolist(), _retry(ctx, len(rows), codes.shape[1], make)):
         cands[k] = c
     return _groups(ps, cands, ctx.tries)  # a parent without a pair: its group is itself
@@ -518,11 +520,11 @@ class ABEProblem:
         return chrom.tobytes()  # chromosomes are int8 arrays
 
     def score(self, chroms):
-        n = max(len(c) for c in chroms)
-        codes = np.full((len(chroms), n + 1), PAD, dtype=np.int64)
-        for i, c in enumerate(chroms):
-            codes[i, 1: len(c) + 1] = c
-        pts = self.ctx.start + np.cumsum(STEPS_PAD[codes], axis=1)  # padded by the last point
+        codes, _ = pack(chroms)
+        x, y = _walk(self.ctx, codes[:, :-1])  # padded by the last point (G)
+        pts = np.empty((len(codes), codes.shape[1], 2), dtype=np.int64)
+        pts[:, 0] = self.ctx.start
+        pts[:, 1:, 0], pts[:, 1:, 1] = x, y
         bm = lattice_batch(self.instance, pts)
         inst, p = self.instance, self.params
         f = ga.penalised_fitness(bm.coverage, bm.length, bm.smoothness, inst.eps_length,

@@ -1,0 +1,71 @@
+"""Issue 22: are the batched ABE and NBE as good as their code before it? Coverage over seeds.
+
+On the four paper scenarios (``data/paper``) with the paper's parameters, ``--seeds`` runs (default
+30) of each method with today's code and with the frozen copy of the code before issue 22
+(``benchmarks/_baseline_ga``); the coverage of a run is the evaluator's figure for the path it
+returns (0 when it returns none, which does not happen here). Prints, per method and scenario,
+both mean coverages, their relative difference, Welch's t-test (``scipy.stats.ttest_ind`` with
+``equal_var=False``) and whether the goal holds: the new mean within ``--tolerance`` (default
+0.5%) of today's mean.
+
+    python benchmarks/ga_quality.py [--seeds 30] [--methods abe nbe] [--jobs 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from scipy import stats
+
+import _ga_timing
+from cbpp_opt.datasets import paper_instances
+
+
+def _coverage(task) -> float:
+    method, code, name, seed = task
+    inst = next(i for i in paper_instances() if i.name == name)
+    return _ga_timing.run(method, code, inst, seed)[1]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--methods", nargs="+", default=["abe", "nbe"], choices=["abe", "nbe"])
+    ap.add_argument("--tolerance", type=float, default=0.5, help="percent")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    names = [i.name for i in paper_instances()]
+    tasks = [(m, code, n, s) for m in args.methods for n in names for code in ("today", "new")
+             for s in range(args.seeds)]
+    if args.jobs > 1:
+        with ProcessPoolExecutor(args.jobs) as pool:
+            covs = list(pool.map(_coverage, tasks, chunksize=4))
+    else:
+        covs = [_coverage(t) for t in tasks]
+    got = {}
+    for (m, code, n, _), c in zip(tasks, covs):
+        got.setdefault((m, n, code), []).append(c)
+    print(f"## Mean coverage over {args.seeds} seeds, today's code (before issue 22) and the new one\n")
+    print("| method | scenario | today mean | new mean | new - today | Welch t | p | "
+          f"not {args.tolerance:g}% below |")
+    print("|---|---|---|---|---|---|---|---|")
+    for m in args.methods:
+        for n in names:
+            old, new = got[m, n, "today"], got[m, n, "new"]
+            mo, mn = statistics.fmean(old), statistics.fmean(new)
+            t, p = stats.ttest_ind(new, old, equal_var=False)
+            rel = 100.0 * (mn - mo) / mo
+            ok = "yes" if rel >= -args.tolerance else "no"
+            print(f"| {m} | {n} | {mo:.3f} | {mn:.3f} | {rel:+.2f}% | {t:+.2f} | {p:.3f} | {ok} |",
+                  flush=True)
+    print(f"\n(total {time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
