@@ -39,10 +39,11 @@ def test_crossover_exchanges_after_an_intersection():
     inst, params, ctx = _ctx(5, 5, (0, 0), (2, 2))
     a, b = abe.from_letters("RRUU"), abe.from_letters("UURR")
     rng = np.random.default_rng(0)
+    crossover = abe.OPERATORS["crossover"].fn  # one application
     # the only interior common cells are none: RRUU visits (1,0),(2,0),(2,1); UURR (0,1),(0,2),(1,2)
-    assert [[abe.to_letters(c) for c in g] for g in abe.OPERATORS["crossover"].fn(ctx, [a, b], rng)] == [["RRUU"], ["UURR"]]
+    assert [[abe.to_letters(c) for c in g] for g in crossover(ctx, [a, b], rng)] == [["RRUU"], ["UURR"]]
     a, b = abe.from_letters("RURU"), abe.from_letters("URUR")  # both pass (1,1)
-    kids = {abe.to_letters(g[0]) for g in abe.OPERATORS["crossover"].fn(ctx, [a, b], rng)}
+    kids = {abe.to_letters(g[0]) for g in crossover(ctx, [a, b], rng)}
     assert kids == {"RUUR", "URRU"}
 
 

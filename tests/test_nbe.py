@@ -31,15 +31,16 @@ def test_operators_do_what_their_docstring_says():
     ctx = nbe.Context.of(inst, nbe.Params())
     rng = np.random.default_rng(1)
     a = np.array([[0, 0], [4, 0], [4, 4], [6, 6]])
-    (c,), = nbe.OPERATORS["repair_line"].fn(ctx, [a], rng)  # sharpest junction: (4, 0) -> midpoint of (0,0),(4,4)
+    op = {name: o.fn for name, o in nbe.OPERATORS.items()}  # one application each
+    (c,), = op["repair_line"](ctx, [a], rng)  # sharpest junction: (4, 0) -> midpoint of (0,0),(4,4)
     assert c.tolist() == [[0, 0], [2, 2], [4, 4], [6, 6]]
-    (c,), = nbe.OPERATORS["smooth"].fn(ctx, [a], rng)
+    (c,), = op["smooth"](ctx, [a], rng)
     assert c.tolist() == [[0, 0], [2, 0], [4, 2], [4, 4], [6, 6]]
-    (c,), = nbe.OPERATORS["deletion"].fn(ctx, [a], rng)
+    (c,), = op["deletion"](ctx, [a], rng)
     assert len(c) == 3 and c[0].tolist() == [0, 0] and c[-1].tolist() == [6, 6]
-    (c,), = nbe.OPERATORS["swap"].fn(ctx, [a], rng)
+    (c,), = op["swap"](ctx, [a], rng)
     assert c.tolist() == [[0, 0], [4, 4], [4, 0], [6, 6]]
-    grp, = nbe.OPERATORS["improvement"].fn(ctx, [a], rng)
+    grp, = op["improvement"](ctx, [a], rng)
     assert grp[-1] is a and all(len(x) in (4, 5) for x in grp[:-1])
 
 

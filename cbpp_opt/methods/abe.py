@@ -5,7 +5,7 @@ opposite of ``a`` is ``(a + 2) % 4``). It is an *organised path* (section 3.1): 
 and ``#U - #D = y_g - y_s``, so the walk from S always ends at G; besides, every cell it visits lies in
 the area and, on an instance with no-fly zones, no step touches a zone
 ([contract, section 8][contract-8]; the steps of :func:`cbpp_opt.zones.instance_steps`):
-:func:`inside` is that one check. Every operator returns organised paths that pass it: a candidate
+:func:`inside_all` is that one check, on a whole batch (:func:`inside` on one chromosome). Every operator returns organised paths that pass it: a candidate
 that fails it is rejected and the operator tries again, at most ``max_tries`` times, then returns
 the parent unchanged. (Crossover needs no check: its children are made of the steps of its
 parents.) Fitness is eq. 12 on the evaluator's figures (:func:`lattice_batch`, one batch per
@@ -29,7 +29,14 @@ that still touches a zone after ``max_tries`` is replaced by that walk with ``k`
 inserted (each as ``add_ud`` / ``add_rl`` would, with their rejection), not by a shuffle of the net
 moves. When the zones leave no walk from S to G the result is ``not_found`` without a path.
 
-The seven operators (section 3.2, Fig. 5), each a pure function ``op(ctx, parents, rng)``:
+The seven operators (section 3.2, Fig. 5) each work on all their applications of a generation at
+once (``op(ctx, parents, rng)``, ``parents`` the list of first parents, and of second ones for
+crossover; ``OPERATORS[name].fn`` is one application): the chromosomes are packed into one padded
+array of action codes (:func:`pack`), positions are drawn for every row together, the candidates
+are built by index arithmetic, and :func:`inside_all` checks them all in one pass
+(:func:`_retry`: every task's first two tries together, then the remaining tries of the tasks still
+open; the first passing try of a task is the one the one-at-a-time rule would take). Each
+operator's meaning is the paper's:
 
 - ``reversion``: reverse the actions between two random positions (inclusive).
 - ``inversion``: exchange two random, different actions.
@@ -200,8 +207,9 @@ def _retry(ctx: Context, m: int, width: int, make) -> list:
     ``(codes, lens, made)``, a padded batch and whether each draw made a candidate at all;
     ``width`` is about the length of a candidate. The first two tries of every task are drawn
     together, then the remaining tries of the tasks still open, in rounds of at most
-    :data:`_DRAW_CELLS` actions: the first passing draw of a task is the same whether its later draws are made or not,
-    so this is the one-task-at-a-time rule, with the Python work per round, not per task."""
+    :data:`_DRAW_CELLS` actions: the first passing draw of a task is the same whether its later
+    draws are made or not, so this is the one-task-at-a-time rule, with the Python work per
+    round, not per task."""
     out = [None] * m
     todo = np.arange(m)
     left = ctx.max_tries

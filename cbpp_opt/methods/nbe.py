@@ -28,6 +28,11 @@ from S to G the result is ``not_found`` without a path. An instance without zone
 as before.
 
 The paper only names its seven operators (Fig. 8, refs. 20, 25, 41); here each is defined exactly.
+Each works on all its applications of a generation at once (``op(ctx, parents, rng)``,
+``parents`` the list of first parents, and of second ones for crossover; ``OPERATORS[name].fn`` is
+one application): the chromosomes are packed into one ``(m, N, 2)`` array padded by their last node
+(:func:`pack`), the positions and offsets are drawn for every row together, the children are built
+by index arithmetic, and repeats are dropped by :func:`clean_all` (:func:`clean` row by row).
 "Interior" means ``v_2 .. v_{n-1}``; the "sharpest junction" is the interior node with the largest
 turning angle (the one that sets ``f_s``, eq. 7). An operator that cannot apply (too few interior
 nodes) returns the parent unchanged.
