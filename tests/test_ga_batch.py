@@ -130,3 +130,8 @@ def test_every_operator_on_a_whole_population(inst):
         apps = op.batch(ctx, cols, rng)
         assert len(apps) == len(pop), name
         assert all(nbe.is_valid(ctx, c) for app in apps for grp in app for c in grp), name
+
+
+def test_group_best_is_the_first_fittest_of_each_group():
+    f = np.array([1.0, 3.0, 3.0, 2.0, 5.0, 5.0, -1.0])
+    assert ga._group_best(f, np.array([3, 1, 2, 1])).tolist() == [1, 3, 4, 6]

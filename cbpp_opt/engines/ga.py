@@ -477,7 +477,8 @@ def _group_best(f: np.ndarray, sizes: np.ndarray) -> np.ndarray:
     starts = np.concatenate(([0], np.cumsum(sizes)[:-1]))
     group = np.repeat(np.arange(len(sizes)), sizes)
     top = np.flatnonzero(f == np.maximum.reduceat(f, starts)[group])
-    return top[np.unique(group[top], return_index=True)[1]]
+    g = group[top]
+    return top[np.concatenate(([True], g[1:] != g[:-1]))]  # the first of each group
 
 
 def _survivors(chroms: list, keys: list, fit: np.ndarray, n: int):

@@ -160,8 +160,8 @@ def inside_all(ctx: Context, codes: np.ndarray) -> np.ndarray:
     if codes.shape[1] == 0:
         return np.ones(len(codes), dtype=bool)
     x, y = _walk(ctx, codes)
-    if ctx.next_cell is None:
-        return ((x >= 0) & (x < ctx.width) & (y >= 0) & (y < ctx.height)).all(axis=1)
+    if ctx.next_cell is None:  # as unsigned, a negative coordinate is out of range too
+        return ((x.view(np.uint64) < ctx.width) & (y.view(np.uint64) < ctx.height)).all(axis=1)
     # with zones, the step table says it all (a step out of the area is closed too); the cell
     # before each step is clipped only where an earlier closed step has already failed the row
     n = ctx.width * ctx.height
