@@ -932,6 +932,25 @@ def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
     return BatchMetrics(coverage, *_measures(instance, points))
 
 
+def _cleaned(paths: Sequence[Any]) -> list[np.ndarray]:
+    """``[drop_repeats(as_path(p)) for p in paths]``, for a batch of numeric ``(n, 2)`` arrays (a
+    GA's population) in a few whole-batch numpy passes: ``as_path``'s checks (finite, within
+    :data:`MAX_COORD`) on all points at once, the repeats dropped by one mask. Anything else, or a
+    batch that fails a check, goes path by path, so that the error names ``path[i]`` as before."""
+    if paths and all(isinstance(p, np.ndarray) and p.ndim == 2 and p.shape[1] == 2 and len(p)
+                     and p.dtype.kind in "iuf" for p in paths):
+        flat = np.concatenate(paths).astype(np.float64, copy=False)
+        if np.isfinite(flat).all() and (np.abs(flat) <= MAX_COORD).all():
+            lens = np.fromiter((len(p) for p in paths), dtype=np.int64, count=len(paths))
+            keep = np.ones(len(flat), dtype=bool)
+            keep[1:] = np.any(flat[1:] != flat[:-1], axis=1)
+            first = np.concatenate(([0], np.cumsum(lens)[:-1]))
+            keep[first] = True  # each path's first point (the comparison above crosses paths)
+            kept = np.add.reduceat(keep, first)
+            return np.split(flat[keep], np.cumsum(kept)[:-1])
+    return [drop_repeats(as_path(p)) for p in paths]
+
+
 def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     """Score any population: lattice paths (:func:`lattice_mask`) together through
     :func:`lattice_batch`, the others together through the sweep (:func:`sweep_coverage`).
@@ -949,7 +968,7 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
         Arrays of shape ``(len(paths),)``: coverage, length, smoothness, feasible; equal to
         :func:`evaluate` path by path.
     """
-    cleaned = [drop_repeats(as_path(p)) for p in paths]
+    cleaned = _cleaned(paths)
     is_lat = lattice_mask(pad_paths(cleaned), LATTICE_MAX_STEPS)  # the whole batch at once
     lat = [_unit_points(p) if ok else None for p, ok in zip(cleaned, is_lat)]
     out = np.zeros((4, len(cleaned)))

@@ -433,3 +433,24 @@ def test_kernels_by_name_and_an_unknown_name_is_an_input_error():
     with pytest.raises(InputError) as err:
         swept_fraction(inst, path, kernel="lattice")
     assert err.value.field == "path" and "not a lattice path" in err.value.message
+
+
+def test_a_batch_of_arrays_is_cleaned_as_path_by_path():
+    """evaluate_batch's whole-batch cleaning of numeric arrays (a GA's population) equals
+    ``drop_repeats(as_path(p))`` path by path (repeats inside a path and across two paths' seams,
+    int and float arrays, one-point paths); a batch with a bad point is refused naming it, as before."""
+    from cbpp_opt.evaluate import _cleaned, as_path, drop_repeats
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        paths = [np.round(rng.random((int(rng.integers(1, 8)), 2)) * 3) for _ in range(int(rng.integers(1, 6)))]
+        if rng.random() < 0.3:
+            paths = [p.astype(np.int64) for p in paths]
+        got, want = _cleaned(paths), [drop_repeats(as_path(p)) for p in paths]
+        assert len(got) == len(want)
+        assert all(g.dtype == np.float64 and np.array_equal(g, w) for g, w in zip(got, want))
+    inst = instance_from_dict({"weights": [[1.0] * 4] * 4, "start": [0, 0], "goal": [3, 3],
+                               "eps_length": 10, "eps_smoothness": math.pi})
+    bad = [np.array([[0.0, 0.0], [3.0, 3.0]]), np.array([[0.0, 0.0], [np.inf, 1.0], [3.0, 3.0]])]
+    with pytest.raises(InputError, match=r"path\[1\]: coordinates must be finite"):
+        evaluate_batch(inst, bad)
