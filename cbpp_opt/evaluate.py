@@ -120,21 +120,44 @@ def as_path(value: Any, field: str = "path") -> np.ndarray:
                         for p in value], dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] == 0:
         raise InputError(field, f"must have shape (n, 2), got {arr.shape}")
-    bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+    nonfinite, far = _point_faults(arr)
+    bad, far = np.flatnonzero(nonfinite), np.flatnonzero(far)
     if bad.size:
         raise InputError(f"{field}[{bad[0]}]", "coordinates must be finite")
-    far = np.flatnonzero((np.abs(arr) > MAX_COORD).any(axis=1))
     if far.size:
         raise InputError(f"{field}[{far[0]}]", f"coordinates must lie within +-{MAX_COORD:.0e} cells, "
                                                f"got {arr[far[0]].tolist()}")
     return arr
 
 
-def drop_repeats(pts: np.ndarray) -> np.ndarray:
-    """Drop repeated consecutive points ([contract, section 2][contract-2])."""
+def _point_faults(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which points (rows of an (n, 2) float array) are not finite, and which lie beyond
+    :data:`MAX_COORD`: the checks of :func:`as_path`, also run on a whole batch at once."""
+    return ~np.isfinite(arr).all(axis=1), (np.abs(arr) > MAX_COORD).any(axis=1)
+
+
+def _kept(pts: np.ndarray) -> np.ndarray:
+    """Which points :func:`drop_repeats` keeps: the first, and each that differs from the one
+    before it."""
     keep = np.ones(len(pts), dtype=bool)
     keep[1:] = np.any(pts[1:] != pts[:-1], axis=1)
-    return pts[keep]
+    return keep
+
+
+def drop_repeats(pts: np.ndarray) -> np.ndarray:
+    """Drop repeated consecutive points ([contract, section 2][contract-2])."""
+    return pts[_kept(pts)]
+
+
+def _previous_steps(steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For a batch of step arrays (P, K, 2): which steps are non-zero (P, K), the index of the last
+    non-zero step before each (-1: none), and that step (P, K, 2; step 0 where there is none).
+    Zero steps (padding, repeats) are skipped: the turns and the legs both compare a step with it."""
+    nz = np.any(steps != 0, axis=2)
+    k = np.arange(steps.shape[1])
+    last = np.maximum.accumulate(np.where(nz, k, -1), axis=1)
+    prev = np.concatenate([np.full((steps.shape[0], 1), -1), last[:, :-1]], axis=1)
+    return nz, prev, np.take_along_axis(steps, np.maximum(prev, 0)[..., None], axis=1)
 
 
 def _turns(steps: np.ndarray) -> np.ndarray:
@@ -143,12 +166,8 @@ def _turns(steps: np.ndarray) -> np.ndarray:
     Zero steps (padding, repeats) are skipped: a step turns against the last non-zero step before
     it. Returns (P, K) with 0 where there is no junction.
     """
-    nz = np.any(steps != 0, axis=2)
-    k = np.arange(steps.shape[1])
-    last = np.maximum.accumulate(np.where(nz, k, -1), axis=1)
-    prev = np.concatenate([np.full((steps.shape[0], 1), -1), last[:, :-1]], axis=1)
+    nz, prev, a = _previous_steps(steps)
     has = nz & (prev >= 0)
-    a = np.take_along_axis(steps, np.maximum(prev, 0)[..., None], axis=1)
     cross = a[..., 0] * steps[..., 1] - a[..., 1] * steps[..., 0]
     dot = np.sum(a * steps, axis=2)
     return np.where(has, np.arctan2(np.abs(cross), dot), 0.0)
@@ -166,11 +185,7 @@ def _leg_starts(steps: np.ndarray) -> np.ndarray:
     """Which steps of a batch of step arrays (P, K, 2) begin a leg, a bool array (P, K): a non-zero
     step after no non-zero step, or one that does not go straight on (:data:`STRAIGHT_SINE`) from
     the last non-zero step before it. Zero steps (padding, repeats) begin none."""
-    nz = np.any(steps != 0, axis=2)
-    k = np.arange(steps.shape[1])
-    last = np.maximum.accumulate(np.where(nz, k, -1), axis=1)
-    prev = np.concatenate([np.full((steps.shape[0], 1), -1), last[:, :-1]], axis=1)
-    a = np.take_along_axis(steps, np.maximum(prev, 0)[..., None], axis=1)
+    nz, prev, a = _previous_steps(steps)
     cross = a[..., 0] * steps[..., 1] - a[..., 1] * steps[..., 0]
     dot = np.sum(a * steps, axis=2)
     straight = ((np.abs(cross) <= STRAIGHT_SINE * np.hypot(a[..., 0], a[..., 1])
@@ -940,10 +955,10 @@ def _cleaned(paths: Sequence[Any]) -> list[np.ndarray]:
     if paths and all(isinstance(p, np.ndarray) and p.ndim == 2 and p.shape[1] == 2 and len(p)
                      and p.dtype.kind in "iuf" for p in paths):
         flat = np.concatenate(paths).astype(np.float64, copy=False)
-        if np.isfinite(flat).all() and (np.abs(flat) <= MAX_COORD).all():
+        nonfinite, far = _point_faults(flat)
+        if not (nonfinite.any() or far.any()):
             lens = np.fromiter((len(p) for p in paths), dtype=np.int64, count=len(paths))
-            keep = np.ones(len(flat), dtype=bool)
-            keep[1:] = np.any(flat[1:] != flat[:-1], axis=1)
+            keep = _kept(flat)
             first = np.concatenate(([0], np.cumsum(lens)[:-1]))
             keep[first] = True  # each path's first point (the comparison above crosses paths)
             kept = np.add.reduceat(keep, first)

@@ -479,9 +479,9 @@ def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = 
             break
         it += 1
         ok, cov, length = scored
-        # the candidates are tried in turn by the Metropolis rule, as if scored one at a time: the
-        # first that passes is taken and the rest of the batch is dropped (they were neighbours
-        # of the path it replaces); with few accepted, a batch does the work of as many steps
+        # each candidate gets its own Metropolis draw; of those that pass, the best is taken
+        # (``first``: the first one, as if they were scored one at a time), and the rest of the
+        # batch is dropped (they were neighbours of the path it replaces)
         delta = np.where(ok, cov, -np.inf) - cur_cov
         draws = rng.random(len(delta))
         passed = ok & ((delta >= 0) | (draws < np.exp(np.minimum(delta, 0) / T)))
@@ -500,7 +500,7 @@ def _line(source: str) -> str:
 
 
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
-    from ..registry import solve
+    from ..registry import get, min_leg_refusal, solve
 
     seed = refine._seed(rng)
     # the rounds run on a deadline of their own, which leaves dense_share of the limit to the
@@ -571,14 +571,14 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                         notes.append(f"lns skipped: 8-move copy invalid ({exc.field}: {exc.message})")
                         continue
                 target = target8
+            if min_leg_refusal(get(name), target):  # lns refuses min_leg > 1 (a lattice method)
+                skipped.add(name)
+                notes.append(f"{name} skipped: it refuses min_leg {instance.min_leg:.6g}")
+                continue
             try:
                 res = solve(target, name, seed=rseed, time_limit=limit,
                             params=params.stage_params(name))
             except InputError as exc:
-                if exc.field == "min_leg":  # lns refuses min_leg > 1 (a lattice method): no stage
-                    skipped.add(name)
-                    notes.append(f"{name} skipped: it refuses min_leg {instance.min_leg:.6g}")
-                    continue
                 raise InputError(f"param.{name}_params", f"{exc.field}: {exc.message}") from None
             limited |= res.status == TIME_LIMIT and full.expired()
             history.append({"stage": name + tag, "status": res.status, "coverage": res.coverage,

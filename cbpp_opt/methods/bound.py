@@ -35,7 +35,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     base = shortest.run(instance, shortest.Params(), rng, deadline)
     if base.status == INFEASIBLE:
         return base
-    from ..evaluate import as_path, evaluate, short_legs
+    from ..evaluate import evaluate
 
     # (no path only when the deadline stopped the search around no-fly zones: no incumbent then)
     m = None if base.path is None else evaluate(instance, base.path)
@@ -44,8 +44,8 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     known = 0.0 if m is None else m.coverage
     b = upper_bound(instance, incumbent=known, deadline=deadline)
     limited = base.status == TIME_LIMIT or deadline.expired()
-    # min_leg > 1 may reject the walk (only then is it dropped)
-    path = None if m is None or short_legs(instance, as_path(base.path)[None])[0] else base.path
+    # the shortest walk meets every rule but min_leg, which may reject it (only then is it dropped)
+    path = base.path if m is not None and m.feasible else None
     status = TIME_LIMIT if limited else (FEASIBLE if path is not None else NOT_FOUND)
     return MethodOutput(status, path, bound=b.value,
                         message=f"walk bound {b.walk:.6g}, distinct-cell bound {b.cells:.6g}, "
