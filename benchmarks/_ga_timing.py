@@ -1,39 +1,60 @@
 """Shared by ``heuristics.py``, ``scaling.py`` and ``ga_quality.py`` (issue 22): one run of ABE or
-NBE, today's code or the frozen copy of the code before issue 22 (``_baseline_ga``), and the time
-the evaluator alone needs for the candidates that run scored.
+NBE, today's code or the code before issue 22, and the time the evaluator alone needs for the
+candidates that run scored.
+
+"Today's code" is the whole package at :data:`BEFORE` (``main`` before issue 22), read from the
+repository's history by :mod:`_baseline`: its GA engine, its operators *and its evaluator*, so that
+"how much faster" is the speed-up a user sees, measured in the same run on the same machine. The
+instance is rebuilt by that package from the same dictionary.
 
 A run is ``module.run(instance, Params(), default_rng(seed), Deadline(None))``, the call
 ``registry.solve`` makes, timed around it (the re-scoring of the returned path excluded), the
-same for both codes. The evaluator's time: the inputs the run gave the evaluator (``lattice_batch``
-for ABE, ``evaluate_batch`` for NBE) are recorded, then scored again, batch by batch, by the
-evaluator alone: the floor that no GA code can go below without scoring fewer candidates.
+same for both codes. The evaluator's time: the inputs the new run gave the evaluator
+(``lattice_batch`` for ABE, ``evaluate_batch`` for NBE) are recorded, then scored again, batch by
+batch, by today's evaluator alone: the floor that no GA code can go below without scoring fewer
+candidates.
 """
 
 from __future__ import annotations
 
+import importlib
 import statistics
 import time
 
 import numpy as np
 
-import importlib
+import _baseline
 from cbpp_opt.methods import abe, nbe
 from cbpp_opt.runtime import Deadline
+
+#: ``main`` just before issue 22: the code the speed-up is measured against
+BEFORE = "96dfd28"
 
 # the module (the package's ``cbpp_opt.evaluate`` attribute is the function of that name)
 evaluate = importlib.import_module("cbpp_opt.evaluate")
 
-import _baseline_ga.abe as old_abe
-import _baseline_ga.nbe as old_nbe
-
-CODES = {("abe", "today"): old_abe, ("nbe", "today"): old_nbe, ("abe", "new"): abe, ("nbe", "new"): nbe}
 #: the evaluator entry point each method's module calls (recorded and re-timed)
 ENTRY = {"abe": "lattice_batch", "nbe": "evaluate_batch"}
 
 
-def run(method: str, code: str, instance, seed: int, record: bool = False):
+def code(method: str, which: str):
+    """The module of ``method`` (``abe`` or ``nbe``) in today's (``"today"``, the code before
+    issue 22) or the new code (``"new"``); with it, the Deadline type its ``run`` expects."""
+    if which == "new":
+        return {"abe": abe, "nbe": nbe}[method], Deadline
+    return (_baseline.module(BEFORE, f"methods.{method}"),
+            _baseline.module(BEFORE, "runtime").Deadline)
+
+
+def _instance_for(which: str, instance):
+    if which == "new":
+        return instance
+    return _baseline.module(BEFORE, "instance").instance_from_dict(instance.to_dict())
+
+
+def run(method: str, which: str, instance, seed: int, record: bool = False):
     """One run: ``(seconds, coverage of the returned path, evaluator inputs or None)``."""
-    module = CODES[method, code]
+    module, deadline = code(method, which)
     name = ENTRY[method]
     inputs = []
     real = getattr(module, name)
@@ -42,9 +63,10 @@ def run(method: str, code: str, instance, seed: int, record: bool = False):
             inputs.append(batch)
             return real(inst, batch)
         setattr(module, name, spy)
+    inst = _instance_for(which, instance)
     try:
         t = time.perf_counter()
-        out = module.run(instance, module.Params(), np.random.default_rng(seed), Deadline(None))
+        out = module.run(inst, module.Params(), np.random.default_rng(seed), deadline(None))
         dt = time.perf_counter() - t
     finally:
         setattr(module, name, real)

@@ -1,8 +1,8 @@
 """Issue 22: are the batched ABE and NBE as good as their code before it? Coverage over seeds.
 
 On the four paper scenarios (``data/paper``) with the paper's parameters, ``--seeds`` runs (default
-30) of each method with today's code and with the frozen copy of the code before issue 22
-(``benchmarks/_baseline_ga``); the coverage of a run is the evaluator's figure for the path it
+30) of each method with today's code and with the code before issue 22 (the package at commit
+``_ga_timing.BEFORE``, read from git by ``_baseline.py``); the coverage of a run is the evaluator's figure for the path it
 returns (0 when it returns none, which does not happen here). Prints, per method and scenario,
 both mean coverages, their relative difference with its 95% confidence interval, Welch's t-test
 (``scipy.stats.ttest_ind`` with ``equal_var=False``) and whether the goal holds: the new mean not

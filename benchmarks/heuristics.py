@@ -13,8 +13,9 @@
 
 3. The genetic algorithms against their code before issue 22 (``--ga``, alone with
    ``--skip-timing --skip-share``): on the four paper scenarios (``data/paper``) with the paper's
-   parameters, the median seconds a run of ABE and NBE of today's code and of the frozen copy in
-   ``benchmarks/_baseline_ga`` (interleaved seed by seed, in one process), their ratio, the
+   parameters, the median seconds a run of ABE and NBE of today's code and of the whole package
+   before issue 22 (commit ``_ga_timing.BEFORE``, its evaluator included, read from git by
+   ``_baseline.py``; interleaved seed by seed, in one process), their ratio, the
    seconds the evaluator alone needs for the candidates the new code scored, and the ratio
    new / evaluator (:mod:`_ga_timing`).
 
@@ -125,7 +126,7 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-share", action="store_true")
     ap.add_argument("--skip-timing", action="store_true")
     ap.add_argument("--ga", action="store_true",
-                    help="ABE and NBE against the frozen code before issue 22 (section 3)")
+                    help="ABE and NBE against the code before issue 22 (section 3)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     if not args.skip_timing:

@@ -13,7 +13,7 @@ within the limit), and writes a log-log plot ``scaling.png`` and ``scaling.csv``
 
 ``--ga`` (issue 22) prints instead, on the same instances (default sizes 30 and 100), the table of
 ``benchmarks/heuristics.py --ga``: the median seconds a run of ABE and NBE (default parameters, no
-time limit) of today's code and of the frozen code before issue 22 (``benchmarks/_baseline_ga``),
+time limit) of today's code and of the package before issue 22 (read from git, ``_baseline.py``),
 their ratio, the evaluator's seconds for the new code's candidates and the ratio new / evaluator;
 in this process, nothing written.
 """

@@ -42,6 +42,7 @@ The tests check every kernel against an exact rational-arithmetic reference and 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import asdict, dataclass
 from typing import Any, Sequence
@@ -152,9 +153,16 @@ def drop_repeats(pts: np.ndarray) -> np.ndarray:
 def _previous_steps(steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For a batch of step arrays (P, K, 2): which steps are non-zero (P, K), the index of the last
     non-zero step before each (-1: none), and that step (P, K, 2; step 0 where there is none).
-    Zero steps (padding, repeats) are skipped: the turns and the legs both compare a step with it."""
+    Zero steps (padding, repeats) are skipped: the turns and the legs both compare a step with it.
+    The last two are meant for the non-zero steps only (both users mask by the first): at a zero
+    step they may hold anything."""
     nz = np.any(steps != 0, axis=2)
     k = np.arange(steps.shape[1])
+    if steps.shape[1] and not (nz[:, 1:] & ~nz[:, :-1]).any():
+        # zero steps only after the last non-zero one (a padded batch of walks): the step before
+        prev = np.broadcast_to(k - 1, nz.shape)
+        a = np.concatenate([np.zeros_like(steps[:, :1]), steps[:, :-1]], axis=1)
+        return nz, prev, a
     last = np.maximum.accumulate(np.where(nz, k, -1), axis=1)
     prev = np.concatenate([np.full((steps.shape[0], 1), -1), last[:, :-1]], axis=1)
     return nz, prev, np.take_along_axis(steps, np.maximum(prev, 0)[..., None], axis=1)
@@ -577,18 +585,28 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
     one cell ``(c, r)``, in the cell's local coordinates: it covers ``t`` in ``[ta, tb]`` and there
     ``y`` from ``L`` to ``U``, lines given at ``ta`` and ``tb``.
 
-    Returns ``(path, row, col, ta, tb, La, Lb, Ua, Ub)`` arrays.
+    Returns ``(full, pieces)``: ``full = (path, row, col)``, the cells one stretch covers
+    whole (it spans the cell's column and its chains stay below and above the cell's row), and
+    ``pieces = (path, row, col, ta, tb, La, Lb, Ua, Ub)``, the stretches in the other cells they
+    cross.
     """
     h = fov / 2.0
-    p_list, q_list, ids = [], [], []
-    for i, pts in enumerate(paths):
-        if len(pts) == 1:
-            p_list.append(pts), q_list.append(pts)
-        else:
-            p_list.append(pts[:-1]), q_list.append(pts[1:])
-        ids.append(np.full(len(p_list[-1]), i))
-    p, q = np.concatenate(p_list) + 0.5, np.concatenate(q_list) + 0.5
-    seg_path = np.concatenate(ids)
+    # the segments of all paths at once: a point starts one unless it ends its path; a path of
+    # one point is one segment of zero length
+    lens = np.fromiter((len(pts) for pts in paths), dtype=np.int64, count=len(paths))
+    flat = np.concatenate(paths).astype(np.float64, copy=False)
+    last = np.cumsum(lens) - 1
+    starts, ends = np.ones(len(flat), dtype=bool), np.ones(len(flat), dtype=bool)
+    starts[last[lens > 1]] = False
+    ends[(last - lens + 1)[lens > 1]] = False
+    pq = np.concatenate([flat[starts], flat[ends]], axis=1)
+    seg_path = np.repeat(np.arange(len(paths)), np.maximum(lens - 1, 1))
+    full, pieces = _segment_pieces(pq[:, :2] + 0.5, pq[:, 2:] + 0.5, h, width, height)
+    return (seg_path[full[0]],) + full[1:], (seg_path[pieces[0]],) + pieces[1:]
+
+
+def _segment_pieces(p: np.ndarray, q: np.ndarray, h: float, width: int, height: int):
+    """:func:`_pieces` of the segments ``p q`` (shifted coordinates), indexed by segment."""
     d = q - p
     slanted = (d[:, 0] != 0) & (d[:, 1] != 0)
     s = np.where(slanted, d[:, 1] / np.where(d[:, 0] != 0, d[:, 0], 1.0), 0.0)  # slope of p q
@@ -625,14 +643,26 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
 
     La, Ua = chains(xa)
     Lb, Ub = chains(xb)
-    # ... and at the cell rows they cross
+    # ... and at the cell rows they cross: rows r0 .. r1 - 1, of which f0 .. f1 - 1 lie wholly
+    # between the chains when the stretch spans its whole column (the cells it covers in full)
     r0 = np.maximum(np.floor(np.minimum(La, Lb)).astype(np.int64), 0)
     r1 = np.minimum(np.ceil(np.maximum(Ua, Ub)).astype(np.int64), height)
-    n = np.maximum(r1 - r0, 0)
-    k = np.repeat(np.arange(len(seg)), n)
-    row = r0[k] + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
-    return (seg_path[seg[k]], row, col[k], xa[k] - col[k], xb[k] - col[k],
-            La[k] - row, Lb[k] - row, Ua[k] - row, Ub[k] - row)
+    whole = (xa == col) & (xb == col + 1)
+    f0 = np.clip(np.ceil(np.maximum(La, Lb)).astype(np.int64), r0, r1)
+    f1 = np.clip(np.floor(np.minimum(Ua, Ub)).astype(np.int64), f0, r1)
+    f1 = np.where(whole, f1, f0)
+    k, row = _ranges(np.concatenate([r0, f1]), np.concatenate([f0, r1]))
+    k %= len(seg)
+    kf, row_f = _ranges(f0, f1)
+    return (seg[kf], row_f, col[kf]), (seg[k], row, col[k], xa[k] - col[k], xb[k] - col[k],
+                                       La[k] - row, Lb[k] - row, Ua[k] - row, Ub[k] - row)
+
+
+def _ranges(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every ``(i, v)`` with ``lo[i] <= v < hi[i]``, as two arrays, in the order of ``i``."""
+    n = np.maximum(hi - lo, 0)
+    i = np.repeat(np.arange(len(lo)), n)
+    return i, lo[i] + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
 
 
 def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
@@ -641,19 +671,21 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     Piece ``i`` covers, at ``t`` in ``(ta_i, tb_i)``, the ``y`` interval between two lines, clipped to
     ``[0, 1]``. The covered length ``f(t)`` is the union length of these intervals; it is linear
     between consecutive *events*: the pieces' ends, a line crossing ``y = 0`` or ``y = 1``, two
-    lines crossing. So the midpoint rule over the events integrates it exactly. The union length of
-    intervals sorted by their low ends is ``sum_i max(0, hi_i - max(lo_i, max_{j<i} hi_j))``.
+    lines of different pieces crossing (a piece's own two lines do not cross inside it: its lower
+    line is below its upper one at both ends). So the midpoint rule over the events integrates it
+    exactly. The union length at a midpoint: by inclusion and exclusion for up to three intervals
+    (each intersection is an interval), else, with the intervals sorted by their low ends,
+    ``sum_i max(0, hi_i - max(lo_i, max_{j<i} hi_j))``.
     """
     G, k = ta.shape
     span = tb - ta
     BL, BU = (Lb - La) / span, (Ub - Ua) / span
     AL, AU = La - BL * ta, Ua - BU * ta  # for the events only: a steep line's A may be large
     A, B = np.concatenate([AL, AU], axis=1), np.concatenate([BL, BU], axis=1)
+    i, j = _line_pairs(k)
     with np.errstate(divide="ignore", invalid="ignore"):
-        cross = [(0.0 - A) / B, (1.0 - A) / B]
-        i, j = np.triu_indices(2 * k, 1)
-        cross.append((A[:, j] - A[:, i]) / (B[:, i] - B[:, j]))
-    ev = np.concatenate([np.zeros((G, 1)), np.ones((G, 1)), ta, tb] + cross, axis=1)
+        cross = [(0.0 - A) / B, (1.0 - A) / B, (A[:, j] - A[:, i]) / (B[:, i] - B[:, j])]
+    ev = np.concatenate([ta, tb] + cross, axis=1)
     ev = np.sort(np.clip(np.nan_to_num(ev, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0), axis=1)
     mid, dt = 0.5 * (ev[:, 1:] + ev[:, :-1]), np.diff(ev, axis=1)
     t = mid[:, :, None]
@@ -661,12 +693,31 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     rel = t - ta[:, None, :]  # the lines from the pieces' own ends: no cancellation
     lo = np.where(on, np.clip(La[:, None, :] + BL[:, None, :] * rel, 0.0, 1.0), 0.0)
     hi = np.where(on, np.clip(Ua[:, None, :] + BU[:, None, :] * rel, 0.0, 1.0), 0.0)
-    order = np.argsort(lo, axis=2)
-    lo, hi = np.take_along_axis(lo, order, 2), np.take_along_axis(hi, order, 2)
-    before = np.maximum.accumulate(hi, axis=2)
-    before = np.concatenate([np.zeros_like(before[..., :1]), before[..., :-1]], axis=2)
-    f = np.maximum(hi - np.maximum(lo, before), 0.0).sum(axis=2)
+    hi = np.maximum(hi, lo)  # an interval is never negative (roundoff at a piece's end)
+    if k <= 3:
+        f = np.zeros(mid.shape)
+        for members, sign in _SUBSETS[k]:
+            f += sign * np.maximum(hi[..., members].min(axis=2) - lo[..., members].max(axis=2), 0.0)
+    else:
+        order = np.argsort(lo, axis=2)
+        lo, hi = np.take_along_axis(lo, order, 2), np.take_along_axis(hi, order, 2)
+        before = np.maximum.accumulate(hi, axis=2)
+        before = np.concatenate([np.zeros_like(before[..., :1]), before[..., :-1]], axis=2)
+        f = np.maximum(hi - np.maximum(lo, before), 0.0).sum(axis=2)
     return np.einsum("gb,gb->g", f, dt)
+
+
+def _line_pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs of the ``2 k`` lines of :func:`_union_area` (lower lines ``0..k-1``, upper lines
+    ``k..2k-1``) that belong to different pieces."""
+    i, j = np.triu_indices(2 * k, 1)
+    other = (i % k) != (j % k)
+    return i[other], j[other]
+
+
+#: the non-empty subsets of up to three intervals with their inclusion-exclusion signs
+_SUBSETS = {k: [(list(c), (-1.0) ** (len(c) + 1)) for r in range(1, k + 1)
+                for c in itertools.combinations(range(k), r)] for k in (1, 2, 3)}
 
 
 #: most (cell, piece) work items of :func:`_union_area` held at once
@@ -675,32 +726,59 @@ UNION_BATCH = 1 << 21
 PIECES_MAX = 1 << 21
 
 
+def _distinct(sorted_values: np.ndarray) -> np.ndarray:
+    """The distinct values of a sorted array (``np.unique`` without its hashing and re-sorting)."""
+    if len(sorted_values) < 2:
+        return sorted_values
+    return sorted_values[np.r_[True, sorted_values[1:] != sorted_values[:-1]]]
+
+
 def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int):
     """The sweep's cells: ``(keys, values, geos)``, ``keys = (path * height + row) * width + col``
     of every cell a path covers, its ``H`` (unclipped), and the paths (indices) with a cell of more
     than :data:`SWEEP_MAX_PIECES` pieces, left to GEOS (their keys are left out)."""
     cells = height * width
-    path, row, col, ta, tb, La, Lb, Ua, Ub = _pieces(paths, fov, width, height)
+    (fpath, frow, fcol), (path, row, col, ta, tb, La, Lb, Ua, Ub) = _pieces(paths, fov, width, height)
     key = (path * height + row) * width + col
-    full = (ta == 0.0) & (tb == 1.0) & (np.maximum(La, Lb) <= 0.0) & (np.minimum(Ua, Ub) >= 1.0)
-    full_keys = np.unique(key[full])
-    part = ~full & ~np.isin(key, full_keys)
+    fkey = (fpath * height + frow) * width + fcol
+    if len(paths) * cells <= 16 * (len(key) + len(fkey)) + (1 << 16):  # a mark per cell of every path
+        mark = np.zeros(len(paths) * cells, dtype=bool)
+        mark[fkey] = True
+        full_keys, in_full = np.flatnonzero(mark), mark[key]
+    else:  # a large grid: the marked keys sorted instead
+        full_keys = _distinct(np.sort(fkey))
+        at = np.minimum(np.searchsorted(full_keys, key), max(len(full_keys) - 1, 0))
+        in_full = (full_keys[at] == key) if len(full_keys) else np.zeros(len(key), dtype=bool)
+    part = ~in_full
     part &= (np.maximum(Ua, Ub) > 0.0) & (np.minimum(La, Lb) < 1.0)  # pieces that meet the row
-    order = np.argsort(key[part], kind="stable")
-    sel = np.flatnonzero(part)[order]
-    keys, first, count = np.unique(key[sel], return_index=True, return_counts=True)
-    geos = np.unique(keys[count > SWEEP_MAX_PIECES] // cells)
-    mine = ~np.isin(keys // cells, geos)
-    out_k, out_v = [full_keys[~np.isin(full_keys // cells, geos)]], []
-    out_v.append(np.ones(len(out_k[0])))
-    for k in np.unique(count[mine]):
-        gi = np.flatnonzero((count == k) & mine)
+    sel = np.flatnonzero(part)
+    sel = sel[np.argsort(key[sel], kind="stable")]
+    sorted_keys = key[sel]
+    first = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]]) if len(sel) else sel
+    keys, count = sorted_keys[first], np.diff(np.r_[first, len(sel)])
+    geos = _distinct(np.sort(keys[count > SWEEP_MAX_PIECES] // cells))
+    mine = ~np.isin(keys // cells, geos) if len(geos) else np.ones(len(keys), dtype=bool)
+    out_k = [full_keys[~np.isin(full_keys // cells, geos)] if len(geos) else full_keys]
+    out_v = [np.ones(len(out_k[0]))]
+    # cells of one, two, three pieces each in a group of their own; the few with more in one
+    # group, padded to the most pieces by empty ones (the line y = 0 over the whole cell)
+    group = np.minimum(count, 4)
+    pad = (ta, tb, La, Lb, Ua, Ub), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+    for kind in np.unique(group[mine]):
+        gi = np.flatnonzero((group == kind) & mine)
+        k = int(count[gi].max())
         per = max(1, UNION_BATCH // (k * (2 + 6 * k + k * (2 * k - 1))))
         for a in range(0, len(gi), per):
             g = gi[a: a + per]
-            idx = sel[first[g][:, None] + np.arange(k)]
+            at = first[g][:, None] + np.arange(k)
             out_k.append(keys[g])
-            out_v.append(_union_area(ta[idx], tb[idx], La[idx], Lb[idx], Ua[idx], Ub[idx]))
+            if kind < 4:
+                idx = sel[at]
+                out_v.append(_union_area(ta[idx], tb[idx], La[idx], Lb[idx], Ua[idx], Ub[idx]))
+                continue
+            real = at < (first[g] + count[g])[:, None]
+            idx = sel[np.where(real, at, 0)]
+            out_v.append(_union_area(*(np.where(real, v[idx], e) for v, e in zip(*pad))))
     return np.concatenate(out_k), np.concatenate(out_v), geos
 
 
@@ -908,12 +986,13 @@ class BatchMetrics:
 
 def pad_paths(paths: Sequence[np.ndarray]) -> np.ndarray:
     """Stack paths of different lengths into (P, N, 2), repeating each one's last point."""
-    n = max(len(p) for p in paths)
-    out = np.empty((len(paths), n, 2), dtype=np.asarray(paths[0]).dtype)
-    for i, p in enumerate(paths):
-        out[i, : len(p)] = p
-        out[i, len(p):] = p[-1]
-    return out
+    if not all(isinstance(p, np.ndarray) and p.ndim == 2 for p in paths):
+        paths = [np.asarray(p) for p in paths]
+    lens = np.fromiter((len(p) for p in paths), dtype=np.int64, count=len(paths))
+    flat = np.concatenate(paths)
+    first = np.cumsum(lens) - lens
+    at = np.minimum(np.arange(lens.max()), lens[:, None] - 1) + first[:, None]
+    return flat[at]
 
 
 def _measures(instance: Instance, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -961,6 +1040,8 @@ def _cleaned(paths: Sequence[Any]) -> list[np.ndarray]:
             keep = _kept(flat)
             first = np.concatenate(([0], np.cumsum(lens)[:-1]))
             keep[first] = True  # each path's first point (the comparison above crosses paths)
+            if keep.all():  # nothing to drop (a GA's chromosomes): the paths as they are, in floats
+                return [p.astype(np.float64, copy=False) for p in paths]
             kept = np.add.reduceat(keep, first)
             return np.split(flat[keep], np.cumsum(kept)[:-1])
     return [drop_repeats(as_path(p)) for p in paths]

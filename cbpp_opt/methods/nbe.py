@@ -390,6 +390,7 @@ OPERATORS = ga.registry(
 class NBEProblem:
     def __init__(self, instance: Instance, params: Params):
         self.instance, self.params = instance, params
+        self._per_node = 1 + max(instance.width, instance.height)
         #: the candidates :func:`ga.evolve` rejects: those touching a zone or with a leg shorter
         #: than min_leg (:func:`inadmissible`; nothing without zones and min_leg)
         self.reject = ((lambda chroms: inadmissible(instance, chroms))
@@ -401,7 +402,7 @@ class NBEProblem:
     def cost(self, chrom) -> int:
         """The scoring work of a chromosome (:func:`ga.evolve` batches by it), at most: its nodes
         times the longest a segment can be in cells (the sweep's pieces grow with the length)."""
-        return len(chrom) * (1 + max(self.instance.width, self.instance.height))
+        return len(chrom) * self._per_node
 
     def score(self, chroms):
         inst, p = self.instance, self.params
