@@ -707,6 +707,28 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     return np.einsum("gb,gb->g", f, dt)
 
 
+def _piece_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
+    """:func:`_union_area` of cells of one piece, (G,) arrays: the integral of the clipped upper
+    line less that of the clipped lower one (the lower is below the upper all along the piece)."""
+    span = tb - ta
+    return np.maximum(_clipped_integral(Ua, Ub) - _clipped_integral(La, Lb), 0.0) * span
+
+
+def _clipped_integral(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The mean over ``s`` in ``[0, 1]`` of ``clip(a + (b - a) s, 0, 1)``, exactly: the line's
+    clipped value is linear between the points where it crosses 0 and 1, so the midpoint rule
+    over the three stretches they make is exact."""
+    d = b - a
+    moving = d != 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s0 = np.where(moving, np.clip(-a / d, 0.0, 1.0), 0.0)
+        s1 = np.where(moving, np.clip((1.0 - a) / d, 0.0, 1.0), 0.0)
+    lo, hi = np.minimum(s0, s1), np.maximum(s0, s1)
+    return (lo * np.clip(a + d * (0.5 * lo), 0.0, 1.0)
+            + (hi - lo) * np.clip(a + d * (0.5 * (lo + hi)), 0.0, 1.0)
+            + (1.0 - hi) * np.clip(a + d * (0.5 * (1.0 + hi)), 0.0, 1.0))
+
+
 def _line_pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
     """The pairs of the ``2 k`` lines of :func:`_union_area` (lower lines ``0..k-1``, upper lines
     ``k..2k-1``) that belong to different pieces."""
@@ -772,6 +794,10 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
             g = gi[a: a + per]
             at = first[g][:, None] + np.arange(k)
             out_k.append(keys[g])
+            if kind == 1:
+                i = sel[at[:, 0]]
+                out_v.append(_piece_area(ta[i], tb[i], La[i], Lb[i], Ua[i], Ub[i]))
+                continue
             if kind < 4:
                 idx = sel[at]
                 out_v.append(_union_area(ta[idx], tb[idx], La[idx], Lb[idx], Ua[idx], Ub[idx]))
@@ -986,9 +1012,7 @@ class BatchMetrics:
 
 def pad_paths(paths: Sequence[np.ndarray]) -> np.ndarray:
     """Stack paths of different lengths into (P, N, 2), repeating each one's last point."""
-    if not all(isinstance(p, np.ndarray) and p.ndim == 2 for p in paths):
-        paths = [np.asarray(p) for p in paths]
-    lens = np.fromiter((len(p) for p in paths), dtype=np.int64, count=len(paths))
+    lens = np.fromiter(map(len, paths), dtype=np.int64, count=len(paths))
     flat = np.concatenate(paths)
     first = np.cumsum(lens) - lens
     at = np.minimum(np.arange(lens.max()), lens[:, None] - 1) + first[:, None]

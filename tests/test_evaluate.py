@@ -1,5 +1,6 @@
 """The evaluator against hand-computed cases, an independent exact computation and properties."""
 
+import importlib
 import math
 from fractions import Fraction
 
@@ -454,3 +455,35 @@ def test_a_batch_of_arrays_is_cleaned_as_path_by_path():
     bad = [np.array([[0.0, 0.0], [3.0, 3.0]]), np.array([[0.0, 0.0], [np.inf, 1.0], [3.0, 3.0]])]
     with pytest.raises(InputError, match=r"path\[1\]: coordinates must be finite"):
         evaluate_batch(inst, bad)
+
+
+def test_sweep_equals_geos_for_every_count_of_pieces_in_a_cell(monkeypatch):
+    # The sweep groups a cell's pieces by their number (one by its closed form, two and three by
+    # inclusion and exclusion, four or more padded into one group) and marks the cells a stretch covers whole
+    # by range: every group, even and odd fields of view, single-point paths in the same batch
+    ev = importlib.import_module("cbpp_opt.evaluate")  # the module (the package's attribute is
+    seen = set()  # the function of that name)
+    union, piece = ev._union_area, ev._piece_area
+
+    def spy_union(ta, *rest):
+        seen.add(ta.shape[1])
+        return union(ta, *rest)
+
+    def spy_piece(*args):
+        seen.add(1)
+        return piece(*args)
+
+    monkeypatch.setattr(ev, "_union_area", spy_union)
+    monkeypatch.setattr(ev, "_piece_area", spy_piece)
+    rng = np.random.default_rng(11)
+    for fov in (1, 2, 3, 4, 5):
+        for _ in range(12):
+            w, h = (int(v) for v in rng.integers(3, 10, 2))
+            paths = [np.array([[rng.uniform(0, w - 1), rng.uniform(0, h - 1)]])]
+            for n in (2, 4, 7):
+                paths.append(np.c_[rng.integers(0, w, n), rng.integers(0, h, n)].astype(float))
+                paths.append(np.c_[rng.uniform(-0.5, w - 0.5, n), rng.uniform(-0.5, h - 0.5, n)])
+            paths = [drop_repeats(p) for p in paths]
+            for p, H in zip(paths, sweep_swept(paths, w, h, fov)):
+                assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
+    assert {1, 2, 3} <= seen and max(seen) >= 5

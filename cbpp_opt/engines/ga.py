@@ -423,13 +423,13 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
                 break
             op = ops[i]
             idx = winners[chosen == i, : op.arity]
-            parent_f = fit[idx].max(axis=1)
+            parent_f = fit[idx].max(axis=1).tolist()
             cols = [[pop[j] for j in col] for col in idx.T.tolist()]
             for n, app in enumerate(op.apply(ctx, cols, rng)):
-                for k, grp in enumerate(app):
-                    groups.append(grp)
-                    meta.append((i, parent_f[n]))
-                    fallback.append(cols[min(k, op.arity - 1)][n])
+                groups.extend(app)
+                meta.extend([(i, parent_f[n])] * len(app))
+                if reject is not None:  # the k-th group's parent, for _reject
+                    fallback.extend(cols[min(k, op.arity - 1)][n] for k in range(len(app)))
         if stopped:  # the deadline passed while the offspring were made: drop the generation
             gen -= 1
             break
