@@ -920,12 +920,11 @@ def swept_fraction(instance: Instance, path: Any, kernel: str = "auto") -> np.nd
 
 # --- feasibility: the one rule -------------------------------------------------------------------
 
-def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
-                   smoothness: np.ndarray) -> np.ndarray:
-    """Feasibility of a batch of paths ([contract, section 2][contract-2]), a bool array (P,).
-
-    The one statement of the rule: :func:`is_feasible`, :func:`lattice_batch` and
-    :func:`evaluate_batch` all call it.
+def feasibility_conditions(instance: Instance, points: np.ndarray, length: np.ndarray,
+                           smoothness: np.ndarray) -> dict[str, np.ndarray]:
+    """Each condition of feasibility ([contract, section 2][contract-2]) for a batch of paths, by
+    name, a bool array (P,) each, True where it holds: the one statement of every threshold
+    (:func:`feasible_batch` is their conjunction, :func:`infeasibility` words the failed ones).
 
     Parameters
     ----------
@@ -938,30 +937,86 @@ def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
 
     Returns
     -------
-    np.ndarray of bool
-        Starts at S, ends at G, every point inside the area, ``f_l <= eps_length`` and
-        ``f_s <= eps_smoothness``, each to :data:`~cbpp_opt.instance.TOL`, no point of the
-        path in a closed no-fly cell ([contract, section 8][contract-8],
-        :func:`cbpp_opt.zones.paths_blocked`), and every leg (:func:`legs`) at least
-        ``min_leg - TOL`` long (:func:`short_legs`; a path of one point has no leg).
+    dict of str to np.ndarray of bool
+        ``inside`` (every point inside the area), ``start`` (it starts at S), ``goal`` (it ends at
+        G), ``length`` (``f_l <= eps_length``), ``smoothness`` (``f_s <= eps_smoothness``), each
+        to :data:`~cbpp_opt.instance.TOL`; with zones ``no_fly`` (no point of the path in a closed
+        no-fly cell, [contract, section 8][contract-8], :func:`cbpp_opt.zones.paths_blocked`);
+        with ``min_leg`` ``min_leg`` (every leg, :func:`legs`, at least ``min_leg - TOL`` long,
+        :func:`short_legs`; a path of one point has no leg).
     """
     w, h = instance.width, instance.height
     x, y = points[..., 0], points[..., 1]
-    inside = np.all((x >= -TOL) & (x <= w - 1 + TOL) & (y >= -TOL) & (y <= h - 1 + TOL), axis=1)
-    ends = (np.all(np.abs(points[:, 0] - instance.start) <= TOL, axis=1)
-            & np.all(np.abs(points[:, -1] - instance.goal) <= TOL, axis=1))
-    ok = (inside & ends & (np.asarray(length) <= instance.eps_length + TOL)
-          & (np.asarray(smoothness) <= instance.eps_smoothness + TOL))
-    # The no-fly zones (contract, section 8) are AND-ed in here, and only here: no point of any
-    # segment of ``points`` in a closed no-fly cell (the padding adds zero segments at G, free).
-    # Without zones nothing is computed, so an instance without them is scored as before.
+    out = {"inside": np.all((x >= -TOL) & (x <= w - 1 + TOL) & (y >= -TOL) & (y <= h - 1 + TOL),
+                            axis=1),
+           "start": np.all(np.abs(points[:, 0] - instance.start) <= TOL, axis=1),
+           "goal": np.all(np.abs(points[:, -1] - instance.goal) <= TOL, axis=1),
+           "length": np.asarray(length) <= instance.eps_length + TOL,
+           "smoothness": np.asarray(smoothness) <= instance.eps_smoothness + TOL}
+    # The no-fly zones (contract, section 8) and the shortest leg enter here, and only here.
+    # Without zones, or with min_leg 0 (the paper's model), nothing is computed for them, so such
+    # an instance is scored as before.
     if instance.no_fly:
-        ok &= ~paths_blocked(points, instance.blocked)
-    # The shortest leg likewise: only here, and nothing computed when min_leg is 0 (the paper's
-    # model), so that such an instance is scored as before.
+        out["no_fly"] = ~paths_blocked(points, instance.blocked)
     if instance.min_leg:
-        ok &= ~short_legs(instance, points)
+        out["min_leg"] = ~short_legs(instance, points)
+    return out
+
+
+def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
+                   smoothness: np.ndarray) -> np.ndarray:
+    """Feasibility of a batch of paths ([contract, section 2][contract-2]), a bool array (P,).
+
+    The one rule: every condition of :func:`feasibility_conditions` holds. :func:`is_feasible`,
+    :func:`lattice_batch` and :func:`evaluate_batch` all call it.
+
+    Parameters
+    ----------
+    instance : Instance
+    points : array (P, N, 2), int or float
+        Padded by repeating each path's last point (:func:`pad_paths`).
+    length, smoothness : arrays (P,)
+        Their ``f_l`` and ``f_s``.
+
+    Returns
+    -------
+    np.ndarray of bool
+    """
+    ok = np.ones(len(points), dtype=bool)
+    for holds in feasibility_conditions(instance, points, length, smoothness).values():
+        ok &= holds
     return ok
+
+
+def infeasibility(instance: Instance, path: Any) -> list[tuple[str, str]]:
+    """Why a path is infeasible: ``(condition, words)`` for each condition of
+    :func:`feasibility_conditions` that it fails, in their order; empty when it is feasible.
+
+    Examples
+    --------
+    >>> from cbpp_opt.instance import instance_from_dict
+    >>> inst = instance_from_dict({"name": "t", "weights": [[1.0] * 3] * 3, "start": [0, 0],
+    ...                            "goal": [2, 2], "fov": 1, "eps_length": 6, "eps_smoothness": 1})
+    >>> infeasibility(inst, [[0, 0], [2, 0], [2, 2]])
+    [('smoothness', 'smoothness 1.5708 > eps_smoothness 1')]
+    >>> infeasibility(inst, [[0, 0], [1, 1]])
+    [('goal', 'it ends at [1.0, 1.0], not at G [2, 2]')]
+    >>> infeasibility(inst, [[0, 0], [2, 2]])
+    []
+    """
+    pts = drop_repeats(as_path(path))
+    length, smooth = path_length(pts), path_smoothness(pts)
+    held = feasibility_conditions(instance, pts[None], np.array([length]), np.array([smooth]))
+    words = {"inside": lambda: "a point lies outside the area",
+             "start": lambda: f"it starts at {pts[0].tolist()}, not at S {list(instance.start)}",
+             "goal": lambda: f"it ends at {pts[-1].tolist()}, not at G {list(instance.goal)}",
+             "length": lambda: f"length {length:.6g} > eps_length {instance.eps_length:.6g}",
+             "smoothness": lambda: (f"smoothness {smooth:.6g} > eps_smoothness "
+                                    f"{instance.eps_smoothness:.6g}"),
+             "no_fly": lambda: "it enters a no-fly cell",
+             "min_leg": lambda: (f"a leg of {shortest_leg(pts[None])[0]:.6g} cells < min_leg "
+                                 f"{instance.min_leg:.6g}")}
+    return [(name, words[name]()) for name, ok in held.items() if not ok[0]]
 
 
 def is_feasible(instance: Instance, pts: np.ndarray, length: float, smoothness: float) -> bool:

@@ -43,8 +43,8 @@ import numpy as np
 
 from .console import check_writable_file, write_output_file
 from .errors import InputError
-from .evaluate import as_path, evaluate, legs, short_legs, shortest_leg
-from .instance import TOL, Instance, load_instance, parse_crs, read_json
+from .evaluate import as_path, infeasibility, legs
+from .instance import Instance, load_instance, parse_crs, read_json
 from .result import Result
 
 MISSION_FORMATS = ("plan", "waypoints", "kml", "gpx")
@@ -204,30 +204,19 @@ def _check_fits(pts: np.ndarray, instance: Instance, rec: dict) -> None:
 
 def _check_solves(pts: np.ndarray, instance: Instance, rec: dict) -> None:
     """A path that does not run from S to G, or is infeasible on the instance (its budgets, its
-    no-fly zones: the evaluator's one rule), is not a flight of this instance: refuse it."""
+    no-fly zones: the evaluator's one rule, :func:`cbpp_opt.evaluate.infeasibility`), is not a
+    flight of this instance: refuse it."""
     of = f"instance {instance.name!r} (the result is of {rec.get('instance')!r})"
-    for word, p, q in (("starts", pts[0], instance.start), ("ends", pts[-1], instance.goal)):
-        if np.abs(p - np.asarray(q, dtype=float)).max() > TOL:
-            role = "S" if word == "starts" else "G"
+    failed = dict(infeasibility(instance, pts))
+    for name, word, role, p, q in (("start", "starts", "S", pts[0], instance.start),
+                                   ("goal", "ends", "G", pts[-1], instance.goal)):
+        if name in failed:
             raise InputError("result.path", f"{word} at {[_plain(v) for v in p]}, but {role} of "
                                             f"{of} is {list(q)}: is it the instance this result "
                                             "solved?")
-    m = evaluate(instance, pts)
-    if m.feasible:
-        return
-    why = []
-    if m.length > instance.eps_length + TOL:
-        why.append(f"length {m.length:.6g} > eps_length {instance.eps_length:.6g}")
-    if m.smoothness > instance.eps_smoothness + TOL:
-        why.append(f"smoothness {m.smoothness:.6g} > eps_smoothness "
-                   f"{instance.eps_smoothness:.6g}")
-    if instance.min_leg and short_legs(instance, pts[None])[0]:
-        why.append(f"a leg of {shortest_leg(pts[None])[0]:.6g} cells < min_leg "
-                   f"{instance.min_leg:.6g}")
-    if not why:
-        why.append("it enters a no-fly cell" if instance.no_fly else
-                   "the evaluator finds it infeasible")
-    raise InputError("result.path", f"is not a feasible path of {of}: {'; '.join(why)}")
+    if failed:
+        raise InputError("result.path", f"is not a feasible path of {of}: "
+                                        f"{'; '.join(failed.values())}")
 
 
 def _checked(result: Any, instance: Instance) -> dict:

@@ -487,3 +487,24 @@ def test_sweep_equals_geos_for_every_count_of_pieces_in_a_cell(monkeypatch):
             for p, H in zip(paths, sweep_swept(paths, w, h, fov)):
                 assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
     assert {1, 2, 3} <= seen and max(seen) >= 5
+
+
+def test_infeasibility_names_the_one_condition_each_path_breaks():
+    from cbpp_opt.evaluate import infeasibility
+
+    inst = make_instance(6, 6, start=(0, 0), goal=(5, 5), eps_length=12, eps_smoothness=math.pi / 2)
+    cases = [([[0, 0], [5, 0], [5, 5]], []),
+             ([[0, 0], [0, -1], [5, -1], [5, 5]], ["inside"]),
+             ([[0, 0], [3, 0], [3, 1], [1, 1], [1, 2], [5, 2], [5, 5]], ["length"]),
+             ([[0, 0], [4, 0], [3, 1], [3, 5], [5, 5]], ["smoothness"]),
+             ([[1, 0], [5, 0], [5, 5]], ["start"]),
+             ([[0, 0], [5, 0], [5, 4]], ["goal"])]
+    for path, names in cases:
+        assert [n for n, _ in infeasibility(inst, path)] == names
+        assert evaluate(inst, path).feasible == (not names)
+    zoned = instance_from_dict({**inst.to_dict(), "no_fly": [[3, 0]], "min_leg": 2})
+    assert [n for n, _ in infeasibility(zoned, [[0, 0], [5, 0], [5, 5]])] == ["no_fly"]
+    assert [n for n, _ in infeasibility(zoned, [[0, 0], [1, 0], [1, 5], [5, 5]])] == ["min_leg"]
+    got = infeasibility(zoned, [[0, 0], [4, 0], [4, 1], [5, 1], [5, 5]])
+    assert [n for n, _ in got] == ["no_fly", "min_leg"]
+    assert got[1][1] == "a leg of 1 cells < min_leg 2"

@@ -54,6 +54,7 @@ def test_the_search_is_networkx_dijkstra_and_the_written_walk_is_as_short():
     import networkx as nx
     import numpy as np
 
+    from cbpp_opt.engines.shortest_walk import shortest_walk
     from cbpp_opt.evaluate import evaluate
     from cbpp_opt.methods import shortest
 
@@ -70,7 +71,7 @@ def test_the_search_is_networkx_dijkstra_and_the_written_walk_is_as_short():
             ref = [list(inst.start)] + [[st[0], st[1]] for st in states[1:-1]]
         except nx.NetworkXNoPath:
             L, ref = math.inf, None
-        assert shortest.dijkstra_walk(inst) == (L, ref)
+        assert shortest_walk(inst) == (L, ref)
         walk = shortest.straight_walk(inst)
         assert (walk is None) == (ref is None)
         if walk is not None:
@@ -90,3 +91,39 @@ def test_large_grids_get_the_written_walk_at_once():
     t0 = time.perf_counter()
     r = solve(inst, "shortest", time_limit=1)
     assert r.status == "feasible" and r.length == 1499 and time.perf_counter() - t0 < 1
+
+
+def test_the_walk_around_zones_is_networkx_dijkstra_on_the_state_graph():
+    # the one search (engines.shortest_walk) behind shortest and the GAs' seed, with random
+    # zones, any moves and smoothness limit: the walk networkx's Dijkstra finds on state_graph
+    import networkx as nx
+    import numpy as np
+
+    from cbpp_opt.engines import ga
+    from cbpp_opt.engines.shortest_walk import shortest_walk
+    from cbpp_opt.instance import instance_from_dict
+    from cbpp_opt.methods import shortest
+
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(120):
+        w, h = (int(v) for v in rng.integers(2, 8, size=2))
+        cells = [(x, y) for y in range(h) for x in range(w)]
+        s, g = (cells[int(i)] for i in rng.choice(len(cells), 2, replace=False))
+        zones = [c for c in cells if c not in (s, g) and rng.random() < 0.3]
+        moves = int(rng.choice([4, 8]))
+        eps_s = float(rng.choice([math.pi / 4, math.pi / 2, math.pi]))
+        inst = instance_from_dict({"name": "z", "weights": [[1.0] * w] * h, "start": list(s),
+                                   "goal": list(g), "fov": 1, "moves": moves, "eps_length": 100,
+                                   "eps_smoothness": eps_s, "no_fly": [list(c) for c in zones]})
+        try:
+            L, states = nx.single_source_dijkstra(shortest.state_graph(inst), "S", "G", weight="weight")
+            ref = [list(inst.start)] + [[st[0], st[1]] for st in states[1:-1]]
+        except (nx.NetworkXNoPath, nx.NodeNotFound):  # no path; or the zones close every first step
+            L, ref = math.inf, None
+        assert shortest_walk(inst) == (L, ref)
+        walk = ga.zone_free_walk(inst, moves)
+        if ref is not None:  # the GAs' seed: this walk (the smooth one first)
+            assert walk == [tuple(p) for p in ref]
+            checked += 1
+    assert checked >= 30

@@ -7,5 +7,7 @@
 - :mod:`.lattice_relaxations`: upper bounds on the lattice optimum for any grid size (the
   relaxations behind the ``bound`` method and ``exact``'s pricing);
 - :mod:`.anyangle_relaxations`: upper bounds on the any-angle optimum (behind ``anyangle-bound``);
-- :mod:`.closure`: ``exact``'s reduced graph, its Lagrangian arc fixing and branch and bound.
+- :mod:`.closure`: ``exact``'s reduced graph, its Lagrangian arc fixing and branch and bound;
+- :mod:`.shortest_walk`: the shortest smooth lattice walk around the zones (``shortest``, the GAs'
+  seed on instances with zones).
 """

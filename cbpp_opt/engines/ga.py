@@ -56,17 +56,15 @@ solver failure.
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
-from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
-from ..zones import instance_steps
+from .shortest_walk import shortest_walk
 
 NO_FEASIBLE = "no feasible path found"
 
@@ -189,9 +187,8 @@ def zone_free_walk(instance, moves: int, deadline: Deadline | None = None) -> li
     ``[(x, y), ...]``: the seed of a feasible initial population (ABE, NBE) on an instance with
     zones.
 
-    The shortest ``eps_s``-smooth one: Dijkstra on ``(cell, heading)`` states, the moves from
-    :func:`cbpp_opt.zones.instance_steps`, the turns from :func:`cbpp_opt.geometry.allowed_turns`
-    (ties broken by a counter: deterministic). So it is feasible whenever any ``moves`` walk is
+    The shortest ``eps_s``-smooth one (:func:`cbpp_opt.engines.shortest_walk.shortest_walk`, the
+    search ``shortest`` runs; deterministic). So it is feasible whenever any ``moves`` walk is
     (it is then at most as long). When the smoothness limit leaves none, the shortest walk with
     any turns (touching no zone, but not smooth); None when the zones leave no walk at all. Then no
     path of any kind avoids them: a path passes from one free cell to another only across their
@@ -226,42 +223,13 @@ def zone_free_walk(instance, moves: int, deadline: Deadline | None = None) -> li
     >>> zone_free_walk(inst, 4)
     [(0, 1), (0, 2), (1, 2), (2, 2), (2, 1)]
     """
-    deadline = Deadline.of(deadline)
-    w = instance.width
-    s = instance.start[1] * w + instance.start[0]
-    g = instance.goal[1] * w + instance.goal[0]
-    if s == g:
+    if tuple(instance.start) == tuple(instance.goal):
         return [tuple(instance.start)]
-    ok = instance_steps(instance)
-    hs = headings(moves)
-    open_ = {b: ok[b].ravel().tolist() for b in hs}
-    offset = {b: int(DIRECTIONS[b][0]) + w * int(DIRECTIONS[b][1]) for b in hs}
-    cost = {b: float(STEP_LENGTH[b]) for b in hs}
     for eps_s in dict.fromkeys((instance.eps_smoothness, math.pi)):  # smooth first, then any turns
-        turns = allowed_turns(moves, eps_s)
-        dist, pred, done = {}, {}, set()
-        heap, counter, pops = [(0.0, 0, s, -1)], 1, 0  # (distance, counter, cell, heading)
-        while heap:
-            d, _, c, a = heapq.heappop(heap)
-            if (c, a) in done:
-                continue
-            done.add((c, a))
-            if c == g:
-                cells = [c]
-                while (c, a) in pred:
-                    c, a = pred[c, a]
-                    cells.append(c)
-                return [(v % w, v // w) for v in reversed(cells)]
-            pops += 1
-            if not pops & 4095:
-                deadline.check("seeding the population with a walk around the no-fly zones")
-            for b in (hs if a < 0 else turns[a]):
-                if open_[b][c]:
-                    u, du = c + offset[b], d + cost[b]
-                    if du < dist.get((u, b), math.inf):
-                        dist[u, b], pred[u, b] = du, (c, a)
-                        heapq.heappush(heap, (du, counter, u, b))
-                        counter += 1
+        _, walk = shortest_walk(instance, moves, eps_s, deadline,
+                                "seeding the population with a walk around the no-fly zones")
+        if walk is not None:
+            return [tuple(p) for p in walk]
     return None
 
 

@@ -6,7 +6,8 @@ turn from the incoming heading is within ``eps_s`` (paper eq. 7), costing the st
 (eq. 5). The first step may take any heading. If even the shortest smooth walk is longer than
 ``eps_l`` no feasible walk exists and the status is ``infeasible`` (a proof: it is shortest).
 Among equally short walks the one networkx's Dijkstra finds first on :func:`state_graph` is
-returned (deterministic): :func:`dijkstra_walk` runs that search without building the graph.
+returned (deterministic): :func:`cbpp_opt.engines.shortest_walk.shortest_walk` runs that search
+without building the graph.
 
 On grids of more than :data:`SEARCH_MAX_CELLS` cells the walk is written down instead
 (:func:`straight_walk`): the area has no obstacles, so a shortest walk is a lattice-distance walk
@@ -28,7 +29,6 @@ with no path.
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass
 
@@ -37,10 +37,11 @@ import networkx as nx
 from ..instance import TOL, Instance, lattice_distance
 from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings, in_area
 from ..zones import instance_steps
-from ..runtime import CheckedParams, Deadline, MethodOutput
+from ..engines.shortest_walk import shortest_walk
+from ..runtime import CheckedParams, Deadline, DeadlineExpired, MethodOutput
 from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT
 
-#: grids up to this many cells are searched (:func:`dijkstra_walk`, under a second); larger ones
+#: grids up to this many cells are searched (:func:`shortest_walk`, under a second); larger ones
 #: get :func:`straight_walk`, which is as short
 SEARCH_MAX_CELLS = 40_000
 
@@ -73,73 +74,6 @@ def state_graph(instance: Instance) -> nx.DiGraph:
     return g
 
 
-class _Stopped(Exception):
-    pass
-
-
-def dijkstra_walk(instance: Instance, deadline: Deadline | None = None):
-    """``(length, points)`` of the shortest smooth walk, or ``(inf, None)`` when there is none.
-
-    networkx's ``single_source_dijkstra`` on :func:`state_graph` step for step (the heap of
-    ``(distance, counter, state)``, the successors in the graph's order, a state's predecessor the
-    first one to reach its final distance), so the same walk, without the graph. Raises
-    :class:`_Stopped` when the deadline passes (checked every 4096 states)."""
-    deadline = Deadline.of(deadline)
-    w, h = instance.width, instance.height
-    hs = headings(instance.moves)
-    turns = allowed_turns(instance.moves, instance.eps_smoothness)
-    sx, sy = instance.start
-    gx, gy = instance.goal
-    S, G = 8 * w * h, 8 * w * h + 1
-    # the moves around the zones ([contract, section 8][contract-8]); without zones the area test
-    # alone, as before
-    open_ = instance_steps(instance) if instance.no_fly else None
-
-    def successors(v):
-        if v == S:
-            x, y, nxt, out = sx, sy, hs, []
-        else:
-            c, a = divmod(v, 8)
-            y, x = divmod(c, w)
-            nxt = turns[a]
-            out = [(G, 0.0)] if (x, y) == (gx, gy) else []
-        for b in nxt:
-            u, t = x + int(DIRECTIONS[b][0]), y + int(DIRECTIONS[b][1])
-            if 0 <= u < w and 0 <= t < h and (open_ is None or open_[b, y, x]):
-                out.append(((t * w + u) * 8 + b, float(STEP_LENGTH[b])))
-        return out
-
-    seen, pred, done = {S: 0}, {}, set()
-    heap, counter, pops = [(0, 0, S)], 1, 0
-    while heap:
-        d, _, v = heapq.heappop(heap)
-        if v in done:
-            continue
-        done.add(v)
-        if v == G:
-            break
-        pops += 1
-        if not pops & 4095 and deadline.expired():
-            raise _Stopped
-        for u, cost in successors(v):
-            if u in done:
-                continue
-            vu = d + cost
-            if u not in seen or vu < seen[u]:
-                seen[u] = vu
-                heapq.heappush(heap, (vu, counter, u))
-                counter += 1
-                pred[u] = v
-    if G not in done:
-        return math.inf, None
-    states, v = [], pred[G]
-    while v != S:
-        states.append(v)
-        v = pred[v]
-    path = [list(instance.start)] + [[(v // 8) % w, (v // 8) // w] for v in reversed(states)]
-    return float(seen[G]), path
-
-
 def straight_walk(instance: Instance):
     """A shortest smooth walk S -> G with at most one turn (module docstring), or None if none
     exists; S != G. Valid only without no-fly zones."""
@@ -169,8 +103,8 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     search = bool(instance.no_fly) or instance.width * instance.height <= SEARCH_MAX_CELLS
     if search:
         try:
-            length, path = dijkstra_walk(instance, deadline)
-        except _Stopped:
+            length, path = shortest_walk(instance, deadline=deadline)
+        except DeadlineExpired:
             stopped = True
     if stopped and instance.no_fly:
         return MethodOutput(TIME_LIMIT, None, message="time limit reached in the search around "
