@@ -42,6 +42,7 @@ The tests check every kernel against an exact rational-arithmetic reference and 
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import asdict, dataclass
@@ -686,7 +687,8 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         cross = [(0.0 - A) / B, (1.0 - A) / B, (A[:, j] - A[:, i]) / (B[:, i] - B[:, j])]
     ev = np.concatenate([ta, tb] + cross, axis=1)
-    ev = np.sort(np.clip(np.nan_to_num(ev, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0), axis=1)
+    ev[~np.isfinite(ev)] = 0.0  # parallel lines: no event
+    ev = np.sort(np.clip(ev, 0.0, 1.0, out=ev), axis=1)
     mid, dt = 0.5 * (ev[:, 1:] + ev[:, :-1]), np.diff(ev, axis=1)
     t = mid[:, :, None]
     on = (t > ta[:, None, :]) & (t < tb[:, None, :])
@@ -729,6 +731,7 @@ def _clipped_integral(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             + (1.0 - hi) * np.clip(a + d * (0.5 * (1.0 + hi)), 0.0, 1.0))
 
 
+@functools.lru_cache(maxsize=None)
 def _line_pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
     """The pairs of the ``2 k`` lines of :func:`_union_area` (lower lines ``0..k-1``, upper lines
     ``k..2k-1``) that belong to different pieces."""
@@ -1121,8 +1124,9 @@ def _cleaned(paths: Sequence[Any]) -> list[np.ndarray]:
             keep[first] = True  # each path's first point (the comparison above crosses paths)
             if keep.all():  # nothing to drop (a GA's chromosomes): the paths as they are, in floats
                 return [p.astype(np.float64, copy=False) for p in paths]
-            kept = np.add.reduceat(keep, first)
-            return np.split(flat[keep], np.cumsum(kept)[:-1])
+            bounds = np.cumsum(np.add.reduceat(keep, first)).tolist()
+            flat = flat[keep]
+            return [flat[a:b] for a, b in zip([0] + bounds[:-1], bounds)]
     return [drop_repeats(as_path(p)) for p in paths]
 
 

@@ -332,22 +332,25 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
         keys = [problem.key(c) for c in chroms]
         todo = {k: c for k, c in zip(keys, chroms) if k not in cache}  # each new one once
         items = list(todo.items())
-        costs = [cost(c) for c in todo.values()]
+        costs = list(map(cost, todo.values()))
         batches, start, work = [], 0, 0
-        for n, w in enumerate(costs):
-            if n > start and work + w > SCORE_BATCH:
-                batches.append(items[start:n])
-                start, work = n, 0
-            work += w
-        if start < len(items):
-            batches.append(items[start:])
+        if sum(costs) <= SCORE_BATCH:  # one batch (small instances)
+            batches = [items] if items else []
+        else:
+            for n, w in enumerate(costs):
+                if n > start and work + w > SCORE_BATCH:
+                    batches.append(items[start:n])
+                    start, work = n, 0
+                work += w
+            if start < len(items):
+                batches.append(items[start:])
         for n, batch in enumerate(batches):
             if n and deadline.expired():
                 raise _Stopped
             f, cov, feas = problem.score([c for _, c in batch])
             nevals[0] += len(batch)
-            for (k, _), fi, ci, ok in zip(batch, f.tolist(), cov.tolist(), feas.tolist()):
-                cache[k] = (fi, ci, bool(ok))
+            cache.update(zip([k for k, _ in batch],
+                             zip(f.tolist(), cov.tolist(), np.asarray(feas, dtype=bool).tolist())))
             ok = np.flatnonzero(feas)
             if ok.size:
                 b = int(ok[np.argmax(f[ok])])

@@ -140,7 +140,8 @@ def clean_all(nodes: np.ndarray, lens: np.ndarray) -> list[np.ndarray]:
     keep &= np.arange(nodes.shape[1]) < lens[:, None]
     ends = (keep.sum(axis=1) == 1) & (lens > 1)  # S == G: keep both ends
     keep[ends, lens[ends] - 1] = True
-    return [row[k] for row, k in zip(nodes, keep)]
+    flat, bounds = nodes[keep], np.cumsum(keep.sum(axis=1)).tolist()
+    return [flat[a:b] for a, b in zip([0] + bounds[:-1], bounds)]  # slices: no per-row mask
 
 
 def _below(rng, high: np.ndarray) -> np.ndarray:
