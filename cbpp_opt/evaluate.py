@@ -1148,7 +1148,8 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
         :func:`evaluate` path by path.
     """
     cleaned = _cleaned(paths)
-    is_lat = lattice_mask(pad_paths(cleaned), LATTICE_MAX_STEPS)  # the whole batch at once
+    padded = pad_paths(cleaned)
+    is_lat = lattice_mask(padded, LATTICE_MAX_STEPS)  # the whole batch at once
     lat = [_unit_points(p) if ok else None for p, ok in zip(cleaned, is_lat)]
     out = np.zeros((4, len(cleaned)))
     li = [i for i, p in enumerate(lat) if p is not None]
@@ -1159,5 +1160,7 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     if gi:
         others = [cleaned[i] for i in gi]
         out[0, gi] = sweep_coverage(others, instance.weights, instance.fov)
-        out[1:, gi] = _measures(instance, pad_paths(others))
+        # their rows of the padded batch (a longer padding repeats the last point: the same
+        # measures)
+        out[1:, gi] = _measures(instance, padded if len(gi) == len(cleaned) else padded[gi])
     return BatchMetrics(out[0], out[1], out[2], out[3].astype(bool))

@@ -125,7 +125,8 @@ def is_valid(ctx: Context, c: np.ndarray) -> bool:
 def pack(chroms) -> tuple[np.ndarray, np.ndarray]:
     """A batch of chromosomes as one ``(m, N, 2)`` array, each padded by repeating its last node
     (:func:`cbpp_opt.evaluate.pad_paths`), and their lengths."""
-    return pad_paths(chroms).astype(np.int64, copy=False), np.array([len(c) for c in chroms])
+    return (pad_paths(chroms).astype(np.int64, copy=False),
+            np.fromiter(map(len, chroms), dtype=np.int64, count=len(chroms)))
 
 
 def _gather(nodes: np.ndarray, src: np.ndarray) -> np.ndarray:
