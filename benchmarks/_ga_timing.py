@@ -18,7 +18,9 @@ candidates.
 from __future__ import annotations
 
 import importlib
+import math
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -91,14 +93,21 @@ def compare(method: str, instance, seeds) -> dict:
     """Median seconds a run of today's and the new code (interleaved seed by seed, so that both
     see the same load), the evaluator's for the new code's candidates, and the candidates."""
     old, new, ev, cand = [], [], [], []
+    try:
+        code(method, "today")
+    except _baseline.BaselineUnavailable as exc:  # no history here: the new code alone
+        print(f"(the code before issue 22 is not available: {exc})", file=sys.stderr)
+        old = None
     for s in seeds:
-        old.append(run(method, "today", instance, s)[0])
+        if old is not None:
+            old.append(run(method, "today", instance, s)[0])
         dt, _, inputs = run(method, "new", instance, s, record=True)
         new.append(dt)
         ev.append(evaluator_seconds(method, instance, inputs))
         cand.append(n_candidates(inputs))
     med = statistics.median
-    return {"today": med(old), "new": med(new), "evaluator": med(ev), "candidates": med(cand)}
+    return {"today": med(old) if old else math.nan, "new": med(new), "evaluator": med(ev),
+            "candidates": med(cand)}
 
 
 HEADER = ("| method | instance | today s | new s | today / new | evaluator s | new / evaluator "

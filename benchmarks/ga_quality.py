@@ -41,6 +41,11 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", nargs="+", help="paper scenario names (default: all four)")
     ap.add_argument("--csv", help="write method, code, scenario, seed, coverage of every run")
     args = ap.parse_args(argv)
+    try:
+        _ga_timing.code(args.methods[0], "today")
+    except _ga_timing._baseline.BaselineUnavailable as exc:
+        print(f"ga_quality: the code before issue 22 is not available: {exc}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
     names = args.scenarios or [i.name for i in paper_instances()]
     tasks = [(m, code, n, s) for m in args.methods for n in names for code in ("today", "new")
