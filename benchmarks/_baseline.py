@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib
 import io
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -20,7 +21,9 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CACHE = Path(tempfile.gettempdir()) / "cbpp-baselines"
+#: where the extracted packages are kept: inside the repository (ignored by git), so that no other
+#: user's directory is ever imported
+CACHE = ROOT / ".cache" / "baselines"
 
 
 class BaselineUnavailable(RuntimeError):
@@ -42,14 +45,21 @@ def package(rev: str):
             why = getattr(exc, "stderr", b"") or str(exc).encode()
             raise BaselineUnavailable(f"git archive {rev}: {why.decode(errors='replace').strip()}") \
                 from None
-        home.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(dir=home))
-        with tarfile.open(fileobj=io.BytesIO(tar)) as t:
-            t.extractall(tmp, filter="data")
+        try:
+            home.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(dir=home))
+            with tarfile.open(fileobj=io.BytesIO(tar)) as t:
+                try:
+                    t.extractall(tmp, filter="data")
+                except TypeError:  # Python before 3.10.12 has no extraction filters
+                    t.extractall(tmp)
+        except OSError as exc:
+            raise BaselineUnavailable(f"cannot extract {rev} into {home}: {exc}") from None
         try:
             os.rename(tmp / "cbpp_opt", home / name)
         except OSError:  # another writer got there first: its copy is the same commit
             pass
+        shutil.rmtree(tmp, ignore_errors=True)
     if str(home) not in sys.path:
         sys.path.insert(0, str(home))
     return importlib.import_module(name)

@@ -20,12 +20,14 @@ names them (``auto`` picks the lattice kernel for a lattice path, else the sweep
   (:func:`lattice_batch`).
 - *sweep* (any real points, the default for non-lattice paths): every hexagon is cut at the cell
   lines into pieces on which its lower and upper chains are straight (:func:`_pieces`); a cell one
-  piece spans is covered in full, and any other cell gets the area of the union of its pieces by
-  integrating the covered length of vertical lines, which is linear between the pieces' ends and
-  the crossings of their lines, so the midpoint rule over those events is exact
-  (:func:`_union_area`). Pure numpy and batched over a population (:func:`sweep_swept`); exact up to
-  floating-point rounding. On NBE's chromosomes (grid nodes) every piece spans a whole cell
-  column, and the sweep is 2-3 times faster than GEOS (``benchmarks/evaluator.py``).
+  piece spans is covered in full, a cell of one piece gets that piece's area in closed form
+  (:func:`_piece_area`), and any other cell the area of the union of its pieces by integrating
+  the covered length of vertical lines, which is linear between the pieces' ends and the crossings
+  of their lines, so the midpoint rule over those events is exact (:func:`_union_area`; the length
+  at a midpoint by inclusion and exclusion for two or three pieces). Pure numpy and batched over a
+  population (:func:`sweep_swept`); exact up to floating-point rounding. On NBE's chromosomes
+  (grid nodes) every piece spans a whole cell column; ``benchmarks/evaluator.py`` compares the
+  sweep with GEOS.
 - *geos* (any real points): the hexagons are built and unioned with shapely (GEOS); the area of the
   union inside every cell follows from its boundary by Green's theorem (:func:`cell_areas`,
   batched; :func:`geos_swept` for one path); exact up to floating-point rounding (about 1e-12 per cell). The sweep hands it the
@@ -88,7 +90,8 @@ class Metrics:
 #: 4,000,000 cells): a point beyond it is refused (an InputError naming it), so that the kernels
 #: never meet overflowing or absurd numbers. Any point outside the area makes the path
 #: infeasible; its coverage stays exact up to floating-point rounding, which grows with the
-#: coordinates (below 1e-9 per cell up to this bound)
+#: coordinates (the sweep's error stays near 1e-15 per cell up to this bound; GEOS's reaches
+#: about 3e-9)
 MAX_COORD = 1e7
 
 _NUMBER = (int, float, np.integer, np.floating)
@@ -159,7 +162,7 @@ def _previous_steps(steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     step they may hold anything."""
     nz = np.any(steps != 0, axis=2)
     k = np.arange(steps.shape[1])
-    if steps.shape[1] and not (nz[:, 1:] & ~nz[:, :-1]).any():
+    if not (nz[:, 1:] & ~nz[:, :-1]).any():
         # zero steps only after the last non-zero one (a padded batch of walks): the step before
         prev = np.broadcast_to(k - 1, nz.shape)
         a = np.concatenate([np.zeros_like(steps[:, :1]), steps[:, :-1]], axis=1)
@@ -785,9 +788,10 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
     mine = ~np.isin(keys // cells, geos) if len(geos) else np.ones(len(keys), dtype=bool)
     out_k = [full_keys[~np.isin(full_keys // cells, geos)] if len(geos) else full_keys]
     out_v = [np.ones(len(out_k[0]))]
-    # cells of one, two, three pieces each in a group of their own; the few with more in one
-    # group, padded to the most pieces by empty ones (the line y = 0 over the whole cell)
-    group = np.minimum(count, 4)
+    # cells of one, two, three pieces each in a group of their own; the few with more in two
+    # groups (4-5 and 6 or more), padded to the group's most pieces by empty ones (the line y = 0
+    # over the whole cell)
+    group = np.where(count <= 3, count, np.where(count <= 5, 4, 6))
     pad = (ta, tb, La, Lb, Ua, Ub), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
     for kind in np.unique(group[mine]):
         gi = np.flatnonzero((group == kind) & mine)
@@ -815,7 +819,8 @@ def sweep_swept(paths: Sequence[np.ndarray], width: int, height: int, fov: int) 
     """Exact ``H`` of a batch of any-angle paths, (P, height, width), by a sweep over cell columns.
 
     Every cell is covered in full when one piece spans it (see :func:`_pieces`); the others get the
-    area of the union of their pieces (:func:`_union_area`), grouped by their number of pieces.
+    area of their one piece (:func:`_piece_area`) or of the union of their pieces
+    (:func:`_union_area`), grouped by their number of pieces.
     Pure numpy; cells with more than :data:`SWEEP_MAX_PIECES` pieces send their path to the GEOS
     kernel.
     """
@@ -991,6 +996,14 @@ def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
     return ok
 
 
+def _first_outside(instance: Instance, pts: np.ndarray) -> list:
+    """The first point of ``pts`` outside the area (the ``inside`` condition, one point at a time)."""
+    for p in pts:
+        if not feasibility_conditions(instance, p[None, None], np.zeros(1), np.zeros(1))["inside"][0]:
+            return p.tolist()
+    return []
+
+
 def infeasibility(instance: Instance, path: Any) -> list[tuple[str, str]]:
     """Why a path is infeasible: ``(condition, words)`` for each condition of
     :func:`feasibility_conditions` that it fails, in their order; empty when it is feasible.
@@ -1010,7 +1023,8 @@ def infeasibility(instance: Instance, path: Any) -> list[tuple[str, str]]:
     pts = drop_repeats(as_path(path))
     length, smooth = path_length(pts), path_smoothness(pts)
     held = feasibility_conditions(instance, pts[None], np.array([length]), np.array([smooth]))
-    words = {"inside": lambda: "a point lies outside the area",
+    words = {"inside": lambda: (f"point {_first_outside(instance, pts)} lies outside the area "
+                                f"(cell centres 0..{instance.width - 1} x 0..{instance.height - 1})"),
              "start": lambda: f"it starts at {pts[0].tolist()}, not at S {list(instance.start)}",
              "goal": lambda: f"it ends at {pts[-1].tolist()}, not at G {list(instance.goal)}",
              "length": lambda: f"length {length:.6g} > eps_length {instance.eps_length:.6g}",
@@ -1123,6 +1137,7 @@ def _cleaned(paths: Sequence[Any]) -> list[np.ndarray]:
             first = np.concatenate(([0], np.cumsum(lens)[:-1]))
             keep[first] = True  # each path's first point (the comparison above crosses paths)
             if keep.all():  # nothing to drop (a GA's chromosomes): the paths as they are, in floats
+                # (float64 ones are the caller's own arrays: the evaluator never writes to them)
                 return [p.astype(np.float64, copy=False) for p in paths]
             bounds = np.cumsum(np.add.reduceat(keep, first)).tolist()
             flat = flat[keep]
@@ -1147,6 +1162,8 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
         Arrays of shape ``(len(paths),)``: coverage, length, smoothness, feasible; equal to
         :func:`evaluate` path by path.
     """
+    if not len(paths):
+        return BatchMetrics(*(np.zeros(0) for _ in range(3)), np.zeros(0, dtype=bool))
     cleaned = _cleaned(paths)
     padded = pad_paths(cleaned)
     is_lat = lattice_mask(padded, LATTICE_MAX_STEPS)  # the whole batch at once

@@ -461,8 +461,9 @@ def test_sweep_equals_geos_for_every_count_of_pieces_in_a_cell(monkeypatch):
     # The sweep groups a cell's pieces by their number (one by its closed form, two and three by
     # inclusion and exclusion, four or more padded into one group) and marks the cells a stretch covers whole
     # by range: every group, even and odd fields of view, single-point paths in the same batch
-    ev = importlib.import_module("cbpp_opt.evaluate")  # the module (the package's attribute is
-    seen = set()  # the function of that name)
+    # the module (the package's attribute of that name is the function)
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    seen = set()
     union, piece = ev._union_area, ev._piece_area
 
     def spy_union(ta, *rest):
@@ -502,6 +503,9 @@ def test_infeasibility_names_the_one_condition_each_path_breaks():
     for path, names in cases:
         assert [n for n, _ in infeasibility(inst, path)] == names
         assert evaluate(inst, path).feasible == (not names)
+    assert infeasibility(inst, cases[1][0])[0][1].startswith("point [0.0, -1.0] lies outside")
+    empty = evaluate_batch(inst, [])  # an empty population: empty figures, no error
+    assert empty.coverage.shape == empty.feasible.shape == (0,)
     zoned = instance_from_dict({**inst.to_dict(), "no_fly": [[3, 0]], "min_leg": 2})
     assert [n for n, _ in infeasibility(zoned, [[0, 0], [5, 0], [5, 5]])] == ["no_fly"]
     assert [n for n, _ in infeasibility(zoned, [[0, 0], [1, 0], [1, 5], [5, 5]])] == ["min_leg"]

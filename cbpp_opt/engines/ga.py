@@ -223,8 +223,6 @@ def zone_free_walk(instance, moves: int, deadline: Deadline | None = None) -> li
     >>> zone_free_walk(inst, 4)
     [(0, 1), (0, 2), (1, 2), (2, 2), (2, 1)]
     """
-    if tuple(instance.start) == tuple(instance.goal):
-        return [tuple(instance.start)]
     for eps_s in dict.fromkeys((instance.eps_smoothness, math.pi)):  # smooth first, then any turns
         _, walk = shortest_walk(instance, moves, eps_s, deadline,
                                 "seeding the population with a walk around the no-fly zones")

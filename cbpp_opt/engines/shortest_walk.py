@@ -43,6 +43,7 @@ def shortest_walk(instance, moves: int | None = None, eps_s: float | None = None
     Returns
     -------
     (float, list of [int, int]) or (inf, None)
+        The length and the cells from S to G (``(0.0, [S])`` when S is G).
 
     Examples
     --------
@@ -56,6 +57,8 @@ def shortest_walk(instance, moves: int | None = None, eps_s: float | None = None
     (inf, None)
     """
     deadline = Deadline.of(deadline)
+    if tuple(instance.start) == tuple(instance.goal):  # the walk of no step
+        return 0.0, [list(instance.start)]
     moves = instance.moves if moves is None else moves
     eps_s = instance.eps_smoothness if eps_s is None else eps_s
     w, h = instance.width, instance.height

@@ -135,7 +135,8 @@ def _gather(nodes: np.ndarray, src: np.ndarray) -> np.ndarray:
 
 
 def clean_all(nodes: np.ndarray, lens: np.ndarray) -> list[np.ndarray]:
-    """:func:`clean` of every row of a padded batch (its first ``lens[r]`` nodes) at once."""
+    """:func:`clean` of every row of a padded batch (its first ``lens[r]`` nodes) at once; the
+    chromosomes are views of one array (never written to: operators make new arrays)."""
     keep = np.ones(nodes.shape[:2], dtype=bool)
     keep[:, 1:] = np.any(nodes[:, 1:] != nodes[:, :-1], axis=2)
     keep &= np.arange(nodes.shape[1]) < lens[:, None]
