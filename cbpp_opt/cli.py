@@ -18,7 +18,7 @@ import sys
 from . import __version__
 from .console import check_writable_file, stdout_to_stderr, write_output_file
 from .errors import InputError
-from .evaluate import as_path, evaluate
+from .evaluate import as_path, evaluate, infeasibility
 from .instance import load_instance, read_json
 from . import export as _export, maps as _maps
 from .registry import get, methods, solve
@@ -101,7 +101,11 @@ def _cmd_solve(args) -> int:
 def _cmd_evaluate(args) -> int:
     instance = load_instance(args.instance)
     pts = as_path(read_json(args.path, "path"))
-    print(json.dumps(evaluate(instance, pts).to_dict()))
+    metrics = evaluate(instance, pts)
+    print(json.dumps(metrics.to_dict()))
+    if not metrics.feasible:  # stdout stays the contract's four fields; why, on stderr
+        print(f"cbpp: infeasible: {'; '.join(w for _, w in infeasibility(instance, pts))}",
+              file=sys.stderr)
     return 0
 
 

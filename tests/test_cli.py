@@ -297,6 +297,10 @@ def test_a_path_far_outside_the_area_is_scored_as_infeasible(capsys, tmp_path):
                          write(tmp_path, "p.json", "[[0, 0], [9000000, 0], [0, 0], [10, 10]]"))
     d = json.loads(out)
     assert code == 0 and d["feasible"] is False and d["length"] == pytest.approx(18e6 + 20)
+    # why, in one line on stderr (stdout keeps the contract's four fields)
+    assert err.strip() == "cbpp: infeasible: point [9000000.0, 0.0] lies outside the area (cell " \
+                          "centres 0..10 x 0..10); length 1.8e+07 > eps_length 28; smoothness " \
+                          "3.14159 > eps_smoothness 1.5708"
 
 
 @pytest.mark.parametrize("mutate,needle", [
