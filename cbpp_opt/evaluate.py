@@ -997,11 +997,11 @@ def feasible_batch(instance: Instance, points: np.ndarray, length: np.ndarray,
 
 
 def _first_outside(instance: Instance, pts: np.ndarray) -> list:
-    """The first point of ``pts`` outside the area (the ``inside`` condition, one point at a time)."""
-    for p in pts:
-        if not feasibility_conditions(instance, p[None, None], np.zeros(1), np.zeros(1))["inside"][0]:
-            return p.tolist()
-    return []
+    """The first point of ``pts`` outside the area: the ``inside`` condition on every point at once,
+    each as a path of one point."""
+    none = np.zeros(len(pts))
+    out = np.flatnonzero(~feasibility_conditions(instance, pts[:, None], none, none)["inside"])
+    return pts[out[0]].tolist() if out.size else []
 
 
 def infeasibility(instance: Instance, path: Any) -> list[tuple[str, str]]:

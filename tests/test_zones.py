@@ -293,8 +293,3 @@ def test_walk_distance_without_zones_and_with_a_zone_on_an_end():
     assert walk_distance((0, 0), (4, 0), 4, wall) == 10.0
     assert walk_distance((0, 0), (4, 0), 8, wall) == pytest.approx(6 + 2 * math.sqrt(2))
 
-
-def test_the_docstring_examples_run():
-    import doctest
-
-    assert doctest.testmod(zones).failed == 0

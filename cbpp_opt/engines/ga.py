@@ -332,16 +332,13 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
         items = list(todo.items())
         costs = list(map(cost, todo.values()))
         batches, start, work = [], 0, 0
-        if sum(costs) <= SCORE_BATCH:  # one batch (small instances)
-            batches = [items] if items else []
-        else:
-            for n, w in enumerate(costs):
-                if n > start and work + w > SCORE_BATCH:
-                    batches.append(items[start:n])
-                    start, work = n, 0
-                work += w
-            if start < len(items):
-                batches.append(items[start:])
+        for n, w in enumerate(costs):
+            if n > start and work + w > SCORE_BATCH:
+                batches.append(items[start:n])
+                start, work = n, 0
+            work += w
+        if start < len(items):
+            batches.append(items[start:])
         for n, batch in enumerate(batches):
             if n and deadline.expired():
                 raise _Stopped
