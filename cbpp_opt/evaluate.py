@@ -589,8 +589,9 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
     one cell ``(c, r)``, in the cell's local coordinates: it covers ``t`` in ``[ta, tb]`` and there
     ``y`` from ``L`` to ``U``, lines given at ``ta`` and ``tb``.
 
-    Returns ``(full, pieces)``: ``full = (path, row, col)``, the cells one stretch covers
-    whole (it spans the cell's column and its chains stay below and above the cell's row), and
+    Returns ``(full, pieces)``: ``full = (path, row0, row1, col)``, the cells one stretch covers
+    whole (it spans the cell's column and its chains stay below and above the cell's row), rows
+    ``row0 .. row1 - 1`` of column ``col`` for each stretch that covers any, and
     ``pieces = (path, row, col, ta, tb, La, Lb, Ua, Ub)``, the stretches in the other cells they
     cross.
     """
@@ -657,8 +658,8 @@ def _segment_pieces(p: np.ndarray, q: np.ndarray, h: float, width: int, height: 
     f1 = np.where(whole, f1, f0)
     k, row = _ranges(np.concatenate([r0, f1]), np.concatenate([f0, r1]))
     k %= len(seg)
-    kf, row_f = _ranges(f0, f1)
-    return (seg[kf], row_f, col[kf]), (seg[k], row, col[k], xa[k] - col[k], xb[k] - col[k],
+    kf = np.flatnonzero(f1 > f0)
+    return (seg[kf], f0[kf], f1[kf], col[kf]), (seg[k], row, col[k], xa[k] - col[k], xb[k] - col[k],
                                        La[k] - row, Lb[k] - row, Ua[k] - row, Ub[k] - row)
 
 
@@ -766,15 +767,20 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
     of every cell a path covers, its ``H`` (unclipped), and the paths (indices) with a cell of more
     than :data:`SWEEP_MAX_PIECES` pieces, left to GEOS (their keys are left out)."""
     cells = height * width
-    (fpath, frow, fcol), (path, row, col, ta, tb, La, Lb, Ua, Ub) = _pieces(paths, fov, width, height)
+    (fpath, f0, f1, fcol), (path, row, col, ta, tb, La, Lb, Ua, Ub) = _pieces(paths, fov, width, height)
     key = (path * height + row) * width + col
-    fkey = (fpath * height + frow) * width + fcol
-    if len(paths) * cells <= 16 * (len(key) + len(fkey)) + (1 << 16):  # a mark per cell of every path
-        mark = np.zeros(len(paths) * cells, dtype=bool)
-        mark[fkey] = True
+    n_full = int((f1 - f0).sum())
+    if len(paths) * cells <= 16 * (len(key) + n_full) + (1 << 16):  # a mark per cell of every path
+        # each stretch's rows f0 .. f1 - 1 of its column as +1 at f0 and -1 at f1, summed down the
+        # rows (a difference array over (path, row, col), one row more)
+        at = (fpath * (height + 1) + f0) * width + fcol
+        size = len(paths) * (height + 1) * width
+        d = np.bincount(at, minlength=size) - np.bincount(at + (f1 - f0) * width, minlength=size)
+        mark = (d.reshape(len(paths), height + 1, width).cumsum(axis=1)[:, :height] > 0).ravel()
         full_keys, in_full = np.flatnonzero(mark), mark[key]
-    else:  # a large grid: the marked keys sorted instead
-        full_keys = _distinct(np.sort(fkey))
+    else:  # a large grid: the keys of the full cells, sorted
+        kf, frow = _ranges(f0, f1)
+        full_keys = _distinct(np.sort((fpath[kf] * height + frow) * width + fcol[kf]))
         at = np.minimum(np.searchsorted(full_keys, key), max(len(full_keys) - 1, 0))
         in_full = (full_keys[at] == key) if len(full_keys) else np.zeros(len(key), dtype=bool)
     part = ~in_full

@@ -128,6 +128,20 @@ def test_sweep_equals_geos(w, h, fov, k, integer, seed):
         assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_sweep_equals_geos_on_a_large_grid(seed):
+    # few short paths on a large grid: the sweep keeps the full cells' keys sorted instead of a
+    # mark per cell of every path (its other branch, which the small grids above take)
+    rng = np.random.default_rng(seed)
+    w, h = 300, 240
+    paths = [drop_repeats(rng.uniform(0, 12, size=(4, 2)) + rng.uniform(0, [w - 12, h - 12]))
+             for _ in range(2)]
+    ours = sweep_swept(paths, w, h, 5)
+    for p, H in zip(paths, ours):
+        assert H.sum() > 0
+        assert np.abs(H - geos_swept(p, w, h, 5)).max() <= 1e-9
+
+
 @pytest.mark.parametrize("eps", [1e-3, 1e-9, 1e-15, 1e-300])
 def test_sweep_is_exact_on_nearly_axis_segments(eps):
     # a steep segment's slope is huge: the chains are written from the square corners so that no
