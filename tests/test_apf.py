@@ -74,3 +74,15 @@ def test_apf_crash_is_an_error(monkeypatch):
     monkeypatch.setattr(apf, "fly", boom)
     r = solve(make_instance(5, 5), "apf")
     assert r.status == status.ERROR and "RuntimeError: boom" in r.message and r.path is None
+
+
+def test_apf_without_a_path_has_no_rise():
+    """No-fly zones that wall S in: not_found without a path, and then no rise (null, as for every
+    method without a path: docs/decisions.md, "Results"), not 1."""
+    from cbpp_opt.instance import instance_from_dict
+
+    inst = instance_from_dict({"weights": [[1.0] * 3] * 3, "start": [0, 0], "goal": [2, 2],
+                               "eps_length": 8, "eps_smoothness": math.pi,
+                               "no_fly": [[0, 1], [1, 1], [1, 0]]})
+    r = solve(inst, "apf")
+    assert r.status == status.NOT_FOUND and r.path is None and r.rise is None

@@ -56,7 +56,8 @@ Status rule (shared by every heuristic, see :mod:`cbpp_opt.engines.ga`): ``feasi
 returned path meets the constraints (``time_limit`` if the limit stopped the flight); otherwise the
 (infeasible, zone-free) path is still returned, with status ``time_limit`` if the limit stopped it, else
 ``not_found`` and a message starting "no feasible path found" that gives the path's length and
-smoothness against the budget. ``error`` is only a crash. ``rise`` is 1 (section 7.1).
+smoothness against the budget. ``error`` is only a crash. ``rise`` is 1 (section 7.1), null
+without a path (docs/decisions.md, "Results").
 """
 
 from __future__ import annotations
@@ -272,7 +273,7 @@ def fit_min_leg(instance: Instance, pts: np.ndarray) -> np.ndarray:
 def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: Deadline) -> MethodOutput:
     pts, stopped = fly(instance, params, deadline)
     if pts is None:
-        return MethodOutput(TIME_LIMIT if stopped else NOT_FOUND, None, rise=1.0,
+        return MethodOutput(TIME_LIMIT if stopped else NOT_FOUND, None,  # no path: no rise
                             message=f"{NO_FEASIBLE}: the no-fly zones kept the APF flight from "
                                     f"reaching G" + (" before the time limit" if stopped else ""))
     if instance.min_leg:
