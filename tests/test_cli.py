@@ -417,3 +417,12 @@ def test_a_failed_out_write_leaves_no_file_and_no_temp(capsys, tmp_path, monkeyp
     assert code == 2 and out == "" and err.startswith("cbpp: error: out: ")
     assert "No space left" in err and len(err.splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+def test_methods_text_says_bound_for_bound_methods(capsys):
+    """`cbpp methods` calls a method whose answer is a bound (`bound`, `anyangle-bound`) a bound,
+    as the methods table of the docs does, not a heuristic."""
+    code, out, _ = run(capsys, "methods")
+    kinds = {line.split()[0]: line.split(",")[1].split()[0] for line in out.splitlines()}
+    assert code == 0 and kinds["bound"] == "bound" and kinds["anyangle-bound"] == "bound"
+    assert kinds["exact"] == "exact" and kinds["shortest"] == "heuristic"
