@@ -43,7 +43,7 @@ import numpy as np
 
 from .console import check_writable_file, write_output_file
 from .errors import InputError
-from .evaluate import as_path, infeasibility, legs
+from .evaluate import as_path, evaluate, infeasibility, legs
 from .instance import Instance, load_instance, parse_crs, read_json
 from .result import Result
 
@@ -220,10 +220,15 @@ def _check_solves(pts: np.ndarray, instance: Instance, rec: dict) -> None:
 
 
 def _checked(result: Any, instance: Instance) -> dict:
-    """``result`` as a mapping whose path is a feasible S-G path of ``instance``."""
+    """``result`` as a mapping whose path is a feasible S-G path of ``instance``, with its
+    ``coverage``, ``length`` and ``feasible`` the evaluator's, recomputed from the path on the
+    instance ([contract, section 5][contract-5]): a result file's own figures (hand-edited, or of
+    an older evaluator) never reach an export."""
     rec = _record(result)
     _check_fits(rec["path"], instance, rec)
     _check_solves(rec["path"], instance, rec)
+    m = evaluate(instance, rec["path"])
+    rec.update(coverage=m.coverage, length=m.length, feasible=m.feasible)
     return rec
 
 

@@ -707,3 +707,13 @@ def test_cbpp_instance_csv_camera_without_cell_size_exit_2(capsys, tmp_path):
     code, out, err = run(capsys, "instance", tmp_path / "m.csv", "--start", "0,0", "--goal", "2,1",
                          "--altitude", "50", "--camera-fov", "60")
     assert code == 2 and "cell_size: instance 'm' has no geo" in err
+
+
+def test_exports_recompute_the_figures_of_the_result_file(inst):
+    """A result file's own coverage and length (hand-edited here) never reach an export: they are
+    the evaluator's, recomputed from the path on the instance (the contract, section 5)."""
+    r = solve(inst, "dijkstra")
+    forged = {**r.to_dict(with_history=False), "coverage": 999.0, "length": 1.0}
+    props = to_geojson(forged, inst)["features"][0]["properties"]
+    assert props["coverage"] == r.coverage and props["length_cells"] == r.length
+    assert f"coverage {r.coverage:.6g}" in to_kml(forged, inst)
