@@ -158,7 +158,8 @@ def _run_compare(study, args):
 def _cmd_methods(args) -> int:
     specs = methods()
     rows = [{"name": m.name, "problem": m.problem if m.problem == "any-angle"
-             else f"lattice {'/'.join(map(str, m.moves))}", "exact": m.exact, "summary": m.summary}
+             else f"lattice {'/'.join(map(str, m.moves))}", "exact": m.exact, "bound": m.is_bound,
+             "summary": m.summary}
             for m in specs]
     if args.json:
         print(json.dumps(rows))

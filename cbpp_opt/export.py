@@ -440,24 +440,47 @@ def zone_polygons(instance: Instance) -> list:
                                                            ys[g] + 0.5)), 0.0) for g in groups]
 
 
+def hole_free(polygon) -> list:
+    """``polygon`` cut into pieces without holes whose union is ``polygon``: a piece with a hole is
+    split by the vertical line through a point inside its first hole, until no piece has one (each
+    cut opens at least one hole, so it ends)."""
+    from shapely.geometry import LineString, Polygon
+    from shapely.ops import split
+
+    todo, out = [polygon], []
+    while todo:
+        p = todo.pop()
+        if not p.interiors:
+            out.append(p)
+            continue
+        x = Polygon(p.interiors[0]).representative_point().x
+        _, y0, _, y1 = p.bounds
+        todo.extend(g for g in split(p, LineString([(x, y0 - 1.0), (x, y1 + 1.0)])).geoms
+                    if g.area > 0)
+    return sorted(out, key=lambda g: g.bounds)
+
+
 def _geofence(instance: Instance) -> dict:
     """The plan's ``geoFence``: one exclusion polygon per zone, ``[lat, lon]`` vertices in clockwise
-    order on the map (QGroundControl's plan format), the closing vertex not repeated."""
+    order on the map (QGroundControl's plan format), the closing vertex not repeated.
+
+    A plan's polygon has no holes. A zone's holes that the path cannot reach (S is not in them) are
+    filled: the zone's outline is its polygon. A zone that encloses S (the flight stays inside one
+    of its holes) is cut into hole-free pieces instead (:func:`hole_free`, its other holes filled),
+    each its own exclusion polygon: their union is the zone, and S is in none of them."""
     from shapely.geometry import Point, Polygon
     from shapely.geometry.polygon import orient
 
     polygons = []
-    for k, zone in enumerate(zone_polygons(instance)):
-        outline = Polygon(zone.exterior)
-        if outline.covers(Point(instance.start)):
-            # a plan's polygon has no holes: its outline would fence the launch point in
-            raise InputError("instance.no_fly", f"zone {k} encloses the start "
-                                                f"{list(instance.start)}: a QGroundControl "
-                                                "geofence polygon has no holes")
-        ll = lonlat_points(np.asarray(outline.exterior.coords), instance)
-        ring = orient(Polygon(ll), sign=-1.0).exterior.coords[:-1]
-        polygons.append({"inclusion": False, "polygon": [[lat, lon] for lon, lat in ring],
-                         "version": 1})
+    for zone in zone_polygons(instance):
+        s = Point(instance.start)
+        around = [h for h in zone.interiors if Polygon(h).covers(s)]  # the hole S is in, if any
+        pieces = hole_free(Polygon(zone.exterior, around)) if around else [Polygon(zone.exterior)]
+        for piece in pieces:
+            ll = lonlat_points(np.asarray(piece.exterior.coords), instance)
+            ring = orient(Polygon(ll), sign=-1.0).exterior.coords[:-1]
+            polygons.append({"inclusion": False, "polygon": [[lat, lon] for lon, lat in ring],
+                             "version": 1})
     return {"circles": [], "polygons": polygons, "version": 2}
 
 

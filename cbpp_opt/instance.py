@@ -146,6 +146,17 @@ class Instance:
         return eps_length_for(self.start, self.goal, self.moves, 0.0,
                               self.blocked if self.no_fly else None)
 
+    def eps_length_at(self, n_l: float) -> float:
+        """The budget ``eps_l = (1 + N_l) d_min`` (paper eq. 25) of this instance, ``d_min`` around
+        its zones (studies' ``n_l`` sweeps). Raises :class:`~cbpp_opt.errors.InputError` naming
+        ``n_l`` and the instance when the zones leave no walk from S to G (``d_min`` is infinite, so
+        no budget is a multiple of it)."""
+        if math.isinf(self.d_min):
+            raise InputError("n_l", f"instance {self.name!r}: the no-fly zones leave no walk from start "
+                                    "to goal (d_min is infinite), so it has no budget (1 + N_l) d_min; "
+                                    "leave it out of the n_l sweep")
+        return _budget(self.d_min, n_l)
+
     def __getstate__(self) -> dict:
         # the cached mask and d_min are rebuilt where they are used: a read-only mask again there
         return {k: v for k, v in self.__dict__.items() if k not in ("blocked", "d_min")}
@@ -206,7 +217,12 @@ def eps_length_for(start, goal, moves: int, n_l: float, blocked: np.ndarray | No
         from .zones import walk_distance
 
         d = walk_distance(start, goal, moves, blocked)
-    return (1.0 + n_l) * d
+    return _budget(d, n_l)
+
+
+def _budget(d_min: float, n_l: float) -> float:
+    """``eps_l = (1 + N_l) d_min`` (paper eq. 25), the one statement of the rule."""
+    return (1.0 + n_l) * d_min
 
 
 # --- validation helpers: each raises InputError naming the field --------------------------------

@@ -30,9 +30,10 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import InputError, crash_text
+from .evaluate import infeasibility
 from .instance import Instance, lattice_distance
 from .result import Result, make_result
-from .status import ERROR, TIME_LIMIT
+from .status import ERROR, NO_PATH, SOLUTION, TIME_LIMIT
 # the run-time types, re-exported: a method may import them from here or from .runtime
 from .runtime import Deadline, DeadlineExpired, MethodOutput
 
@@ -561,9 +562,37 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     rise = out.rise
     if rise is None and out.path is not None:
         rise = 1.0  # non-generational methods: f_R = 1 (paper section 7.1)
-    return make_result(instance, method, out.status, out.path, bound=out.bound, runtime_s=runtime,
-                       seed=seed, rise=rise, params=recorded, message=out.message,
-                       history=out.history)
+    res = make_result(instance, method, out.status, out.path, bound=out.bound, runtime_s=runtime,
+                      seed=seed, rise=rise, params=recorded, message=out.message,
+                      history=out.history)
+    fault = _status_fault(instance, res)
+    if fault:  # a method's bug is an error result, never a false claim ([contract, section 5][contract-5])
+        return make_result(instance, method, ERROR, None, runtime_s=runtime, seed=seed,
+                           params=recorded, message=f"method {method!r} returned {fault}"
+                                                    + (f"; its message: {out.message}" if out.message else ""))
+    return res
+
+
+#: relative slack of a bound below its own path's coverage (a solver's objective and the
+#: evaluator's sum of the same terms differ in their last digits)
+BOUND_TOL = 1e-6
+
+
+def _status_fault(instance: Instance, res: Result) -> str | None:
+    """What makes a result's claims false for its path ([contract, section 5][contract-5]): ``optimal``
+    and ``feasible`` need a feasible path (the evaluator's, re-scored), ``infeasible`` and ``error``
+    carry none, and a bound is at least the coverage of a feasible path (to :data:`BOUND_TOL`,
+    relative); None when they hold."""
+    if res.status in SOLUTION and not res.feasible:
+        if res.path is None:
+            return f"status {res.status} without a path"
+        why = "; ".join(words for _, words in infeasibility(instance, res.path))
+        return f"status {res.status} with an infeasible path ({why})"
+    if res.status in NO_PATH and res.path is not None:
+        return f"status {res.status} with a path"
+    if res.bound is not None and res.feasible and res.coverage > res.bound + BOUND_TOL * max(1.0, abs(res.bound)):
+        return f"a bound {res.bound:.6g} below its own path's coverage {res.coverage:.6g}"
+    return None
 
 
 RunFn = Callable[[Instance, Any, np.random.Generator, Deadline], MethodOutput]

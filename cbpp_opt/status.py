@@ -45,7 +45,8 @@ NO_PATH: frozenset[str] = frozenset({INFEASIBLE, ERROR})
 NO_SOLUTION: frozenset[str] = frozenset({INFEASIBLE, NOT_FOUND, ERROR})
 #: the time limit stopped the method
 STOPPED: frozenset[str] = frozenset({TIME_LIMIT})
-#: what a heuristic may return: it proves nothing, so never ``optimal`` nor ``infeasible``
+#: what a heuristic (a GA, APF, a planner) may return: it proves nothing, so never ``optimal`` nor
+#: ``infeasible`` (``shortest`` and ``lns``, not exact either, may prove ``infeasible``)
 HEURISTIC: frozenset[str] = frozenset({FEASIBLE, TIME_LIMIT, NOT_FOUND, ERROR})
 #: the method failed (a crash or a solver failure), as opposed to finding nothing (``not_found``)
 FAILED: frozenset[str] = frozenset({ERROR})

@@ -44,7 +44,9 @@ def test_methods_lists_shortest(capsys):
     code, out, _ = run(capsys, "methods", "--json")
     rows = json.loads(out)
     assert code == 0 and any(r["name"] == "shortest" for r in rows)
-    assert all({"name", "problem", "exact", "summary"} <= set(r) for r in rows)
+    assert all({"name", "problem", "exact", "bound", "summary"} <= set(r) for r in rows)
+    assert {r["name"] for r in rows if r["bound"]} == {"bound", "anyangle-bound"}
+    assert not any(r["bound"] and r["exact"] for r in rows)
 
 
 def write(tmp_path, name, data):

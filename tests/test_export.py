@@ -542,14 +542,47 @@ def test_plan_geofence_from_no_fly_zones(tif):
     assert fence["polygons"] == []
 
 
-def test_a_zone_that_encloses_the_start_is_refused_in_a_plan(tif):
-    inst = instance_from_raster(tif, start=(3, 3), goal=(3, 3), eps_length=4.0, name="m")
-    ring = [(x, y) for x in (2, 3, 4) for y in (2, 3, 4) if (x, y) != (3, 3)]
-    inst = with_zones(inst, ring)
-    r = make_result(inst, "mine", "feasible", [[3, 3]])
-    with pytest.raises(InputError) as e:
-        to_plan(r, inst)
-    assert e.value.field == "instance.no_fly" and "encloses the start" in e.value.message
+@pytest.mark.parametrize("ring_at", [(2, 2), (1, 1)])
+def test_a_zone_that_encloses_the_start_is_cut_into_hole_free_polygons(tif, ring_at):
+    """A plan's polygon has no holes: a zone around S (here a ring of 8 cells, and one of 12 around
+    a 2x1 hole with a second hole elsewhere) becomes several exclusion polygons whose union is the
+    zone, S in none of them; the zone's other hole is filled."""
+    from shapely.geometry import Point, Polygon
+    from shapely.ops import unary_union
+
+    x0, y0 = ring_at
+    inst = instance_from_raster(tif, start=(x0 + 1, y0 + 1), goal=(x0 + 1, y0 + 1), eps_length=4.0,
+                                name="m")
+    if ring_at == (2, 2):
+        hole = {(3, 3)}
+        cells = [(x, y) for x in (2, 3, 4) for y in (2, 3, 4) if (x, y) not in hole]
+    else:  # a 4x5 block with two holes, S in the first: (2, 2)-(3, 2), and (2, 4)
+        hole = {(2, 2), (3, 2), (2, 4)}
+        cells = [(x, y) for x in range(1, 5) for y in range(1, 6) if (x, y) not in hole]
+    inst = with_zones(inst, cells)
+    r = make_result(inst, "mine", "feasible", [list(inst.start)])
+    assert r.feasible
+    polys = to_plan(r, inst)["geoFence"]["polygons"]
+    assert len(polys) >= 2 and all(p["inclusion"] is False for p in polys)
+    to_utm = Transformer.from_crs("EPSG:4326", CRS, always_xy=True)
+    shapes = []
+    for p in polys:
+        lat, lon = np.array(p["polygon"]).T
+        ring = Polygon(np.c_[lon, lat])
+        assert ring.is_valid and not ring.exterior.is_ccw and not ring.interiors
+        shapes.append(Polygon(np.c_[to_utm.transform(lon, lat)]))
+
+    def square(x, y):
+        return Polygon([TRANSFORM @ (x + dx, inst.height - 1 - y + dy)
+                        for dx, dy in ((0, 0), (1, 0), (1, 1), (0, 1))])
+    # the zone, the hole without S filled (the path cannot reach it)
+    filled = set(cells) | (hole - {(2, 2), (3, 2), (3, 3)})
+    want = unary_union([square(x, y) for x, y in filled])
+    got = unary_union(shapes)
+    assert got.symmetric_difference(want).area < 1e-9 * want.area
+    assert sum(s.area for s in shapes) == pytest.approx(want.area)  # the pieces do not overlap
+    s = square(*inst.start).centroid
+    assert not any(sh.covers(Point(s)) for sh in shapes)
     assert len(to_waypoints(r, inst).splitlines()) == 3  # the other formats carry no fence
 
 

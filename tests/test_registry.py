@@ -136,6 +136,28 @@ def run(instance, params, rng, deadline):
 '''
 
 
+LIAR = '''
+"""A test method whose status does not hold for its path: it stops one step short of G."""
+from dataclasses import dataclass
+
+from cbpp_opt.registry import MethodOutput
+
+
+@dataclass(frozen=True)
+class Params:
+    status: str = "optimal"
+    reach: bool = False  # True: the path goes on to G
+    bound: float = 1e9
+
+
+def run(instance, params, rng, deadline):
+    (sx, sy), (gx, gy) = instance.start, instance.goal
+    pts = [[x, sy] for x in range(sx, gx + 1)] + [[gx, y] for y in range(sy + 1, gy + 1)]
+    return MethodOutput(params.status, pts if params.reach else pts[:-1], bound=params.bound,
+                        message="trust me")
+'''
+
+
 @pytest.fixture
 def ext_module(tmp_path, monkeypatch, clean_registry):
     """A package ``cbpp_ext_test`` with a method module, importable from tmp_path."""
@@ -145,6 +167,7 @@ def ext_module(tmp_path, monkeypatch, clean_registry):
     (pkg / "lwalk.py").write_text(textwrap.dedent(METHOD))
     (pkg / "no_run.py").write_text("from dataclasses import dataclass\n\n"
                                    "@dataclass(frozen=True)\nclass Params:\n    pass\n")
+    (pkg / "liar.py").write_text(textwrap.dedent(LIAR))
     (pkg / "mutable.py").write_text("from dataclasses import dataclass\n\n"
                                     "@dataclass\nclass Params:\n    pass\n\n"
                                     "def run(instance, params, rng, deadline):\n    pass\n")
@@ -346,3 +369,24 @@ def test_solve_refuses_what_instance_for_does_not_run_as_given(inst):
         solve(i8, "dijkstra")
     assert e.value.field == "moves" and "4-move restriction" in e.value.message
     assert solve(i8.with_(moves=4), "dijkstra").feasible
+
+
+@pytest.mark.parametrize("status,reach,bound,fault", [
+    ("optimal", False, 1e9, "status optimal with an infeasible path (it ends at [4.0, 3.0], not at G"),
+    ("feasible", False, 1e9, "status feasible with an infeasible path (it ends at"),
+    ("infeasible", True, 1e9, "status infeasible with a path"),
+    ("error", True, 1e9, "status error with a path"),
+    ("feasible", True, 1.0, "a bound 1 below its own path's coverage"),
+])
+def test_a_claim_that_does_not_hold_for_the_path_is_an_error(inst, ext_module, status, reach,
+                                                            bound, fault):
+    """A method's claims are checked against the evaluator: ``optimal``/``feasible`` need a
+    feasible path, ``infeasible``/``error`` carry none, a bound is at least the path's coverage; a
+    false one is an ``error`` result, no path, that says what the method returned (contract,
+    section 5)."""
+    register(MethodSpec("liar", "cbpp_ext_test.liar", "lattice", (4,), False, "liar"))
+    r = solve(inst, "liar", params={"status": status, "reach": reach, "bound": bound})
+    assert r.status == "error" and r.path is None and r.bound is None
+    assert r.message.startswith(f"method 'liar' returned {fault}") and "trust me" in r.message
+    honest = solve(inst, "liar", params={"status": "feasible", "reach": True})
+    assert honest.status == "feasible" and honest.feasible and honest.bound == 1e9

@@ -145,3 +145,31 @@ def test_bundled_no_fly_study_config():
     for field in ("methods", "seeds", "time_limit", "n_l", "eps_s", "params", "exact", "bounds",
                   "exact_max_cells", "exact_time_limit", "protocol"):
         assert getattr(study, field) == getattr(maps, field), field
+
+
+def test_n_l_sweep_of_an_instance_with_no_walk_is_refused_before_anything_runs(tmp_path):
+    """Zones that wall S in leave the instance valid (contract, section 8) but with no d_min, so an
+    ``n_l`` sweep has no budget: the study and the paper protocol refuse it, naming ``n_l`` and the
+    instance, before any run is written."""
+    from cbpp_opt.errors import InputError
+    from cbpp_opt.study.protocol import protocol_options, run_paper_protocol
+
+    save_instance(_instance("walled", [(1, 0), (0, 1), (1, 1)]), tmp_path / "inst" / "walled.json")
+    study = make_study({"instances": [str(tmp_path / "inst")], "methods": ["shortest"], "seeds": 1,
+                        "n_l": [0.5], "out": str(tmp_path / "o")})
+    with pytest.raises(InputError) as err:
+        run_study(study, jobs=1, progress=False)
+    assert err.value.field == "n_l" and "'walled'" in err.value.message
+    paper = make_study({"instances": [str(tmp_path / "inst")], "seeds": 1, "exact": "milp",
+                        "out": str(tmp_path / "p"), "protocol": "paper"})
+    with pytest.raises(InputError) as err:
+        run_paper_protocol(paper, protocol_options({"apf_C": [0.0], "n_l": [0.4]}), jobs=1,
+                           progress=False)
+    assert err.value.field == "n_l" and "'walled'" in err.value.message
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").rglob("*.csv"))
+    assert not (tmp_path / "p").exists() or not any((tmp_path / "p").rglob("*.csv"))
+    # without the sweep, the same instance is studied: shortest proves there is no path
+    csv = run_study(make_study({"instances": [str(tmp_path / "inst")], "methods": ["shortest"],
+                                "seeds": 1, "out": str(tmp_path / "q")}), jobs=1, progress=False)
+    rows = read_results(csv)
+    assert set(rows[rows["method"] == "shortest"]["status"]) == {"infeasible"}

@@ -128,6 +128,9 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
                        scheduler: str | None = None, progress: bool = True) -> tuple[Path, list[str]]:
     """Run (or resume) the protocol; returns results.csv and notes on skipped variants."""
     bases = [load_instance(p) for p in instance_files(study.instances)]
+    for b in bases:  # stage 3's budgets, checked before any stage runs
+        for n_l in opts.n_l:
+            b.eps_length_at(n_l)
     ga = [m for m in ("abe", "nbe") if m in _names()]
     notes: list[str] = []
     ga_params = dict(study.params)
@@ -184,7 +187,7 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
         h = hashes[id(b)]
         for n_l in opts.n_l:
             for eps_s in opts.eps_s:
-                v = b.with_(name=f"{b.name}@sweep", eps_length=(1 + n_l) * b.d_min,
+                v = b.with_(name=f"{b.name}@sweep", eps_length=b.eps_length_at(n_l),
                             eps_smoothness=eps_s)
                 runs += _exact_run(v, study, h)  # the exact front, and the GAs' gaps on it
                 ms = [m for m in ga if m == "abe" or abs(eps_s - math.pi / 2) < 1e-9]

@@ -189,7 +189,7 @@ def _variants(inst: Instance, study: Study) -> Iterator[tuple[Instance, float | 
         for eps_s in study.eps_s or (None,):
             changes: dict[str, Any] = {}
             if n_l is not None:
-                changes["eps_length"] = (1.0 + n_l) * inst.d_min
+                changes["eps_length"] = inst.eps_length_at(n_l)
             if eps_s is not None:
                 changes["eps_smoothness"] = eps_s
             yield (inst.with_(**changes) if changes else inst), n_l, eps_s
