@@ -101,3 +101,18 @@ def test_with_no_turns_allowed_the_segment_is_optimal_and_the_planner_stops():
     r = solve(inst, "anyangle", seed=1, time_limit=30)
     assert r.status == "feasible" and "optimal" in r.message
     assert r.coverage == pytest.approx(evaluate(inst, [[0, 3], [6, 3]]).coverage)
+
+
+def test_the_refine_line_runs_refine_first_so_the_planner_is_never_below_it(inst):
+    """The refine line is refine's own run (nbe, then its path refined for the time left) before
+    everything else: with a limit that cuts no IPOPT stage short, the planner with nothing after
+    the line but round 1 (lns off, no dense search, no kicks) ends at least where refine of the
+    same seed and limit ends; without the line, nbe runs once, in round 1."""
+    only = {**SMALL, "lns_share": 0, "rounds": 1, "kick": 0, "dense_share": 0}
+    r = solve(inst, "refine", seed=3, time_limit=40, params={"base_params": SMALL["nbe_params"]})
+    a = solve(inst, "anyangle", seed=3, time_limit=40, params=only)
+    assert r.feasible and a.feasible and a.coverage >= r.coverage - 1e-9
+    stages = [h["stage"] for h in a.history]
+    assert stages[0] == "nbe" and stages[1] == "refine nbe" and stages.count("nbe") == 1
+    off = solve(inst, "anyangle", seed=3, time_limit=40, params={**only, "refine_line": 0})
+    assert off.feasible and [h["stage"] for h in off.history].count("nbe") == 1

@@ -4,7 +4,27 @@ in one time limit.
 The problem is [contract, section 3][contract-3]'s any-angle problem (paper eq. 11 with real
 vertices): maximise ``f_c`` over paths S -> G inside the area with ``f_l <= eps_l`` and
 ``f_s <= eps_s``. Every lattice walk is such a path, so the planner may start from the best lattice
-walk. In rounds, each with new seeds (``seed``, ``seed + 1``, ...):
+walk.
+
+0. *The refine line*, first, on the whole limit: ``refine``'s own run, as ``refine`` (base
+   ``nbe``) does it: ``nbe`` with the solve's seed for ``refine_line`` of the limit (refine's
+   ``base_share``), then its path refined (3. below) for all the time left, with no
+   ``refine_share`` cap, and polished (4.). With the same seed and limit the line's path is
+   refine's (nbe stops at its ``g_max`` generations, and the IPOPT stages stop at their iteration
+   caps unless the time cuts them), and the planner keeps its best path, so it is not below
+   ``refine`` but for the timing of the IPOPT stages. It is round 1's nbe stage and one of its
+   ``candidates``. It matters on larger grids: on the 30x30 instances of
+   ``benchmarks/anyangle_primal.py`` (``--grids``) nbe reaches ``g_max`` in 1.4-1.6 s (seed 0:
+   the same path at 2 s, 10 s, no limit), but its three IPOPT stages take 10-13 s (each ends at
+   ``max_iter``), where a refinement in the rounds may take ``refine_share`` of them (2.5 s at a
+   20 s limit), after lns, and the second candidate got none: the planner was below refine there
+   (301.36 against 305.54, bf-30x30-nl0.5 seed 0). On 11x11 the line (0.7 s of nbe, about 2 s of
+   IPOPT, which converges) does the work round 1's nbe and its refinement did, first. The line
+   goes first because its IPOPT stages decide: run after lns (3 s), they were cut short on a
+   loaded machine, and the planner fell 3-15 below refine on 4 of 5 runs on 30x30
+   (docs/figures.md, "The refine line").
+
+Then, in rounds, each with new seeds (``seed``, ``seed + 1``, ...):
 
 1. *Lattice search*: ``lns`` on the instance's 8-move copy ``instance.with_(moves=8)`` (same
    weights, S, G, ``eps_l``, ``eps_s``; skipped if that copy is not valid), for ``lns_share`` of the
@@ -24,9 +44,11 @@ walk. In rounds, each with new seeds (``seed``, ``seed + 1``, ...):
    polish finds it: on the paper's 11x11 Back and Forth scenario the 8-move ``lns`` walk (74.4) is
    a local optimum of the surrogate, and the polish takes it to 75.3.
 
-The rounds run on ``1 - dense_share`` of the limit, and their shares above are shares of that. A
-new round starts while at least ``round_min`` of it is left and the last round (from the second on)
-improved the best path (``rounds`` caps their number; 0: no cap).
+The rounds run on ``1 - dense_share`` of the limit, counted from the start (the refine line's time
+comes out of theirs first, and out of the dense search's only when the line runs past their end,
+as on 30x30), and their shares above are shares of that. A new round starts while at least
+``round_min`` of it is left and the last round (from the second on) improved the best path
+(``rounds`` caps their number; 0: no cap).
 
 5. *Dense search* (:func:`dense`), for the time left: a simulated annealing over polylines of up
    to ``dense_vertices`` points from the best path of each of the ``dense_starts`` best stage
@@ -136,6 +158,11 @@ class Params(CheckedParams):
     #: most iterations of the dense search (0: no cap); without a time limit, the search runs only
     #: with a cap
     dense_iterations: int = param(0, Interval(0))
+    #: the refine line first: nbe for this share of the limit (refine's base_share), its path then
+    #: refined for all the time left, as refine does, so that the planner is not below refine (0:
+    #: none; nbe then runs in the rounds alone). On 30x30 (N_l 0.5) refine's IPOPT stages take
+    #: 10-13 s, the rounds' refinement of nbe's path had 0-2.5 s at a 20 s limit
+    refine_line: float = param(0.5, Interval(0, 1, closed="left"))
 
     def relations(self):
         if self.dense_starts * self.dense_probe > 1:
@@ -503,16 +530,13 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     from ..registry import get, min_leg_refusal, solve
 
     seed = refine._seed(rng)
-    # the rounds run on a deadline of their own, which leaves dense_share of the limit to the
-    # dense search; their shares are shares of what they are given
+    # the rounds run on a deadline of their own (shares below), which leaves dense_share of the
+    # limit to the dense search; their shares are shares of what they are given
     full = deadline
-    if deadline.seconds is not None and params.dense_share > 0:
-        deadline = Deadline(full.remaining() * (1 - params.dense_share))
-    total = deadline.remaining() if deadline.seconds is not None else None
     rparams = params.stage_params("refine")
     found: dict[tuple, tuple[float, list, str]] = {}  # feasible paths: key -> (coverage, path, source)
     refined: set[tuple] = set()
-    notes, history, limited, skipped = [], [], False, set()
+    notes, history, limited = [], [], False
 
     def key(path):
         return tuple(map(tuple, np.round(np.asarray(path, dtype=np.float64), 9)))
@@ -544,72 +568,105 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     consider([list(instance.start), list(instance.goal)], "segment S-G")
     target8 = instance if instance.moves == 8 else None  # the 8-move copy, made when lns first runs
     cells = instance.width * instance.height
+
+    def stage(name, limit, rseed, tag):
+        """Run stage ``name`` (lns on the 8-move copy, or nbe) for ``limit`` seconds (None: no
+        limit) and consider its path; returns its result, or None if it is skipped for good (too
+        little time for its set-up, no 8-move copy, min_leg refused)."""
+        nonlocal target8, limited
+        if limit is not None and limit < STAGE_SECONDS_PER_CELL * cells:
+            # its set-up alone (uninterruptible, linear in the cells) would overrun the limit
+            notes.append(f"{name} skipped: {limit:.3g} s is too little for {cells:,} cells")
+            return None
+        target = instance
+        if name == "lns" and instance.moves != 8:
+            if target8 is None:
+                try:
+                    target8 = instance.with_(moves=8)
+                except InputError as exc:  # no 8-move copy (cannot happen for the contract's budgets)
+                    notes.append(f"lns skipped: 8-move copy invalid ({exc.field}: {exc.message})")
+                    return None
+            target = target8
+        if min_leg_refusal(get(name), target):  # lns refuses min_leg > 1 (a lattice method)
+            notes.append(f"{name} skipped: it refuses min_leg {instance.min_leg:.6g}")
+            return None
+        try:
+            res = solve(target, name, seed=rseed, time_limit=limit, params=params.stage_params(name))
+        except InputError as exc:
+            raise InputError(f"param.{name}_params", f"{exc.field}: {exc.message}") from None
+        limited |= res.status == TIME_LIMIT and full.expired()
+        history.append({"stage": name + tag, "status": res.status, "coverage": res.coverage,
+                        "runtime_s": res.runtime_s, "elapsed_s": full.elapsed()})
+        if res.path is not None:
+            consider(res.path, name + (" (8-move copy)" if target is not instance else "") + tag)
+        return res
+
+    def improve(cov, path, source, dl, seconds, polish_seconds):
+        """Refine a candidate (for ``seconds``, on the deadline ``dl``), polish the result (or the
+        candidate, if refinement did not beat it) and consider it."""
+        nonlocal limited
+        refined.add(key(path))
+        p, c, hist, lim = refine_path(instance, path, rparams, rng, dl, params.starts, seconds)
+        limited |= lim and full.expired()
+        history.extend({**h, "stage": f"refine {source}", "ipopt_stage": h["stage"]} for h in hist)
+        start, where = (p, f"refined {source}") if p is not None and c > cov else (path, source)
+        c0 = max(c, cov)
+        if params.polish_share > 0 and not dl.expired():
+            pp, pc, passes = polish(instance, start, dl, polish_seconds, rng)
+            history.append({"stage": f"polish {where}", "coverage": pc, "passes": passes,
+                            "elapsed_s": full.elapsed()})
+            if pc > c0 + 1e-9:
+                start, where, c0 = pp, f"polished {where}", pc
+        notes.append(f"refined {source}: {cov:.6g} -> {c0:.6g}")
+        consider(start, where, note=False)
+        refined.add(key(start))
+
+    def shares(dl):
+        """The rounds' deadline (``1 - dense_share`` of what ``dl`` leaves) and its seconds."""
+        if dl.seconds is not None and params.dense_share > 0:
+            dl = Deadline(dl.remaining() * (1 - params.dense_share))
+        return dl, (dl.remaining() if dl.seconds is not None else None)
+
+    # the refine line: nbe and its refinement as refine runs them (nbe for refine_line of the
+    # limit, then the refinement for all the time left), before everything else, so that the
+    # result is never below refine's with the same seed and limit; the rounds keep their deadline,
+    # which runs from the start, so the line takes its time from theirs first
+    deadline, total = shares(full)
+    skipped, lined = set(), False
+    if params.refine_line > 0 and not done():
+        limit = max(params.refine_line * full.remaining(), 1e-3) if full.seconds is not None else None
+        res = stage("nbe", limit, seed, "")
+        if res is None:
+            skipped.add("nbe")
+        elif res.path is not None and key(res.path) in found and not full.expired():
+            lined = True
+            improve(*found[key(res.path)], full, None,
+                    params.polish_share * total if total is not None else None)
     r = 0
     while not done() and (params.rounds == 0 or r < params.rounds):
         before = best()[0] if found else -math.inf
         tag = "" if r == 0 else f" #{r + 1}"
         rseed = None if seed is None else seed + r
         for name, share in (("lns", params.lns_share), ("nbe", params.nbe_share)):
-            if share <= 0 or name in skipped:
-                continue
+            if share <= 0 or name in skipped or (name == "nbe" and r == 0 and params.refine_line > 0):
+                continue  # the refine line was round 1's nbe
             if deadline.expired():
                 limited = True
                 break
             limit = (max(min(share * total, deadline.remaining()), 1e-3) if total is not None else None)
-            if limit is not None and limit < STAGE_SECONDS_PER_CELL * cells:
-                # its set-up alone (uninterruptible, linear in the cells) would overrun the limit
+            if stage(name, limit, rseed, tag) is None:
                 skipped.add(name)
-                notes.append(f"{name} skipped: {limit:.3g} s is too little for {cells:,} cells")
-                continue
-            target = instance
-            if name == "lns" and instance.moves != 8:
-                if target8 is None:
-                    try:
-                        target8 = instance.with_(moves=8)
-                    except InputError as exc:  # no 8-move copy (cannot happen for the contract's budgets)
-                        skipped.add(name)
-                        notes.append(f"lns skipped: 8-move copy invalid ({exc.field}: {exc.message})")
-                        continue
-                target = target8
-            if min_leg_refusal(get(name), target):  # lns refuses min_leg > 1 (a lattice method)
-                skipped.add(name)
-                notes.append(f"{name} skipped: it refuses min_leg {instance.min_leg:.6g}")
-                continue
-            try:
-                res = solve(target, name, seed=rseed, time_limit=limit,
-                            params=params.stage_params(name))
-            except InputError as exc:
-                raise InputError(f"param.{name}_params", f"{exc.field}: {exc.message}") from None
-            limited |= res.status == TIME_LIMIT and full.expired()
-            history.append({"stage": name + tag, "status": res.status, "coverage": res.coverage,
-                            "runtime_s": res.runtime_s, "elapsed_s": deadline.elapsed()})
-            if res.path is not None:
-                consider(res.path, name + (" (8-move copy)" if target is not instance else "") + tag)
         # refine the best distinct paths not refined yet, best first
         todo = [t for k, t in sorted(found.items(), key=lambda kv: -kv[1][0]) if k not in refined]
-        todo = todo[: params.candidates]
+        todo = todo[: params.candidates - (r == 0 and lined)]  # the line's was one of round 1's
         for i, (cov, path, source) in enumerate(todo):
             if done():
                 limited |= deadline.expired()
                 break
-            refined.add(key(path))
-            left = deadline.remaining()
-            seconds = min(left / (len(todo) - i), params.refine_share * total) if total is not None else None
-            p, c, hist, lim = refine_path(instance, path, rparams, rng, deadline, params.starts, seconds)
-            limited |= lim and full.expired()
-            history += [{**h, "stage": f"refine {source}", "ipopt_stage": h["stage"]} for h in hist]
-            start, where = (p, f"refined {source}") if p is not None and c > cov else (path, source)
-            c0 = max(c, cov)
-            if params.polish_share > 0 and not deadline.expired():
-                pp, pc, passes = polish(instance, start, deadline, params.polish_share * total
-                                        if total is not None else None, rng)
-                history.append({"stage": f"polish {where}", "coverage": pc, "passes": passes,
-                                "elapsed_s": deadline.elapsed()})
-                if pc > c0 + 1e-9:
-                    start, where, c0 = pp, f"polished {where}", pc
-            notes.append(f"refined {source}: {cov:.6g} -> {c0:.6g}")
-            consider(start, where, note=False)
-            refined.add(key(start))
+            seconds = (min(deadline.remaining() / (len(todo) - i), params.refine_share * total)
+                       if total is not None else None)
+            improve(cov, path, source, deadline, seconds,
+                    params.polish_share * total if total is not None else None)
         r += 1
         if total is None or deadline.remaining() < params.round_min * total:
             break
