@@ -42,3 +42,17 @@ def test_casadi_tiny_time_limit():
     inst = make_case(CASES[5])
     r = solve(inst, "milp-casadi", time_limit=1e-4)
     assert r.status in ("time_limit", "optimal")
+
+
+@pytest.mark.parametrize("kw", [
+    dict(width=1, height=1, weights=[[0.5]], goal=(0, 0), eps_length=0.0),  # no arc of length > 0
+    dict(width=2, height=1, weights=[[0.5, 0.5]], goal=(0, 0), eps_length=2.0),  # S = G
+    dict(width=3, height=1, weights=[[0.0, 0.0, 0.0]], goal=(2, 0), moves=8),  # no cell weighs
+], ids=["1x1", "s-is-g", "zero-weights"])
+def test_casadi_constant_rows(kw):
+    """Rows casadi would see as constant or empty (found by a fuzz sweep: ``subject_to`` raised)
+    are left out; the optimum is milp's."""
+    inst = make_instance(**kw)
+    a, b = solve(inst, "milp", time_limit=30), solve(inst, "milp-casadi", time_limit=30)
+    assert a.status == b.status == "optimal", b.message
+    assert b.coverage == pytest.approx(a.coverage, abs=1e-9) and b.bound == pytest.approx(a.coverage)

@@ -116,12 +116,18 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
     b[0], b[1] = -1.0, 1.0
     opti.subject_to(_dm(sg.incidence()) @ x == _dm(b))
     opti.subject_to(opti.bounded(0, x, _dm(upper)))
-    opti.subject_to(_dm(sg.length[None, :]) @ x <= instance.eps_length + 1e-9)
+    # casadi refuses a constant or empty constraint, so rows that would be one are left out: the
+    # length row when every arc has length 0 (S = G and no move kept: 0 <= eps_l holds), the
+    # coverage rows when no cell weighs anything (every walk covers 0)
+    if sg.length.any():
+        opti.subject_to(_dm(sg.length[None, :]) @ x <= instance.eps_length + 1e-9)
     cells = np.flatnonzero(cov.weight > 0)
-    y = opti.variable(len(cells))
-    opti.subject_to(opti.bounded(0, y, 1))
-    opti.subject_to(y <= _dm(cov.s0[cells]) + _dm(cov.entry[cells]) @ x)
-    obj = _dm(cov.weight[cells][None, :]) @ y
+    obj = ca.DM(0.0)
+    if len(cells):
+        y = opti.variable(len(cells))
+        opti.subject_to(opti.bounded(0, y, 1))
+        opti.subject_to(y <= _dm(cov.s0[cells]) + _dm(cov.entry[cells]) @ x)
+        obj = _dm(cov.weight[cells][None, :]) @ y
     keep_q = np.isin(cov.q_cell, cells)
     if keep_q.any():
         q_cell = cov.q_cell[keep_q]
@@ -159,7 +165,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
                 return MethodOutput(ERROR, best, bound=bound, message=f"solver failed: {status}")
             break
         xv = np.rint(np.asarray(sol.value(x)).ravel()).clip(0)
-        value = -float(sol.value(opti.f))
+        value = 0.0 - float(sol.value(opti.f))  # not -0.0 when nothing is covered
         bound = value if "mip_dual_bound" not in stats else max(value, -float(stats["mip_dual_bound"]))
         Ks = components_without_start(sg, xv)
         main = start_component(sg, xv)
