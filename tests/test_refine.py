@@ -109,6 +109,17 @@ def test_base_without_path_is_not_found_not_infeasible():
     assert evaluate(inst, [[0, 0], [3, 3]]).feasible
 
 
+
+def test_no_feasible_path_message_starts_as_every_heuristics_does():
+    # min_leg 6 > |SG| = eps_l = 5: no path at all; nbe's best path is infeasible and refinement
+    # finds none (found by a fuzz sweep: the message did not start "no feasible path found")
+    from cbpp_opt.engines.ga import NO_FEASIBLE
+
+    inst = make_instance(6, 1, start=(0, 0), goal=(5, 0), eps_length=5.0).with_(min_leg=6.0)
+    r = solve(inst, "refine", seed=0, time_limit=5)
+    assert r.status == "not_found" and r.message.startswith(NO_FEASIBLE), r.message
+    assert r.path is None or not r.feasible
+
 @pytest.mark.parametrize("params,field", [({"base": "nope"}, "param.base"),
                                           ({"base": "refine"}, "param.base"),
                                           ({"base": "nbe", "base_params": "pop"}, "param.base_params"),

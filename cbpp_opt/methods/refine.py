@@ -64,6 +64,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..engines.ga import NO_FEASIBLE
 from ..errors import InputError
 from ..evaluate import (as_path, evaluate, is_feasible, legs, merge_short_legs,
                         path_length, path_smoothness)
@@ -499,9 +500,9 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         # a path that touches a zone is never returned, not even as the best infeasible one
         zoned = touches_zone(instance, base_pts)
         return MethodOutput(TIME_LIMIT if limited else NOT_FOUND, None if zoned else base.path,
-                            message=f"base {params.base} path infeasible"
-                                    f"{' (it touches a no-fly zone)' if zoned else ''} and "
-                                    f"refinement found no feasible path")
+                            message=f"{NO_FEASIBLE}: the base {params.base} path is infeasible"
+                                    f"{' (it touches a no-fly zone: not given)' if zoned else ''}"
+                                    f" and the refinement found no feasible path")
     if best is not None and (not base_m.feasible or best_cov > base_m.coverage + 1e-9):
         gain = best_cov - base_m.coverage
         return MethodOutput(status, best, rise=1.0, history=history,
