@@ -85,6 +85,14 @@ def block_cells(x, y, m: int):
     return np.asarray(x)[..., None] + ox, np.asarray(y)[..., None] + oy
 
 
+def listed_radius(m: int, width: int, height: int) -> int:
+    """The block radius worth listing (:func:`block_cells`) on a ``width`` x ``height`` area:
+    ``m``, but no more than ``max(width, height) - 1``, since every cell of the area lies within
+    that of any other. A field of view larger than the area (``fov`` may be up to 4001) would
+    otherwise list ``fov^2`` cells per position, all but a few outside."""
+    return min(m, max(width, height) - 1)
+
+
 def in_block(cx, cy, x, y, m: int) -> np.ndarray:
     """Whether cell ``(cx, cy)`` lies in the block ``B(x, y)`` (Chebyshev distance at most ``m``).
 

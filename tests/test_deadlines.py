@@ -88,6 +88,29 @@ def test_500x500_grid(method, big):
     _check(r, wall, method)
 
 
+def _wide_fov(case):
+    """A field of view as wide as the area, or far wider (found by a fuzz sweep: ``lns`` listed
+    ``fov^2`` block cells per cell and ran for minutes on 3x3 with fov 4001; ``exact`` listed them
+    per arc and took 10 s for a 5 s limit on 13x11 with fov 27)."""
+    w, h, fov, eps_l, eps_s = {"3x3-fov4001": (3, 3, 4001, 8.0, math.pi),
+                               "13x11-fov27": (13, 11, 27, 26.32, 3 * math.pi / 4)}[case]
+    return instance_from_dict({"name": case, "weights": _weights(w, h), "start": [0, 0],
+                               "goal": [w - 1, h - 1], "fov": fov, "moves": 8,
+                               "eps_length": eps_l, "eps_smoothness": eps_s})
+
+
+@pytest.mark.parametrize("case", ["3x3-fov4001", "13x11-fov27"])
+@pytest.mark.parametrize("method", METHODS)
+def test_a_field_of_view_wider_than_the_area(method, case):
+    inst = _wide_fov(case)
+    if get(method).problem == "lattice" and 8 not in get(method).moves:
+        inst = inst.with_(moves=4)
+    r, wall = _timed(inst, method)
+    # the limit plus the overhead (a proof found just past the limit may still say optimal)
+    assert wall <= LIMIT + OVERHEAD, f"{method}: {wall:.2f} s for a {LIMIT} s limit ({r.message})"
+    assert r.status in status.ALL and r.status != status.ERROR, r.message
+
+
 def test_the_exact_solvers_refuse_to_build_a_model_too_large_and_give_the_shortest_walk():
     inst = _absurd(1e6)
     for method in ("milp", "milp-casadi"):

@@ -53,3 +53,36 @@ def test_every_time_graph_path_is_a_feasible_walk_and_entries_count_coverage(mov
         if moves == 4:
             assert full @ cov.weight == pytest.approx(m.coverage)
     assert n_feasible > 0
+
+
+@pytest.mark.parametrize("w,h,fov,moves", [(5, 4, 1, 4), (5, 4, 3, 8), (6, 3, 5, 8), (4, 4, 7, 4),
+                                           (3, 5, 9, 8), (2, 2, 4001, 8)])
+def test_entry_and_exit_matrices_follow_their_definition(w, h, fov, moves):
+    """``E[c, j] = 1`` when move ``j`` ends in ``B(c)`` and neither its tail nor its previous cell
+    lies in it; ``X[c, j] = 1`` when it starts in ``B(c)`` and ends outside: every cell checked
+    (the matrices list only the ring at distance ``m`` of a step's end, the one place a unit step
+    can enter or leave a block, so a field of view wider than the area lists nothing)."""
+    from cbpp_opt.engines.lattice_model import entry_matrix, exit_matrix
+
+    inst = make_instance(w, h, fov=fov, moves=moves, goal=(w - 1, h - 1))
+    m = inst.m
+    steps = [(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)
+             if (dx or dy) and (moves == 8 or not (dx and dy))]
+    cells = [(x, y) for y in range(h) for x in range(w)]
+    frm, to, prev = [], [], []
+    for x, y in cells:
+        for dx, dy in steps:
+            if 0 <= x + dx < w and 0 <= y + dy < h:
+                for p in [None] + [(x - ex, y - ey) for ex, ey in steps]:
+                    if p is None or (0 <= p[0] < w and 0 <= p[1] < h):
+                        frm.append(y * w + x)
+                        to.append((y + dy) * w + x + dx)
+                        prev.append(-1 if p is None else p[1] * w + p[0])
+    E = entry_matrix(inst, frm, to, prev).toarray()
+    X, _ = exit_matrix(inst, frm, to)
+    X = X.toarray()
+    inb = lambda c, v: v >= 0 and max(abs(c[0] - v % w), abs(c[1] - v // w)) <= m  # noqa: E731
+    for ci, c in enumerate(cells):
+        want_e = [inb(c, t) and not inb(c, f) and not inb(c, p) for f, t, p in zip(frm, to, prev)]
+        want_x = [inb(c, f) and not inb(c, t) for f, t in zip(frm, to)]
+        assert np.array_equal(E[ci] > 0, want_e) and np.array_equal(X[ci] > 0, want_x), c

@@ -32,13 +32,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import block_cells, half_cells, in_block
+from ..geometry import block_cells, half_cells, in_block, listed_radius
 from ..runtime import Deadline
 from .lattice_model import TimeGraph, trail_path
 from .walk_model import WalkModel
 
 #: absolute tolerance of the fixing and the search: only walks better than ``L + TOL`` are sought
 TOL = 1e-6
+#: seconds per coverage bit that :func:`branch_and_bound` lists (:func:`coverage_bits`) and packs
+#: for every arc before its first layer, in one pass the deadline cannot stop (measured 0.5-1.1e-7
+#: on the 2-core test machine): a search whose listing would not fit in the time left, or in
+#: ``max_bytes``, does not start (a field of view as wide as the area lists ``4 fov^2`` per arc)
+SECONDS_PER_BIT = 5e-8
 
 
 # --- multipliers and the Lagrangian relaxation ----------------------------------------------------
@@ -298,7 +303,8 @@ def coverage_bits(instance, graph: TimeGraph):
     to = graph.to
     move = to >= 0
     tx, ty = np.where(move, to % w, 0), np.where(move, to // w, 0)
-    cx, cy = block_cells(tx, ty, m)
+    r = listed_radius(m, w, h)  # a field of view beyond the area lists only the area
+    cx, cy = block_cells(tx, ty, r)
     ok = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h) & move[:, None]
     cell = np.where(ok, cy * w + cx, -1)
     if k == 1:
@@ -320,7 +326,7 @@ def coverage_bits(instance, graph: TimeGraph):
                 col += 1
         arc_bits = np.concatenate([arc_bits, half], axis=1)
     sx, sy = instance.start
-    bx, by = block_cells(np.array(sx), np.array(sy), m)
+    bx, by = block_cells(np.array(sx), np.array(sy), r)
     inside = (bx >= 0) & (bx < w) & (by >= 0) & (by < h)
     sc = (by * w + bx)[inside]
     start_bits = sc if k == 1 else (4 * sc[:, None] + np.arange(4)).ravel()
@@ -477,7 +483,8 @@ def branch_and_bound(model: WalkModel, multipliers, L: float, *, tol: float = TO
     The search stops without a proof (``complete`` False) before a layer would hold more than
     ``4 max_rows`` candidate rows (or candidates whose bitsets would take more than about
     ``max_bytes``), after one that holds more than ``max_rows``, or at the ``deadline`` (before a
-    layer whose estimated time would pass it).
+    layer whose estimated time would pass it); it does not start when listing the arcs' coverage
+    bits would not fit in the time left or in ``max_bytes`` (:data:`SECONDS_PER_BIT`).
 
     With ``beam``, it is a heuristic (a beam search): each layer keeps only the ``beam`` rows of
     the highest bound, and the result is never ``complete`` once a row was cut (its ``bound`` is
@@ -488,6 +495,13 @@ def branch_and_bound(model: WalkModel, multipliers, L: float, *, tol: float = TO
     inst = tg.instance
     t0 = time.perf_counter()
     n = inst.width * inst.height
+    k = 4 if inst.moves == 8 else 1
+    r = listed_radius(inst.m, inst.width, inst.height)
+    listed = tg.n_arcs * ((2 * r + 1) ** 2 * k + (4 if k == 4 else 0))  # coverage_bits' entries
+    if listed * 8 > max_bytes or listed * SECONDS_PER_BIT > deadline.remaining():
+        return SearchResult(None, None, False, math.inf, [], time.perf_counter() - t0,
+                            f"the coverage bits of {tg.n_arcs:,} arcs ({listed:,}) would not be "
+                            f"listed in the time or memory left")
     k, arc_bits, start_bits = coverage_bits(inst, tg)
     nw = (k * n + 63) // 64
     W = np.asarray(inst.weights, dtype=np.float64).ravel()
@@ -641,7 +655,7 @@ def block_bits(instance, n_words: int):
     bitset of cells and as a list padded with -1."""
     w, h, m = instance.width, instance.height, instance.m
     p = np.arange(w * h)
-    cx, cy = block_cells(p % w, p // w, m)
+    cx, cy = block_cells(p % w, p // w, listed_radius(m, w, h))
     inside = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h)
     cells = np.where(inside, cy * w + cx, -1)
     return _to_words(cells, n_words), cells

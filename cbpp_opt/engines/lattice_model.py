@@ -28,8 +28,8 @@ import scipy.sparse as sp
 from ..instance import TOL, Instance
 from ..runtime import Deadline, DeadlineExpired
 from ..zones import instance_steps
-from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_cells, half_cells, headings,
-                        in_block, shift)
+from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, half_cells, headings, in_block,
+                        shift)
 
 START = -1  # heading index of the start node (no incoming step)
 
@@ -296,11 +296,22 @@ def guarded_time_graph(instance: Instance, deadline, *, max_states: int | None =
 
 # --- coverage incidence ---------------------------------------------------------------------------
 
-def _grid_radius(instance: Instance, m: int) -> int:
-    """The block radius worth listing around a cell of the grid: ``m``, but no more than the grid
-    is wide, since every cell of the grid lies within ``max(w, h) - 1`` of any other (a field of
-    view larger than the grid would otherwise list ``fov^2`` cells per arc, nearly all outside)."""
-    return min(m, max(instance.width, instance.height) - 1)
+def _ring_cells(x, y, m: int, width: int, height: int):
+    """The cells at Chebyshev distance exactly ``m`` from the positions ``(x, y)`` (shape ``S``),
+    as arrays of shape ``S + (k,)``, cells outside the area included (callers clip); ``k = 0`` when
+    ``m`` exceeds ``max(width, height) - 1`` (the ring lies outside the area).
+
+    A unit step ``u -> v`` newly enters only blocks ``B(c)`` of cells on this ring around ``v``:
+    ``|c - u| <= |c - v| + 1``, so ``c`` in ``B(v)`` and not in ``B(u)`` has ``|c - v| = m``. The
+    entry and exit matrices list these ``8 m`` cells per arc, not the ``(2 m + 1)^2`` of the
+    block (a large field of view made them the slowest part of building a model)."""
+    if m > max(width, height) - 1:
+        o = np.zeros((2, 0), dtype=np.int64)
+    else:
+        oy, ox = np.mgrid[-m:m + 1, -m:m + 1]
+        ring = np.maximum(np.abs(ox), np.abs(oy)) == m
+        o = np.stack([ox[ring], oy[ring]])
+    return np.asarray(x)[..., None] + o[0], np.asarray(y)[..., None] + o[1]
 
 
 def entry_matrix(instance: Instance, frm, to, prev) -> sp.csr_matrix:
@@ -317,7 +328,7 @@ def entry_matrix(instance: Instance, frm, to, prev) -> sp.csr_matrix:
     fx, fy = frm % w, frm // w
     has_p = prev >= 0
     px, py = np.where(has_p, prev % w, 10 ** 6), np.where(has_p, prev // w, 10 ** 6)
-    cx, cy = block_cells(tx, ty, _grid_radius(instance, m))
+    cx, cy = _ring_cells(tx, ty, m, w, h)  # the only cells a unit step can newly cover
     ok = ((cx >= 0) & (cx < w) & (cy >= 0) & (cy < h) & ~in_block(cx, cy, fx[:, None], fy[:, None], m)
           & ~in_block(cx, cy, px[:, None], py[:, None], m))
     r, c = (cy * w + cx)[ok], np.nonzero(ok)[0]
@@ -339,7 +350,7 @@ def exit_matrix(instance: Instance, frm, to) -> tuple[sp.csr_matrix, np.ndarray]
     frm, to = np.asarray(frm, dtype=np.int64), np.asarray(to, dtype=np.int64)
     j = np.flatnonzero(to >= 0)
     fx, fy, tx, ty = frm[j] % w, frm[j] // w, to[j] % w, to[j] // w
-    cx, cy = block_cells(fx, fy, _grid_radius(instance, m))
+    cx, cy = _ring_cells(fx, fy, m, w, h)  # the only cells a unit step can leave
     ok = (cx >= 0) & (cx < w) & (cy >= 0) & (cy < h) & ~in_block(cx, cy, tx[:, None], ty[:, None], m)
     r, c = (cy * w + cx)[ok], j[np.nonzero(ok)[0]]
     X = sp.csr_matrix((np.ones(len(r)), (r, c)), shape=(w * h, len(to)))

@@ -43,7 +43,7 @@ from ..instance import TOL, Instance
 from ..runtime import Deadline
 from ..zones import instance_steps
 from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_rect, half_cells, headings, shift,
-                        sweep_reach)
+                        listed_radius, sweep_reach)
 
 
 @dataclass(frozen=True)
@@ -361,7 +361,9 @@ def cell_bound(instance: Instance) -> float:
         from_s = np.maximum(from_s, _open_steps_to(instance, open_, instance.start, T))
         from_g = np.maximum(from_g, _open_steps_to(instance, open_, instance.goal, T))
     reach = (from_s + from_g <= instance.eps_length + TOL).astype(np.int32)
-    r = sweep_reach(m, instance.moves)  # the cells within Chebyshev r of a reachable point
+    # the cells within Chebyshev r of a reachable point (every cell is, once r reaches across the
+    # area: a larger r only pads the arrays)
+    r = listed_radius(sweep_reach(m, instance.moves), instance.width, instance.height)
     c = np.pad(reach, r).cumsum(0).cumsum(1)
     c = np.pad(c, ((1, 0), (1, 0)))
     k = 2 * r + 1

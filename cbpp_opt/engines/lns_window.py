@@ -42,7 +42,7 @@ import numpy as np
 from ..instance import TOL
 from ..zones import instance_steps
 from ..geometry import (DIRECTIONS, STEP_LENGTH, allowed_turns, block_cells, half_cells, headings,
-                        in_block)
+                        in_block, listed_radius)
 
 TOO_BIG = "too big"
 DEDUP_MIN = 256  # layers with fewer partial walks skip the dominance test (it costs more than it saves)
@@ -104,7 +104,7 @@ def _block_index(ch: int, cw: int, m: int) -> np.ndarray:
     """``B[y * cw + x]``: the crop cells of the block of ``(x, y)`` (:func:`block_cells`), the
     dummy ``ch * cw`` for those outside the crop."""
     yy, xx = np.mgrid[0:ch, 0:cw]
-    x, y = block_cells(xx.ravel(), yy.ravel(), m)
+    x, y = block_cells(xx.ravel(), yy.ravel(), listed_radius(m, cw, ch))  # cells beyond: outside
     return np.where((x >= 0) & (x < cw) & (y >= 0) & (y < ch), y * cw + x, ch * cw)
 
 
