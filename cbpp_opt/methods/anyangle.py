@@ -532,10 +532,11 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         return max(found.values(), key=lambda t: t[0]) if found else None
 
     # a path worth the mass bound or the straight bound (formulations/anyangle_bound.md, 1) is
-    # optimal: stop there
+    # optimal: stop there. With zones the bound's distances around them take at most a quarter of
+    # the time left (ZONE_SHARE; without the deadline they ignored the limit)
     from ..engines.anyangle_relaxations import upper_bound
 
-    ceiling = (upper_bound(instance, checkpoint=False, slices=False).value - 1e-9
+    ceiling = (upper_bound(instance, checkpoint=False, slices=False, deadline=deadline).value - 1e-9
                if instance.width * instance.height <= CEILING_CELLS else math.inf)
 
     def done():
