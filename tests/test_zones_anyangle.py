@@ -226,3 +226,21 @@ def test_an_enclosed_start_gives_not_found_and_no_path(case, method, params):
     inst = make_zone_case(case)
     r = solve(inst, method, seed=0, time_limit=5, params=params)
     assert r.path is None and r.status == status.NOT_FOUND, (r.status, r.message)
+
+
+def test_anyangle_keeps_its_limit_with_many_zones():
+    """Found by a fuzz sweep: on 21 x 39 with 130 scattered zone cells, the ceiling's distances
+    around the zones ran without the deadline (14 s for a 1 s limit), and with it still tested
+    20,000 corner pairs between two checks (a second each); now the planner keeps its limit and
+    finds a path."""
+    rng = np.random.default_rng(4)
+    w, h = 21, 39
+    cells = {(int(rng.integers(w)), int(rng.integers(h))) for _ in range(130)} - {(5, 9), (20, 38)}
+    d = {"name": "zones", "weights": (rng.random((h, w)) < 0.3).astype(float).tolist(),
+         "start": [5, 9], "goal": [20, 38], "fov": 1, "moves": 4, "eps_length": 1e6,
+         "eps_smoothness": math.pi / 2, "no_fly": sorted(map(list, cells))}
+    inst = instance_from_dict({**d, "eps_length": instance_from_dict(d).d_min + 1e-7})
+    registry.get("anyangle").load()
+    r = solve(inst, "anyangle", seed=0, time_limit=1.0)
+    assert r.runtime_s <= 1.0 + 2.0, r.message  # the OVERHEAD of test_deadlines
+    assert r.path is not None and r.feasible, r.message

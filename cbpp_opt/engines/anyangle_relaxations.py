@@ -182,6 +182,9 @@ ZONE_SHARE = 0.25
 ZONE_EPS = 1e-9
 #: (queries x candidate corners) floats held at once by the query rounds
 ZONE_CHUNK = 4_000_000
+#: corner pairs of the visibility graph tested between two deadline checks (20,000 took 0.6-1.2 s
+#: on a 21 x 39 area with 130 zone cells, so a deadline of 0.1 s was passed by a second)
+ZONE_PAIRS = 2_000
 
 
 @dataclass(frozen=True)
@@ -360,9 +363,10 @@ def zone_reach(instance: Instance, deadline=None) -> ZoneReach | None:
         n = len(pts)
         iu, ju = np.triu_indices(n, 1)
         seen = np.zeros(len(iu), dtype=bool)
-        for a in range(0, len(iu), 20_000):
+        for a in range(0, len(iu), ZONE_PAIRS):
             deadline.check("the visibility graph of the zones")
-            seen[a: a + 20_000] = sight(pts[iu[a: a + 20_000]], pts[ju[a: a + 20_000]])
+            b = a + ZONE_PAIRS
+            seen[a: b] = sight(pts[iu[a: b]], pts[ju[a: b]])
         from scipy.sparse import coo_matrix
 
         length = np.hypot(*(pts[iu[seen]] - pts[ju[seen]]).T)
