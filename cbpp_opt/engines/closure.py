@@ -39,11 +39,12 @@ from .walk_model import WalkModel
 
 #: absolute tolerance of the fixing and the search: only walks better than ``L + TOL`` are sought
 TOL = 1e-6
-#: seconds per coverage bit that :func:`branch_and_bound` lists (:func:`coverage_bits`) and packs
-#: for every arc before its first layer, in one pass the deadline cannot stop (measured 0.5-1.1e-7
-#: on the 2-core test machine): a search whose listing would not fit in the time left, or in
-#: ``max_bytes``, does not start (a field of view as wide as the area lists ``4 fov^2`` per arc)
-SECONDS_PER_BIT = 5e-8
+#: seconds per entry that :func:`branch_and_bound` lists (:func:`coverage_bits`: the bits of every
+#: arc) and packs (a row of words per arc) before its first layer, in one pass the deadline cannot
+#: stop (measured 0.5-2.3e-7 on the shared 2-core machine): a search whose listing would not fit
+#: in the time left, or in ``max_bytes``, does not start (a field of view as wide as the area
+#: lists ``4 fov^2`` bits per arc)
+SECONDS_PER_BIT = 1e-7
 
 
 # --- multipliers and the Lagrangian relaxation ----------------------------------------------------
@@ -498,7 +499,8 @@ def branch_and_bound(model: WalkModel, multipliers, L: float, *, tol: float = TO
     k = 4 if inst.moves == 8 else 1
     r = listed_radius(inst.m, inst.width, inst.height)
     listed = tg.n_arcs * ((2 * r + 1) ** 2 * k + (4 if k == 4 else 0))  # coverage_bits' entries
-    if listed * 8 > max_bytes or listed * SECONDS_PER_BIT > deadline.remaining():
+    packed = tg.n_arcs * ((k * n + 63) // 64)  # their words
+    if listed * 8 > max_bytes or (listed + packed) * SECONDS_PER_BIT > deadline.remaining():
         return SearchResult(None, None, False, math.inf, [], time.perf_counter() - t0,
                             f"the coverage bits of {tg.n_arcs:,} arcs ({listed:,}) would not be "
                             f"listed in the time or memory left")
