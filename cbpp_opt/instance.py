@@ -37,6 +37,7 @@ from __future__ import annotations
 import functools
 import itertools
 import json
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -145,6 +146,24 @@ class Instance:
         no walk)."""
         return eps_length_for(self.start, self.goal, self.moves, 0.0,
                               self.blocked if self.no_fly else None)
+
+    def unit_scaled(self) -> tuple["Instance", int]:
+        """This instance with its weights times ``2**k``, and ``k``: the smallest ``k >= 0`` that
+        puts the largest weight above 1/2 (``k = 0``, the instance itself, when it is already there
+        or every weight is 0).
+
+        Scaling by a power of two is exact in floating point, so every path's coverage is exactly
+        ``2**k`` times its coverage on the instance, and the same paths are optimal. The exact
+        solvers' and bounds' tolerances are absolute (about 1e-6: HiGHS's gaps, the branch and
+        bound's), made for weights of order 1; :func:`cbpp_opt.registry.solve` runs them on this
+        copy, so that weights of 1e-8 get proofs as sound as weights of 1."""
+        top = float(self.weights.max()) if self.weights.size else 0.0
+        if not 0.0 < top <= 0.5:
+            return self, 0
+        k = -math.frexp(top)[1]  # top = m 2**e with m in [1/2, 1): top 2**-e = m
+        w = np.ldexp(self.weights, k)
+        w.setflags(write=False)
+        return dataclasses.replace(self, weights=w, pattern=None), k
 
     def eps_length_at(self, n_l: float) -> float:
         """The budget ``eps_l = (1 + N_l) d_min`` (paper eq. 25) of this instance, ``d_min`` around

@@ -548,8 +548,11 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     recorded = {**dataclasses.asdict(p), "time_limit": limit}
     rng = np.random.default_rng(seed)
     deadline = Deadline(limit)
+    # exact solvers and bounds work on weights scaled by a power of two to order 1 (their
+    # tolerances are absolute); the path is scored on the instance as given, the bound scaled back
+    solved, k = instance.unit_scaled() if spec.exact or spec.is_bound else (instance, 0)
     try:
-        out: MethodOutput = module.run(instance, p, rng, deadline)
+        out: MethodOutput = module.run(solved, p, rng, deadline)
     except InputError:
         raise
     except DeadlineExpired as exc:  # a set-up phase ran out of time with nothing to hand back
@@ -559,6 +562,11 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         return make_result(instance, method, ERROR, None, runtime_s=deadline.elapsed(), seed=seed,
                            params=recorded, message=crash_text(exc))
     runtime = deadline.elapsed()
+    if k:
+        out = dataclasses.replace(
+            out, bound=None if out.bound is None else math.ldexp(out.bound, -k),
+            message=(f"{out.message}; " if out.message else "")
+            + f"solved on the weights times 2^{k} (its tolerances are absolute), figures above in those units")
     rise = out.rise
     if rise is None and out.path is not None:
         rise = 1.0  # non-generational methods: f_R = 1 (paper section 7.1)

@@ -9,6 +9,7 @@ import pytest
 from cbpp_opt.engines.anyangle_relaxations import upper_bound
 from cbpp_opt.errors import InputError
 from cbpp_opt.evaluate import evaluate
+from cbpp_opt.instance import instance_from_dict
 from cbpp_opt.methods import refine
 from cbpp_opt.methods.anyangle import refine_path
 from cbpp_opt.registry import Deadline, get, solve
@@ -116,3 +117,14 @@ def test_the_refine_line_runs_refine_first_so_the_planner_is_never_below_it(inst
     assert stages[0] == "nbe" and stages[1] == "refine nbe" and stages.count("nbe") == 1
     off = solve(inst, "anyangle", seed=3, time_limit=40, params={**only, "refine_line": 0})
     assert off.feasible and [h["stage"] for h in off.history].count("nbe") == 1
+
+
+def test_tiny_weights_do_not_make_a_path_optimal():
+    """The stopping bound's margin is relative: with weights of 1e-12 an absolute 1e-9 put the
+    ceiling below every path, and the planner stopped at once, saying 'optimal'."""
+    w = np.random.default_rng(3).random((6, 6)) * 1e-12
+    inst = instance_from_dict({"name": "t", "weights": w.tolist(), "start": [0, 0], "goal": [5, 5],
+                               "fov": 3, "eps_length": 14.0, "eps_smoothness": math.pi / 2})
+    r = solve(inst, "anyangle", seed=0, time_limit=2.0)
+    assert r.feasible and "optimal" not in r.message
+    assert r.runtime_s > 1.5  # it searched until its limit

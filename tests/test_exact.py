@@ -449,3 +449,39 @@ def test_where_the_limit_stops_it_its_bound_is_as_tight_as_the_bound_method():
     r = solve(inst, "exact", seed=0, time_limit=25, params={"bounds_share": 1.0})
     assert r.status in (status.OPTIMAL, status.TIME_LIMIT) and r.feasible, r.message
     assert r.coverage - 1e-9 <= r.bound <= 1.01 * ref, r.message
+
+
+def _tiny_pair(scale):
+    w = np.random.default_rng(3).random((6, 6))
+    base = {"name": "t", "start": [0, 0], "goal": [5, 5], "fov": 3, "eps_length": 14.0,
+            "eps_smoothness": math.pi / 2, "moves": 4}
+    return (instance_from_dict({**base, "weights": w.tolist()}),
+            instance_from_dict({**base, "weights": (w * scale).tolist()}))
+
+
+def test_unit_scaled_is_exact_in_floating_point():
+    """The weights times a power of two: every coverage exactly 2**k times the instance's."""
+    _, tiny = _tiny_pair(1e-8)
+    scaled, k = tiny.unit_scaled()
+    assert 0.5 < scaled.weights.max() <= 1.0 and k == 27 - 1
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        pts = np.vstack([[0, 0], rng.uniform(0, 5, size=(4, 2)), [5, 5]])
+        assert evaluate(scaled, pts).coverage == math.ldexp(evaluate(tiny, pts).coverage, k)
+    assert tiny.with_(weights=[[1.0] * 6] * 6).unit_scaled()[1] == 0  # order 1: itself
+
+
+@pytest.mark.parametrize("method", ["exact", "milp", "milp-casadi"])
+@pytest.mark.parametrize("scale", [1e-8, 1e-14])
+def test_tiny_weights_get_the_same_proof(method, scale):
+    """Weights of 1e-8 and 1e-14 (valid, in [0, 1]): the proven optimum is the one of the weights
+    times 1e8, checked against the exhaustive search; the bound, scaled back, bounds it. (With the
+    solvers' absolute tolerances of about 1e-6 the tiny copy was 'proven' at 10.30-13.96 where
+    the optimum is 16.09.)"""
+    plain, tiny = _tiny_pair(scale)
+    ref = best_walk(plain)[0]
+    r = solve(tiny, method, time_limit=60)
+    assert r.status == status.OPTIMAL, r.message
+    assert evaluate(plain, r.path).coverage == pytest.approx(ref, rel=1e-9)
+    assert r.coverage <= r.bound * (1 + 1e-9) and r.bound == pytest.approx(ref * scale, rel=1e-6)
+    assert "times 2^" in r.message

@@ -560,8 +560,9 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
     # the time left (ZONE_SHARE; without the deadline they ignored the limit)
     from ..engines.anyangle_relaxations import upper_bound
 
-    ceiling = (upper_bound(instance, checkpoint=False, slices=False, deadline=deadline).value - 1e-9
-               if instance.width * instance.height <= CEILING_CELLS else math.inf)
+    top = (upper_bound(instance, checkpoint=False, slices=False, deadline=deadline).value
+           if instance.width * instance.height <= CEILING_CELLS else math.inf)
+    ceiling = top * (1 - 1e-9)  # relative: weights of 1e-8 are as valid as weights of 1
 
     def done():
         return deadline.expired() or (found and best()[0] >= ceiling)
@@ -734,7 +735,7 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         notes.append(f"{kicks} kicks")
     b = best()
     if b is not None and b[0] >= ceiling:
-        notes.append(f"the path is worth an upper bound ({ceiling + 1e-9:.6g}): optimal")
+        notes.append(f"the path is worth an upper bound ({top:.6g}): optimal")
     elif deadline.expired():  # the time limit, not a stopping rule of its own, ended the search
         limited = True
     if b is None:
