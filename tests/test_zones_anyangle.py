@@ -244,3 +244,19 @@ def test_anyangle_keeps_its_limit_with_many_zones():
     r = solve(inst, "anyangle", seed=0, time_limit=1.0)
     assert r.runtime_s <= 1.0 + 2.0, r.message  # the OVERHEAD of test_deadlines
     assert r.path is not None and r.feasible, r.message
+
+
+def test_the_refine_line_refines_an_infeasible_nbe_path_as_refine_does():
+    """Found by the robustness sweep: nbe's best path breaks the turn limit and S-G crosses the
+    zone, so the planner, which refined only feasible paths, had none and said not_found in
+    0.6 s of 3, where refine (nbe, then IPOPT) gave 2.91. The line refines nbe's path whatever
+    its feasibility, as refine does."""
+    inst = instance_from_dict({
+        "name": "fz11-98", "start": [2, 2], "goal": [3, 0], "fov": 3, "moves": 8,
+        "weights": [[0.0, 1.0, 1.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]],
+        "no_fly": [[3, 1]], "eps_smoothness": math.pi / 4, "eps_length": 7.0})
+    ref = solve(inst, "refine", seed=484, time_limit=3.0)
+    r = solve(inst, "anyangle", seed=484, time_limit=3.0)
+    assert ref.feasible and r.feasible, r.message
+    assert "nbe" in r.message and "refined nbe: infeasible ->" in r.message
+    assert r.coverage >= ref.coverage - 1e-9

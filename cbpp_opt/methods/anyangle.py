@@ -9,7 +9,9 @@ walk.
 0. *The refine line*, first, on the whole limit: ``refine``'s own run, as ``refine`` (base
    ``nbe``) does it: ``nbe`` with the solve's seed for ``refine_line`` of the limit (refine's
    ``base_share``), then its path refined (3. below) for all the time left, with no
-   ``refine_share`` cap, and polished (4.). With the same seed and limit the line's path is
+   ``refine_share`` cap, and polished (4.). Like ``refine``, the line refines nbe's path even when
+   it is infeasible (the NLP's constraints can make it feasible; with zones, where even S-G may be
+   infeasible, it can be the only feasible path found). With the same seed and limit the line's path is
    refine's (nbe stops at its ``g_max`` generations, and the IPOPT stages stop at their iteration
    caps unless the time cuts them), and the planner keeps its best path, so it is not below
    ``refine`` but for the timing of the IPOPT stages. It is round 1's nbe stage and one of its
@@ -520,6 +522,11 @@ def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = 
     return best.tolist(), best_cov, it
 
 
+def _figure(coverage: float) -> str:
+    """A coverage in a note; ``-inf`` (no feasible path) as "infeasible"."""
+    return "infeasible" if coverage == -math.inf else f"{coverage:.6g}"
+
+
 def _line(source: str) -> str:
     """The stage a path's source goes back to (``polished refined nbe #2`` -> ``nbe``)."""
     words = source.split(" #")[0].split()
@@ -613,13 +620,13 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         history.extend({**h, "stage": f"refine {source}", "ipopt_stage": h["stage"]} for h in hist)
         start, where = (p, f"refined {source}") if p is not None and c > cov else (path, source)
         c0 = max(c, cov)
-        if params.polish_share > 0 and not dl.expired():
+        if params.polish_share > 0 and not dl.expired() and math.isfinite(c0):  # a feasible start
             pp, pc, passes = polish(instance, start, dl, polish_seconds, rng)
             history.append({"stage": f"polish {where}", "coverage": pc, "passes": passes,
                             "elapsed_s": full.elapsed()})
             if pc > c0 + 1e-9:
                 start, where, c0 = pp, f"polished {where}", pc
-        notes.append(f"refined {source}: {cov:.6g} -> {c0:.6g}")
+        notes.append(f"refined {source}: {_figure(cov)} -> {_figure(c0)}")
         consider(start, where, note=False)
         refined.add(key(start))
 
@@ -640,10 +647,12 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         res = stage("nbe", limit, seed, "")
         if res is None:
             skipped.add("nbe")
-        elif res.path is not None and key(res.path) in found and not full.expired():
+        elif res.path is not None and not full.expired():
+            # as refine does, an infeasible nbe path (too long, too sharp) is refined too: the
+            # NLP's constraints can make it feasible (with zones it may be the only way there)
             lined = True
-            improve(*found[key(res.path)], full, None,
-                    params.polish_share * total if total is not None else None)
+            line = found.get(key(res.path), (-math.inf, as_path(res.path).tolist(), "nbe"))
+            improve(*line, full, None, params.polish_share * total if total is not None else None)
     r = 0
     while not done() and (params.rounds == 0 or r < params.rounds):
         before = best()[0] if found else -math.inf
