@@ -406,8 +406,11 @@ def zone_reach(instance: Instance, deadline=None) -> ZoneReach | None:
 #: 14,400 (30x30 at 1/4) 23 s
 SLICE_GRIDS = ((8, 12_000), (4, 12_000), (2, 12_000))
 #: most share of the time left that the slice bound's LP may take (the checkpoint relaxation
-#: gets the rest)
-SLICE_SHARE = 0.3
+#: gets the rest). 0.45: on paper-bf-fig4 the LP takes 3.2 s on an idle machine, more than 0.3 of
+#: the 10 s default (about 3 s), so the main job's bound there flipped between the slice's 105.94
+#: and the mass bound's 112.64 with the load (NBE's gaps 0.25 or 0.30); at 0.45 every bundled
+#: scenario and both 30x30 grids give the same bounds as at 0.3 when the LP fits
+SLICE_SHARE = 0.45
 #: band widenings s (cells, multiples of 1/2) of the slice bound's line inequalities
 SLICE_WIDEN = (0.0, 0.5, 1.0, 2.0, 3.0)
 SLICE_ANGLES = 16  #: directions of the polyhedral lower bound on sqrt(a^2 + b^2)
