@@ -160,8 +160,8 @@ def _previous_steps(steps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     Zero steps (padding, repeats) are skipped: the turns and the legs both compare a step with it.
     The last two are meant for the non-zero steps only (both users mask by the first): at a zero
     step they may hold anything."""
-    nz = np.any(steps != 0, axis=2)
-    k = np.arange(steps.shape[1])
+    nz = (steps[..., 0] != 0) | (steps[..., 1] != 0)  # by component: a reduction over an axis
+    k = np.arange(steps.shape[1])                     # of 2 costs numpy far more
     if not (nz[:, 1:] & ~nz[:, :-1]).any():
         # zero steps only after the last non-zero one (a padded batch of walks): the step before
         prev = np.broadcast_to(k - 1, nz.shape)
@@ -181,7 +181,7 @@ def _turns(steps: np.ndarray) -> np.ndarray:
     nz, prev, a = _previous_steps(steps)
     has = nz & (prev >= 0)
     cross = a[..., 0] * steps[..., 1] - a[..., 1] * steps[..., 0]
-    dot = np.sum(a * steps, axis=2)
+    dot = a[..., 0] * steps[..., 0] + a[..., 1] * steps[..., 1]
     return np.where(has, np.arctan2(np.abs(cross), dot), 0.0)
 
 
@@ -199,7 +199,7 @@ def _leg_starts(steps: np.ndarray) -> np.ndarray:
     the last non-zero step before it. Zero steps (padding, repeats) begin none."""
     nz, prev, a = _previous_steps(steps)
     cross = a[..., 0] * steps[..., 1] - a[..., 1] * steps[..., 0]
-    dot = np.sum(a * steps, axis=2)
+    dot = a[..., 0] * steps[..., 0] + a[..., 1] * steps[..., 1]
     straight = ((np.abs(cross) <= STRAIGHT_SINE * np.hypot(a[..., 0], a[..., 1])
                  * np.hypot(steps[..., 0], steps[..., 1])) & (dot > 0))
     return nz & ((prev < 0) | ~straight)
