@@ -167,13 +167,14 @@ class Instance:
 
     def eps_length_at(self, n_l: float) -> float:
         """The budget ``eps_l = (1 + N_l) d_min`` (paper eq. 25) of this instance, ``d_min`` around
-        its zones (studies' ``n_l`` sweeps). Raises :class:`~cbpp_opt.errors.InputError` naming
-        ``n_l`` and the instance when the zones leave no walk from S to G (``d_min`` is infinite, so
-        no budget is a multiple of it)."""
+        its zones (studies' ``n_l`` sweeps, ``cbpp instance --n-l``). Raises
+        :class:`~cbpp_opt.errors.InputError` naming ``n_l`` and the instance when the zones leave no
+        walk from S to G (``d_min`` is infinite, so no budget is a multiple of it): the one
+        statement of that refusal."""
         if math.isinf(self.d_min):
             raise InputError("n_l", f"instance {self.name!r}: the no-fly zones leave no walk from start "
                                     "to goal (d_min is infinite), so it has no budget (1 + N_l) d_min; "
-                                    "leave it out of the n_l sweep")
+                                    "give it eps_length, not n_l")
         return _budget(self.d_min, n_l)
 
     def __getstate__(self) -> dict:

@@ -40,7 +40,7 @@ and below (larger row, smaller ``y``), a point on the raster's far right or bott
 last cell; a point outside the raster is an error. A start or goal on a nodata cell is allowed
 (a cell of weight 0, e.g. a launch site on a lake shore's edge).
 
-The budget is ``eps_length`` or ``eps_l = (1 + N_l) d_min`` (:func:`cbpp_opt.instance.eps_length_for`),
+The budget is ``eps_length`` or ``eps_l = (1 + N_l) d_min`` (:meth:`cbpp_opt.instance.Instance.eps_length_at`),
 ``N_l = 0.5`` when neither is given; ``eps_smoothness`` defaults to ``pi/2`` (right-angle turns, no
 reversals: the paper's scenarios).
 
@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -66,7 +67,6 @@ import numpy as np
 from .console import check_writable_file, write_output_file
 from .errors import InputError, one_line
 from .instance import MAX_CELLS, Instance, eps_length_for, instance_from_dict
-from .zones import blocked_mask
 
 #: the default length slack: eps_l = (1 + N_l) d_min
 DEFAULT_N_L = 0.5
@@ -576,25 +576,13 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         from .map_zones import no_fly_cells
 
         zones = no_fly_cells(no_fly, raster, width, height, geo)
-    no_walk = False
     if eps_length is None:
         n_l = DEFAULT_N_L if n_l is None else float(n_l)
-        for key in ("start", "goal"):  # named before eps_length_for can see a point off the area
-            x, y = ends[key]
-            if not (0 <= x < width and 0 <= y < height):
-                raise InputError(key, f"{[x, y]} is outside the {width}x{height} area (x in "
-                                      f"0..{width - 1}, y in 0..{height - 1})")
-        moves_ = moves if moves in (4, 8) else 4
-        if ends["start"] == ends["goal"]:
-            raise InputError("n_l", "start and goal are the same cell (d_min = 0): give "
-                                    "eps_length for a round trip")
-        # d_min of N_l is the shortest walk around the zones ([contract, section 8][contract-8])
-        blocked = blocked_mask(zones, width, height) if zones else None
-        eps_length = eps_length_for(ends["start"], ends["goal"], moves_, n_l, blocked)
-        no_walk = math.isinf(eps_length)  # S or G in a zone (the instance says which), or no walk
-        if no_walk:
-            eps_length = eps_length_for(ends["start"], ends["goal"], moves_, n_l)
-        eps_length = round(eps_length, 12)
+        # a stand-in the validation accepts (the budget without the zones); the budget itself is of
+        # the walk around them ([contract, section 8][contract-8]), from the instance below
+        eps_length = eps_length_for(ends["start"], ends["goal"], moves, n_l)
+    else:
+        n_l = None
     data = {"name": name if name is not None else Path(path).stem,
             "weights": weights[::-1],  # raster row 0 is the top: y = height - 1 - row
             "start": ends["start"], "goal": ends["goal"], "fov": fov,
@@ -606,9 +594,12 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
     if min_leg:
         data["min_leg"] = min_leg
     inst = instance_from_dict(data)
-    if no_walk:
-        raise InputError("n_l", "the zones leave no walk from start to goal (d_min is infinite): "
-                                "give eps_length")
+    if n_l is not None:
+        if inst.start == inst.goal:
+            raise InputError("n_l", "start and goal are the same cell (d_min = 0): give "
+                                    "eps_length for a round trip")
+        # the budget is at least the stand-in, so the instance stays valid
+        inst = dataclasses.replace(inst, eps_length=round(inst.eps_length_at(n_l), 12))
     return inst
 
 

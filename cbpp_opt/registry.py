@@ -589,8 +589,14 @@ BOUND_TOL = 1e-6
 def _status_fault(instance: Instance, res: Result) -> str | None:
     """What makes a result's claims false for its path ([contract, section 5][contract-5]): ``optimal``
     and ``feasible`` need a feasible path (the evaluator's, re-scored), ``infeasible`` and ``error``
-    carry none, and a bound is at least the coverage of a feasible path (to :data:`BOUND_TOL`,
-    relative); None when they hold."""
+    carry none, and a bound is at least the coverage of a feasible path; None when they hold.
+
+    The bound may fall short of the coverage by :data:`BOUND_TOL` times the largest of the bound,
+    the coverage and the instance's largest weight: the rounding of sums of terms no larger than
+    that weight, so relative to the instance's own scale (weights of 1e-8 are held to what weights
+    of 1 are: the exact solvers and bounds solve a copy scaled to order 1,
+    :meth:`~cbpp_opt.instance.Instance.unit_scaled`, and scale their bounds back exactly). An
+    infinite bound has no slack (``-inf`` is false for any path)."""
     if res.status in SOLUTION and not res.feasible:
         if res.path is None:
             return f"status {res.status} without a path"
@@ -598,8 +604,11 @@ def _status_fault(instance: Instance, res: Result) -> str | None:
         return f"status {res.status} with an infeasible path ({why})"
     if res.status in NO_PATH and res.path is not None:
         return f"status {res.status} with a path"
-    if res.bound is not None and res.feasible and res.coverage > res.bound + BOUND_TOL * max(1.0, abs(res.bound)):
-        return f"a bound {res.bound:.6g} below its own path's coverage {res.coverage:.6g}"
+    if res.bound is not None and res.feasible:
+        scale = max(abs(res.bound), res.coverage, float(instance.weights.max(initial=0.0)))
+        slack = BOUND_TOL * scale if math.isfinite(res.bound) else 0.0
+        if res.bound < res.coverage - slack:
+            return f"a bound {res.bound:.6g} below its own path's coverage {res.coverage:.6g}"
     return None
 
 

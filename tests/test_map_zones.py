@@ -242,13 +242,18 @@ def test_n_l_budget_is_of_the_walk_around_the_zones(capsys, tmp_path):
     out_file = tmp_path / "i.json"
     code, out, err = run_cli(capsys, "instance", tmp_path / "m.npy", "--start", "0,0", "--goal",
                              "8,0", "--no-fly", tmp_path / "wall.npy", "--out", out_file)
-    assert code == 2 and out == "" and err.startswith("cbpp: error: n_l: the zones leave no walk")
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert err.startswith("cbpp: error: n_l: instance 'm': the no-fly zones leave no walk")
     assert not out_file.exists()
     # with its own budget it is a valid instance, whose exact answer is infeasible
     # ([contract, section 8][contract-8])
     inst = instance_from_raster(tmp_path / "m.npy", start=(0, 0), goal=(8, 0),
                                 no_fly=tmp_path / "wall.npy", eps_length=20.0)
     assert len(inst.no_fly) == H and inst.eps_length == 20.0
+    # the refusal is the budget rule's own (Instance.eps_length_at), word for word
+    with pytest.raises(InputError) as own:
+        inst.eps_length_at(0.5)
+    assert err == f"cbpp: error: {own.value}\n"
 
 
 def _bad_zones(tmp_path):

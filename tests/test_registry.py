@@ -390,3 +390,20 @@ def test_a_claim_that_does_not_hold_for_the_path_is_an_error(inst, ext_module, s
     assert r.message.startswith(f"method 'liar' returned {fault}") and "trust me" in r.message
     honest = solve(inst, "liar", params={"status": "feasible", "reach": True})
     assert honest.status == "feasible" and honest.feasible and honest.bound == 1e9
+
+
+def test_the_bound_tolerance_is_relative_to_the_instance_scale(inst, ext_module):
+    """Weights of 1e-8 are held to what weights of 1 are: a bound at a tenth of the path's coverage
+    is false however small the figures (an absolute slack of 1e-6 let it pass), a bound short by
+    the rounding of a sum is not."""
+    register(MethodSpec("liar", "cbpp_ext_test.liar", "lattice", (4,), False, "liar"))
+    tiny = make_instance(5, 5, weights=(inst.weights * 1e-8).tolist(), eps_length=12,
+                         eps_smoothness=math.pi / 2)
+    honest = solve(tiny, "liar", params={"status": "feasible", "reach": True})
+    cov = honest.coverage
+    assert 0 < cov < 1e-6
+    false = solve(tiny, "liar", params={"status": "feasible", "reach": True, "bound": cov / 10})
+    assert false.status == "error" and "below its own path's coverage" in false.message
+    rounded = solve(tiny, "liar", params={"status": "feasible", "reach": True,
+                                          "bound": cov * (1 - 1e-12)})
+    assert rounded.status == "feasible" and rounded.bound == cov * (1 - 1e-12)
