@@ -117,7 +117,7 @@ def test_every_operator_on_a_whole_population(inst):
     pop = abe.initial_population(ctx, lat, params, rng)
     for name, op in abe.OPERATORS.items():
         cols = [pop, pop[::-1]][: op.arity]
-        apps = op.batch(ctx, cols, rng)
+        apps = op.apply(ctx, cols, rng)
         assert len(apps) == len(pop), name
         for app in apps:
             assert app and all(app)
@@ -127,7 +127,7 @@ def test_every_operator_on_a_whole_population(inst):
     pop = nbe.initial_population(ctx, inst, params, rng)
     for name, op in nbe.OPERATORS.items():
         cols = [pop, pop[::-1]][: op.arity]
-        apps = op.batch(ctx, cols, rng)
+        apps = op.apply(ctx, cols, rng)
         assert len(apps) == len(pop), name
         assert all(nbe.is_valid(ctx, c) for app in apps for grp in app for c in grp), name
 

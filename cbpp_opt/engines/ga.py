@@ -58,7 +58,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol, Sequence
+from typing import Any, Callable, Generator, Protocol, Sequence
 
 import numpy as np
 
@@ -241,26 +241,71 @@ class Operator:
     chromosomes). ``batch(ctx, parents, rng) -> list of (list of groups)``: every application of
     a generation at once, ``parents`` being ``arity`` lists of equal length (the first, second,
     ... parent of each application), one list of groups per application. Give either; with only
-    ``batch``, ``fn`` is derived from it (the same code, one application)."""
+    ``batch``, ``fn`` is derived from it (the same code, one application).
+
+    ``batch`` may be a generator that yields *requests* and returns its list of groups: each
+    request is answered by ``serve(ctx, requests) -> answers``, a method's own function that
+    answers many requests in one pass (ABE: the retried draws of its operators,
+    :func:`cbpp_opt.methods.abe.retry_all`). :func:`evolve` serves the requests of all the
+    operators of a generation that share a ``serve`` together (:func:`run_all`), so that their
+    numpy work is one batch."""
 
     name: str
     fn: Callable[[Any, list, np.random.Generator], list[list]] | None = None
     arity: int = 1
-    batch: Callable[[Any, list, np.random.Generator], list[list[list]]] | None = None
+    batch: Callable[[Any, list, np.random.Generator], Any] | None = None
+    serve: Callable[[Any, list], list] | None = None
 
     def __post_init__(self):
         if self.fn is None and self.batch is None:
             raise ValueError(f"operator {self.name!r} needs fn or batch")
         if self.fn is None:
-            batch = self.batch
+            apply = self.apply
             object.__setattr__(self, "fn", lambda ctx, parents, rng:
-                               batch(ctx, [[p] for p in parents], rng)[0])
+                               apply(ctx, [[p] for p in parents], rng)[0])
 
-    def apply(self, ctx, parents: list, rng: np.random.Generator) -> list[list[list]]:
-        """Every application at once (``batch`` form), by ``batch`` or one ``fn`` call each."""
+    def start(self, ctx, parents: list, rng: np.random.Generator):
+        """Every application at once: the list of applications, or a generator of requests
+        (``batch`` as a generator) that returns it."""
         if self.batch is not None:
             return self.batch(ctx, parents, rng)
         return [self.fn(ctx, list(ps), rng) for ps in zip(*parents)]
+
+    def apply(self, ctx, parents: list, rng: np.random.Generator) -> list[list[list]]:
+        """Every application at once (``batch`` form), its requests served on their own."""
+        return run_all(ctx, [(self, self.start(ctx, parents, rng))])[0]
+
+
+def run_all(ctx, started: list, deadline: Deadline | None = None) -> list | None:
+    """The applications of operators started together (``(operator, what Operator.start
+    gave)``), in order: the pending requests of all the generators that share a ``serve`` are
+    answered by one call of it, round after round, until every generator has returned. None when
+    ``deadline`` has passed between two rounds."""
+    out: list = [None] * len(started)
+    waiting: dict[int, Any] = {}
+    for n, (op, res) in enumerate(started):
+        if not isinstance(res, Generator):
+            out[n] = res
+            continue
+        try:
+            waiting[n] = res.send(None)
+        except StopIteration as done:
+            out[n] = done.value
+    while waiting:
+        if deadline is not None and deadline.expired():
+            return None
+        by_serve: dict = {}
+        for n in waiting:
+            by_serve.setdefault(started[n][0].serve, []).append(n)
+        for serve, ns in by_serve.items():
+            answers = serve(ctx, [waiting[n] for n in ns])
+            for n, answer in zip(ns, answers):
+                try:
+                    waiting[n] = started[n][1].send(answer)
+                except StopIteration as done:
+                    out[n] = done.value
+                    del waiting[n]
+    return out
 
 
 def registry(*ops: Operator) -> dict[str, Operator]:
@@ -295,7 +340,12 @@ SCORE_BATCH = 50_000
 
 
 class _Stopped(Exception):
-    """The deadline passed between two scoring batches of :func:`evolve`."""
+    """The deadline passed between two scoring batches of :func:`evolve`; ``scored`` holds the
+    figures (fitness, coverage, feasibility) of the chromosomes scored before it, in order."""
+
+    def __init__(self, *scored):
+        super().__init__("deadline")
+        self.scored = scored
 
 
 def _tournaments(fit: np.ndarray, shape: tuple, size: int, rng: np.random.Generator) -> np.ndarray:
@@ -316,61 +366,73 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
     are made before its scoring, which is cheap (operators are linear in the chromosome)."""
     ops = list(operators.values())
     ap = AdaptivePursuit([o.name for o in ops], params.p_min, params.alpha, params.beta)
-    cache: dict[bytes, tuple[float, float, bool]] = {}
     best_feas: list = [None, -math.inf]  # chromosome, fitness (= coverage)
     nevals = [0]
+    #: fitness, coverage and feasibility of the offspring candidates scored, by key (at most
+    #: g_max * n_offspring * the candidates of an application)
+    cache: dict[Any, tuple[float, float, bool]] = {}
 
     cost = getattr(problem, "cost", None) or (lambda c: len(c) + 1)
     reject = getattr(problem, "reject", None)
 
-    def score(chroms: list) -> tuple[np.ndarray, list]:
-        """Fitness and keys of ``chroms``, scored in batches of at most ``SCORE_BATCH`` work units
-        (one batch on small instances); raises :class:`_Stopped` between batches once the deadline
-        has passed (what was scored stays in the cache)."""
-        keys = [problem.key(c) for c in chroms]
-        todo = {k: c for k, c in zip(keys, chroms) if k not in cache}  # each new one once
-        items = list(todo.items())
-        costs = list(map(cost, todo.values()))
-        batches, start, work = [], 0, 0
+    def score(chroms: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fitness, coverage and feasibility of ``chroms``, scored in batches of at most
+        ``SCORE_BATCH`` work units (one batch on small instances); raises :class:`_Stopped`
+        between batches once the deadline has passed, with what was scored."""
+        costs = list(map(cost, chroms))
+        bounds, work = [0], 0
         for n, w in enumerate(costs):
-            if n > start and work + w > SCORE_BATCH:
-                batches.append(items[start:n])
-                start, work = n, 0
+            if n > bounds[-1] and work + w > SCORE_BATCH:
+                bounds.append(n)
+                work = 0
             work += w
-        if start < len(items):
-            batches.append(items[start:])
-        for n, batch in enumerate(batches):
+        bounds.append(len(chroms))
+        parts = []
+        for n, (lo, hi) in enumerate(zip(bounds[:-1], bounds[1:])):
             if n and deadline.expired():
-                raise _Stopped
-            f, cov, feas = problem.score([c for _, c in batch])
+                raise _Stopped(*(np.concatenate(x) for x in zip(*parts)))
+            batch = chroms[lo:hi]
+            f, cov, feas = problem.score(batch)
+            f, cov = np.asarray(f, dtype=np.float64), np.asarray(cov, dtype=np.float64)
+            feas = np.asarray(feas, dtype=bool)
             nevals[0] += len(batch)
-            cache.update(zip([k for k, _ in batch],
-                             zip(f.tolist(), cov.tolist(), np.asarray(feas, dtype=bool).tolist())))
+            parts.append((f, cov, feas))
             ok = np.flatnonzero(feas)
             if ok.size:
                 b = int(ok[np.argmax(f[ok])])
                 if f[b] > best_feas[1]:
-                    best_feas[0], best_feas[1] = batch[b][1], float(f[b])
-        return np.array([cache[k][0] for k in keys]), keys
+                    best_feas[0], best_feas[1] = batch[b], float(f[b])
+        if not parts:
+            return np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)
+        return tuple(np.concatenate(x) for x in zip(*parts))
 
     stopped = False
+    # the initial population, each distinct chromosome scored once
     pop = list(init)
+    keys = [problem.key(c) for c in pop]
+    slot: dict = {}
+    for k in keys:
+        slot.setdefault(k, len(slot))
+    which = np.fromiter((slot[k] for k in keys), dtype=np.int64, count=len(keys))
+    distinct = [pop[j] for j in np.unique(which, return_index=True)[1].tolist()]
     try:
-        fit, keys = score(pop)
-    except _Stopped:  # the initial population was too large to score in time: keep what was
+        fit, cov, feas = score(distinct)
+    except _Stopped as cut:  # the initial population was too large to score in time: keep what was
         stopped = True
-        pop = [c for c in pop if problem.key(c) in cache]
-        keys = [problem.key(c) for c in pop]
-        fit = np.array([cache[k][0] for k in keys])
+        fit, cov, feas = cut.scored
+        pop = [c for c, w in zip(pop, which.tolist()) if w < len(fit)]
+        keys = [k for k, w in zip(keys, which.tolist()) if w < len(fit)]
+        which = which[which < len(fit)]
+    fit, cov, feas = fit[which], cov[which], feas[which]
     history: list[dict] = []
     best_curve: list[float] = []
 
     def record(gen: int) -> None:
         b = int(np.argmax(fit))
         history.append({"gen": gen, "nevals": nevals[0], "best_fitness": float(fit[b]),
-                        "best_coverage": cache[keys[b]][1],
+                        "best_coverage": float(cov[b]),
                         "best_feasible_coverage": (None if best_feas[0] is None else best_feas[1]),
-                        "feasible_share": float(np.mean([cache[k][2] for k in keys])),
+                        "feasible_share": float(np.mean(feas)),
                         "probabilities": ap.probabilities()})
 
     record(0)
@@ -380,41 +442,74 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
         if stopped or deadline.expired():
             stopped, gen = True, gen - 1
             break
-        groups, meta, fallback = [], [], []
+        groups, op_of, parent_of, fallback = [], [], [], []
         chosen = ap.select(rng, n_off)
         winners = _tournaments(fit, (n_off, max(o.arity for o in ops)), params.tournament, rng)
+        started, made = [], []
         for i in np.unique(chosen).tolist():  # operator by operator, each on all its parents
             if deadline.expired():
                 stopped = True
                 break
             op = ops[i]
             idx = winners[chosen == i, : op.arity]
-            parent_f = fit[idx].max(axis=1).tolist()
             cols = [[pop[j] for j in col] for col in idx.T.tolist()]
-            for n, app in enumerate(op.apply(ctx, cols, rng)):
-                groups.extend(app)
-                meta.extend([(i, parent_f[n])] * len(app))
-                if reject is not None:  # the k-th group's parent, for _reject
-                    fallback.extend(cols[min(k, op.arity - 1)][n] for k in range(len(app)))
+            best_parent = idx[np.arange(len(idx)), np.argmax(fit[idx], axis=1)].tolist()
+            started.append((op, op.start(ctx, cols, rng)))
+            made.append((i, op.arity, cols, best_parent))
+        applied = None if stopped else run_all(ctx, started, deadline)
+        stopped = applied is None
+        if not stopped:
+            for (i, arity, cols, best_parent), apps in zip(made, applied):
+                for n, app in enumerate(apps):
+                    groups.extend(app)
+                    op_of.extend([i] * len(app))
+                    parent_of.extend([best_parent[n]] * len(app))
+                    if reject is not None:  # the k-th group's parent, for _reject
+                        fallback.extend(cols[min(k, arity - 1)][n] for k in range(len(app)))
         if stopped:  # the deadline passed while the offspring were made: drop the generation
             gen -= 1
             break
         flat = [c for grp in groups for c in grp]
         if reject is not None:
             groups, flat = _reject(groups, flat, fallback, reject)
+        # a candidate that is a member of the population (an operator's parent returned as it
+        # was, or an improvement group's parent) has its figures already, and so has one scored
+        # before (by its key): only the others are scored, each once
+        member = {id(c): j for j, c in enumerate(pop)}
+        known = np.fromiter((member.get(id(c), -1) for c in flat), dtype=np.int64, count=len(flat))
+        other = np.flatnonzero(known < 0).tolist()
+        flat_k = [None] * len(flat)
+        todo: dict = {}
+        for j in other:
+            k = flat_k[j] = problem.key(flat[j])
+            if k not in cache:
+                todo.setdefault(k, flat[j])
         try:
-            flat_f, flat_k = score(flat)
+            new_f, new_cov, new_feas = score(list(todo.values()))
         except _Stopped:  # the generation is dropped; its scored candidates may still be the
             stopped, gen = True, gen - 1  # best feasible ones
             break
-        best = _group_best(flat_f, np.array([len(g) for g in groups]))  # the offspring
-        op_i, parent_f = (np.array(x) for x in zip(*meta))
-        credit = flat_f[best] - parent_f  # paper 3.4: offspring minus parent fitness
-        used = np.unique(op_i)
+        cache.update(zip(todo, zip(new_f.tolist(), new_cov.tolist(), new_feas.tolist())))
+        src = np.maximum(known, 0)
+        flat_f, flat_cov, flat_feas = fit[src], cov[src], feas[src]
+        if other:
+            f_o, c_o, s_o = zip(*(cache[flat_k[j]] for j in other))
+            flat_f[other], flat_cov[other], flat_feas[other] = f_o, c_o, s_o
+        best = _group_best(flat_f, np.fromiter(map(len, groups), dtype=np.int64, count=len(groups)))
+        op_i = np.array(op_of, dtype=np.int64)
+        credit = flat_f[best] - fit[np.array(parent_of, dtype=np.int64)]  # paper 3.4: offspring
+        used = np.unique(op_i)                                            # minus parent fitness
         mean = np.bincount(op_i, credit)[used] / np.bincount(op_i)[used]
         ap.update(dict(zip(used.tolist(), mean.tolist())))  # once per generation
-        pop, keys, fit = _survivors(pop + [flat[j] for j in best], keys + [flat_k[j] for j in best],
-                                    np.concatenate([fit, flat_f[best]]), params.pop)
+        kids = [flat[j] for j in best.tolist()]
+        kid_keys = [keys[k] if k >= 0 else flat_k[j] for j, k in zip(best.tolist(), known[best].tolist())]
+        keep = _survivors(keys + kid_keys, np.concatenate([fit, flat_f[best]]), params.pop)
+        every = pop + kids
+        pop = [every[j] for j in keep]
+        keys = [(keys + kid_keys)[j] for j in keep]
+        fit = np.concatenate([fit, flat_f[best]])[keep]
+        cov = np.concatenate([cov, flat_cov[best]])[keep]
+        feas = np.concatenate([feas, flat_feas[best]])[keep]
         best_curve.append(float(fit.max()))
         record(gen)
     b = int(np.argmax(fit))
@@ -447,16 +542,16 @@ def _group_best(f: np.ndarray, sizes: np.ndarray) -> np.ndarray:
     return top[np.concatenate(([True], g[1:] != g[:-1]))]  # the first of each group
 
 
-def _survivors(chroms: list, keys: list, fit: np.ndarray, n: int):
-    """The ``n`` fittest distinct chromosomes (by key), duplicates only to fill up."""
+def _survivors(keys: list, fit: np.ndarray, n: int) -> list:
+    """The indices of the ``n`` fittest distinct chromosomes (by key), fittest first, duplicates
+    only to fill up."""
     order = np.argsort(-fit, kind="stable").tolist()
     seen, first, rest = set(), [], []
     for j in order:
         k = keys[j]
         (rest if k in seen else first).append(j)
         seen.add(k)
-    keep = (first + rest)[:n]
-    return [chroms[j] for j in keep], [keys[j] for j in keep], fit[keep]
+    return (first + rest)[:n]
 
 
 def to_output(problem: Problem, out: Outcome) -> MethodOutput:

@@ -205,26 +205,50 @@ def _retry(ctx: Context, m: int, width: int, make) -> list:
     :func:`inside`, else None (the retry rule of the module docstring). ``make(todo)`` draws one
     candidate for each entry of the index array ``todo`` (tasks repeat, once per try):
     ``(codes, lens, made)``, a padded batch and whether each draw made a candidate at all;
-    ``width`` is about the length of a candidate. The first two tries of every task are drawn
-    together, then the remaining tries of the tasks still open, in rounds of at most
-    :data:`_DRAW_CELLS` actions: the first passing draw of a task is the same whether its later
-    draws are made or not, so this is the one-task-at-a-time rule, with the Python work per
-    round, not per task."""
-    out = [None] * m
-    todo = np.arange(m)
+    ``width`` is about the length of a candidate. :func:`retry_all` with one request."""
+    return retry_all(ctx, [(m, width, make)])[0]
+
+
+def retry_all(ctx: Context, requests: list) -> list[list]:
+    """:func:`_retry` of several requests ``(m, width, make)`` at once (the operators of a
+    generation: :func:`cbpp_opt.engines.ga.evolve` serves them together), one :func:`inside_all`
+    pass a round for all of them. The first two tries of every task are drawn together, then the
+    remaining tries of the tasks still open, in rounds of at most :data:`_DRAW_CELLS` actions: the
+    first passing draw of a task is the same whether its later draws are made or not, so this is
+    the one-task-at-a-time rule, with the Python work per round, not per task."""
+    out = [[None] * m for m, _, _ in requests]
+    todo = [np.arange(m) for m, _, _ in requests]
     left = ctx.max_tries
     first = True  # most tasks pass at their first or second try: those two first, the rest later
-    while todo.size and left:
-        tries = int(min(left, 2 if first else max(1, _DRAW_CELLS // (todo.size * max(width, 1)))))
+    while left:
+        live = [n for n, t in enumerate(todo) if t.size]
+        if not live:
+            break
+        cells = sum(todo[n].size * max(requests[n][1], 1) for n in live)
+        tries = int(min(left, 2 if first else max(1, _DRAW_CELLS // cells)))
         first = False
         left -= tries
-        codes, lens, made = make(np.repeat(todo, tries))
-        good = (made & inside_all(ctx, codes)).reshape(todo.size, tries)
-        hit = good.any(axis=1)
-        pick = np.flatnonzero(hit) * tries + np.argmax(good[hit], axis=1)
-        for task, row, n in zip(todo[hit].tolist(), codes[pick], lens[pick].tolist()):
-            out[task] = row[:n]  # a view of the round's array: chromosomes are never written to
-        todo = todo[~hit]
+        made = [requests[n][2](np.repeat(todo[n], tries)) for n in live]
+        if len(made) == 1:
+            ok = inside_all(ctx, made[0][0])
+        else:  # one padded batch of every request's draws
+            codes = np.full((sum(len(c) for c, _, _ in made), max(c.shape[1] for c, _, _ in made)),
+                            PAD, dtype=np.int8)
+            at = 0
+            for c, _, _ in made:
+                codes[at: at + len(c), : c.shape[1]] = c
+                at += len(c)
+            ok = inside_all(ctx, codes)
+        at = 0
+        for n, (codes, lens, fine) in zip(live, made):
+            good = (fine & ok[at: at + len(codes)]).reshape(todo[n].size, tries)
+            at += len(codes)
+            hit = good.any(axis=1)
+            pick = np.flatnonzero(hit) * tries + np.argmax(good[hit], axis=1)
+            got = out[n]
+            for task, row, k in zip(todo[n][hit].tolist(), codes[pick], lens[pick].tolist()):
+                got[task] = row[:k]  # a view of the round's array: chromosomes are never written to
+            todo[n] = todo[n][~hit]
     return out
 
 
@@ -320,7 +344,7 @@ def with_pairs(ctx: Context, a: np.ndarray, k: int, rng, deadline: Deadline) -> 
     for _ in range(k):
         if deadline.expired():
             break
-        c = _insert_pairs(ctx, [a], np.array([R if rng.random() < 0.5 else U]), rng)[0]
+        c = _retry(ctx, *_insert_pairs(ctx, [a], np.array([R if rng.random() < 0.5 else U]), rng))[0]
         a = a if c is None else c
     return a
 
@@ -362,7 +386,7 @@ def reversion(ctx: Context, parents, rng):
         src = np.where((t >= lo) & (t <= hi), lo + hi - t, t)  # the slice lo..hi reversed
         return _take(codes[r], src), lens[r], np.ones(len(r), dtype=bool)
     out = list(ps)
-    for k, c in zip(rows.tolist(), _retry(ctx, len(rows), codes.shape[1], make)):
+    for k, c in zip(rows.tolist(), (yield len(rows), codes.shape[1], make)):
         out[k] = ps[k] if c is None else c
     return _singles(out)
 
@@ -382,7 +406,7 @@ def inversion(ctx: Context, parents, rng):
         c[k, i], c[k, j] = cj, ci
         return c, lens[r], ci != cj  # equal actions: a failed try, as one at a time
     out = list(ps)
-    for k, c in zip(rows.tolist(), _retry(ctx, len(rows), codes.shape[1], make)):
+    for k, c in zip(rows.tolist(), (yield len(rows), codes.shape[1], make)):
         out[k] = ps[k] if c is None else c
     return _singles(out)
 
@@ -432,10 +456,11 @@ def _cells(ctx: Context, chroms) -> tuple[np.ndarray, np.ndarray]:
     return cells, lens
 
 
-def _insert_pairs(ctx: Context, ps: list, first: np.ndarray, rng, copies: int = 1) -> list:
-    """For each parent ``ps[k]``, repeated ``copies`` times (task ``k * copies + c``), an opposite
-    pair (``first[task]`` = R or U and its opposite, in random order) inserted at two random
-    places, retried as :func:`_retry` says; None where every try failed."""
+def _insert_pairs(ctx: Context, ps: list, first: np.ndarray, rng, copies: int = 1) -> tuple:
+    """The retry request (:func:`retry_all`) of: for each parent ``ps[k]``, repeated ``copies``
+    times (task ``k * copies + c``), an opposite pair (``first[task]`` = R or U and its opposite,
+    in random order) inserted at two random places; its answer is None where every try
+    failed."""
     codes, lens = pack(ps)
     if copies > 1:
         codes, lens = np.repeat(codes, copies, axis=0), np.repeat(lens, copies)
@@ -454,20 +479,20 @@ def _insert_pairs(ctx: Context, ps: list, first: np.ndarray, rng, copies: int = 
         c[k, lo] = np.where(flip, f, f + 2)
         c[k, hi] = np.where(flip, f + 2, f)
         return c, n + 2, np.ones(len(todo), dtype=bool)
-    return _retry(ctx, len(codes), codes.shape[1], make)
+    return len(codes), codes.shape[1], make
 
 
-def _add(ctx: Context, ps: list, first: int, rng) -> list:
-    kids = _insert_pairs(ctx, ps, np.full(len(ps), first, dtype=np.int64), rng)
+def _add(ctx: Context, ps: list, first: int, rng):
+    kids = yield _insert_pairs(ctx, ps, np.full(len(ps), first, dtype=np.int64), rng)
     return _singles([a if c is None else c for a, c in zip(ps, kids)])
 
 
 def add_ud(ctx: Context, parents, rng):
-    return _add(ctx, parents[0], U, rng)
+    return (yield from _add(ctx, parents[0], U, rng))
 
 
 def add_rl(ctx: Context, parents, rng):
-    return _add(ctx, parents[0], R, rng)
+    return (yield from _add(ctx, parents[0], R, rng))
 
 
 def _groups(ps: list, cands: list, tries: int) -> list:
@@ -479,7 +504,7 @@ def _groups(ps: list, cands: list, tries: int) -> list:
 def improvement(ctx: Context, parents, rng):
     (ps,) = parents
     first = np.where(rng.random(len(ps) * ctx.tries) < 0.5, R, U)
-    return _groups(ps, _insert_pairs(ctx, ps, first, rng, ctx.tries), ctx.tries)
+    return _groups(ps, (yield _insert_pairs(ctx, ps, first, rng, ctx.tries)), ctx.tries)
 
 
 def deletion(ctx: Context, parents, rng):
@@ -502,19 +527,19 @@ def deletion(ctx: Context, parents, rng):
             keep[k, np.argmax(np.cumsum(c == code[:, None], axis=1) > nth[:, None], axis=1)] = False
         return c[keep].reshape(len(r), -1), lens[r] - 2, np.ones(len(r), dtype=bool)
     cands = [None] * len(codes)
-    for k, c in zip(rows.tolist(), _retry(ctx, len(rows), codes.shape[1], make)):
+    for k, c in zip(rows.tolist(), (yield len(rows), codes.shape[1], make)):
         cands[k] = c
     return _groups(ps, cands, ctx.tries)  # a parent without a pair: its group is itself
 
 
 OPERATORS = ga.registry(
-    ga.Operator("reversion", batch=reversion),
-    ga.Operator("inversion", batch=inversion),
+    ga.Operator("reversion", batch=reversion, serve=retry_all),
+    ga.Operator("inversion", batch=inversion, serve=retry_all),
     ga.Operator("crossover", batch=crossover, arity=2),
-    ga.Operator("add_ud", batch=add_ud),
-    ga.Operator("add_rl", batch=add_rl),
-    ga.Operator("improvement", batch=improvement),
-    ga.Operator("deletion", batch=deletion),
+    ga.Operator("add_ud", batch=add_ud, serve=retry_all),
+    ga.Operator("add_rl", batch=add_rl, serve=retry_all),
+    ga.Operator("improvement", batch=improvement, serve=retry_all),
+    ga.Operator("deletion", batch=deletion, serve=retry_all),
 )
 
 
