@@ -135,3 +135,34 @@ def test_every_operator_on_a_whole_population(inst):
 def test_group_best_is_the_first_fittest_of_each_group():
     f = np.array([1.0, 3.0, 3.0, 2.0, 5.0, 5.0, -1.0])
     assert ga._group_best(f, np.array([3, 1, 2, 1])).tolist() == [1, 3, 4, 6]
+
+
+def _intersections(ctx, a, b) -> set:
+    """Every (i, j) at which walk ``a``'s i-th cell is walk ``b``'s j-th, both at S or both at G
+    left out: the crossover points of the paper's one-pair rule."""
+    pa, pb = abe.positions(ctx, a).tolist(), abe.positions(ctx, b).tolist()
+    return {(i, j) for i, p in enumerate(pa) for j, q in enumerate(pb)
+            if p == q and (i, j) not in ((0, 0), (len(a), len(b)))}
+
+
+def test_batch_crossover_picks_among_the_pairs_own_intersections():
+    """A pair batched with longer ones (padded rows) crosses at one of its own common cells,
+    each of them reached: the padding of two short walks is no common cell (it once was, so that
+    short pairs were mostly returned unchanged)."""
+    inst = make_instance(9, 9, pattern="squarel", eps_length=60, eps_smoothness=math.pi)
+    ctx = abe.Context.of(inst, abe.Params())
+    a, b = abe.from_letters("RURURURURRRRUUUU"), abe.from_letters("URURURURUUUURRRR")
+    long_a = abe.from_letters("RRRRRRRRUUUUUUUUUURRLLDD")  # 24 actions: the batch is padded
+    long_b = abe.from_letters("UUUUUUUURRRRRRRRUDUDRRLL")
+    want = _intersections(ctx, a, b)
+    assert len(want) >= 2
+    seen = set()
+    for seed in range(300):
+        apps = abe.OPERATORS["crossover"].apply(ctx, [[long_a, a], [long_b, b]],
+                                                np.random.default_rng(seed))
+        (c1,), (c2,) = apps[1]
+        found = {(i, j) for i, j in want if np.array_equal(c1, np.concatenate([a[:i], b[j:]]))
+                 and np.array_equal(c2, np.concatenate([b[:j], a[i:]]))}
+        assert found, (abe.to_letters(c1), abe.to_letters(c2))
+        seen |= found
+    assert seen == want

@@ -419,8 +419,8 @@ def crossover(ctx: Context, parents, rng):
     """Each pair's common cells found at once (a table of "same cell" per pair of positions),
     in chunks of pairs of at most :data:`_CROSS_CELLS` entries."""
     a_s, b_s = parents
-    ca, la = _cells(ctx, a_s)
-    cb, lb = _cells(ctx, b_s)
+    ca, la = _cells(ctx, a_s, -1)
+    cb, lb = _cells(ctx, b_s, -2)  # past the ends: no cell, and not each other's
     per = ca.shape[1] * cb.shape[1]
     step = max(1, _CROSS_CELLS // max(per, 1))
     out = []
@@ -444,15 +444,16 @@ def crossover(ctx: Context, parents, rng):
     return out
 
 
-def _cells(ctx: Context, chroms) -> tuple[np.ndarray, np.ndarray]:
-    """The visited cells (``y * width + x``) of a batch, (m, L + 1), -1 past each one's end (a
-    cell no other walk visits), and the lengths."""
+def _cells(ctx: Context, chroms, past: int) -> tuple[np.ndarray, np.ndarray]:
+    """The visited cells (``y * width + x``) of a batch, (m, L + 1), ``past`` (negative: no
+    cell) past each one's end, and the lengths. The two sides of a crossover take different
+    ``past``: the padding of two walks shorter than the batch's longest is no common cell."""
     codes, lens = pack(chroms)
     x, y = _walk(ctx, codes[:, :-1])
     cells = np.empty(codes.shape, dtype=np.int64)
     cells[:, 0] = int(ctx.start[1]) * ctx.width + int(ctx.start[0])
     cells[:, 1:] = y * ctx.width + x
-    cells[np.arange(codes.shape[1]) > lens[:, None]] = -1
+    cells[np.arange(codes.shape[1]) > lens[:, None]] = past
     return cells, lens
 
 
