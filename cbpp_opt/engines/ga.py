@@ -37,8 +37,11 @@ applications of that operator in the generation, as numpy arrays, so that the Py
 generation does not grow with its candidates); ``Operator.fn`` is one application, the form the
 tests and a reader use. A generation draws all its operator choices (from the probabilities of
 Adaptive Pursuit, which change only between generations, so one draw for all of them is the same
-rule) and all its tournaments first, then applies each operator once to its share of the parents.
-The whole generation's candidates are scored in one batch (``problem.score``). A problem may
+rule) and all its tournaments first, then applies each operator once to its share of the parents
+(operators that are generators have their requests served together, :func:`run_all`). The
+whole generation's candidates are scored in one batch (``problem.score``), except those that are
+members of the population (a parent returned unchanged) or were scored before (by
+``problem.key``). A problem may
 reject candidates before that (``problem.reject``, one call on the whole generation: NBE's
 polylines that touch a no-fly zone); a rejected one is replaced by its parent, so the population
 holds only admissible chromosomes if the initial one does.
