@@ -624,7 +624,9 @@ def _segment_pieces(p: np.ndarray, q: np.ndarray, h: float, width: int, height: 
     lo_x, hi_x = p[:, 0] + h * up, p[:, 0] - h * up
     lo_y, hi_y = p[:, 1] - h, p[:, 1] + h
     # the linear stretches: between consecutive sorted x coordinates of the two squares
-    xs = np.sort(np.stack([p[:, 0] - h, p[:, 0] + h, q[:, 0] - h, q[:, 0] + h], axis=1), axis=1)
+    # (sorted: with a <= b the x of the two squares' centres, a - h <= a + h, b - h <= b + h)
+    a, b = np.minimum(p[:, 0], q[:, 0]), np.maximum(p[:, 0], q[:, 0])
+    xs = np.stack([a - h, np.minimum(a + h, b - h), np.maximum(a + h, b - h), b + h], axis=1)
     seg = np.repeat(np.arange(len(p)), 3)
     xa, xb = xs[:, :3].ravel(), xs[:, 1:].ravel()
     ok = xb > xa
@@ -640,11 +642,13 @@ def _segment_pieces(p: np.ndarray, q: np.ndarray, h: float, width: int, height: 
     ok = xb > xa
     seg, col, xa, xb = seg[ok], col[ok], xa[ok], xb[ok]
 
+    ss, lx, ly, hx, hy = s[seg], lo_x[seg], lo_y[seg], hi_x[seg], hi_y[seg]
+    sloped, yb, yt = ss != 0, y_bot[seg], y_top[seg]
+
     def chains(x):
-        ss = s[seg]
-        lo = np.where(ss != 0, lo_y[seg] + ss * (x - lo_x[seg]), -np.inf)
-        hi = np.where(ss != 0, hi_y[seg] + ss * (x - hi_x[seg]), np.inf)
-        return np.maximum(y_bot[seg], lo), np.minimum(y_top[seg], hi)
+        lo = np.where(sloped, ly + ss * (x - lx), -np.inf)
+        hi = np.where(sloped, hy + ss * (x - hx), np.inf)
+        return np.maximum(yb, lo), np.minimum(yt, hi)
 
     La, Ua = chains(xa)
     Lb, Ub = chains(xb)
@@ -665,9 +669,10 @@ def _segment_pieces(p: np.ndarray, q: np.ndarray, h: float, width: int, height: 
 
 def _ranges(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Every ``(i, v)`` with ``lo[i] <= v < hi[i]``, as two arrays, in the order of ``i``."""
-    n = np.maximum(hi - lo, 0)
-    i = np.repeat(np.arange(len(lo)), n)
-    return i, lo[i] + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
+    n = hi - lo
+    nz = np.flatnonzero(n > 0)  # most ranges of the sweep are empty: repeat only the others
+    m = n[nz]
+    return np.repeat(nz, m), np.repeat(lo[nz] - (np.cumsum(m) - m), m) + np.arange(m.sum())
 
 
 def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
@@ -700,10 +705,14 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     lo = np.where(on, np.clip(La[:, None, :] + BL[:, None, :] * rel, 0.0, 1.0), 0.0)
     hi = np.where(on, np.clip(Ua[:, None, :] + BU[:, None, :] * rel, 0.0, 1.0), 0.0)
     hi = np.maximum(hi, lo)  # an interval is never negative (roundoff at a piece's end)
-    if k <= 3:
-        f = np.zeros(mid.shape)
+    if k <= 3:  # by elementwise minima and maxima of the members (a reduction over an axis of
+        f = np.zeros(mid.shape)  # two or three costs numpy far more): the same figures
+        los, his = [lo[..., i] for i in range(k)], [hi[..., i] for i in range(k)]
         for members, sign in _SUBSETS[k]:
-            f += sign * np.maximum(hi[..., members].min(axis=2) - lo[..., members].max(axis=2), 0.0)
+            top, bottom = his[members[0]], los[members[0]]
+            for m in members[1:]:
+                top, bottom = np.minimum(top, his[m]), np.maximum(bottom, los[m])
+            f += sign * np.maximum(top - bottom, 0.0)
     else:
         order = np.argsort(lo, axis=2)
         lo, hi = np.take_along_axis(lo, order, 2), np.take_along_axis(hi, order, 2)
@@ -963,8 +972,11 @@ def feasibility_conditions(instance: Instance, points: np.ndarray, length: np.nd
     x, y = points[..., 0], points[..., 1]
     out = {"inside": np.all((x >= -TOL) & (x <= w - 1 + TOL) & (y >= -TOL) & (y <= h - 1 + TOL),
                             axis=1),
-           "start": np.all(np.abs(points[:, 0] - instance.start) <= TOL, axis=1),
-           "goal": np.all(np.abs(points[:, -1] - instance.goal) <= TOL, axis=1),
+           # by component (a reduction over an axis of 2 costs numpy more than the comparisons)
+           "start": ((np.abs(points[:, 0, 0] - instance.start[0]) <= TOL)
+                     & (np.abs(points[:, 0, 1] - instance.start[1]) <= TOL)),
+           "goal": ((np.abs(points[:, -1, 0] - instance.goal[0]) <= TOL)
+                    & (np.abs(points[:, -1, 1] - instance.goal[1]) <= TOL)),
            "length": np.asarray(length) <= instance.eps_length + TOL,
            "smoothness": np.asarray(smoothness) <= instance.eps_smoothness + TOL}
     # The no-fly zones (contract, section 8) and the shortest leg enter here, and only here.
@@ -1143,10 +1155,10 @@ def _cleaned(paths: Sequence[Any]) -> list[np.ndarray]:
             first = np.concatenate(([0], np.cumsum(lens)[:-1]))
             keep[first] = True  # each path's first point (the comparison above crosses paths)
             if keep.all():  # nothing to drop (a GA's chromosomes): the paths as they are, in floats
-                # (float64 ones are the caller's own arrays: the evaluator never writes to them)
-                return [p.astype(np.float64, copy=False) for p in paths]
-            bounds = np.cumsum(np.add.reduceat(keep, first)).tolist()
-            flat = flat[keep]
+                bounds = np.cumsum(lens).tolist()  # (slices of the one float copy: the evaluator
+            else:                                  # never writes to them)
+                bounds = np.cumsum(np.add.reduceat(keep, first)).tolist()
+                flat = flat[keep]
             return [flat[a:b] for a, b in zip([0] + bounds[:-1], bounds)]
     return [drop_repeats(as_path(p)) for p in paths]
 
