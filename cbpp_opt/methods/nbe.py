@@ -138,11 +138,13 @@ def clean_all(nodes: np.ndarray, lens: np.ndarray) -> list[np.ndarray]:
     """:func:`clean` of every row of a padded batch (its first ``lens[r]`` nodes) at once; the
     chromosomes are views of one array (never written to: operators make new arrays)."""
     keep = np.ones(nodes.shape[:2], dtype=bool)
-    keep[:, 1:] = np.any(nodes[:, 1:] != nodes[:, :-1], axis=2)
+    moved = nodes[:, 1:] != nodes[:, :-1]  # by component: a reduction over an axis of 2 costs more
+    keep[:, 1:] = moved[..., 0] | moved[..., 1]
     keep &= np.arange(nodes.shape[1]) < lens[:, None]
-    ends = (keep.sum(axis=1) == 1) & (lens > 1)  # S == G: keep both ends
+    count = keep.sum(axis=1)
+    ends = (count == 1) & (lens > 1)  # S == G: keep both ends
     keep[ends, lens[ends] - 1] = True
-    flat, bounds = nodes[keep], np.cumsum(keep.sum(axis=1)).tolist()
+    flat, bounds = nodes[keep], np.cumsum(count + ends).tolist()
     return [flat[a:b] for a, b in zip([0] + bounds[:-1], bounds)]  # slices: no per-row mask
 
 
@@ -175,7 +177,7 @@ def turn_angles(c: np.ndarray) -> np.ndarray:
     d = np.diff(np.asarray(c, dtype=np.float64), axis=-2)
     a, b = d[..., :-1, :], d[..., 1:, :]
     cross = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return np.arctan2(np.abs(cross), np.sum(a * b, axis=-1))
+    return np.arctan2(np.abs(cross), a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1])
 
 
 def _sharpest(nodes: np.ndarray, lens: np.ndarray) -> np.ndarray:
