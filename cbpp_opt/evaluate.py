@@ -370,7 +370,7 @@ def lattice_swept(points: np.ndarray, width: int, height: int, fov: int) -> np.n
     pid = np.broadcast_to(np.arange(P)[:, None], (P, N))
     ok = (px >= 0) & (px < cw) & (py >= 0) & (py < ch)
     centres = np.zeros((P, ch, cw), dtype=bool)
-    centres[pid[ok], py[ok], px[ok]] = True
+    centres.ravel()[((pid * ch + py) * cw + px)[ok]] = True  # flat: faster than three indices
     full = _dilate(_dilate(centres, m, 1), m, 2)
 
     d = np.diff(points, axis=1)
@@ -1106,7 +1106,7 @@ def pad_paths(paths: Sequence[np.ndarray]) -> np.ndarray:
     flat = np.concatenate(paths)
     first = np.cumsum(lens) - lens
     at = np.minimum(np.arange(lens.max()), lens[:, None] - 1) + first[:, None]
-    return flat[at]
+    return np.take(flat, at, axis=0)  # (numpy's take is several times faster than flat[at] here)
 
 
 def _measures(instance: Instance, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -131,7 +131,9 @@ def pack(chroms) -> tuple[np.ndarray, np.ndarray]:
 
 def _gather(nodes: np.ndarray, src: np.ndarray) -> np.ndarray:
     """Row-wise ``nodes[r, src[r, t]]``, (m, T, 2), sources clipped to the rows."""
-    return nodes[np.arange(len(nodes))[:, None], np.clip(src, 0, nodes.shape[1] - 1)]
+    n = nodes.shape[1]  # one take from the flat rows: faster than nodes[rows, cols]
+    return np.take(nodes.reshape(-1, 2), np.clip(src, 0, n - 1) + n * np.arange(len(nodes))[:, None],
+                   axis=0)
 
 
 def clean_all(nodes: np.ndarray, lens: np.ndarray) -> list[np.ndarray]:
