@@ -138,14 +138,15 @@ def as_path(value: Any, field: str = "path") -> np.ndarray:
 def _point_faults(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Which points (rows of an (n, 2) float array) are not finite, and which lie beyond
     :data:`MAX_COORD`: the checks of :func:`as_path`, also run on a whole batch at once."""
-    return ~np.isfinite(arr).all(axis=1), (np.abs(arr) > MAX_COORD).any(axis=1)
+    x, y = arr[:, 0], arr[:, 1]  # by component: a reduction over an axis of 2 costs more
+    return ~(np.isfinite(x) & np.isfinite(y)), (np.abs(x) > MAX_COORD) | (np.abs(y) > MAX_COORD)
 
 
 def _kept(pts: np.ndarray) -> np.ndarray:
     """Which points :func:`drop_repeats` keeps: the first, and each that differs from the one
     before it."""
     keep = np.ones(len(pts), dtype=bool)
-    keep[1:] = np.any(pts[1:] != pts[:-1], axis=1)
+    keep[1:] = (pts[1:, 0] != pts[:-1, 0]) | (pts[1:, 1] != pts[:-1, 1])
     return keep
 
 
@@ -604,7 +605,7 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
     starts, ends = np.ones(len(flat), dtype=bool), np.ones(len(flat), dtype=bool)
     starts[last[lens > 1]] = False
     ends[(last - lens + 1)[lens > 1]] = False
-    pq = np.concatenate([flat[starts], flat[ends]], axis=1)
+    pq = np.concatenate([np.compress(starts, flat, axis=0), np.compress(ends, flat, axis=0)], axis=1)
     seg_path = np.repeat(np.arange(len(paths)), np.maximum(lens - 1, 1))
     full, pieces = _segment_pieces(pq[:, :2] + 0.5, pq[:, 2:] + 0.5, h, width, height)
     return (seg_path[full[0]],) + full[1:], (seg_path[pieces[0]],) + pieces[1:]
