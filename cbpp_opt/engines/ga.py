@@ -506,10 +506,10 @@ def evolve(problem: Problem, ctx: Any, init: list, operators: dict[str, Operator
         ap.update(dict(zip(used.tolist(), mean.tolist())))  # once per generation
         kids = [flat[j] for j in best.tolist()]
         kid_keys = [keys[k] if k >= 0 else flat_k[j] for j, k in zip(best.tolist(), known[best].tolist())]
-        keep = _survivors(keys + kid_keys, np.concatenate([fit, flat_f[best]]), params.pop)
-        every = pop + kids
+        every, every_keys = pop + kids, keys + kid_keys
+        keep = _survivors(every_keys, np.concatenate([fit, flat_f[best]]), params.pop)
         pop = [every[j] for j in keep]
-        keys = [(keys + kid_keys)[j] for j in keep]
+        keys = [every_keys[j] for j in keep]
         fit = np.concatenate([fit, flat_f[best]])[keep]
         cov = np.concatenate([cov, flat_cov[best]])[keep]
         feas = np.concatenate([feas, flat_feas[best]])[keep]

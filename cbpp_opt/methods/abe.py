@@ -30,13 +30,14 @@ inserted (each as ``add_ud`` / ``add_rl`` would, with their rejection), not by a
 moves. When the zones leave no walk from S to G the result is ``not_found`` without a path.
 
 The seven operators (section 3.2, Fig. 5) each work on all their applications of a generation at
-once (``op(ctx, parents, rng)``, ``parents`` the list of first parents, and of second ones for
-crossover; ``OPERATORS[name].fn`` is one application): the chromosomes are packed into one padded
-array of action codes (:func:`pack`), positions are drawn for every row together, the candidates
-are built by index arithmetic, and :func:`inside_all` checks them all in one pass
-(:func:`_retry`: every task's first two tries together, then the remaining tries of the tasks still
-open; the first passing try of a task is the one the one-at-a-time rule would take). Each
-operator's meaning is the paper's:
+once (``OPERATORS[name].apply(ctx, parents, rng)``, ``parents`` the list of first parents, and of
+second ones for crossover; ``OPERATORS[name].fn`` is one application): the chromosomes are packed
+into one padded array of action codes (:func:`pack`), positions are drawn for every row together,
+the candidates are built by index arithmetic, and :func:`inside_all` checks them all in one pass.
+The six that retry are generators that yield their draws, which :func:`retry_all` answers for all
+of them at once (the engine serves a generation's operators together: every task's first two
+tries, then the remaining tries of the tasks still open; the first passing try of a task is the
+one the one-at-a-time rule would take). Each operator's meaning is the paper's:
 
 - ``reversion``: reverse the actions between two random positions (inclusive).
 - ``inversion``: exchange two random, different actions.
