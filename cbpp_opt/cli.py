@@ -156,17 +156,16 @@ def _run_compare(study, args):
 
 
 def _cmd_methods(args) -> int:
-    specs = methods()
     rows = [{"name": m.name, "problem": m.problem if m.problem == "any-angle"
              else f"lattice {'/'.join(map(str, m.moves))}", "exact": m.exact, "bound": m.is_bound,
              "summary": m.summary}
-            for m in specs]
+            for m in methods()]
     if args.json:
         print(json.dumps(rows))
         return 0
     width = max(len(r["name"]) for r in rows)
-    for m, r in zip(specs, rows):  # a bound method is neither exact nor a heuristic planner
-        kind = f"{r['problem']}, {'exact' if r['exact'] else 'bound' if m.is_bound else 'heuristic'}"
+    for r in rows:  # a bound method is neither exact nor a heuristic planner
+        kind = f"{r['problem']}, {'exact' if r['exact'] else 'bound' if r['bound'] else 'heuristic'}"
         print(f"{r['name']:<{width}}  {kind:<24}  {r['summary']}")
     return 0
 

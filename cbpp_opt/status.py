@@ -48,6 +48,9 @@ STOPPED: frozenset[str] = frozenset({TIME_LIMIT})
 #: what a heuristic (a GA, APF, a planner) may return: it proves nothing, so never ``optimal`` nor
 #: ``infeasible`` (``shortest`` and ``lns``, not exact either, may prove ``infeasible``)
 HEURISTIC: frozenset[str] = frozenset({FEASIBLE, TIME_LIMIT, NOT_FOUND, ERROR})
+#: how the message of a heuristic's ``not_found`` (or ``time_limit`` without a feasible path)
+#: starts: every heuristic words it so ([contract, section 5][contract-5])
+NO_FEASIBLE = "no feasible path found"
 #: the method failed (a crash or a solver failure), as opposed to finding nothing (``not_found``)
 FAILED: frozenset[str] = frozenset({ERROR})
 #: an exact solver's run that gives a point of the epsilon-constraint front: proven

@@ -66,10 +66,8 @@ from typing import Any, Callable, Generator, Protocol, Sequence
 import numpy as np
 
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
-from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
+from ..status import FEASIBLE, NO_FEASIBLE, NOT_FOUND, TIME_LIMIT
 from .shortest_walk import shortest_walk
-
-NO_FEASIBLE = "no feasible path found"
 
 
 #: the number K of operators Adaptive Pursuit chooses among (ABE's and NBE's seven), which bounds

@@ -107,7 +107,7 @@ from ..errors import InputError
 from ..evaluate import as_path, drop_repeats, evaluate
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
-from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
+from ..status import FEASIBLE, NO_FEASIBLE, NOT_FOUND, TIME_LIMIT
 # the stages, imported with the planner: checking their parameters when the planner's are made
 # (Params.relations) then costs no solve time
 from . import lns, nbe, refine  # noqa: F401
@@ -749,6 +749,6 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
         limited = True
     if b is None:
         return MethodOutput(TIME_LIMIT if limited else NOT_FOUND, None, history=history,
-                            message="no feasible path found: " + "; ".join(notes))
+                            message=f"{NO_FEASIBLE}: " + "; ".join(notes))
     return MethodOutput(TIME_LIMIT if limited else FEASIBLE, b[1], rise=1.0, history=history,
                         message=f"best: {b[2]} ({b[0]:.6g}) after {r} round(s); " + "; ".join(notes))

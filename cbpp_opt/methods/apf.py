@@ -72,7 +72,7 @@ from ..evaluate import (drop_repeats, is_feasible, merge_short_legs, path_length
 from ..zones import segments_blocked
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
-from ..engines.ga import NO_FEASIBLE
+from ..status import NO_FEASIBLE
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
 
 

@@ -39,7 +39,7 @@ from ..errors import InputError
 from ..evaluate import is_feasible, path_length, path_smoothness
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
-from ..engines.ga import NO_FEASIBLE
+from ..status import NO_FEASIBLE
 from ..geometry import shift
 from ..status import FEASIBLE, NOT_FOUND, TIME_LIMIT
 from ..zones import instance_steps

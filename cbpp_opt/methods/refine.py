@@ -64,7 +64,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engines.ga import NO_FEASIBLE
+from ..status import NO_FEASIBLE
 from ..errors import InputError
 from ..evaluate import (as_path, evaluate, is_feasible, legs, merge_short_legs,
                         path_length, path_smoothness)
