@@ -26,8 +26,10 @@ names them (``auto`` picks the lattice kernel for a lattice path, else the sweep
   of their lines, so the midpoint rule over those events is exact (:func:`_union_area`; the length
   at a midpoint by inclusion and exclusion for two or three pieces). Pure numpy and batched over a
   population (:func:`sweep_swept`); exact up to floating-point rounding. On NBE's chromosomes
-  (grid nodes) every piece spans a whole cell column; ``benchmarks/evaluator.py`` compares the
-  sweep with GEOS.
+  (grid nodes) every piece spans a whole cell column, and a segment between two integer points
+  takes its pieces, and the area of each alone, from a table of the steps ``q - p`` met so far
+  (:class:`_Stencils`: a step's pieces are the same wherever it lies, shifted with it);
+  ``benchmarks/evaluator.py`` compares the sweep with GEOS.
 - *geos* (any real points): the hexagons are built and unioned with shapely (GEOS); the area of the
   union inside every cell follows from its boundary by Green's theorem (:func:`cell_areas`,
   batched; :func:`geos_swept` for one path); exact up to floating-point rounding (about 1e-12 per cell). The sweep hands it the
@@ -578,6 +580,112 @@ def geos_swept(pts: np.ndarray, width: int, height: int, fov: int) -> np.ndarray
 SWEEP_MAX_PIECES = 8
 
 
+#: integer segments (both ends on integer points) of at most this many cells along each axis take
+#: their pieces from :class:`_Stencils`, the table of the pieces of each step ``q - p``
+STENCIL_REACH = 32
+#: the table's steps are made a square at a time: all those of at most 8 cells along each axis
+#: the first time one is needed (1-2 ms), then all those of at most 16 (6-13 ms); longer ones
+#: as they come
+STENCIL_SQUARES = (8, 16)
+#: most pieces :class:`_Stencils` holds for one field of view (about 19 MB); past it, it starts
+#: afresh with the steps in use
+STENCIL_PIECES = 1 << 18
+
+
+class _Stencils:
+    """The pieces (:func:`_segment_pieces`) of the integer steps met so far, for one field of view.
+
+    A segment from an integer point ``p`` to an integer point ``q`` is cut at the cell lines (the
+    integer lines shifted by 1/2) into the same pieces, in their cells' own coordinates, wherever it
+    lies: only its cells move with ``p``, and the grid clips some of them away. So the pieces of a
+    step ``d = q - p`` are made once, by :func:`_segment_pieces` itself on the segment from a point
+    far inside a grid large enough, each with its area alone (:func:`_piece_area`), and every later
+    segment of that step takes them from the table: its cells shifted by ``p``, those off the grid
+    dropped (which is all the clipping in :func:`_segment_pieces` does). NBE's chromosomes (grid
+    nodes) are made of such segments. The figures are those of :func:`_segment_pieces` up to
+    rounding (about 1e-14: the canonical segment lies elsewhere), and do not depend on what else
+    the table holds. The table changes by whole new states (:attr:`state`), so a reader in another
+    thread sees one state or the next, never half of one.
+    """
+
+    def __init__(self, fov: int, reach: int = STENCIL_REACH):
+        self.fov, self.h, self.reach = fov, fov / 2.0, reach
+        self.margin = reach + int(math.ceil(self.h)) + 2  # the canonical p: (margin, margin)
+        side = (2 * reach + 1) ** 2
+        #: (known, pstart, pcount, fstart, fcount, part, offsets, full): per step, whether it is in
+        #: the table, its first piece and full run and how many; per piece, ``part`` = (drow,
+        #: dcol, ta, tb, La, Lb, Ua, Ub, its area alone) and ``offsets`` = (drow, dcol) as
+        #: integers; per full run, ``full`` = (drow0, drow1, dcol)
+        self.state = (np.zeros(side, dtype=bool), *np.zeros((4, side), dtype=np.int64), np.zeros((9, 0)),
+                      np.zeros((2, 0), dtype=np.int64), np.zeros((3, 0), dtype=np.int64))
+
+    def code(self, d: np.ndarray) -> np.ndarray:
+        """The table index of each integer step ``d`` (n, 2), each coordinate within the reach."""
+        return (d[:, 0] + self.reach) * (2 * self.reach + 1) + (d[:, 1] + self.reach)
+
+    def add(self, codes: np.ndarray, batch: np.ndarray) -> None:
+        """Make the pieces of the steps ``codes`` (distinct, not in the table yet); if the table
+        would then hold more than :data:`STENCIL_PIECES`, it starts afresh with the steps ``batch``
+        (the distinct steps in use)."""
+        known, pstart, pcount, fstart, fcount, part, offsets, full = self.state
+        side = 2 * self.reach + 1
+        d = np.stack([codes // side, codes % side], axis=1).astype(np.float64) - self.reach
+        m = self.margin
+        p = np.full((len(codes), 2), m + 0.5)
+        (fseg, f0, f1, fcol), (seg, row, col, *lines) = _segment_pieces(p, p + d, self.h, 2 * m + 1, 2 * m + 1)
+        if part.shape[1] and part.shape[1] + len(seg) > STENCIL_PIECES:
+            self.__init__(self.fov, self.reach)
+            return self.add(batch, batch)
+        order, fo = np.argsort(seg, kind="stable"), np.argsort(fseg, kind="stable")
+        lines = [v[order] for v in lines]
+        n_part, n_full = np.bincount(seg, minlength=len(codes)), np.bincount(fseg, minlength=len(codes))
+        known, pstart, pcount, fstart, fcount = (a.copy() for a in (known, pstart, pcount, fstart, fcount))
+        pstart[codes] = part.shape[1] + np.cumsum(n_part) - n_part
+        fstart[codes] = full.shape[1] + np.cumsum(n_full) - n_full
+        pcount[codes], fcount[codes], known[codes] = n_part, n_full, True
+        new = np.stack([row[order] - m, col[order] - m, *lines, _piece_area(*lines)])
+        part = np.concatenate([part, new], axis=1)
+        full = np.concatenate([full, np.stack([f0[fo] - m, f1[fo] - m, fcol[fo] - m])], axis=1)
+        self.state = (known, pstart, pcount, fstart, fcount, part, part[:2].astype(np.int64), full)
+
+    def pieces(self, p: np.ndarray, d: np.ndarray, width: int, height: int):
+        """:func:`_segment_pieces` of the integer segments from ``p`` (integer points, not shifted)
+        by the steps ``d`` (within the reach), from the table. Returns ``(full, pieces, areas)``:
+        ``full`` and ``pieces`` as :func:`_segment_pieces` gives them, and the area of each piece
+        alone."""
+        d = d.astype(np.int64)
+        code = self.code(d)
+        unknown = ~self.state[0][code]
+        if unknown.any():
+            square = next((s for s in STENCIL_SQUARES if np.abs(d[unknown]).max() <= s <= self.reach), None)
+            need = np.unique(code)
+            if square is not None:  # every step of the square
+                r = np.arange(-square, square + 1) + self.reach
+                need = np.union1d((r[:, None] * (2 * self.reach + 1) + r[None, :]).ravel(), need)
+            self.add(need[~self.state[0][need]], need)
+        _, pstart, pcount, fstart, fcount, part, offsets, full = self.state
+        px, py = p[:, 0].astype(np.int64), p[:, 1].astype(np.int64)
+        # (np.take along the table's rows: several times faster than fancy indexing here)
+        seg, gid = _ranges(pstart[code], pstart[code] + pcount[code])
+        drow, dcol = np.take(offsets, gid, axis=1)
+        row, col = np.take(py, seg) + drow, np.take(px, seg) + dcol
+        keep = np.flatnonzero((row >= 0) & (row < height) & (col >= 0) & (col < width))
+        seg, gid, row, col = seg[keep], gid[keep], row[keep], col[keep]
+        fseg, fi = _ranges(fstart[code], fstart[code] + fcount[code])
+        r0, r1, c = np.take(full, fi, axis=1)
+        y = np.take(py, fseg)
+        r0, r1, c = np.maximum(r0 + y, 0), np.minimum(r1 + y, height), c + np.take(px, fseg)
+        fk = np.flatnonzero((r1 > r0) & (c >= 0) & (c < width))
+        *lines, area = np.take(part[2:], gid, axis=1)
+        return (fseg[fk], r0[fk], r1[fk], c[fk]), (seg, row, col, *lines), area
+
+
+@functools.lru_cache(maxsize=None)
+def _stencils(fov: int) -> _Stencils:
+    """The one :class:`_Stencils` table of a field of view (kept for the process)."""
+    return _Stencils(fov)
+
+
 def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
     """The hexagon pieces of a batch of paths, cut at every cell boundary.
 
@@ -607,8 +715,27 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
     ends[(last - lens + 1)[lens > 1]] = False
     pq = np.concatenate([np.compress(starts, flat, axis=0), np.compress(ends, flat, axis=0)], axis=1)
     seg_path = np.repeat(np.arange(len(paths)), np.maximum(lens - 1, 1))
-    full, pieces = _segment_pieces(pq[:, :2] + 0.5, pq[:, 2:] + 0.5, h, width, height)
-    return (seg_path[full[0]],) + full[1:], (seg_path[pieces[0]],) + pieces[1:]
+    d = pq[:, 2:] - pq[:, :2]
+    table = _stencils(fov) if fov == int(fov) else None
+    t = None  # the segments the table gives: both ends integer, the step within its reach
+    if table is not None:
+        whole = pq == np.round(pq)
+        if whole.all() and np.abs(d).max(initial=0) <= table.reach:  # NBE's chromosomes
+            full, pieces, area = table.pieces(pq[:, :2], d, width, height)
+            return (seg_path[full[0]],) + full[1:], (seg_path[pieces[0]],) + pieces[1:], area
+        t = whole[:, 0] & whole[:, 1] & whole[:, 2] & whole[:, 3]
+        t &= (np.abs(d[:, 0]) <= table.reach) & (np.abs(d[:, 1]) <= table.reach)
+    if t is None or not t.any():
+        full, pieces = _segment_pieces(pq[:, :2] + 0.5, pq[:, 2:] + 0.5, h, width, height)
+        area = np.full(len(pieces[0]), np.nan)  # NaN: not known yet
+    else:
+        t, o = np.flatnonzero(t), np.flatnonzero(~t)
+        full, pieces = _segment_pieces(pq[o, :2] + 0.5, pq[o, 2:] + 0.5, h, width, height)
+        tf, tp, ta = table.pieces(pq[t, :2], d[t], width, height)
+        full = tuple(np.concatenate([a, b]) for a, b in zip((o[full[0]],) + full[1:], (t[tf[0]],) + tf[1:]))
+        pieces = tuple(np.concatenate([a, b]) for a, b in zip((o[pieces[0]],) + pieces[1:], (t[tp[0]],) + tp[1:]))
+        area = np.concatenate([np.full(len(pieces[0]) - len(ta), np.nan), ta])
+    return (seg_path[full[0]],) + full[1:], (seg_path[pieces[0]],) + pieces[1:], area
 
 
 def _segment_pieces(p: np.ndarray, q: np.ndarray, h: float, width: int, height: int):
@@ -694,26 +821,35 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     AL, AU = La - BL * ta, Ua - BU * ta  # for the events only: a steep line's A may be large
     A, B = np.concatenate([AL, AU], axis=1), np.concatenate([BL, BU], axis=1)
     i, j = _line_pairs(k)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cross = [(0.0 - A) / B, (1.0 - A) / B, (A[:, j] - A[:, i]) / (B[:, i] - B[:, j])]
-    ev = np.concatenate([ta, tb] + cross, axis=1)
-    ev[~np.isfinite(ev)] = 0.0  # parallel lines: no event
-    ev = np.sort(np.clip(ev, 0.0, 1.0, out=ev), axis=1)
-    mid, dt = 0.5 * (ev[:, 1:] + ev[:, :-1]), np.diff(ev, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ev = np.concatenate([ta, tb, -A / B, (1.0 - A) / B, (A[:, j] - A[:, i]) / (B[:, i] - B[:, j])],
+                            axis=1)
+    # clipped to the cell; parallel lines (a division by 0) give NaN, sent to 0, or an infinity,
+    # sent to 0 or 1: where no piece is (f = 0) or an end of every piece (ta = 0, tb = 1)
+    ev = np.sort(np.fmin(np.fmax(ev, 0.0, out=ev), 1.0, out=ev), axis=1)
+    mid, dt = ev[:, 1:] + ev[:, :-1], ev[:, 1:] - ev[:, :-1]
+    mid *= 0.5
     t = mid[:, :, None]
-    on = (t > ta[:, None, :]) & (t < tb[:, None, :])
-    rel = t - ta[:, None, :]  # the lines from the pieces' own ends: no cancellation
-    lo = np.where(on, np.clip(La[:, None, :] + BL[:, None, :] * rel, 0.0, 1.0), 0.0)
-    hi = np.where(on, np.clip(Ua[:, None, :] + BU[:, None, :] * rel, 0.0, 1.0), 0.0)
-    hi = np.maximum(hi, lo)  # an interval is never negative (roundoff at a piece's end)
-    if k <= 3:  # by elementwise minima and maxima of the members (a reduction over an axis of
-        f = np.zeros(mid.shape)  # two or three costs numpy far more): the same figures
-        los, his = [lo[..., i] for i in range(k)], [hi[..., i] for i in range(k)]
-        for members, sign in _SUBSETS[k]:
-            top, bottom = his[members[0]], los[members[0]]
-            for m in members[1:]:
-                top, bottom = np.minimum(top, his[m]), np.maximum(bottom, los[m])
-            f += sign * np.maximum(top - bottom, 0.0)
+    whole = not ta.any() and (tb == 1.0).all()  # every piece spans its column (NBE's grid nodes)
+    rel = t if whole else t - ta[:, None, :]  # the lines from the pieces' own ends: no cancellation
+    lo, hi = La[:, None, :] + BL[:, None, :] * rel, Ua[:, None, :] + BU[:, None, :] * rel
+    np.clip(lo, 0.0, 1.0, out=lo)  # (np.clip: one pass, which pays on the larger groups)
+    np.clip(hi, 0.0, 1.0, out=hi)
+    if not whole:  # no interval where a piece is not
+        on = (t > ta[:, None, :]) & (t < tb[:, None, :])
+        lo, hi = np.where(on, lo, 0.0), np.where(on, hi, 0.0)
+    np.maximum(hi, lo, out=hi)  # an interval is never negative (roundoff at a piece's end)
+    if k <= 3:  # by inclusion and exclusion, elementwise over the members (a reduction over an
+        los, his = [lo[..., i] for i in range(k)], [hi[..., i] for i in range(k)]  # axis of two
+        f = his[0] - los[0]                                      # or three costs numpy far more)
+        for m in range(1, k):
+            f += his[m] - los[m]
+        for members in itertools.combinations(range(k), 2):
+            a, b = members
+            f -= np.maximum(np.minimum(his[a], his[b]) - np.maximum(los[a], los[b]), 0.0)
+        if k == 3:
+            f += np.maximum(np.minimum(np.minimum(his[0], his[1]), his[2])
+                            - np.maximum(np.maximum(los[0], los[1]), los[2]), 0.0)
     else:
         order = np.argsort(lo, axis=2)
         lo, hi = np.take_along_axis(lo, order, 2), np.take_along_axis(hi, order, 2)
@@ -754,10 +890,6 @@ def _line_pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
     return i[other], j[other]
 
 
-#: the non-empty subsets of up to three intervals with their inclusion-exclusion signs
-_SUBSETS = {k: [(list(c), (-1.0) ** (len(c) + 1)) for r in range(1, k + 1)
-                for c in itertools.combinations(range(k), r)] for k in (1, 2, 3)}
-
 
 #: most (cell, piece) work items of :func:`_union_area` held at once
 UNION_BATCH = 1 << 21
@@ -777,7 +909,7 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
     of every cell a path covers, its ``H`` (unclipped), and the paths (indices) with a cell of more
     than :data:`SWEEP_MAX_PIECES` pieces, left to GEOS (their keys are left out)."""
     cells = height * width
-    (fpath, f0, f1, fcol), (path, row, col, ta, tb, La, Lb, Ua, Ub) = _pieces(paths, fov, width, height)
+    (fpath, f0, f1, fcol), (path, row, col, ta, tb, La, Lb, Ua, Ub), area = _pieces(paths, fov, width, height)
     key = (path * height + row) * width + col
     n_full = int((f1 - f0).sum())
     if len(paths) * cells <= 16 * (len(key) + n_full) + (1 << 16):  # a mark per cell of every path
@@ -798,18 +930,27 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
     sel = np.flatnonzero(part)
     sel = sel[np.argsort(key[sel], kind="stable")]
     sorted_keys = key[sel]
-    first = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]]) if len(sel) else sel
-    keys, count = sorted_keys[first], np.diff(np.r_[first, len(sel)])
+    first = np.flatnonzero(np.concatenate(([True], sorted_keys[1:] != sorted_keys[:-1]))) if len(sel) else sel
+    keys, count = sorted_keys[first], np.diff(np.append(first, len(sel)))
     geos = _distinct(np.sort(keys[count > SWEEP_MAX_PIECES] // cells))
     mine = ~np.isin(keys // cells, geos) if len(geos) else np.ones(len(keys), dtype=bool)
     out_k = [full_keys[~np.isin(full_keys // cells, geos)] if len(geos) else full_keys]
     out_v = [np.ones(len(out_k[0]))]
     # cells of one, two, three pieces each in a group of their own; the few with more in two
     # groups (4-5 and 6 or more), padded to the group's most pieces by empty ones (the line y = 0
-    # over the whole cell)
+    # over the whole cell). A cell of one piece whose area the table of integer steps gave
+    # (:class:`_Stencils`) takes it from there.
     group = np.where(count <= 3, count, np.where(count <= 5, 4, 6))
+    if len(sel):
+        alone = area[sel[first]]
+        g = np.flatnonzero((count == 1) & mine & ~np.isnan(alone))
+        out_k.append(keys[g])
+        out_v.append(alone[g])
+        group[g] = 0  # done
     pad = (ta, tb, La, Lb, Ua, Ub), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
-    for kind in np.unique(group[mine]):
+    for kind in np.unique(group[mine]).tolist():
+        if kind == 0:
+            continue
         gi = np.flatnonzero((group == kind) & mine)
         k = int(count[gi].max())
         per = max(1, UNION_BATCH // (k * (2 + 6 * k + k * (2 * k - 1))))
@@ -820,14 +961,13 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
             if kind == 1:
                 i = sel[at[:, 0]]
                 out_v.append(_piece_area(ta[i], tb[i], La[i], Lb[i], Ua[i], Ub[i]))
-                continue
-            if kind < 4:
+            elif kind < 4:
                 idx = sel[at]
                 out_v.append(_union_area(ta[idx], tb[idx], La[idx], Lb[idx], Ua[idx], Ub[idx]))
-                continue
-            real = at < (first[g] + count[g])[:, None]
-            idx = sel[np.where(real, at, 0)]
-            out_v.append(_union_area(*(np.where(real, v[idx], e) for v, e in zip(*pad))))
+            else:
+                real = at < (first[g] + count[g])[:, None]
+                idx = sel[np.where(real, at, 0)]
+                out_v.append(_union_area(*(np.where(real, v[idx], e) for v, e in zip(*pad))))
     return np.concatenate(out_k), np.concatenate(out_v), geos
 
 

@@ -526,3 +526,61 @@ def test_infeasibility_names_the_one_condition_each_path_breaks():
     got = infeasibility(zoned, [[0, 0], [4, 0], [4, 1], [5, 1], [5, 5]])
     assert [n for n, _ in got] == ["no_fly", "min_leg"]
     assert got[1][1] == "a leg of 1 cells < min_leg 2"
+
+
+# --- the table of integer steps (NBE's chromosomes) --------------------------------------------------
+
+
+def _direct(monkeypatch, ev, paths, w, h, fov):
+    """``sweep_swept`` with every segment cut by ``_segment_pieces`` itself (no table)."""
+    with monkeypatch.context() as m:
+        m.setattr(ev, "_stencils", lambda fov: None)
+        return ev.sweep_swept(paths, w, h, fov)
+
+
+@pytest.mark.parametrize("fov", [1, 2, 3, 4, 5, 7])
+def test_integer_segments_from_the_table_are_the_segments_own_pieces(monkeypatch, fov):
+    # the table shifts a step's pieces to the segment's start and drops the cells off the grid:
+    # the same cells and figures as cutting the segment itself, at the borders (points off the
+    # area), for steps beyond its squares (17-32 cells) and beyond its reach (> 32: cut directly),
+    # with integer and real segments in one path and one batch
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    ev._stencils.cache_clear()
+    rng = np.random.default_rng(fov)
+    for w, h in ((7, 5), (12, 12), (45, 40)):
+        paths = [rng.integers(-2, [w + 2, h + 2], size=(int(n), 2)).astype(float)
+                 for n in rng.integers(1, 8, 12)]
+        paths.append(np.array([[0.0, 0.0], [float(w - 1), float(h - 1)], [0.0, float(h - 1)]]))
+        mixed = rng.integers(0, [w, h], size=(5, 2)).astype(float)
+        mixed[2] += 0.37
+        paths += [mixed, rng.uniform(0, [w - 1, h - 1], size=(3, 2))]
+        paths = [drop_repeats(p) for p in paths]
+        ours = ev.sweep_swept(paths, w, h, fov)
+        assert np.abs(ours - _direct(monkeypatch, ev, paths, w, h, fov)).max() <= 1e-12
+        for p, H in zip(paths[-3:], ours[-3:]):
+            assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
+    table = ev._stencils(fov)
+    assert table.state[0].sum() >= 17 ** 2  # the squares were made
+
+
+def test_the_table_does_not_change_the_figures(monkeypatch):
+    # what the table holds (fresh, full of other steps, or started afresh when full) changes no
+    # figure by a single bit: a GA's run does not depend on the runs before it in the process
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    rng = np.random.default_rng(5)
+    paths = [rng.integers(0, 20, size=(6, 2)).astype(float) for _ in range(30)]
+    ev._stencils.cache_clear()
+    fresh = ev.sweep_swept(paths, 20, 20, 3)
+    others = [rng.integers(-30, 50, size=(4, 2)).astype(float) for _ in range(30)]
+    ev.sweep_swept(others, 20, 20, 3)
+    assert np.array_equal(ev.sweep_swept(paths, 20, 20, 3), fresh)
+    ev._stencils.cache_clear()
+    monkeypatch.setattr(ev, "STENCIL_PIECES", 5000)  # about every batch starts the table afresh
+    starts, init = [], ev._Stencils.__init__
+    monkeypatch.setattr(ev._Stencils, "__init__", lambda self, *a: (starts.append(1), init(self, *a))[1])
+    for batch in (others, paths, others):
+        out = ev.sweep_swept(batch, 20, 20, 3)
+    assert np.array_equal(out, ev.sweep_swept(others, 20, 20, 3))
+    assert np.array_equal(ev.sweep_swept(paths, 20, 20, 3), fresh)
+    assert len(starts) >= 3
+    ev._stencils.cache_clear()
