@@ -583,13 +583,21 @@ SWEEP_MAX_PIECES = 8
 #: integer segments (both ends on integer points) of at most this many cells along each axis take
 #: their pieces from :class:`_Stencils`, the table of the pieces of each step ``q - p``
 STENCIL_REACH = 32
-#: the table's steps are made a square at a time: all those of at most 8 cells along each axis
-#: the first time one is needed (1-2 ms), then all those of at most 16 (6-13 ms); longer ones
-#: as they come
+#: the table's steps are made a square at a time: the first step of at most 8 cells along each
+#: axis brings all those of at most 8 (1-2 ms), the first of 9-16 all those of at most 16 (6-13
+#: ms); longer ones come one by one
 STENCIL_SQUARES = (8, 16)
-#: most pieces :class:`_Stencils` holds for one field of view (about 19 MB); past it, it starts
-#: afresh with the steps in use
+#: most pieces :class:`_Stencils` holds for one field of view; past it, it starts afresh with the
+#: steps in use. Every step within the reach holds about 250,000 pieces together (25 MB with
+#: their offsets and full runs), whatever the field of view, so this is a guard
 STENCIL_PIECES = 1 << 18
+
+
+def _empty_state(reach: int) -> tuple:
+    """A :class:`_Stencils` state that holds no step."""
+    side = (2 * reach + 1) ** 2
+    return (np.zeros(side, dtype=bool), *np.zeros((4, side), dtype=np.int64), np.zeros((9, 0)),
+            np.zeros((2, 0), dtype=np.int64), np.zeros((3, 0), dtype=np.int64))
 
 
 class _Stencils:
@@ -597,45 +605,49 @@ class _Stencils:
 
     A segment from an integer point ``p`` to an integer point ``q`` is cut at the cell lines (the
     integer lines shifted by 1/2) into the same pieces, in their cells' own coordinates, wherever it
-    lies: only its cells move with ``p``, and the grid clips some of them away. So the pieces of a
-    step ``d = q - p`` are made once, by :func:`_segment_pieces` itself on the segment from a point
-    far inside a grid large enough, each with its area alone (:func:`_piece_area`), and every later
-    segment of that step takes them from the table: its cells shifted by ``p``, those off the grid
-    dropped (which is all the clipping in :func:`_segment_pieces` does). NBE's chromosomes (grid
-    nodes) are made of such segments. The figures are those of :func:`_segment_pieces` up to
-    rounding (about 1e-14: the canonical segment lies elsewhere), and do not depend on what else
-    the table holds. The table changes by whole new states (:attr:`state`), so a reader in another
-    thread sees one state or the next, never half of one.
+    lies: only its cells move with ``p``, and the grid clips some of them away. (Every break point
+    ``p + 1/2 +- fov/2`` of the columns is an integer or a half-integer, exact at any position, so
+    the columns and the pieces' ends ``ta``, ``tb`` are the same; the rows clip by whole rows.) So
+    the pieces of a step ``d = q - p`` are made once, by :func:`_segment_pieces` itself on the
+    segment from a point far inside a grid large enough, each with its area alone
+    (:func:`_piece_area`), and every later segment of that step takes them from the table: its
+    cells shifted by ``p``, those off the grid dropped (which is all the clipping in
+    :func:`_segment_pieces` does). NBE's chromosomes (grid nodes) are made of such segments.
+
+    The figures are those of :func:`_segment_pieces` up to rounding: its chains round at the size
+    of the coordinates, the table's at the canonical position (3.6e-15 on small grids; on a grid
+    3,000 cells tall the direct figures are off by 2e-13, the table's are not). They do not depend
+    on what else the table holds. The table changes by whole new states (:attr:`state`, one
+    tuple): a caller works from the one state it read or built, so another thread's change never
+    leaves it half a table, and a change lost to another thread's is made again when needed.
     """
 
     def __init__(self, fov: int, reach: int = STENCIL_REACH):
         self.fov, self.h, self.reach = fov, fov / 2.0, reach
         self.margin = reach + int(math.ceil(self.h)) + 2  # the canonical p: (margin, margin)
-        side = (2 * reach + 1) ** 2
         #: (known, pstart, pcount, fstart, fcount, part, offsets, full): per step, whether it is in
         #: the table, its first piece and full run and how many; per piece, ``part`` = (drow,
         #: dcol, ta, tb, La, Lb, Ua, Ub, its area alone) and ``offsets`` = (drow, dcol) as
         #: integers; per full run, ``full`` = (drow0, drow1, dcol)
-        self.state = (np.zeros(side, dtype=bool), *np.zeros((4, side), dtype=np.int64), np.zeros((9, 0)),
-                      np.zeros((2, 0), dtype=np.int64), np.zeros((3, 0), dtype=np.int64))
+        self.state = _empty_state(reach)
 
     def code(self, d: np.ndarray) -> np.ndarray:
         """The table index of each integer step ``d`` (n, 2), each coordinate within the reach."""
         return (d[:, 0] + self.reach) * (2 * self.reach + 1) + (d[:, 1] + self.reach)
 
-    def add(self, codes: np.ndarray, batch: np.ndarray) -> None:
-        """Make the pieces of the steps ``codes`` (distinct, not in the table yet); if the table
-        would then hold more than :data:`STENCIL_PIECES`, it starts afresh with the steps ``batch``
-        (the distinct steps in use)."""
-        known, pstart, pcount, fstart, fcount, part, offsets, full = self.state
+    def add(self, state: tuple, need: np.ndarray) -> tuple:
+        """``state`` with the steps ``need`` (distinct codes) in it, as a new state, which also
+        becomes :attr:`state`; if it would hold more than :data:`STENCIL_PIECES`, a fresh state
+        with ``need`` alone."""
+        known, pstart, pcount, fstart, fcount, part, _, full = state
+        codes = need[~known[need]]
         side = 2 * self.reach + 1
         d = np.stack([codes // side, codes % side], axis=1).astype(np.float64) - self.reach
         m = self.margin
         p = np.full((len(codes), 2), m + 0.5)
         (fseg, f0, f1, fcol), (seg, row, col, *lines) = _segment_pieces(p, p + d, self.h, 2 * m + 1, 2 * m + 1)
         if part.shape[1] and part.shape[1] + len(seg) > STENCIL_PIECES:
-            self.__init__(self.fov, self.reach)
-            return self.add(batch, batch)
+            return self.add(_empty_state(self.reach), need)
         order, fo = np.argsort(seg, kind="stable"), np.argsort(fseg, kind="stable")
         lines = [v[order] for v in lines]
         n_part, n_full = np.bincount(seg, minlength=len(codes)), np.bincount(fseg, minlength=len(codes))
@@ -646,7 +658,8 @@ class _Stencils:
         new = np.stack([row[order] - m, col[order] - m, *lines, _piece_area(*lines)])
         part = np.concatenate([part, new], axis=1)
         full = np.concatenate([full, np.stack([f0[fo] - m, f1[fo] - m, fcol[fo] - m])], axis=1)
-        self.state = (known, pstart, pcount, fstart, fcount, part, part[:2].astype(np.int64), full)
+        self.state = state = (known, pstart, pcount, fstart, fcount, part, part[:2].astype(np.int64), full)
+        return state
 
     def pieces(self, p: np.ndarray, d: np.ndarray, width: int, height: int):
         """:func:`_segment_pieces` of the integer segments from ``p`` (integer points, not shifted)
@@ -655,15 +668,18 @@ class _Stencils:
         alone."""
         d = d.astype(np.int64)
         code = self.code(d)
-        unknown = ~self.state[0][code]
+        state = self.state
+        unknown = ~state[0][code]
         if unknown.any():
-            square = next((s for s in STENCIL_SQUARES if np.abs(d[unknown]).max() <= s <= self.reach), None)
             need = np.unique(code)
-            if square is not None:  # every step of the square
+            norm = np.abs(d[unknown]).max(axis=1)
+            fit = norm[norm <= STENCIL_SQUARES[-1]]
+            if fit.size:  # every step of the smallest square that holds them
+                square = next(s for s in STENCIL_SQUARES if fit.max() <= s)
                 r = np.arange(-square, square + 1) + self.reach
                 need = np.union1d((r[:, None] * (2 * self.reach + 1) + r[None, :]).ravel(), need)
-            self.add(need[~self.state[0][need]], need)
-        _, pstart, pcount, fstart, fcount, part, offsets, full = self.state
+            state = self.add(state, need)
+        _, pstart, pcount, fstart, fcount, part, offsets, full = state
         px, py = p[:, 0].astype(np.int64), p[:, 1].astype(np.int64)
         # (np.take along the table's rows: several times faster than fancy indexing here)
         seg, gid = _ranges(pstart[code], pstart[code] + pcount[code])
@@ -680,9 +696,10 @@ class _Stencils:
         return (fseg[fk], r0[fk], r1[fk], c[fk]), (seg, row, col, *lines), area
 
 
-@functools.lru_cache(maxsize=None)
+@functools.lru_cache(maxsize=8)
 def _stencils(fov: int) -> _Stencils:
-    """The one :class:`_Stencils` table of a field of view (kept for the process)."""
+    """The :class:`_Stencils` table of a field of view, kept for the process (the last 8 fields of
+    view used)."""
     return _Stencils(fov)
 
 
@@ -698,11 +715,12 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
     one cell ``(c, r)``, in the cell's local coordinates: it covers ``t`` in ``[ta, tb]`` and there
     ``y`` from ``L`` to ``U``, lines given at ``ta`` and ``tb``.
 
-    Returns ``(full, pieces)``: ``full = (path, row0, row1, col)``, the cells one stretch covers
-    whole (it spans the cell's column and its chains stay below and above the cell's row), rows
-    ``row0 .. row1 - 1`` of column ``col`` for each stretch that covers any, and
+    Returns ``(full, pieces, area)``: ``full = (path, row0, row1, col)``, the cells one stretch
+    covers whole (it spans the cell's column and its chains stay below and above the cell's row),
+    rows ``row0 .. row1 - 1`` of column ``col`` for each stretch that covers any;
     ``pieces = (path, row, col, ta, tb, La, Lb, Ua, Ub)``, the stretches in the other cells they
-    cross.
+    cross; and each piece's area alone where the table of integer steps gave it
+    (:class:`_Stencils`: the segments with both ends on integer points), else NaN.
     """
     h = fov / 2.0
     # the segments of all paths at once: a point starts one unless it ends its path; a path of
@@ -825,7 +843,7 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
         ev = np.concatenate([ta, tb, -A / B, (1.0 - A) / B, (A[:, j] - A[:, i]) / (B[:, i] - B[:, j])],
                             axis=1)
     # clipped to the cell; parallel lines (a division by 0) give NaN, sent to 0, or an infinity,
-    # sent to 0 or 1: where no piece is (f = 0) or an end of every piece (ta = 0, tb = 1)
+    # sent to 0 or 1: an event more only cuts a stretch of the linear f in two
     ev = np.sort(np.fmin(np.fmax(ev, 0.0, out=ev), 1.0, out=ev), axis=1)
     mid, dt = ev[:, 1:] + ev[:, :-1], ev[:, 1:] - ev[:, :-1]
     mid *= 0.5
@@ -888,7 +906,6 @@ def _line_pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
     i, j = np.triu_indices(2 * k, 1)
     other = (i % k) != (j % k)
     return i[other], j[other]
-
 
 
 #: most (cell, piece) work items of :func:`_union_area` held at once

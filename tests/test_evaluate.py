@@ -560,7 +560,14 @@ def test_integer_segments_from_the_table_are_the_segments_own_pieces(monkeypatch
         for p, H in zip(paths[-3:], ours[-3:]):
             assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
     table = ev._stencils(fov)
-    assert table.state[0].sum() >= 17 ** 2  # the squares were made
+    assert table.state[0].sum() >= 33 ** 2  # both squares were made
+    # a batch of integer paths alone (the sweep's other branch: every segment from the table)
+    for w, h in ((6, 9), (30, 25)):
+        paths = [drop_repeats(rng.integers(-1, [w + 1, h + 1], size=(int(n), 2)).astype(float))
+                 for n in rng.integers(1, 7, 15)]
+        ours = ev.sweep_swept(paths, w, h, fov)
+        assert np.abs(ours - _direct(monkeypatch, ev, paths, w, h, fov)).max() <= 1e-12
+        assert all(np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9 for p, H in zip(paths, ours))
 
 
 def test_the_table_does_not_change_the_figures(monkeypatch):
@@ -576,11 +583,34 @@ def test_the_table_does_not_change_the_figures(monkeypatch):
     assert np.array_equal(ev.sweep_swept(paths, 20, 20, 3), fresh)
     ev._stencils.cache_clear()
     monkeypatch.setattr(ev, "STENCIL_PIECES", 5000)  # about every batch starts the table afresh
-    starts, init = [], ev._Stencils.__init__
-    monkeypatch.setattr(ev._Stencils, "__init__", lambda self, *a: (starts.append(1), init(self, *a))[1])
+    starts, empty = [], ev._empty_state
+    monkeypatch.setattr(ev, "_empty_state", lambda reach: (starts.append(1), empty(reach))[1])
     for batch in (others, paths, others):
         out = ev.sweep_swept(batch, 20, 20, 3)
     assert np.array_equal(out, ev.sweep_swept(others, 20, 20, 3))
     assert np.array_equal(ev.sweep_swept(paths, 20, 20, 3), fresh)
-    assert len(starts) >= 3
+    assert len(starts) >= 3  # restarted (the first state, and at least two fresh ones)
     ev._stencils.cache_clear()
+
+
+def test_a_table_state_lost_to_another_thread_costs_nothing_but_time():
+    # two threads add steps at once: the one whose new state is overwritten still cuts its
+    # segments from the state it built (it once read the table again, found its step missing and
+    # gave the segment no coverage)
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    table = ev._Stencils(3)
+    table.pieces(np.array([[0, 0]]), np.array([[1, 1]]), 40, 40)
+    table.pieces(np.array([[0, 0]]), np.array([[12, 1]]), 40, 40)
+    before, add = table.state, ev._Stencils.add
+
+    def racing_add(state, need):  # our state is written, then another thread's (made from before)
+        ours = add(table, state, need)
+        add(table, before, table.code(np.array([[25, 1]])))
+        return ours
+
+    table.add = racing_add
+    seg = (np.array([[5, 5]]), np.array([[20, 3]]), 40, 40)
+    got = table.pieces(*seg)[1]
+    expected = ev._Stencils(3).pieces(*seg)[1]
+    assert len(got[0]) == len(expected[0]) > 0
+    assert all(np.array_equal(a, b) for a, b in zip(got, expected))
