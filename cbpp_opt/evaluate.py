@@ -676,8 +676,8 @@ class _Stencils:
             fit = norm[norm <= STENCIL_SQUARES[-1]]
             if fit.size:  # every step of the smallest square that holds them
                 square = next(s for s in STENCIL_SQUARES if fit.max() <= s)
-                r = np.arange(-square, square + 1) + self.reach
-                need = np.union1d((r[:, None] * (2 * self.reach + 1) + r[None, :]).ravel(), need)
+                r = np.arange(-square, square + 1)
+                need = np.union1d(self.code(np.stack(np.meshgrid(r, r), axis=-1).reshape(-1, 2)), need)
             state = self.add(state, need)
         _, pstart, pcount, fstart, fcount, part, offsets, full = state
         px, py = p[:, 0].astype(np.int64), p[:, 1].astype(np.int64)
