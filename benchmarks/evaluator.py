@@ -3,9 +3,12 @@
     python benchmarks/evaluator.py [--repeats 7]
 
 Prints the median over repeats of paths/s for: the lattice kernel on 4-move and 8-move
-populations (lattice_batch), and, on any-angle populations (random real points, and NBE-like
-chromosomes of 3-8 random grid nodes), the column sweep (evaluate_batch, the default) against the
-GEOS union (swept_region + cell_areas), with their ratio measured in the same run.
+populations (lattice_batch), and, on any-angle populations (random real points, NBE-like
+chromosomes of 3-8 random grid nodes, and the batches of anyangle's dense search: 16 neighbours
+of a dense path of 50 points, each with one point moved or inserted), the column sweep
+(evaluate_batch, the default) against the GEOS union (swept_region + cell_areas), with their
+ratio measured in the same run; also one dense path scored alone (evaluate, as a plain annealing
+does) against GEOS.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import time
 import numpy as np
 
 from cbpp_opt.datasets import paper_instances
-from cbpp_opt.evaluate import cell_areas, evaluate_batch, lattice_batch, swept_region
+from cbpp_opt.evaluate import cell_areas, evaluate, evaluate_batch, lattice_batch, swept_region
 from cbpp_opt.geometry import DIRECTIONS
 
 
@@ -38,6 +41,26 @@ def random_lattice(rng, n_paths, n_moves, moves, size=11):
 def random_any_angle(rng, n_paths, n_moves):
     """30 segments between random real points of the area."""
     return list(rng.uniform(0, 10, size=(n_paths, n_moves + 1, 2)))
+
+
+def dense_batches(rng, n_batches, n_points=50, size=11):
+    """Batches of 16 neighbours of a dense path (a random walk of ``n_points`` points, steps of
+    about 0.4 cells, crossing itself), each with one interior point moved by about 0.1 cells or a
+    point inserted: what anyangle's dense search scores in one call."""
+    out = []
+    for _ in range(n_batches):
+        base = np.clip(np.cumsum(rng.normal(0.0, 0.4, size=(n_points, 2)), axis=0) + size / 2, 0, size - 1)
+        batch = []
+        for _ in range(16):
+            q = base.copy()
+            i = int(rng.integers(1, n_points - 1))
+            if rng.random() < 0.8:
+                q[i] = np.clip(q[i] + rng.normal(0.0, 0.1, 2), 0, size - 1)
+            else:
+                q = np.insert(q, i, (q[i - 1] + q[i]) / 2 + rng.normal(0.0, 0.1, 2), axis=0)
+            batch.append(q)
+        out.append(batch)
+    return out
 
 
 def timed(fn, repeats):
@@ -75,6 +98,18 @@ def main():
         rows.append((f"sweep, {label}", len(pop), t))
         rows.append((f"GEOS union, {label}", len(pop), t_geos))
         ratios.append((label, t_geos / t))
+    batches = dense_batches(rng, 8)
+    flat = [p for b in batches for p in b]
+    reps = max(3, args.repeats // 2)
+    t = timed(lambda: [evaluate_batch(inst, b) for b in batches], reps)
+    t_geos = timed(lambda: cell_areas([swept_region(p, inst.fov) for p in flat], 11, 11), reps)
+    rows += [("sweep, dense batches of 16", len(flat), t), ("GEOS union, dense paths", len(flat), t_geos)]
+    ratios.append(("dense batches of 16", t_geos / t))
+    alone = flat[::16]
+    t = timed(lambda: [evaluate(inst, p) for p in alone], reps)
+    t_geos = timed(lambda: [cell_areas([swept_region(p, inst.fov)], 11, 11) for p in alone], reps)
+    rows += [("evaluate, a dense path alone", len(alone), t), ("GEOS union, the same alone", len(alone), t_geos)]
+    ratios.append(("a dense path alone", t_geos / t))
     print(f"{'kernel':<32}{'paths':>8}{'median s':>12}{'paths/s':>12}")
     for name, n, t in rows:
         print(f"{name:<32}{n:>8}{t:>12.4f}{n / t:>12.0f}")

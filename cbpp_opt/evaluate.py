@@ -28,13 +28,20 @@ names them (``auto`` picks the lattice kernel for a lattice path, else the sweep
   population (:func:`sweep_swept`); exact up to floating-point rounding. On NBE's chromosomes
   (grid nodes) every piece spans a whole cell column, and a segment between two integer points
   takes its pieces, and the area of each alone, from a table of the steps ``q - p`` met so far
-  (:class:`_Stencils`: a step's pieces are the same wherever it lies, shifted with it);
+  (:class:`_Stencils`: a step's pieces are the same wherever it lies, shifted with it). On long,
+  self-overlapping paths (anyangle's dense search) a cell is crossed by 10-30 pieces: there the
+  pieces a cell does not need are dropped first (:func:`_prune`: bands of full height merged,
+  pieces inside another dropped), only the events that bend the covered length are integrated
+  over, and a cell that another path of the batch has with the same segments through it is done
+  once (:func:`_shared_cells`: the neighbours of one path share most of their cells). Cells whose
+  pieces all span their column (NBE's) are left to the rules before these, bit for bit.
   ``benchmarks/evaluator.py`` compares the sweep with GEOS.
 - *geos* (any real points): the hexagons are built and unioned with shapely (GEOS); the area of the
   union inside every cell follows from its boundary by Green's theorem (:func:`cell_areas`,
   batched; :func:`geos_swept` for one path); exact up to floating-point rounding (about 1e-12 per cell). The sweep hands it the
-  paths with a cell crossed by more than :data:`SWEEP_MAX_PIECES` pieces (many short, overlapping
-  segments), where the sweep's work grows as the cube of that number.
+  paths with a cell that keeps more than :data:`SWEEP_MAX_PIECES` pieces after the pruning (a
+  guard: no path measured gets there), where the sweep's work grows as the square of that number
+  or faster.
 
 Feasibility is one rule, :func:`feasible_batch` (no-fly zones and the shortest leg ``min_leg``
 included; the legs of a path are :func:`legs`), and "is this a lattice
@@ -575,9 +582,10 @@ def geos_swept(pts: np.ndarray, width: int, height: int, fov: int) -> np.ndarray
 
 # --- coverage: the column-sweep kernel ---------------------------------------------------------------
 
-#: most pieces of one cell the sweep integrates at once; a cell with more is split into chunks of
-#: paths that go to the GEOS kernel instead (only long, self-overlapping any-angle paths get there)
-SWEEP_MAX_PIECES = 8
+#: most pieces of one cell, after :func:`_prune`, the sweep integrates; a path with a cell of more
+#: goes to the GEOS kernel instead (a guard: the dense search's paths of up to 60 points keep at
+#: most 20, random walks of 200 points in a 7 x 7 area 15)
+SWEEP_MAX_PIECES = 32
 
 
 #: integer segments (both ends on integer points) of at most this many cells along each axis take
@@ -715,12 +723,13 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
     one cell ``(c, r)``, in the cell's local coordinates: it covers ``t`` in ``[ta, tb]`` and there
     ``y`` from ``L`` to ``U``, lines given at ``ta`` and ``tb``.
 
-    Returns ``(full, pieces, area)``: ``full = (path, row0, row1, col)``, the cells one stretch
+    Returns ``(full, pieces, area, (seg, pq))``: ``full = (path, row0, row1, col)``, the cells one stretch
     covers whole (it spans the cell's column and its chains stay below and above the cell's row),
     rows ``row0 .. row1 - 1`` of column ``col`` for each stretch that covers any;
     ``pieces = (path, row, col, ta, tb, La, Lb, Ua, Ub)``, the stretches in the other cells they
     cross; and each piece's area alone where the table of integer steps gave it
-    (:class:`_Stencils`: the segments with both ends on integer points), else NaN.
+    (:class:`_Stencils`: the segments with both ends on integer points), else NaN; ``seg``, the
+    segment of each piece, a row of ``pq`` (the batch's segments, ``[px, py, qx, qy]``).
     """
     h = fov / 2.0
     # the segments of all paths at once: a point starts one unless it ends its path; a path of
@@ -740,7 +749,7 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
         whole = pq == np.round(pq)
         if whole.all() and np.abs(d).max(initial=0) <= table.reach:  # NBE's chromosomes
             full, pieces, area = table.pieces(pq[:, :2], d, width, height)
-            return (seg_path[full[0]],) + full[1:], (seg_path[pieces[0]],) + pieces[1:], area
+            return (seg_path[full[0]],) + full[1:], (seg_path[pieces[0]],) + pieces[1:], area, (pieces[0], pq)
         t = whole[:, 0] & whole[:, 1] & whole[:, 2] & whole[:, 3]
         t &= (np.abs(d[:, 0]) <= table.reach) & (np.abs(d[:, 1]) <= table.reach)
     if t is None or not t.any():
@@ -753,7 +762,7 @@ def _pieces(paths: Sequence[np.ndarray], fov: int, width: int, height: int):
         full = tuple(np.concatenate([a, b]) for a, b in zip((o[full[0]],) + full[1:], (t[tf[0]],) + tf[1:]))
         pieces = tuple(np.concatenate([a, b]) for a, b in zip((o[pieces[0]],) + pieces[1:], (t[tp[0]],) + tp[1:]))
         area = np.concatenate([np.full(len(pieces[0]) - len(ta), np.nan), ta])
-    return (seg_path[full[0]],) + full[1:], (seg_path[pieces[0]],) + pieces[1:], area
+    return (seg_path[full[0]],) + full[1:], (seg_path[pieces[0]],) + pieces[1:], area, (pieces[0], pq)
 
 
 def _segment_pieces(p: np.ndarray, q: np.ndarray, h: float, width: int, height: int):
@@ -831,7 +840,9 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     line is below its upper one at both ends). So the midpoint rule over the events integrates it
     exactly. The union length at a midpoint: by inclusion and exclusion for up to three intervals
     (each intersection is an interval), else, with the intervals sorted by their low ends,
-    ``sum_i max(0, hi_i - max(lo_i, max_{j<i} hi_j))``.
+    ``sum_i max(0, hi_i - max(lo_i, max_{j<i} hi_j))``. From :data:`FILTER_EVENTS` pieces on (unless
+    they all span their column), only the events inside their pieces (and, for a crossing, inside
+    the row) are kept: the others do not bend ``f``, and most of the ``O(k^2)`` crossings are such.
     """
     G, k = ta.shape
     span = tb - ta
@@ -839,16 +850,36 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     AL, AU = La - BL * ta, Ua - BU * ta  # for the events only: a steep line's A may be large
     A, B = np.concatenate([AL, AU], axis=1), np.concatenate([BL, BU], axis=1)
     i, j = _line_pairs(k)
+    whole = not ta.any() and (tb == 1.0).all()  # every piece spans its column (NBE's grid nodes)
+    filtered = k >= FILTER_EVENTS and not whole
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ev = np.concatenate([ta, tb, -A / B, (1.0 - A) / B, (A[:, j] - A[:, i]) / (B[:, i] - B[:, j])],
-                            axis=1)
-    # clipped to the cell; parallel lines (a division by 0) give NaN, sent to 0, or an infinity,
-    # sent to 0 or 1: an event more only cuts a stretch of the linear f in two
-    ev = np.sort(np.fmin(np.fmax(ev, 0.0, out=ev), 1.0, out=ev), axis=1)
+        edge = np.concatenate([-A / B, (1.0 - A) / B], axis=1)  # a line crossing y = 0 or y = 1
+        cross = (A[:, j] - A[:, i]) / (B[:, i] - B[:, j])  # two lines crossing
+        if filtered:
+            # only the events inside their lines' pieces (both pieces, and inside the row, for a
+            # crossing) bend f: the others (most: 3 of 264 crossings are left in a cell of 12
+            # pieces of a dense path) become NaN, sorted last and cut off. Parallel lines (a
+            # division by 0) give NaN or an infinity, which the comparisons drop. The margin keeps
+            # an event that rounding put just outside; one too many only cuts a stretch in two.
+            y = A[:, i] + B[:, i] * cross
+            T0, T1 = np.concatenate([ta, ta], axis=1), np.concatenate([tb, tb], axis=1)  # each line's piece
+            T0e, T1e = np.concatenate([T0, T0], axis=1) - EVENT_MARGIN, np.concatenate([T1, T1], axis=1) + EVENT_MARGIN
+            edge[~((edge >= T0e) & (edge <= T1e))] = np.nan
+            lo_t, hi_t = np.maximum(T0[:, i], T0[:, j]) - EVENT_MARGIN, np.minimum(T1[:, i], T1[:, j]) + EVENT_MARGIN
+            cross[~((cross >= lo_t) & (cross <= hi_t) & (y >= -EVENT_MARGIN) & (y <= 1.0 + EVENT_MARGIN))] = np.nan
+    ev = np.concatenate([ta, tb, edge, cross], axis=1)
+    if filtered:
+        ev = np.sort(ev, axis=1)  # NaN last
+        ev = ev[:, :max(int((~np.isnan(ev)).sum(axis=1).max()), 1)]
+        ev[np.isnan(ev)] = 1.0  # past every piece's end (tb is always an event): f is 0 there
+        np.fmin(np.fmax(ev, 0.0, out=ev), 1.0, out=ev)
+    else:
+        # clipped to the cell; parallel lines (a division by 0) give NaN, sent to 0, or an
+        # infinity, sent to 0 or 1: an event more only cuts a stretch of the linear f in two
+        ev = np.sort(np.fmin(np.fmax(ev, 0.0, out=ev), 1.0, out=ev), axis=1)
     mid, dt = ev[:, 1:] + ev[:, :-1], ev[:, 1:] - ev[:, :-1]
     mid *= 0.5
     t = mid[:, :, None]
-    whole = not ta.any() and (tb == 1.0).all()  # every piece spans its column (NBE's grid nodes)
     rel = t if whole else t - ta[:, None, :]  # the lines from the pieces' own ends: no cancellation
     lo, hi = La[:, None, :] + BL[:, None, :] * rel, Ua[:, None, :] + BU[:, None, :] * rel
     np.clip(lo, 0.0, 1.0, out=lo)  # (np.clip: one pass, which pays on the larger groups)
@@ -908,10 +939,101 @@ def _line_pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
     return i[other], j[other]
 
 
+#: events of :func:`_union_area` this far outside their pieces are kept (rounding)
+EVENT_MARGIN = 1e-9
+#: :func:`_union_area` keeps only the events that bend its length in cells of this many pieces
+FILTER_EVENTS = 4
 #: most (cell, piece) work items of :func:`_union_area` held at once
 UNION_BATCH = 1 << 21
 #: most hexagon pieces (:func:`_pieces`) made at once; a path estimated to need more goes to GEOS
 PIECES_MAX = 1 << 21
+
+
+#: cells of at least this many pieces are pruned (:func:`_prune`) before their union is taken
+PRUNE_MIN = 6
+
+
+def _prune(cell: np.ndarray, idx: np.ndarray, ta, tb, La, Lb, Ua, Ub):
+    """Fewer pieces with the same union, for the cells of many pieces (long, self-overlapping
+    paths): ``cell`` (sorted) and ``idx`` are the cells and indices of their pieces.
+
+    Two rules, each keeping the union of a cell's pieces as it is:
+
+    - *bands*: a piece whose lines stay below and above the cell's row at both its ends covers
+      the whole height of the cell over its ``t`` range; a cell's bands are merged into the union
+      of their ranges, one band a stretch. A cell whose merged band spans ``[0, 1]`` is full, and
+      a piece inside a merged band's range is dropped.
+    - *containment*: piece ``i`` is dropped when another piece ``j`` of its cell contains it:
+      ``j``'s range holds ``i``'s, and at both ends of ``i``'s range ``j``'s lower line is below
+      ``i``'s (or below the row at both: ``j``'s clipped line is then 0 all along) and its upper
+      line above (or above the row at both). The lines are straight, so what holds at both ends
+      holds between them. Only a piece of a higher rank (the area between its clipped end values,
+      then the position) drops another: the rank is a strict order, so a dropped piece is always
+      inside a kept one, even among pieces equal to the last bit.
+
+    Returns ``(keep, (bcell, ba, bb), full)``: the indices kept, the merged bands (cell, ``t``
+    range) and the cells they cover in full (none of whose pieces are kept)."""
+    band = (La[idx] <= 0.0) & (Lb[idx] <= 0.0) & (Ua[idx] >= 1.0) & (Ub[idx] >= 1.0)
+    crank = np.cumsum(np.r_[False, cell[1:] != cell[:-1]])  # each piece's cell, numbered 0, 1, ...
+    # the bands of a cell by their start, each cell's in a row of a matrix; a band starts a
+    # stretch when it starts after every band before it ended
+    bi, bc, br = idx[band], cell[band], crank[band]
+    o = np.lexsort((ta[bi], br))
+    bi, bc, br = bi[o], bc[o], br[o]
+    bfirst = np.flatnonzero(np.r_[True, bc[1:] != bc[:-1]]) if len(bc) else np.zeros(0, np.int64)
+    nb = np.diff(np.append(bfirst, len(bc)))
+    m = int(nb.max()) if len(nb) else 0
+    row, pos = np.repeat(np.arange(len(nb)), nb), np.arange(len(bc)) - np.repeat(bfirst, nb)
+    BA, BB = np.full((len(nb), m), np.inf), np.full((len(nb), m), -np.inf)
+    BA[row, pos], BB[row, pos] = ta[bi], tb[bi]
+    reach = np.maximum.accumulate(BB, axis=1)
+    on = np.isfinite(BA)
+    start = on & (BA > np.concatenate([np.full((len(nb), 1), -np.inf), reach[:, :-1]], axis=1))
+    end = on & np.concatenate([start[:, 1:] | ~on[:, 1:], np.ones((len(nb), 1), bool)], axis=1)
+    mrow = np.nonzero(start)[0]
+    mcell, mrank, ma, mb = bc[bfirst][mrow], br[bfirst][mrow], BA[start], reach[end]
+    whole = (ma <= 0.0) & (mb >= 1.0)
+    full = mcell[whole]
+    filled = np.zeros(int(crank[-1]) + 1 if len(crank) else 0, dtype=bool)
+    filled[mrank[whole]] = True
+    mcell, mrank, ma, mb = mcell[~whole], mrank[~whole], ma[~whole], mb[~whole]
+    # the other pieces of the cells not full, but those inside a merged band of their cell (the
+    # candidate band: the last of the cell to start at or before the piece; sorted by cell, start)
+    rest = ~band & ~filled[crank]
+    pi, pc, pr = idx[rest], cell[rest], crank[rest]
+    if len(mcell):
+        k = np.maximum(np.searchsorted(mrank * 4.0 + ma, pr * 4.0 + ta[pi], side="right") - 1, 0)
+        inside = (mrank[k] == pr) & (ma[k] <= ta[pi]) & (tb[pi] <= mb[k])
+        pi, pc = pi[~inside], pc[~inside]
+    # containment among the rest, cell by cell: groups by the count's power of two, padded
+    first = np.flatnonzero(np.r_[True, pc[1:] != pc[:-1]]) if len(pc) else np.zeros(0, np.int64)
+    count = np.diff(np.append(first, len(pc)))
+    keep = [pi[np.repeat(count == 1, count)]]
+    octave = np.ceil(np.log2(np.maximum(count, 1))).astype(np.int64)
+    for o in np.unique(octave[count > 1]).tolist():
+        g = np.flatnonzero((octave == o) & (count > 1))
+        m = int(count[g].max())
+        at = first[g][:, None] + np.arange(m)
+        real = at < (first[g] + count[g])[:, None]
+        I = pi[np.where(real, at, first[g][:, None])]
+        A, B, LA, LB, UA, UB = ta[I], tb[I], La[I], Lb[I], Ua[I], Ub[I]
+        # piece j (axis 1) contains piece i (axis 2)
+        span = B - A
+        sa = (A[:, None, :] - A[:, :, None]) / span[:, :, None]  # i's ends in j's own terms
+        sb = (B[:, None, :] - A[:, :, None]) / span[:, :, None]
+        dl, du = (LB - LA)[:, :, None], (UB - UA)[:, :, None]
+        lja, ljb = LA[:, :, None] + dl * sa, LA[:, :, None] + dl * sb
+        uja, ujb = UA[:, :, None] + du * sa, UA[:, :, None] + du * sb
+        low = ((lja <= LA[:, None, :]) & (ljb <= LB[:, None, :])) | ((lja <= 0.0) & (ljb <= 0.0))
+        high = ((uja >= UA[:, None, :]) & (ujb >= UB[:, None, :])) | ((uja >= 1.0) & (ujb >= 1.0))
+        rank = span * (np.clip(UA, 0, 1) - np.clip(LA, 0, 1) + np.clip(UB, 0, 1) - np.clip(LB, 0, 1))
+        r = np.arange(m)
+        higher = (rank[:, :, None] > rank[:, None, :]) | ((rank[:, :, None] == rank[:, None, :])
+                                                           & (r[:, None] < r[None, :]))
+        holds = (A[:, :, None] <= A[:, None, :]) & (B[:, None, :] <= B[:, :, None]) & low & high
+        dropped = (holds & higher & real[:, :, None]).any(axis=1)
+        keep.append(I[real & ~dropped])
+    return np.concatenate(keep), (mcell, ma, mb), full
 
 
 def _distinct(sorted_values: np.ndarray) -> np.ndarray:
@@ -924,9 +1046,10 @@ def _distinct(sorted_values: np.ndarray) -> np.ndarray:
 def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int):
     """The sweep's cells: ``(keys, values, geos)``, ``keys = (path * height + row) * width + col``
     of every cell a path covers, its ``H`` (unclipped), and the paths (indices) with a cell of more
-    than :data:`SWEEP_MAX_PIECES` pieces, left to GEOS (their keys are left out)."""
+    than :data:`SWEEP_MAX_PIECES` pieces after :func:`_prune`, left to GEOS (their keys are left
+    out)."""
     cells = height * width
-    (fpath, f0, f1, fcol), (path, row, col, ta, tb, La, Lb, Ua, Ub), area = _pieces(paths, fov, width, height)
+    (fpath, f0, f1, fcol), (path, row, col, ta, tb, La, Lb, Ua, Ub), area, (pseg, pq) = _pieces(paths, fov, width, height)
     key = (path * height + row) * width + col
     n_full = int((f1 - f0).sum())
     if len(paths) * cells <= 16 * (len(key) + n_full) + (1 << 16):  # a mark per cell of every path
@@ -944,31 +1067,62 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
         in_full = (full_keys[at] == key) if len(full_keys) else np.zeros(len(key), dtype=bool)
     part = ~in_full
     part &= (np.maximum(Ua, Ub) > 0.0) & (np.minimum(La, Lb) < 1.0)  # pieces that meet the row
-    sel = np.flatnonzero(part)
-    sel = sel[np.argsort(key[sel], kind="stable")]
-    sorted_keys = key[sel]
-    first = np.flatnonzero(np.concatenate(([True], sorted_keys[1:] != sorted_keys[:-1]))) if len(sel) else sel
-    keys, count = sorted_keys[first], np.diff(np.append(first, len(sel)))
-    geos = _distinct(np.sort(keys[count > SWEEP_MAX_PIECES] // cells))
-    mine = ~np.isin(keys // cells, geos) if len(geos) else np.ones(len(keys), dtype=bool)
-    out_k = [full_keys[~np.isin(full_keys // cells, geos)] if len(geos) else full_keys]
-    out_v = [np.ones(len(out_k[0]))]
-    # cells of one, two, three pieces each in a group of their own; the few with more in two
-    # groups (4-5 and 6 or more), padded to the group's most pieces by empty ones (the line y = 0
-    # over the whole cell). A cell of one piece whose area the table of integer steps gave
-    # (:class:`_Stencils`) takes it from there.
-    group = np.where(count <= 3, count, np.where(count <= 5, 4, 6))
+
+    def cells_of(sel):  # the pieces sel by cell: (sel, their keys, each cell's first, cells, counts)
+        sel = sel[np.argsort(key[sel], kind="stable")]
+        sorted_keys = key[sel]
+        first = np.flatnonzero(np.concatenate(([True], sorted_keys[1:] != sorted_keys[:-1]))) if len(sel) else sel
+        return sel, sorted_keys, first, sorted_keys[first], np.diff(np.append(first, len(sel)))
+
+    def spanning(sel, first):  # the cells all of whose pieces span their column
+        if not len(sel):
+            return np.zeros(0, dtype=bool)
+        return np.add.reduceat(((ta[sel] != 0.0) | (tb[sel] != 1.0)).astype(np.int64), first) == 0
+
+    sel, sorted_keys, first, keys, count = cells_of(np.flatnonzero(part))
+    # Cells whose pieces all span their column (every cell of NBE's chromosomes) are left as they
+    # were before the rules below, in the groups they had: their figures do not change by a bit
+    spans = spanning(sel, first)
+    copies = rep_keys = keys[:0]
+    if len(paths) > 1 and not spans.all():
+        # the same cell of two paths with the same segments through it (a batch of neighbours of
+        # one path: 4.7 such cells a distinct one in anyangle's dense search) is done once
+        sel, copies, copy_of = _shared_cells(sel, sorted_keys, first, count, spans, pseg, pq, cells)
+        rep_keys = keys[copy_of]
+        sel, sorted_keys, first, keys, count = cells_of(sel)
+        spans = spanning(sel, first)
+    # the cells of many pieces (long, self-overlapping paths) lose the pieces they do not need
+    big = (count >= PRUNE_MIN) & ~spans
+    if big.any():
+        member = np.repeat(big, count)
+        kept, (bk, ba, bb), filled = _prune(sorted_keys[member], sel[member], ta, tb, La, Lb, Ua, Ub)
+        n, z, u = len(key), np.zeros(len(bk)), np.ones(len(bk))  # merged bands: y from 0 to 1
+        key, area = np.concatenate([key, bk]), np.concatenate([area, bb - ba])
+        ta, tb, La, Lb, Ua, Ub = (np.concatenate(x) for x in ((ta, ba), (tb, bb), (La, z), (Lb, z), (Ua, u), (Ub, u)))
+        sel, sorted_keys, first, keys, count = cells_of(np.concatenate([sel[~member], kept, n + np.arange(len(bk))]))
+        spans = spanning(sel, first)
+        full_keys = np.concatenate([full_keys, filled])
+    over = count > SWEEP_MAX_PIECES
+    geos = _distinct(np.sort(np.concatenate([keys[over], copies[np.isin(rep_keys, keys[over])]]) // cells))
+    out_k, out_v = [full_keys], [np.ones(len(full_keys))]
+    # cells of one, two, three pieces each in a group of their own; those of more in groups
+    # padded to the group's most pieces by empty ones (the line y = 0 over the whole cell): 4-5
+    # pieces; 6 or more of pieces that all span their column; else 6-8, 9-16, 17 or more. A cell
+    # of one piece whose area the table of integer steps gave (:class:`_Stencils`) takes it from
+    # there.
+    group = np.select([count <= 3, count <= 5, spans, count <= 8, count <= 16], [count, 4, 6, 7, 9], 17)
+    group[over] = 0  # to GEOS
     if len(sel):
         alone = area[sel[first]]
-        g = np.flatnonzero((count == 1) & mine & ~np.isnan(alone))
+        g = np.flatnonzero((count == 1) & ~np.isnan(alone))
         out_k.append(keys[g])
         out_v.append(alone[g])
         group[g] = 0  # done
     pad = (ta, tb, La, Lb, Ua, Ub), (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
-    for kind in np.unique(group[mine]).tolist():
+    for kind in np.unique(group).tolist():
         if kind == 0:
             continue
-        gi = np.flatnonzero((group == kind) & mine)
+        gi = np.flatnonzero(group == kind)
         k = int(count[gi].max())
         per = max(1, UNION_BATCH // (k * (2 + 6 * k + k * (2 * k - 1))))
         for a in range(0, len(gi), per):
@@ -985,7 +1139,71 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
                 real = at < (first[g] + count[g])[:, None]
                 idx = sel[np.where(real, at, 0)]
                 out_v.append(_union_area(*(np.where(real, v[idx], e) for v, e in zip(*pad))))
-    return np.concatenate(out_k), np.concatenate(out_v), geos
+    K, V = np.concatenate(out_k), np.concatenate(out_v)
+    if len(copies):  # each copied cell takes its first's figure
+        order = np.argsort(K)
+        keep = ~np.isin(copies // cells, geos)
+        at = order[np.searchsorted(K, rep_keys[keep], sorter=order)]
+        K, V = np.concatenate([K, copies[keep]]), np.concatenate([V, V[at]])
+    if len(geos):
+        mine = ~np.isin(K // cells, geos)
+        K, V = K[mine], V[mine]
+    return K, V, geos
+
+
+def _fingerprint(sid: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """A number per cell from the segments of its pieces (``sid``, cell by cell from ``first``):
+    the sum of a hash of each (modulo 2^64). Equal sets give equal numbers; unequal ones rarely
+    do, and :func:`_shared_cells` compares those segment by segment."""
+    if not len(first):
+        return np.zeros(0, dtype=np.uint64)
+    code = (sid.astype(np.uint64) + np.uint64(1)) * np.uint64(0x9E3779B97F4A7C15)
+    code ^= code >> np.uint64(29)
+    code *= np.uint64(0xBF58476D1CE4E5B9)
+    return np.add.reduceat(code, first)
+
+
+def _shared_cells(sel, sorted_keys, first, count, spans, pseg, pq, cells):
+    """The cells of a batch that another path has too, with the same segments through it (the
+    same cell of two neighbours of one path, away from where they differ): only one of each set
+    is kept, the others become its copies. Their pieces are the same to the bit (a segment's
+    pieces in a cell depend on the segment and the cell alone), so the copies take its figure.
+
+    ``sel`` (the pieces, sorted by cell), ``sorted_keys``, ``first`` and ``count`` are as in
+    :func:`_sweep_cells`; ``spans`` marks the cells left alone; ``pseg`` is each piece's segment,
+    a row of ``pq``. Segments are the same when their end points are, to the bit. Returns
+    ``(sel, copies, copy_of)``: the pieces of the cells kept, the keys of the copies and, for
+    each, the index (into the cells before) of the one it copies."""
+    n_cells = len(first)
+    owner = np.repeat(np.arange(n_cells), count)
+    sid = np.unique(pq, axis=0, return_inverse=True)[1].ravel()[pseg[sel]]  # each piece's segment
+    o = np.lexsort((sid, owner))  # within each cell, by segment
+    sel, sid = sel[o], sid[o]
+    # a cell's fingerprint: its place, its count and _fingerprint of its segments; cells of
+    # equal fingerprints are then compared segment by segment
+    mix = _fingerprint(sid, first)
+    place = sorted_keys[first] % cells
+    cand = ~spans
+    ci = np.flatnonzero(cand)
+    oc = np.lexsort((ci, mix[ci], count[ci], place[ci]))
+    ci = ci[oc]
+    same = np.r_[False, (place[ci][1:] == place[ci][:-1]) & (count[ci][1:] == count[ci][:-1]) & (mix[ci][1:] == mix[ci][:-1])]
+    run = np.cumsum(~same) - 1
+    head = ci[np.flatnonzero(~same)][run]  # the first cell of each run of equal fingerprints
+    dup = ci[same]
+    copy_of = head[same]
+    # the segments, one by one, against the first's (a fingerprint shared by chance is no copy)
+    if len(dup):
+        m = count[dup]
+        pos = np.arange(m.sum()) - np.repeat(np.cumsum(m) - m, m)
+        a = np.repeat(first[dup], m) + pos
+        b = np.repeat(first[copy_of], m) + pos
+        bad = np.bincount(np.repeat(np.arange(len(dup)), m), weights=sid[a] != sid[b], minlength=len(dup)) > 0
+        dup, copy_of = dup[~bad], copy_of[~bad]
+    drop = np.zeros(n_cells, dtype=bool)
+    drop[dup] = True
+    keep = ~np.repeat(drop, count)
+    return sel[keep], sorted_keys[first[dup]], copy_of
 
 
 def sweep_swept(paths: Sequence[np.ndarray], width: int, height: int, fov: int) -> np.ndarray:

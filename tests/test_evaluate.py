@@ -152,15 +152,123 @@ def test_sweep_is_exact_on_nearly_axis_segments(eps):
         assert np.abs(sweep_swept([p], 9, 9, 3)[0] - geos_swept(p, 9, 9, 3)).max() <= 1e-9
 
 
-def test_sweep_hands_crowded_cells_to_geos():
-    # a fine zig-zag puts many pieces in each cell: those paths take the GEOS kernel, others not
+def test_sweep_hands_crowded_cells_to_geos(monkeypatch):
+    # a fine zig-zag puts many pieces in each cell; pruned (_prune), they fit the sweep. Past
+    # SWEEP_MAX_PIECES a path takes the GEOS kernel, the others in its batch not
+    ev = importlib.import_module("cbpp_opt.evaluate")
     t = np.linspace(0.0, 6.0, 120)
     zig = np.stack([t, 3.0 + 0.4 * np.sin(9.0 * t)], axis=1)
     plain = np.array([[0.0, 0.0], [6.0, 2.5]])
-    H = sweep_swept([zig, plain], 7, 7, 3)
-    assert np.abs(H[0] - geos_swept(zig, 7, 7, 3)).max() <= 1e-9
-    assert np.abs(H[1] - geos_swept(plain, 7, 7, 3)).max() <= 1e-9
-    assert np.abs(H[1] - np.array(reference_H([[0, 0], [6, Fraction(5, 2)]], 7, 7, 3), float)).max() <= 1e-9
+    exact = np.array(reference_H([[0, 0], [6, Fraction(5, 2)]], 7, 7, 3), float)
+    assert len(ev._sweep_cells([zig, plain], 7, 7, 3)[2]) == 0
+    for cap in (ev.SWEEP_MAX_PIECES, 2):
+        monkeypatch.setattr(ev, "SWEEP_MAX_PIECES", cap)
+        assert list(ev._sweep_cells([zig, plain], 7, 7, 3)[2]) == ([] if cap > 2 else [0])
+        H = sweep_swept([zig, plain], 7, 7, 3)
+        assert np.abs(H[0] - geos_swept(zig, 7, 7, 3)).max() <= 1e-9
+        assert np.abs(H[1] - geos_swept(plain, 7, 7, 3)).max() <= 1e-9
+        assert np.abs(H[1] - exact).max() <= 1e-9
+
+
+def _walks(rng, n_paths, w, h, integer):
+    """Dense, self-overlapping random walks (steps of about 0.3 cells, or of one grid step)."""
+    out = []
+    for _ in range(n_paths):
+        n = int(rng.integers(8, 60))
+        if integer:
+            p = np.cumsum(rng.integers(-1, 2, size=(n, 2)), axis=0) + [w // 2, h // 2]
+        else:
+            p = np.cumsum(rng.normal(0.0, 0.3, size=(n, 2)), axis=0) + [w / 2, h / 2]
+        out.append(drop_repeats(np.clip(p, -0.5, [w - 0.5, h - 0.5]).astype(float)))
+    return out
+
+
+@settings(max_examples=40, deadline=None)
+@given(w=st.integers(2, 9), h=st.integers(2, 9), fov=st.sampled_from([1, 2, 3, 5]),
+       integer=st.booleans(), prune_min=st.sampled_from([2, 6, 10**9]), seed=st.integers(0, 10**6))
+def test_pruned_crowded_cells_equal_geos(w, h, fov, integer, prune_min, seed):
+    # long paths that cross themselves many times: each cell's pieces pruned (bands merged, pieces
+    # inside others dropped) from 2 pieces on, from the default, or never; the union's events
+    # filtered; no path handed to GEOS
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    rng = np.random.default_rng(seed)
+    paths = _walks(rng, 3, w, h, integer)
+    old = ev.PRUNE_MIN, ev.SWEEP_MAX_PIECES
+    try:
+        ev.PRUNE_MIN, ev.SWEEP_MAX_PIECES = prune_min, 10**9
+        assert len(ev._sweep_cells(paths, w, h, fov)[2]) == 0
+        ours = ev.sweep_swept(paths, w, h, fov)
+    finally:
+        ev.PRUNE_MIN, ev.SWEEP_MAX_PIECES = old
+    for p, H in zip(paths, ours):
+        assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
+
+
+def _neighbours(rng, path, n, w, h):
+    """``n`` copies of ``path``, each with one interior point moved a little, or with a point
+    inserted: a batch like that of anyangle's dense search."""
+    out = []
+    for _ in range(n):
+        q = path.copy()
+        i = int(rng.integers(1, len(q) - 1))
+        if rng.random() < 0.7:
+            q[i] = np.clip(q[i] + rng.normal(0.0, 0.2, 2), -0.5, [w - 0.5, h - 0.5])
+        else:
+            q = np.insert(q, i, (q[i - 1] + q[i]) / 2 + rng.normal(0.0, 0.1, 2), axis=0)
+        out.append(drop_repeats(q))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("cap", [None, 3])
+def test_cells_shared_by_neighbours_are_done_once_and_right(seed, cap, monkeypatch):
+    # the neighbours of one path share most of their cells' segments; each such cell is done once
+    # and copied. Against GEOS and against each path alone; with a low SWEEP_MAX_PIECES some
+    # paths, copies among them, go to GEOS; and with every fingerprint equal (a collision
+    # everywhere), the segment-by-segment check keeps the figures right
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    rng = np.random.default_rng(seed)
+    w, h, fov = 9, 8, (1, 3)[seed % 2]
+    base = _walks(rng, 1, w, h, integer=False)[0]
+    batch = [base] + _neighbours(rng, base, 15, w, h)
+    if cap is not None:
+        monkeypatch.setattr(ev, "SWEEP_MAX_PIECES", cap)
+    shared = ev._shared_cells
+    seen = []
+
+    def spy(*args):
+        out = shared(*args)
+        seen.append(len(out[1]))
+        return out
+
+    monkeypatch.setattr(ev, "_shared_cells", spy)
+    for fingerprint in (ev._fingerprint, lambda sid, first: np.zeros(len(first), dtype=np.uint64)):
+        monkeypatch.setattr(ev, "_fingerprint", fingerprint)
+        ours = ev.sweep_swept(batch, w, h, fov)
+        for p, H in zip(batch, ours):
+            assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
+            assert np.abs(H - ev.sweep_swept([p], w, h, fov)[0]).max() <= 1e-12
+    assert seen[0] > len(batch)  # cells were copied
+
+
+@pytest.mark.parametrize("fov", [1, 3])
+@pytest.mark.parametrize("path", [
+    # one segment flown three times: equal pieces, of which the pruning keeps exactly one
+    [[1, 1], [Fraction(9, 2), Fraction(7, 3)], [1, 1], [Fraction(9, 2), Fraction(7, 3)]],
+    # a short zig-zag over a longer leg: pieces inside others, bands that overlap
+    [[0, 3], [6, Fraction(13, 4)], [5, Fraction(11, 4)], [4, Fraction(13, 4)], [3, Fraction(11, 4)],
+     [2, Fraction(13, 4)], [1, 3]],
+    # a loop whose legs cross one another inside cells
+    [[1, 1], [5, 2], [Fraction(3, 2), 5], [Fraction(9, 2), Fraction(1, 2)], [3, Fraction(11, 2)], [1, 1]],
+])
+def test_pruned_cells_match_the_exact_reference(fov, path, monkeypatch):
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    monkeypatch.setattr(ev, "PRUNE_MIN", 2)
+    monkeypatch.setattr(ev, "FILTER_EVENTS", 2)
+    pts = np.array([[float(x), float(y)] for x, y in path])
+    ours = ev.sweep_swept([pts], 7, 7, fov)[0]
+    ref = np.array(reference_H(path, 7, 7, fov), dtype=float)
+    assert np.abs(ours - ref).max() <= 1e-12
 
 
 @pytest.mark.parametrize("path", [

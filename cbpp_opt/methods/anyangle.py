@@ -142,8 +142,11 @@ class Params(CheckedParams):
     #: a new round starts only with at least this share of the limit left
     round_min: float = param(0.3, Interval(0, 1, closed="left"))
     #: share of the limit kept for the dense search after the rounds (0: none; the rounds then
-    #: have the whole limit, and their shares above are shares of what they are given)
-    dense_share: float = param(0.5, Interval(0, 1, closed="left"))
+    #: have the whole limit, and their shares above are shares of what they are given). 0.7 since
+    #: the sweep scores dense batches 3 times faster (2026-12-25): on the paper scenarios, 20 s,
+    #: seeds 0-5 in pairs, better than 0.5 in 18 of 23 runs, medians +0.07 to +0.11 on three
+    #: scenarios and -0.004 on paper-sq-11x11 (docs/figures.md, "Dense any-angle search")
+    dense_share: float = param(0.7, Interval(0, 1, closed="left"))
     #: most points of a dense path, S and G included
     dense_vertices: int = param(60, Interval(2))
     dense_batch: int = param(16, Interval(1))  #: neighbours the dense search scores per iteration
