@@ -1103,14 +1103,19 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
         spans = spanning(sel, first)
         full_keys = np.concatenate([full_keys, filled])
     over = count > SWEEP_MAX_PIECES
-    geos = _distinct(np.sort(np.concatenate([keys[over], copies[np.isin(rep_keys, keys[over])]]) // cells))
+    geos = keys[:0]
+    if over.any():
+        geos = _distinct(np.sort(np.concatenate([keys[over], copies[np.isin(rep_keys, keys[over])]]) // cells))
     out_k, out_v = [full_keys], [np.ones(len(full_keys))]
     # cells of one, two, three pieces each in a group of their own; those of more in groups
     # padded to the group's most pieces by empty ones (the line y = 0 over the whole cell): 4-5
     # pieces; 6 or more of pieces that all span their column; else 6-8, 9-16, 17 or more. A cell
     # of one piece whose area the table of integer steps gave (:class:`_Stencils`) takes it from
     # there.
-    group = np.select([count <= 3, count <= 5, spans, count <= 8, count <= 16], [count, 4, 6, 7, 9], 17)
+    group = np.where(count <= 3, count, 4)
+    more = count > 5
+    if more.any():  # (np.select costs 80 us a call)
+        group[more] = np.where(spans, 6, np.where(count <= 8, 7, np.where(count <= 16, 9, 17)))[more]
     group[over] = 0  # to GEOS
     if len(sel):
         alone = area[sel[first]]
