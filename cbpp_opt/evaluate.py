@@ -34,14 +34,15 @@ names them (``auto`` picks the lattice kernel for a lattice path, else the sweep
   pieces inside another dropped), only the events that bend the covered length are integrated
   over, and a cell that another path of the batch has with the same segments through it is done
   once (:func:`_shared_cells`: the neighbours of one path share most of their cells). Cells whose
-  pieces all span their column (NBE's) are left to the rules before these, bit for bit.
+  pieces all span their column (NBE's chromosomes at an odd field of view) are left to the rules
+  before these: a batch of such paths has the figures it had before, bit for bit.
   ``benchmarks/evaluator.py`` compares the sweep with GEOS.
 - *geos* (any real points): the hexagons are built and unioned with shapely (GEOS); the area of the
   union inside every cell follows from its boundary by Green's theorem (:func:`cell_areas`,
   batched; :func:`geos_swept` for one path); exact up to floating-point rounding (about 1e-12 per cell). The sweep hands it the
   paths with a cell that keeps more than :data:`SWEEP_MAX_PIECES` pieces after the pruning (a
-  guard: no path measured gets there), where the sweep's work grows as the square of that number
-  or faster.
+  guard: no path measured gets there), or has more than :data:`PRUNE_MAX` to prune, where the
+  sweep's work and memory grow with the square of that number or faster.
 
 Feasibility is one rule, :func:`feasible_batch` (no-fly zones and the shortest leg ``min_leg``
 included; the legs of a path are :func:`legs`), and "is this a lattice
@@ -586,6 +587,9 @@ def geos_swept(pts: np.ndarray, width: int, height: int, fov: int) -> np.ndarray
 #: goes to the GEOS kernel instead (a guard: the dense search's paths of up to 60 points keep at
 #: most 20, random walks of 200 points in a 7 x 7 area 15)
 SWEEP_MAX_PIECES = 32
+#: the same for the cells left to the rules before the pruning (pieces that all span their
+#: column: NBE's chromosomes), as before it
+SPANNING_MAX_PIECES = 8
 
 
 #: integer segments (both ends on integer points) of at most this many cells along each axis take
@@ -951,6 +955,11 @@ PIECES_MAX = 1 << 21
 
 #: cells of at least this many pieces are pruned (:func:`_prune`) before their union is taken
 PRUNE_MIN = 6
+#: ... and of at most this many: a cell of more goes to GEOS with its path unpruned (the pruning
+#: compares every two pieces of a cell: 1,572 pieces in one cell took 428 MB)
+PRUNE_MAX = 256
+#: most (cell, piece, piece) items of :func:`_prune` held at once
+PRUNE_BATCH = 1 << 18
 
 
 def _prune(cell: np.ndarray, idx: np.ndarray, ta, tb, La, Lb, Ua, Ub):
@@ -1011,28 +1020,31 @@ def _prune(cell: np.ndarray, idx: np.ndarray, ta, tb, La, Lb, Ua, Ub):
     keep = [pi[np.repeat(count == 1, count)]]
     octave = np.ceil(np.log2(np.maximum(count, 1))).astype(np.int64)
     for o in np.unique(octave[count > 1]).tolist():
-        g = np.flatnonzero((octave == o) & (count > 1))
-        m = int(count[g].max())
-        at = first[g][:, None] + np.arange(m)
-        real = at < (first[g] + count[g])[:, None]
-        I = pi[np.where(real, at, first[g][:, None])]
-        A, B, LA, LB, UA, UB = ta[I], tb[I], La[I], Lb[I], Ua[I], Ub[I]
-        # piece j (axis 1) contains piece i (axis 2)
-        span = B - A
-        sa = (A[:, None, :] - A[:, :, None]) / span[:, :, None]  # i's ends in j's own terms
-        sb = (B[:, None, :] - A[:, :, None]) / span[:, :, None]
-        dl, du = (LB - LA)[:, :, None], (UB - UA)[:, :, None]
-        lja, ljb = LA[:, :, None] + dl * sa, LA[:, :, None] + dl * sb
-        uja, ujb = UA[:, :, None] + du * sa, UA[:, :, None] + du * sb
-        low = ((lja <= LA[:, None, :]) & (ljb <= LB[:, None, :])) | ((lja <= 0.0) & (ljb <= 0.0))
-        high = ((uja >= UA[:, None, :]) & (ujb >= UB[:, None, :])) | ((uja >= 1.0) & (ujb >= 1.0))
-        rank = span * (np.clip(UA, 0, 1) - np.clip(LA, 0, 1) + np.clip(UB, 0, 1) - np.clip(LB, 0, 1))
-        r = np.arange(m)
-        higher = (rank[:, :, None] > rank[:, None, :]) | ((rank[:, :, None] == rank[:, None, :])
-                                                           & (r[:, None] < r[None, :]))
-        holds = (A[:, :, None] <= A[:, None, :]) & (B[:, None, :] <= B[:, :, None]) & low & high
-        dropped = (holds & higher & real[:, :, None]).any(axis=1)
-        keep.append(I[real & ~dropped])
+        gs = np.flatnonzero((octave == o) & (count > 1))
+        per = max(1, PRUNE_BATCH // int(count[gs].max()) ** 2)
+        for c0 in range(0, len(gs), per):
+            g = gs[c0:c0 + per]
+            m = int(count[g].max())
+            at = first[g][:, None] + np.arange(m)
+            real = at < (first[g] + count[g])[:, None]
+            I = pi[np.where(real, at, first[g][:, None])]
+            A, B, LA, LB, UA, UB = ta[I], tb[I], La[I], Lb[I], Ua[I], Ub[I]
+            # piece j (axis 1) contains piece i (axis 2)
+            span = B - A
+            sa = (A[:, None, :] - A[:, :, None]) / span[:, :, None]  # i's ends in j's own terms
+            sb = (B[:, None, :] - A[:, :, None]) / span[:, :, None]
+            dl, du = (LB - LA)[:, :, None], (UB - UA)[:, :, None]
+            lja, ljb = LA[:, :, None] + dl * sa, LA[:, :, None] + dl * sb
+            uja, ujb = UA[:, :, None] + du * sa, UA[:, :, None] + du * sb
+            low = ((lja <= LA[:, None, :]) & (ljb <= LB[:, None, :])) | ((lja <= 0.0) & (ljb <= 0.0))
+            high = ((uja >= UA[:, None, :]) & (ujb >= UB[:, None, :])) | ((uja >= 1.0) & (ujb >= 1.0))
+            rank = span * (np.clip(UA, 0, 1) - np.clip(LA, 0, 1) + np.clip(UB, 0, 1) - np.clip(LB, 0, 1))
+            r = np.arange(m)
+            higher = (rank[:, :, None] > rank[:, None, :]) | (
+                (rank[:, :, None] == rank[:, None, :]) & (r[:, None] < r[None, :]))
+            holds = (A[:, :, None] <= A[:, None, :]) & (B[:, None, :] <= B[:, :, None]) & low & high
+            dropped = (holds & higher & real[:, :, None]).any(axis=1)
+            keep.append(I[real & ~dropped])
     return np.concatenate(keep), (mcell, ma, mb), full
 
 
@@ -1080,8 +1092,9 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
         return np.add.reduceat(((ta[sel] != 0.0) | (tb[sel] != 1.0)).astype(np.int64), first) == 0
 
     sel, sorted_keys, first, keys, count = cells_of(np.flatnonzero(part))
-    # Cells whose pieces all span their column (every cell of NBE's chromosomes) are left as they
-    # were before the rules below, in the groups they had: their figures do not change by a bit
+    # Cells whose pieces all span their column (every cell of NBE's chromosomes at an odd field of
+    # view) are left as they were before the rules below, in the groups and under the cap they
+    # had: a batch of such paths gets the figures it got before, bit for bit
     spans = spanning(sel, first)
     copies = rep_keys = keys[:0]
     if len(paths) > 1 and not spans.all():
@@ -1092,7 +1105,7 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
         sel, sorted_keys, first, keys, count = cells_of(sel)
         spans = spanning(sel, first)
     # the cells of many pieces (long, self-overlapping paths) lose the pieces they do not need
-    big = (count >= PRUNE_MIN) & ~spans
+    big = (count >= PRUNE_MIN) & (count <= PRUNE_MAX) & ~spans
     if big.any():
         member = np.repeat(big, count)
         kept, (bk, ba, bb), filled = _prune(sorted_keys[member], sel[member], ta, tb, La, Lb, Ua, Ub)
@@ -1102,21 +1115,23 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
         sel, sorted_keys, first, keys, count = cells_of(np.concatenate([sel[~member], kept, n + np.arange(len(bk))]))
         spans = spanning(sel, first)
         full_keys = np.concatenate([full_keys, filled])
-    over = count > SWEEP_MAX_PIECES
+    over = count > np.where(spans, SPANNING_MAX_PIECES, np.minimum(SWEEP_MAX_PIECES, PRUNE_MAX))
     geos = keys[:0]
     if over.any():
         geos = _distinct(np.sort(np.concatenate([keys[over], copies[np.isin(rep_keys, keys[over])]]) // cells))
     out_k, out_v = [full_keys], [np.ones(len(full_keys))]
     # cells of one, two, three pieces each in a group of their own; those of more in groups
-    # padded to the group's most pieces by empty ones (the line y = 0 over the whole cell): 4-5
-    # pieces; 6 or more of pieces that all span their column; else 6-8, 9-16, 17 or more. A cell
-    # of one piece whose area the table of integer steps gave (:class:`_Stencils`) takes it from
-    # there.
-    group = np.where(count <= 3, count, 4)
+    # padded to the group's most pieces by empty ones (the line y = 0 over the whole cell): of
+    # pieces that all span their column, 4-5 and 6 or more (as before the rules above); of
+    # others, 4-5, 6-8, 9-16, 17 or more. A cell of one piece whose area the table of integer
+    # steps gave (:class:`_Stencils`) takes it from there.
+    group = np.where(count <= 3, count, np.where(spans, 4, 5))
     more = count > 5
     if more.any():  # (np.select costs 80 us a call)
         group[more] = np.where(spans, 6, np.where(count <= 8, 7, np.where(count <= 16, 9, 17)))[more]
     group[over] = 0  # to GEOS
+    if len(geos):  # nor the other cells of GEOS's paths, but those that others copy
+        group[np.isin(keys // cells, geos) & ~np.isin(keys, rep_keys)] = 0
     if len(sel):
         alone = area[sel[first]]
         g = np.flatnonzero((count == 1) & ~np.isnan(alone))
@@ -1182,7 +1197,8 @@ def _shared_cells(sel, sorted_keys, first, count, spans, pseg, pq, cells):
     n_cells = len(first)
     owner = np.repeat(np.arange(n_cells), count)
     sid = np.unique(pq, axis=0, return_inverse=True)[1].ravel()[pseg[sel]]  # each piece's segment
-    o = np.lexsort((sid, owner))  # within each cell, by segment
+    # within each cell by segment (the cells left alone keep their order: their sums are as before)
+    o = np.lexsort((np.where(np.repeat(spans, count), np.arange(len(sel)), sid), owner))
     sel, sid = sel[o], sid[o]
     # a cell's fingerprint: its place, its count and _fingerprint of its segments; cells of
     # equal fingerprints are then compared segment by segment
@@ -1217,8 +1233,8 @@ def sweep_swept(paths: Sequence[np.ndarray], width: int, height: int, fov: int) 
     Every cell is covered in full when one piece spans it (see :func:`_pieces`); the others get the
     area of their one piece (:func:`_piece_area`) or of the union of their pieces
     (:func:`_union_area`), grouped by their number of pieces.
-    Pure numpy; cells with more than :data:`SWEEP_MAX_PIECES` pieces send their path to the GEOS
-    kernel.
+    Pure numpy; cells with more than :data:`SWEEP_MAX_PIECES` pieces after :func:`_prune` (or more
+    than :data:`PRUNE_MAX` before it) send their path to the GEOS kernel.
     """
     P = len(paths)
     H = np.zeros((P, height, width))

@@ -171,12 +171,15 @@ def test_sweep_hands_crowded_cells_to_geos(monkeypatch):
 
 
 def _walks(rng, n_paths, w, h, integer):
-    """Dense, self-overlapping random walks (steps of about 0.3 cells, or of one grid step)."""
+    """Dense, self-overlapping random walks (steps of about 0.3 cells, or of one or half a grid
+    step, in turn)."""
     out = []
     for _ in range(n_paths):
         n = int(rng.integers(8, 60))
-        if integer:
-            p = np.cumsum(rng.integers(-1, 2, size=(n, 2)), axis=0) + [w // 2, h // 2]
+        if integer:  # grid steps or half steps: the pieces of grid points span their columns at an
+            # odd fov, those of half-grid points at an even one (and the rules then skip them)
+            unit = (1.0, 0.5)[len(out) % 2]
+            p = np.cumsum(rng.integers(-1, 2, size=(n, 2)), axis=0) * unit + [w // 2, h // 2]
         else:
             p = np.cumsum(rng.normal(0.0, 0.3, size=(n, 2)), axis=0) + [w / 2, h / 2]
         out.append(drop_repeats(np.clip(p, -0.5, [w - 0.5, h - 0.5]).astype(float)))
@@ -193,13 +196,16 @@ def test_pruned_crowded_cells_equal_geos(w, h, fov, integer, prune_min, seed):
     ev = importlib.import_module("cbpp_opt.evaluate")
     rng = np.random.default_rng(seed)
     paths = _walks(rng, 3, w, h, integer)
-    old = ev.PRUNE_MIN, ev.SWEEP_MAX_PIECES
+    names = ("PRUNE_MIN", "PRUNE_MAX", "SWEEP_MAX_PIECES", "SPANNING_MAX_PIECES")
+    old = [getattr(ev, n) for n in names]
     try:
-        ev.PRUNE_MIN, ev.SWEEP_MAX_PIECES = prune_min, 10**9
+        for n, v in zip(names, (prune_min, 10**9, 10**9, 10**9)):
+            setattr(ev, n, v)
         assert len(ev._sweep_cells(paths, w, h, fov)[2]) == 0
         ours = ev.sweep_swept(paths, w, h, fov)
     finally:
-        ev.PRUNE_MIN, ev.SWEEP_MAX_PIECES = old
+        for n, v in zip(names, old):
+            setattr(ev, n, v)
     for p, H in zip(paths, ours):
         assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
 
@@ -249,6 +255,120 @@ def test_cells_shared_by_neighbours_are_done_once_and_right(seed, cap, monkeypat
             assert np.abs(H - geos_swept(p, w, h, fov)).max() <= 1e-9
             assert np.abs(H - ev.sweep_swept([p], w, h, fov)[0]).max() <= 1e-12
     assert seen[0] > len(batch)  # cells were copied
+
+
+def _cell_pieces(rng, cells, k):
+    """``k`` random pieces in each of ``cells`` cells, (cells * k,) arrays ``(ta, tb, La, Lb, Ua,
+    Ub)``: values often on the cell's lines and beyond, lines that cross the row, copies and
+    shrunk copies of other pieces (contained ones), bands of full height."""
+    grid = np.array([-0.5, 0.0, 0.25, 0.5, 0.75, 1.0, 1.5])
+    n = cells * k
+    pick = lambda: np.where(rng.random(n) < 0.5, rng.choice(grid, n), rng.uniform(-0.6, 1.6, n))
+    ta, tb = np.sort(np.clip(np.stack([pick(), pick()]), 0.0, 1.0), axis=0)
+    tb = np.where(tb - ta < 1e-3, np.minimum(ta + 0.25, 1.0), tb)
+    ta = np.where(tb - ta < 1e-3, tb - 0.25, ta)
+    La, Lb, Ua, Ub = pick(), pick(), pick(), pick()
+    La, Ua = np.minimum(La, Ua), np.maximum(La, Ua)
+    Lb, Ub = np.minimum(Lb, Ub), np.maximum(Lb, Ub)
+    v = [ta, tb, La, Lb, Ua, Ub]
+    src = rng.integers(0, k, n) + np.repeat(np.arange(cells) * k, k)  # another piece of the cell
+    copy = rng.random(n) < 0.3
+    for a in v:
+        a[copy] = a[src[copy]]
+    shrink = copy & (rng.random(n) < 0.5)  # inside its source: a sub-range, lines moved inwards
+    s0, s1 = rng.uniform(0, 0.3, n), rng.uniform(0.7, 1.0, n)
+    span = tb - ta
+    lo_a = La + (Lb - La) * s0
+    lo_b = La + (Lb - La) * s1
+    up_a = Ua + (Ub - Ua) * s0
+    up_b = Ua + (Ub - Ua) * s1
+    ta, tb = np.where(shrink, ta + span * s0, ta), np.where(shrink, ta + span * s1, tb)
+    La, Lb = np.where(shrink, lo_a + 0.1 * (up_a - lo_a), La), np.where(shrink, lo_b + 0.1 * (up_b - lo_b), Lb)
+    Ua, Ub = np.where(shrink, up_a - 0.1 * (up_a - lo_a), Ua), np.where(shrink, up_b - 0.1 * (up_b - lo_b), Ub)
+    band = rng.random(n) < 0.15
+    La, Lb = np.where(band, -0.2, La), np.where(band, 0.0, Lb)
+    Ua, Ub = np.where(band, 1.0, Ua), np.where(band, 1.3, Ub)
+    return ta, tb, La, Lb, Ua, Ub
+
+
+@pytest.mark.parametrize("k", [2, 5, 9, 17])
+def test_pruning_keeps_the_union_of_every_cell(k):
+    # _prune alone, on random pieces: each cell's union (by _union_area, unfiltered) is the same
+    # with the pieces kept and the merged bands as with all its pieces
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    rng = np.random.default_rng(k)
+    cells = 400
+    ta, tb, La, Lb, Ua, Ub = _cell_pieces(rng, cells, k)
+    cell = np.repeat(np.arange(cells), k)
+    order = rng.permutation(len(cell))  # the indices need not follow the cells' order
+    idx = order[np.argsort(cell[order], kind="stable")]
+    keep, (bc, ba, bb), full = ev._prune(cell[idx], idx, ta, tb, La, Lb, Ua, Ub)
+
+    def unions(c_of, v):
+        n = np.bincount(c_of, minlength=cells)
+        m = max(int(n.max()), 1)
+        o = np.argsort(c_of, kind="stable")
+        pos = np.arange(len(o)) - np.repeat(np.cumsum(n) - n, n)
+        pad = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+        mats = []
+        for a, e in zip(v, pad):
+            M = np.full((cells, m), e)
+            M[c_of[o], pos] = a[o]
+            mats.append(M)
+        return ev._union_area(*mats)
+
+    old = ev.FILTER_EVENTS
+    try:
+        ev.FILTER_EVENTS = 10**9
+        before = unions(cell, (ta, tb, La, Lb, Ua, Ub))
+        z, u = np.zeros(len(bc)), np.ones(len(bc))
+        after = unions(np.concatenate([cell[keep], bc]), tuple(np.concatenate(x) for x in (
+            (ta[keep], ba), (tb[keep], bb), (La[keep], z), (Lb[keep], z), (Ua[keep], u), (Ub[keep], u))))
+    finally:
+        ev.FILTER_EVENTS = old
+    after[full] = 1.0
+    assert not np.isin(cell[keep], full).any() and len(keep) + len(bc) <= len(cell)
+    assert np.abs(after - before).max() <= 1e-12
+    if k >= 5:
+        assert len(keep) + len(bc) < 0.9 * len(cell)  # it prunes
+
+
+def test_crowded_cells_past_the_pruning_bound_go_to_geos(monkeypatch):
+    # a cell of more than PRUNE_MAX pieces is not pruned (its pairs would take the memory): its
+    # path goes to GEOS, the others of the batch stay in the sweep
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    rng = np.random.default_rng(5)
+    crowded = drop_repeats(np.clip(3.3 + np.cumsum(rng.normal(0.0, 0.05, size=(300, 2)), axis=0), 0, 6))
+    plain = np.array([[0.0, 0.0], [6.0, 2.5]])
+    monkeypatch.setattr(ev, "PRUNE_MAX", 12)
+    monkeypatch.setattr(ev, "SWEEP_MAX_PIECES", 10**9)  # the bound alone sends it
+    monkeypatch.setattr(ev, "SPANNING_MAX_PIECES", 10**9)
+    assert list(ev._sweep_cells([plain, crowded], 7, 7, 3)[2]) == [1]
+    H = ev.sweep_swept([plain, crowded], 7, 7, 3)
+    for p, Hp in zip((plain, crowded), H):
+        assert np.abs(Hp - geos_swept(p, 7, 7, 3)).max() <= 1e-9
+
+
+@pytest.mark.parametrize("fov", [1, 3, 5])
+def test_batches_of_grid_nodes_skip_the_rules_of_crowded_cells(fov, monkeypatch):
+    # NBE's chromosomes at an odd fov: every piece spans its column, and such cells keep the
+    # groups and the cap of the sweep before the pruning, the shared cells and the filtered
+    # events, so their figures are those of the sweep without these rules, bit for bit
+    ev = importlib.import_module("cbpp_opt.evaluate")
+    rng = np.random.default_rng(fov)
+    batch = [drop_repeats(rng.integers(0, 9, size=(int(rng.integers(3, 12)), 2)).astype(float)) for _ in range(60)]
+    batch += batch[:10]  # equal paths: their cells would be shared
+    ours = ev.sweep_swept(batch, 9, 9, fov)
+    monkeypatch.setattr(ev, "PRUNE_MIN", 10**9)
+    monkeypatch.setattr(ev, "FILTER_EVENTS", 10**9)
+    monkeypatch.setattr(ev, "_shared_cells", lambda sel, sk, first, count, *rest: (sel, sk[:0], first[:0]))
+    assert np.array_equal(ours, ev.sweep_swept(batch, 9, 9, fov))
+    # and their cap: a chromosome flying one leg six times has cells of more than
+    # SPANNING_MAX_PIECES pieces, and goes to GEOS as before
+    monkeypatch.undo()
+    loop = np.array([[1.0, 1.0], [6.0, 3.0]] * 6)
+    assert list(ev._sweep_cells([batch[0], loop], 9, 9, fov)[2]) == [1]
+    assert np.abs(ev.sweep_swept([loop], 9, 9, fov)[0] - geos_swept(loop, 9, 9, fov)).max() <= 1e-9
 
 
 @pytest.mark.parametrize("fov", [1, 3])
