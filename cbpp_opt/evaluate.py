@@ -587,8 +587,8 @@ def geos_swept(pts: np.ndarray, width: int, height: int, fov: int) -> np.ndarray
 #: goes to the GEOS kernel instead (a guard: the dense search's paths of up to 60 points keep at
 #: most 20, random walks of 200 points in a 7 x 7 area 15)
 SWEEP_MAX_PIECES = 32
-#: the same for the cells left to the rules before the pruning (pieces that all span their
-#: column: NBE's chromosomes), as before it
+#: the same for a batch all of whose cells are left to the rules before the pruning (pieces that
+#: all span their column: NBE's chromosomes at an odd field of view), as before it
 SPANNING_MAX_PIECES = 8
 
 
@@ -1115,7 +1115,8 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
         sel, sorted_keys, first, keys, count = cells_of(np.concatenate([sel[~member], kept, n + np.arange(len(bk))]))
         spans = spanning(sel, first)
         full_keys = np.concatenate([full_keys, filled])
-    over = count > np.where(spans, SPANNING_MAX_PIECES, np.minimum(SWEEP_MAX_PIECES, PRUNE_MAX))
+    # (a batch all of whose cells span their columns, NBE's, keeps the cap it had before)
+    over = count > (SPANNING_MAX_PIECES if spans.all() else np.where(spans, SWEEP_MAX_PIECES, min(SWEEP_MAX_PIECES, PRUNE_MAX)))
     geos = keys[:0]
     if over.any():
         geos = _distinct(np.sort(np.concatenate([keys[over], copies[np.isin(rep_keys, keys[over])]]) // cells))

@@ -343,7 +343,15 @@ def test_crowded_cells_past_the_pruning_bound_go_to_geos(monkeypatch):
     monkeypatch.setattr(ev, "PRUNE_MAX", 12)
     monkeypatch.setattr(ev, "SWEEP_MAX_PIECES", 10**9)  # the bound alone sends it
     monkeypatch.setattr(ev, "SPANNING_MAX_PIECES", 10**9)
+    prune, most = ev._prune, []
+
+    def spy(cell, *rest):
+        most.append(int(np.unique(cell, return_counts=True)[1].max()))
+        return prune(cell, *rest)
+
+    monkeypatch.setattr(ev, "_prune", spy)
     assert list(ev._sweep_cells([plain, crowded], 7, 7, 3)[2]) == [1]
+    assert max(most, default=0) <= 12  # the crowded cells were not pruned
     H = ev.sweep_swept([plain, crowded], 7, 7, 3)
     for p, Hp in zip((plain, crowded), H):
         assert np.abs(Hp - geos_swept(p, 7, 7, 3)).max() <= 1e-9
