@@ -854,7 +854,7 @@ def _union_area(ta, tb, La, Lb, Ua, Ub) -> np.ndarray:
     AL, AU = La - BL * ta, Ua - BU * ta  # for the events only: a steep line's A may be large
     A, B = np.concatenate([AL, AU], axis=1), np.concatenate([BL, BU], axis=1)
     i, j = _line_pairs(k)
-    whole = not ta.any() and (tb == 1.0).all()  # every piece spans its column (NBE's grid nodes)
+    whole = bool(_spans_column(ta, tb).all())  # every piece spans its column (NBE's grid nodes)
     filtered = k >= FILTER_EVENTS and not whole
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         edge = np.concatenate([-A / B, (1.0 - A) / B], axis=1)  # a line crossing y = 0 or y = 1
@@ -989,8 +989,7 @@ def _prune(cell: np.ndarray, idx: np.ndarray, ta, tb, La, Lb, Ua, Ub):
     bi, bc, br = idx[band], cell[band], crank[band]
     o = np.lexsort((ta[bi], br))
     bi, bc, br = bi[o], bc[o], br[o]
-    bfirst = np.flatnonzero(np.r_[True, bc[1:] != bc[:-1]]) if len(bc) else np.zeros(0, np.int64)
-    nb = np.diff(np.append(bfirst, len(bc)))
+    bfirst, nb = _runs(bc)
     m = int(nb.max()) if len(nb) else 0
     row, pos = np.repeat(np.arange(len(nb)), nb), np.arange(len(bc)) - np.repeat(bfirst, nb)
     BA, BB = np.full((len(nb), m), np.inf), np.full((len(nb), m), -np.inf)
@@ -1015,8 +1014,7 @@ def _prune(cell: np.ndarray, idx: np.ndarray, ta, tb, La, Lb, Ua, Ub):
         inside = (mrank[k] == pr) & (ma[k] <= ta[pi]) & (tb[pi] <= mb[k])
         pi, pc = pi[~inside], pc[~inside]
     # containment among the rest, cell by cell: groups by the count's power of two, padded
-    first = np.flatnonzero(np.r_[True, pc[1:] != pc[:-1]]) if len(pc) else np.zeros(0, np.int64)
-    count = np.diff(np.append(first, len(pc)))
+    first, count = _runs(pc)
     keep = [pi[np.repeat(count == 1, count)]]
     octave = np.ceil(np.log2(np.maximum(count, 1))).astype(np.int64)
     for o in np.unique(octave[count > 1]).tolist():
@@ -1046,6 +1044,19 @@ def _prune(cell: np.ndarray, idx: np.ndarray, ta, tb, La, Lb, Ua, Ub):
             dropped = (holds & higher & real[:, :, None]).any(axis=1)
             keep.append(I[real & ~dropped])
     return np.concatenate(keep), (mcell, ma, mb), full
+
+
+def _spans_column(ta: np.ndarray, tb: np.ndarray) -> np.ndarray:
+    """Whether each piece spans its cell's column (``t`` from 0 to 1, in the cell's coordinates)."""
+    return (ta == 0.0) & (tb == 1.0)
+
+
+def _runs(sorted_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The start and length of each run of equal values in a sorted array."""
+    if not len(sorted_values):
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    first = np.flatnonzero(np.r_[True, sorted_values[1:] != sorted_values[:-1]])
+    return first, np.diff(np.append(first, len(sorted_values)))
 
 
 def _distinct(sorted_values: np.ndarray) -> np.ndarray:
@@ -1080,16 +1091,17 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
     part = ~in_full
     part &= (np.maximum(Ua, Ub) > 0.0) & (np.minimum(La, Lb) < 1.0)  # pieces that meet the row
 
+    # (both read key, ta and tb as they are when called: the pruning below extends them)
     def cells_of(sel):  # the pieces sel by cell: (sel, their keys, each cell's first, cells, counts)
         sel = sel[np.argsort(key[sel], kind="stable")]
         sorted_keys = key[sel]
-        first = np.flatnonzero(np.concatenate(([True], sorted_keys[1:] != sorted_keys[:-1]))) if len(sel) else sel
-        return sel, sorted_keys, first, sorted_keys[first], np.diff(np.append(first, len(sel)))
+        first, count = _runs(sorted_keys)
+        return sel, sorted_keys, first, sorted_keys[first], count
 
     def spanning(sel, first):  # the cells all of whose pieces span their column
         if not len(sel):
             return np.zeros(0, dtype=bool)
-        return np.add.reduceat(((ta[sel] != 0.0) | (tb[sel] != 1.0)).astype(np.int64), first) == 0
+        return np.add.reduceat((~_spans_column(ta[sel], tb[sel])).astype(np.int64), first) == 0
 
     sel, sorted_keys, first, keys, count = cells_of(np.flatnonzero(part))
     # Cells whose pieces all span their column (every cell of NBE's chromosomes at an odd field of
