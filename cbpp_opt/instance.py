@@ -155,12 +155,16 @@ class Instance:
         Scaling by a power of two is exact in floating point, so every path's coverage is exactly
         ``2**k`` times its coverage on the instance, and the same paths are optimal. The exact
         solvers' and bounds' tolerances are absolute (about 1e-6: HiGHS's gaps, the branch and
-        bound's), made for weights of order 1; :func:`cbpp_opt.registry.solve` runs them on this
-        copy, so that weights of 1e-8 get proofs as sound as weights of 1."""
+        bound's), and so are the heuristics' improvement thresholds (``lns``: 1e-9), eq. 12's
+        penalties and the annealing temperatures of ``anyangle``, all made for weights of order 1;
+        :func:`cbpp_opt.registry.solve` runs every method on this copy, so that weights of 1e-8
+        get proofs as sound, and searches as good, as weights of 1. The copy has no ``pattern``
+        (its weights are no longer the pattern's)."""
         top = float(self.weights.max()) if self.weights.size else 0.0
         if not 0.0 < top <= 0.5:
             return self, 0
-        k = -math.frexp(top)[1]  # top = m 2**e with m in [1/2, 1): top 2**-e = m
+        m, e = math.frexp(top)  # top = m 2**e with m in [1/2, 1): top 2**-e = m
+        k = -e + (1 if m == 0.5 else 0)  # a power of two goes to 1, not to 1/2
         w = np.ldexp(self.weights, k)
         w.setflags(write=False)
         return dataclasses.replace(self, weights=w, pattern=None), k
@@ -169,8 +173,13 @@ class Instance:
         """The budget ``eps_l = (1 + N_l) d_min`` (paper eq. 25) of this instance, ``d_min`` around
         its zones (studies' ``n_l`` sweeps, ``cbpp instance --n-l``). Raises
         :class:`~cbpp_opt.errors.InputError` naming ``n_l`` and the instance when the zones leave no
-        walk from S to G (``d_min`` is infinite, so no budget is a multiple of it): the one
-        statement of that refusal."""
+        walk from S to G (``d_min`` is infinite, so no budget is a multiple of it), or when S is G
+        (``d_min`` is 0, so every ``N_l`` gives the budget 0 and a sweep would lose its variants):
+        the one statement of these refusals."""
+        if self.d_min == 0:
+            raise InputError("n_l", f"instance {self.name!r}: start and goal are the same cell (d_min "
+                                    "is 0), so (1 + N_l) d_min is 0 for every N_l; give it "
+                                    "eps_length for a round trip, not n_l")
         if math.isinf(self.d_min):
             raise InputError("n_l", f"instance {self.name!r}: the no-fly zones leave no walk from start "
                                     "to goal (d_min is infinite), so it has no budget (1 + N_l) d_min; "
@@ -356,8 +365,8 @@ def _pattern(value: Any, fov: int) -> tuple[dict, np.ndarray]:
     t_c = None
     if value.get("t_c") is not None:
         t_c = _integer(value["t_c"], "pattern.t_c")
-        if t_c < 1:
-            raise InputError("pattern.t_c", f"must be at least 1, got {t_c}")
+        if t_c < 0:
+            raise InputError("pattern.t_c", f"must be at least 0, got {t_c}")
         spec["t_c"] = t_c
     return spec, pattern_weights(kind, width, height, fov, t_c)
 
@@ -543,7 +552,9 @@ def read_json(path: str | os.PathLike, what: str) -> Any:
         raise InputError(what, f"{str(p)!r} is not UTF-8 text (byte {exc.start}: "
                                f"{exc.object[exc.start:exc.start + 1]!r}); save it as UTF-8 JSON") from None
     try:
-        return json.loads(text, parse_constant=lambda c: math.nan)
+        # NaN, Infinity and -Infinity (not JSON, but Python writes them) as the floats they
+        # name, so that the field's check quotes what the file says
+        return json.loads(text, parse_constant=float)
     except json.JSONDecodeError as exc:
         raise InputError(what, f"{str(p)!r} is not valid JSON (line {exc.lineno}: {exc.msg})") from None
     except RecursionError:

@@ -157,7 +157,7 @@ def read_raster(path: str | os.PathLike) -> Raster:
     if bad.any():
         r, c = map(int, np.argwhere(bad)[0])
         raise InputError("raster", f"{str(p)!r}: row {r}, col {c} (row 0 on top) is "
-                                   f"{raster.values[r, c]!r}, not a finite number")
+                                   f"{float(raster.values[r, c])!r}, not a finite number")
     return raster
 
 
@@ -369,7 +369,7 @@ def normalise_values(values: np.ndarray, valid: np.ndarray, how: str) -> np.ndar
         if lo < 0:
             r, c = map(int, np.argwhere(valid & (values < 0))[0])
             raise InputError("normalise", f"'max' needs values >= 0; row {r}, col {c} (row 0 on "
-                                          f"top) is {values[r, c]!r} (use 'minmax')")
+                                          f"top) is {float(values[r, c])!r} (use 'minmax')")
         if hi == 0:
             raise InputError("normalise", "'max': every valid cell is 0, nothing to scale by "
                                           "(an all-zero map has nothing to cover)")
@@ -380,7 +380,7 @@ def normalise_values(values: np.ndarray, valid: np.ndarray, how: str) -> np.ndar
         if lo < 0 or hi > 1:
             r, c = map(int, np.argwhere(valid & ((values < 0) | (values > 1)))[0])
             raise InputError("normalise", f"'none' needs values in [0, 1]; row {r}, col {c} (row 0 "
-                                          f"on top) is {values[r, c]!r} (use 'max' or 'minmax')")
+                                          f"on top) is {float(values[r, c])!r} (use 'max' or 'minmax')")
         out[valid] = v
     return np.clip(out, 0.0, 1.0)
 
@@ -595,9 +595,6 @@ def instance_from_raster(path: str | os.PathLike, *, start=None, goal=None, star
         data["min_leg"] = min_leg
     inst = instance_from_dict(data)
     if n_l is not None:
-        if inst.start == inst.goal:
-            raise InputError("n_l", "start and goal are the same cell (d_min = 0): give "
-                                    "eps_length for a round trip")
         # the budget is at least the stand-in, so the instance stays valid
         inst = dataclasses.replace(inst, eps_length=round(inst.eps_length_at(n_l), 12))
     return inst

@@ -74,15 +74,20 @@ def pattern_points(kind: str, width: int, height: int, fov: int) -> np.ndarray:
 
 
 def default_t_c(kind: str, width: int, height: int, fov: int) -> int:
-    """Half the pattern's length (number of time steps), rounded down, at least 1."""
-    return max(1, len(pattern_points(kind, width, height, fov)) // 2)
+    """Half the pattern's length (number of time steps), rounded down
+    ([contract, section 1][contract-1]): 0 for a pattern of one point (an area no wider and no
+    taller than the field of view), whose prior UAV then has seen nothing yet."""
+    return len(pattern_points(kind, width, height, fov)) // 2
 
 
 def pattern_weights(kind: str, width: int, height: int, fov: int, t_c: int | None = None) -> np.ndarray:
-    """Priority weights ``weights[y][x]`` left by the prior pattern at time ``t_c`` (paper eq. 1)."""
+    """Priority weights ``weights[y][x]`` left by the prior pattern at time ``t_c`` (paper eq. 1):
+    every cell 1 at ``t_c = 0`` (nothing seen yet; the default of a one-point pattern)."""
     pts = pattern_points(kind, width, height, fov)
     if t_c is None:
-        t_c = max(1, len(pts) // 2)
+        t_c = default_t_c(kind, width, height, fov)
+    if t_c == 0:
+        return np.ones((height, width))
     m = (fov - 1) // 2
     t_v = np.zeros((height, width), dtype=np.int64)  # 0 = never seen
     for t, (x, y) in enumerate(pts[:t_c], start=1):

@@ -120,7 +120,11 @@ def register(spec: MethodSpec, *, replace: bool = False) -> MethodSpec:
     solved (:meth:`MethodSpec.load`), so registering stays cheap. A method module holds a frozen
     dataclass ``Params`` (every field with a default) and
     ``run(instance, params, rng, deadline) -> MethodOutput``; ``rng`` is the solve's
-    ``numpy.random.Generator`` and ``deadline`` its :class:`Deadline`.
+    ``numpy.random.Generator`` and ``deadline`` its :class:`Deadline`. When the instance's largest
+    weight is 1/2 or less, ``run`` is given its copy with the weights times ``2**k`` (order 1, and
+    no ``pattern``: :meth:`~cbpp_opt.instance.Instance.unit_scaled`), as every method is: a bound
+    it returns is in those units, and is divided by ``2**k``; the path is scored on the instance
+    as given.
 
     Parameters
     ----------
@@ -535,8 +539,8 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         raise InputError("moves", f"method {method!r} {why}")
     if target is not instance:  # solve runs what it is given: the restriction is the caller's call
         raise InputError("moves", f"method {method!r} solves 4-move lattice problems and the "
-                                  "instance has moves = 8; its 4-move restriction "
-                                  "instance.with_(moves=4) is one such problem")
+                                  "instance has moves = 8; solve its 4-move restriction (moves = 4 "
+                                  "in the instance file; in Python, instance.with_(moves=4))")
     refusal = min_leg_refusal(spec, instance)
     if refusal:
         raise InputError("min_leg", refusal)
@@ -548,9 +552,11 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     recorded = {**dataclasses.asdict(p), "time_limit": limit}
     rng = np.random.default_rng(seed)
     deadline = Deadline(limit)
-    # exact solvers and bounds work on weights scaled by a power of two to order 1 (their
-    # tolerances are absolute); the path is scored on the instance as given, the bound scaled back
-    solved, k = instance.unit_scaled() if spec.exact or spec.is_bound else (instance, 0)
+    # every method works on weights scaled by a power of two to order 1: the exact solvers' and
+    # bounds' tolerances, the heuristics' improvement thresholds, penalties (eq. 12) and annealing
+    # temperatures are absolute, made for weights of order 1; the path is scored on the instance as
+    # given, the bound scaled back
+    solved, k = instance.unit_scaled()
     try:
         out: MethodOutput = module.run(solved, p, rng, deadline)
     except InputError:
@@ -566,7 +572,8 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         out = dataclasses.replace(
             out, bound=None if out.bound is None else math.ldexp(out.bound, -k),
             message=(f"{out.message}; " if out.message else "")
-            + f"solved on the weights times 2^{k} (its tolerances are absolute), figures above in those units")
+            + f"solved on the weights times 2^{k} (scaled to order 1, exactly), the figures of "
+              "this message and of the history in those units")
     rise = out.rise
     if rise is None and out.path is not None:
         rise = 1.0  # non-generational methods: f_R = 1 (paper section 7.1)
@@ -594,7 +601,7 @@ def _status_fault(instance: Instance, res: Result) -> str | None:
     The bound may fall short of the coverage by :data:`BOUND_TOL` times the largest of the bound,
     the coverage and the instance's largest weight: the rounding of sums of terms no larger than
     that weight, so relative to the instance's own scale (weights of 1e-8 are held to what weights
-    of 1 are: the exact solvers and bounds solve a copy scaled to order 1,
+    of 1 are: every method solves a copy scaled to order 1,
     :meth:`~cbpp_opt.instance.Instance.unit_scaled`, and scale their bounds back exactly). An
     infinite bound has no slack (``-inf`` is false for any path)."""
     if res.status in SOLUTION and not res.feasible:

@@ -134,15 +134,24 @@ def _plain_point(p) -> list:
     return [int(c) if float(c).is_integer() else float(c) for c in p]
 
 
-def gap(bound: float | None, coverage: float | None) -> float | None:
+#: relative gaps this close to 0 are rounding, not a gap (:func:`gap`)
+GAP_ROUNDING = 1e-12
+
+
+def gap(bound: float | None, coverage: float | None, feasible: bool = True) -> float | None:
     """The relative gap ``(bound - coverage) / bound`` of a coverage below a bound or an optimum
     ([contract, section 5][contract-5]): the one rule of a result's ``gap`` and of a study's gap
     columns.
 
-    None when either is missing. A bound that is not positive leaves no room to measure: a
+    None when either is missing, and when the path is not ``feasible``: an infeasible path (a
+    heuristic's ``not_found`` path, given so that users see it) solves nothing, and its coverage
+    may exceed every bound. A bound that is not positive leaves no room to measure: a
     coverage that reaches it (a bound of 0 and a coverage of 0: the path is optimal) has gap 0.0;
     a coverage above it has no relative gap (None). The gap is never clipped: a coverage above a
-    positive bound (an any-angle path against the lattice optimum) gives a negative gap.
+    positive bound (an any-angle path against the lattice optimum) gives a negative gap. Only a
+    gap within :data:`GAP_ROUNDING` of 0 is 0: a bound equal to a path's coverage, summed from the
+    same weights in another order, differs from it in its last bits (7.916999999999998 against
+    7.917 gave a gap of -2.2e-16), and the evaluator itself is exact to about 1e-12 a cell.
 
     Examples
     --------
@@ -150,11 +159,14 @@ def gap(bound: float | None, coverage: float | None) -> float | None:
     0.25
     >>> gap(0.0, 0.0), gap(0.0, 1.0), gap(None, 3.0)
     (0.0, None, None)
+    >>> gap(7.916999999999998, 7.917), gap(40.0, 30.0, feasible=False)
+    (0.0, None)
     """
-    if bound is None or coverage is None:
+    if bound is None or coverage is None or not feasible:
         return None
     if bound > 0:
-        return (bound - coverage) / bound
+        g = (bound - coverage) / bound
+        return 0.0 if abs(g) <= GAP_ROUNDING else g
     return 0.0 if coverage <= bound else None
 
 
@@ -177,5 +189,5 @@ def make_result(instance: Instance, method: str, status: str, path: Any, *,
         plain, coverage, length, smooth, feasible = None, None, None, None, False
     return Result(instance=instance.name, method=method, status=status, path=plain,
                   coverage=coverage, length=length, smoothness=smooth, feasible=feasible,
-                  bound=bound, gap=gap(bound, coverage), runtime_s=float(runtime_s), seed=seed,
+                  bound=bound, gap=gap(bound, coverage, feasible), runtime_s=float(runtime_s), seed=seed,
                   rise=rise, params=dict(params or {}), message=message, history=history)

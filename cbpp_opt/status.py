@@ -51,11 +51,35 @@ HEURISTIC: frozenset[str] = frozenset({FEASIBLE, TIME_LIMIT, NOT_FOUND, ERROR})
 #: how the message of a heuristic's ``not_found`` (or ``time_limit`` without a feasible path)
 #: starts: every heuristic words it so ([contract, section 5][contract-5])
 NO_FEASIBLE = "no feasible path found"
+
+
 #: the method failed (a crash or a solver failure), as opposed to finding nothing (``not_found``)
 FAILED: frozenset[str] = frozenset({ERROR})
 #: an exact solver's run that gives a point of the epsilon-constraint front: proven
 #: (``optimal``), or bracketed between its incumbent and its bound (``time_limit``)
 EXACT_FRONT: frozenset[str] = frozenset({OPTIMAL, TIME_LIMIT})
+
+
+def no_walk(instance, budget: bool = True) -> str:
+    """How an ``infeasible`` lattice result words its proof, the same in every solver that gives
+    one (``exact``, ``milp``, ``milp-casadi``, ``shortest``): no eps_s-smooth walk from S to G,
+    ``within eps_length`` when the budget is part of the proof, ``around the no-fly zones`` on an
+    instance with zones; when the zones leave no walk at all (``instance.d_min`` is infinite),
+    that is the reason given.
+
+    Examples
+    --------
+    >>> from cbpp_opt.instance import instance_from_dict
+    >>> inst = instance_from_dict({"weights": [[1.0] * 3] * 3, "start": [0, 1], "goal": [2, 1],
+    ...                            "fov": 1, "eps_length": 2, "eps_smoothness": 0, "moves": 4,
+    ...                            "no_fly": [[1, 0], [1, 1], [1, 2]]})
+    >>> no_walk(inst)
+    'no walk from S to G: the no-fly zones separate them'
+    """
+    if instance.no_fly and instance.d_min == float("inf"):
+        return "no walk from S to G: the no-fly zones separate them"
+    return ("no eps_s-smooth walk from S to G" + (" within eps_length" if budget else "")
+            + (" around the no-fly zones" if instance.no_fly else ""))
 
 
 def check(status: str) -> str:
@@ -67,4 +91,4 @@ def check(status: str) -> str:
 
 __all__ = ["OPTIMAL", "FEASIBLE", "TIME_LIMIT", "INFEASIBLE", "NOT_FOUND", "ERROR", "ORDER", "ALL",
            "PROVEN", "SOLUTION", "WITH_PATH", "NO_PATH", "NO_SOLUTION", "STOPPED", "HEURISTIC",
-           "FAILED", "EXACT_FRONT", "check"]
+           "FAILED", "EXACT_FRONT", "check", "no_walk"]

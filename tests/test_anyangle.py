@@ -120,11 +120,20 @@ def test_the_refine_line_runs_refine_first_so_the_planner_is_never_below_it(inst
 
 
 def test_tiny_weights_do_not_make_a_path_optimal():
-    """The stopping bound's margin is relative: with weights of 1e-12 an absolute 1e-9 put the
-    ceiling below every path, and the planner stopped at once, saying 'optimal'."""
-    w = np.random.default_rng(3).random((6, 6)) * 1e-12
-    inst = instance_from_dict({"name": "t", "weights": w.tolist(), "start": [0, 0], "goal": [5, 5],
-                               "fov": 3, "eps_length": 14.0, "eps_smoothness": math.pi / 2})
+    """With weights of 1e-12 an absolute margin of 1e-9 put the stopping bound below every path,
+    and the planner stopped at once, saying 'optimal'. Its margin is relative, and it solves the
+    weights scaled to order 1 (as every method does): where no path covers every cell it
+    searches until its limit; where its path covers them all (the sum of the weights: nothing
+    covers more) it stops, optimal."""
+    w = np.random.default_rng(3).random((8, 8)) * 1e-12
+    inst = instance_from_dict({"name": "t", "weights": w.tolist(), "start": [0, 0], "goal": [7, 7],
+                               "fov": 3, "eps_length": 15.0, "eps_smoothness": math.pi / 2})
     r = solve(inst, "anyangle", seed=0, time_limit=2.0)
-    assert r.feasible and "optimal" not in r.message
+    assert r.feasible and "optimal" not in r.message and r.coverage < 0.9 * w.sum()
     assert r.runtime_s > 1.5  # it searched until its limit
+    small = instance_from_dict({"name": "t", "weights": (w[:6, :6]).tolist(), "start": [0, 0],
+                                "goal": [5, 5], "fov": 3, "eps_length": 14.0,
+                                "eps_smoothness": math.pi / 2})
+    r = solve(small, "anyangle", seed=0, time_limit=2.0)
+    assert "optimal" in r.message and "times 2^" in r.message
+    assert r.coverage == pytest.approx(small.weights.sum(), rel=1e-12)

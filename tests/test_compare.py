@@ -652,3 +652,55 @@ def test_report_lists_references_apart_from_the_planners(tmp_path):
         if "gap_kind" in head:  # one kind per row
             assert all(r[head.index("gap_kind")] in ("proven", "bound", "anyangle-bound")
                        for r in body), title
+
+
+def test_an_infeasible_row_has_no_gap(tmp_path):
+    """A heuristic's not_found path is given so that users see it, but its coverage solves
+    nothing: its row has no gap. Here (eps_s = 0, so the straight S-G segment is the only
+    feasible path) apf's turning path covers more than the any-angle bound, and its gap was
+    negative."""
+    from cbpp_opt.instance import instance_from_dict
+
+    inst = instance_from_dict({
+        "name": "straight", "start": [0, 0], "goal": [3, 0], "fov": 3, "eps_length": 5,
+        "eps_smoothness": 0, "moves": 4,
+        "weights": [[0.426, 0.405, 0.861, 0.584], [0.734, 0.898, 0.749, 0.493],
+                    [0.746, 0.64, 0.649, 0.63], [0.407, 0.629, 0.634, 0.937]]})
+    save_instance(inst, tmp_path / "inst" / "straight.json")
+    s = make_study({"instances": [str(tmp_path / "inst")], "methods": ["apf", "shortest"],
+                    "seeds": 1, "time_limit": 5, "out": str(tmp_path / "o")})
+    df = read_results(run_study(s, jobs=1, progress=False))
+    apf = df[df["method"] == "apf"].iloc[0]
+    bound = float(df[df["method"] == "anyangle-bound"]["bound"].iloc[0])
+    assert not apf["feasible"] and apf["status"] == "not_found" and apf["coverage"] > bound
+    assert math.isnan(apf["gap"]) and apf["gap_kind"] == "anyangle-bound"
+    assert (df[df["feasible"] & df["method"].isin(["shortest"])]["gap"].notna()).all()
+
+
+def test_a_study_names_the_bad_instance_file_of_a_folder(tmp_path):
+    d = tmp_path / "inst"
+    save_instance(make_instance(5, 5, name="good", eps_length=10), d / "good.json")
+    bad = json.loads((d / "good.json").read_text())
+    bad["fov"] = 2
+    (d / "yy.json").write_text(json.dumps(bad))
+    with pytest.raises(InputError) as e:
+        expand(make_study({"instances": [str(d)], "methods": ["shortest"]}))
+    assert e.value.field == f"{d / 'yy.json'}: fov" and "odd" in e.value.message
+    from cbpp_opt.study.protocol import protocol_options, run_paper_protocol
+
+    paper = make_study({"instances": [str(d)], "seeds": 1, "exact": "milp",
+                        "out": str(tmp_path / "p"), "protocol": "paper"})
+    with pytest.raises(InputError) as e:
+        run_paper_protocol(paper, protocol_options({"apf_C": [0.0], "n_l": [0.4]}), jobs=1,
+                           progress=False)
+    assert e.value.field == f"{d / 'yy.json'}: fov"
+
+
+def test_an_nl_sweep_over_a_round_trip_is_refused(tmp_path):
+    """S = G: d_min is 0, so every N_l gives the budget 0 (the sweep lost its variants and the
+    file's own budget, silently); refused naming n_l, as cbpp instance --n-l refuses it."""
+    d = tmp_path / "inst"
+    save_instance(make_instance(3, 3, name="loop", start=(1, 1), goal=(1, 1), eps_length=8), d / "loop.json")
+    with pytest.raises(InputError) as e:
+        expand(make_study({"instances": [str(d)], "methods": ["shortest"], "n_l": [0.0, 0.5]}))
+    assert e.value.field == "n_l" and "same cell" in e.value.message and "loop" in e.value.message

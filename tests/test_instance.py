@@ -69,7 +69,7 @@ def test_rejections_name_the_field(data, field):
     ({"kind": "spiral", "width": 5, "height": 5}, "pattern.kind"),
     ({"kind": "squarel", "width": 0, "height": 5}, "pattern.width"),
     ({"kind": "squarel", "height": 5}, "pattern.width"),
-    ({"kind": "squarel", "width": 5, "height": 5, "t_c": 0}, "pattern.t_c"),
+    ({"kind": "squarel", "width": 5, "height": 5, "t_c": -1}, "pattern.t_c"),
     ({"kind": "squarel", "width": 5, "height": 5, "fov": 3}, "pattern.fov"),
     ("squarel", "pattern"),
 ])
@@ -137,6 +137,21 @@ def test_unreadable_files_are_input_errors(tmp_path, text, needle):
     p.write_bytes(text)
     with pytest.raises(InputError, match=needle):
         load_instance(p)
+
+
+@pytest.mark.parametrize("constant,field,needle", [
+    ("Infinity", "eps_length", "must be finite, got inf"),
+    ("-Infinity", "eps_length", "got -inf"),
+    ("NaN", "eps_length", "got nan"),
+])
+def test_json_constants_are_quoted_as_written(tmp_path, constant, field, needle):
+    """NaN, Infinity and -Infinity (not JSON, but Python's json writes them): the field's error
+    quotes what the file says (Infinity was read as NaN and reported as "got nan")."""
+    p = tmp_path / "inst.json"
+    p.write_text(json.dumps(GOOD).replace('"eps_length": 5.0', f'"eps_length": {constant}'))
+    with pytest.raises(InputError) as e:
+        load_instance(p)
+    assert e.value.field == field and needle in e.value.message, str(e.value)
 
 
 @pytest.mark.parametrize("field,value", [

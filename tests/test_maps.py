@@ -292,6 +292,7 @@ def _bad_files(tmp_path):
     write_tif(tmp_path / "ok.tif", values(3, 3))
     np.save(tmp_path / "neg.npy", np.array([[1.0, -2.0]]))
     np.save(tmp_path / "big.npy", np.array([[1.0, 2.0]]))
+    np.save(tmp_path / "inf.npy", np.array([[1.0, np.inf], [1.0, 1.0]]))
     np.save(tmp_path / "zero.npy", np.zeros((2, 2)))
 
 
@@ -302,6 +303,7 @@ def _bad_files(tmp_path):
     ("header.csv", {}, "raster", "no header line"),
     ("ragged.csv", {}, "raster", "line 2 has 2 values"),
     ("inf.csv", {}, "raster", "not a finite number"),
+    ("inf.npy", {}, "raster", "row 0, col 1 (row 0 on top) is inf, not"),  # the value, not its numpy repr
     ("binary.csv", {}, "raster", "not UTF-8"),
     ("nodata.csv", {}, "raster", "every cell is nodata"),
     ("junk.tif", {}, "raster", "cannot read"),
@@ -331,8 +333,8 @@ def _bad_files(tmp_path):
     ("ok.tif", {"eps_length": 1.0}, "eps_length", "shorter than the shortest"),
     ("ok.tif", {"fov": 2}, "fov", "odd"),
     ("text.csv", {"start": None, "start_world": (1, 1)}, "raster", "not a number"),
-    ("big.npy", {"goal": (1, 0), "normalise": "none"}, "normalise", "row 0, col 1"),
-    ("neg.npy", {"goal": (1, 0)}, "normalise", "'max' needs values >= 0"),
+    ("big.npy", {"goal": (1, 0), "normalise": "none"}, "normalise", "row 0, col 1 (row 0 on top) is 2.0 (use"),
+    ("neg.npy", {"goal": (1, 0)}, "normalise", "'max' needs values >= 0; row 0, col 1 (row 0 on top) is -2.0 (use"),
     ("zero.npy", {"goal": (1, 1)}, "normalise", "every valid cell is 0"),
 ])
 def test_bad_rasters_name_the_field(tmp_path, name, kwargs, field, needle):

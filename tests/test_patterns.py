@@ -46,3 +46,13 @@ def test_weights_formula():
     assert w[10, 0] == 1.0  # never seen
     assert w.min() >= 0 and w.max() <= 1
     assert default_t_c("back_and_forth", 11, 11, 3) == len(pattern_points("back_and_forth", 11, 11, 3)) // 2
+
+
+@pytest.mark.parametrize("kind", ["back_and_forth", "squarel"])
+def test_a_one_point_pattern_has_seen_nothing_by_default(kind):
+    """An area no wider and no taller than the field of view: the pattern is one point, half its
+    length rounded down is 0 (the contract's default t_c), so every cell is still unseen (weight 1;
+    t_c was raised to 1 and every weight was 0). An explicit t_c = 1 still sees the area."""
+    assert len(pattern_points(kind, 3, 2, 3)) == 1 and default_t_c(kind, 3, 2, 3) == 0
+    assert pattern_weights(kind, 3, 2, 3).tolist() == [[1.0] * 3] * 2
+    assert pattern_weights(kind, 3, 2, 3, t_c=1).tolist() == [[0.0] * 3] * 2

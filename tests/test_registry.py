@@ -148,13 +148,17 @@ class Params:
     status: str = "optimal"
     reach: bool = False  # True: the path goes on to G
     bound: float = 1e9
+    share: float = 0.0  # > 0: the bound is this share of its path's coverage on what it is given
 
 
 def run(instance, params, rng, deadline):
+    from cbpp_opt.evaluate import evaluate
+
     (sx, sy), (gx, gy) = instance.start, instance.goal
     pts = [[x, sy] for x in range(sx, gx + 1)] + [[gx, y] for y in range(sy + 1, gy + 1)]
-    return MethodOutput(params.status, pts if params.reach else pts[:-1], bound=params.bound,
-                        message="trust me")
+    pts = pts if params.reach else pts[:-1]
+    bound = params.share * evaluate(instance, pts).coverage if params.share else params.bound
+    return MethodOutput(params.status, pts, bound=bound, message="trust me")
 '''
 
 
@@ -368,6 +372,7 @@ def test_solve_refuses_what_instance_for_does_not_run_as_given(inst):
     with pytest.raises(InputError) as e:
         solve(i8, "dijkstra")
     assert e.value.field == "moves" and "4-move restriction" in e.value.message
+    assert "moves = 4 in the instance file" in e.value.message  # said for the command line too
     assert solve(i8.with_(moves=4), "dijkstra").feasible
 
 
@@ -402,8 +407,33 @@ def test_the_bound_tolerance_is_relative_to_the_instance_scale(inst, ext_module)
     honest = solve(tiny, "liar", params={"status": "feasible", "reach": True})
     cov = honest.coverage
     assert 0 < cov < 1e-6
-    false = solve(tiny, "liar", params={"status": "feasible", "reach": True, "bound": cov / 10})
+    # the method solves the weights times 2^k (order 1) and its bound is scaled back: a bound of a
+    # tenth of its path's coverage there is a tenth here
+    false = solve(tiny, "liar", params={"status": "feasible", "reach": True, "share": 0.1})
     assert false.status == "error" and "below its own path's coverage" in false.message
     rounded = solve(tiny, "liar", params={"status": "feasible", "reach": True,
-                                          "bound": cov * (1 - 1e-12)})
-    assert rounded.status == "feasible" and rounded.bound == cov * (1 - 1e-12)
+                                          "share": 1 - 1e-12})
+    assert rounded.status == "feasible" and rounded.bound == pytest.approx(cov * (1 - 1e-12), rel=1e-15)
+    assert "times 2^" in rounded.message
+
+
+@pytest.mark.parametrize("method", ["lns", "abe", "nbe", "apf", "dijkstra", "shortest"])
+def test_every_method_is_blind_to_the_unit_of_the_weights(method):
+    """The weights times 2^-23: the same path, its coverage exactly 2^-23 times. Every method
+    solves a copy scaled to order 1 (its thresholds, eq. 12's penalties and temperatures are
+    absolute); lns used to keep its start there and call it a proven local optimum."""
+    import numpy as np
+
+    w = np.random.default_rng(5).random((9, 9))
+    base = {"start": [0, 0], "goal": [8, 8], "fov": 3, "eps_length": 22.0,
+            "eps_smoothness": math.pi / 2, "moves": 4}
+    from cbpp_opt.instance import instance_from_dict
+
+    plain = instance_from_dict({**base, "name": "plain", "weights": w.tolist()})
+    tiny = instance_from_dict({**base, "name": "tiny", "weights": np.ldexp(w, -23).tolist()})
+    params = {"pop": 20, "g_max": 20} if method in ("abe", "nbe") else None
+    a = solve(plain, method, seed=3, time_limit=60, params=params)
+    b = solve(tiny, method, seed=3, time_limit=60, params=params)
+    assert a.feasible and b.feasible and a.path == b.path, (a.message, b.message)
+    assert b.coverage == math.ldexp(a.coverage, -23)
+    assert "times 2^23" in b.message

@@ -227,3 +227,24 @@ def test_exact_equals_the_exhaustive_optimum_on_random_zones(inst):
     r = solve(inst, "shortest")
     _check_path(inst, r)
     assert (r.path is None) == (opt is None)
+
+
+@pytest.mark.parametrize("method", ["exact", "milp", "milp-casadi", "shortest", "bound"])
+def test_a_wall_of_zones_is_named_as_the_reason(method):
+    """Zones that separate S from G: every prover of infeasibility says so in the same words
+    (``status.no_walk``; exact, milp and milp-casadi said "no eps_s-smooth walk from S to G within
+    eps_length", as if the budget were short); exact without its time graph too."""
+    from cbpp_opt.methods import exact
+    from cbpp_opt.runtime import Deadline
+    from cbpp_opt.status import no_walk
+
+    if method == "milp-casadi" and not HAS_CASADI:
+        pytest.skip("casadi without HiGHS")
+    inst = instance_from_dict({"name": "wall", "weights": [[1.0] * 5] * 3, "start": [0, 1],
+                               "goal": [4, 1], "fov": 1, "eps_length": 20, "moves": 4,
+                               "eps_smoothness": math.pi, "no_fly": [[2, 0], [2, 1], [2, 2]]})
+    r = solve(inst, method, time_limit=20)
+    assert r.status == "infeasible" and r.message.endswith(no_walk(inst))
+    assert no_walk(inst) == "no walk from S to G: the no-fly zones separate them"
+    out = exact._without_graph(inst, exact.Params(), np.random.default_rng(0), Deadline(5), "test")
+    assert out.status == "infeasible" and out.message.endswith(no_walk(inst))

@@ -150,7 +150,8 @@ class Params(CheckedParams):
     #: most points of a dense path, S and G included
     dense_vertices: int = param(60, Interval(2))
     dense_batch: int = param(16, Interval(1))  #: neighbours the dense search scores per iteration
-    #: first temperature of the dense search (coverage units); it falls to 1/50 of it
+    #: first temperature of the dense search (coverage units, of the weights as solved: scaled to
+    #: order 1, :meth:`~cbpp_opt.instance.Instance.unit_scaled`); it falls to 1/50 of it
     dense_temperature: float = param(0.05, Interval(0, closed="neither"))
     #: first move size of the dense search (cells); it falls to 1/15 of it
     dense_step: float = param(0.3, Interval(0, closed="neither"))

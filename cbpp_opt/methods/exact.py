@@ -53,7 +53,7 @@ import numpy as np
 from ..evaluate import evaluate
 from ..instance import TOL as LENGTH_TOL, Instance
 from ..runtime import CheckedParams, Deadline, DeadlineExpired, Interval, MethodOutput, param
-from ..status import FEASIBLE, INFEASIBLE, OPTIMAL, TIME_LIMIT
+from ..status import FEASIBLE, INFEASIBLE, OPTIMAL, TIME_LIMIT, no_walk
 from ..engines.closure import (TOL, Multipliers, arc_layers, branch_and_bound, fixing_keep,
                                lagrangian, restrict, through_bounds)
 from ..engines.lattice_model import TrailError, guarded_time_graph
@@ -278,7 +278,7 @@ def _no_walk_around_zones(instance: Instance, deadline: Deadline) -> str | None:
 
     if instance.d_min > instance.eps_length + LENGTH_TOL:
         return (f"the shortest walk around the no-fly zones has length {instance.d_min:.6g} > "
-                f"eps_length" if math.isfinite(instance.d_min) else "the no-fly zones leave no walk")
+                f"eps_length" if math.isfinite(instance.d_min) else no_walk(instance))
     out = shortest.run(instance, shortest.Params(), None, Deadline(max(deadline.remaining(), 0.0)))
     return out.message if out.status == INFEASIBLE else None
 
@@ -463,7 +463,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         return _without_graph(instance, params, rng, deadline, why)
     if not tg.feasible:
         return MethodOutput(INFEASIBLE, None,
-                            message="no eps_s-smooth walk from S to G within eps_length")
+                            message=no_walk(instance))
     if deadline.expired():  # the graph took the whole limit: no phase on it can start
         return _without_graph(instance, params, rng, deadline,
                               "time limit reached just after building the time graph")

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..instance import Instance
 from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
-from ..status import FEASIBLE, INFEASIBLE, OPTIMAL, TIME_LIMIT
+from ..status import FEASIBLE, INFEASIBLE, OPTIMAL, TIME_LIMIT, no_walk
 from ..engines.lattice_model import TimeGraph, TrailError, guarded_time_graph
 from ..engines.walk_model import COL_BLOCKS, ROW_BLOCKS, WalkModel, build_walk_model, walk_of
 
@@ -183,7 +183,7 @@ def time_graph_or_output(instance: Instance,
         return None, setup_stopped(instance, why, deadline)
     if not tg.feasible:
         return None, MethodOutput(INFEASIBLE, None,
-                                  message="no eps_s-smooth walk from S to G within eps_length")
+                                  message=no_walk(instance))
     return tg, None
 
 

@@ -39,7 +39,7 @@ from ..geometry import DIRECTIONS, STEP_LENGTH, allowed_turns, headings, in_area
 from ..zones import instance_steps
 from ..engines.shortest_walk import shortest_walk
 from ..runtime import CheckedParams, Deadline, DeadlineExpired, MethodOutput
-from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT
+from ..status import FEASIBLE, INFEASIBLE, TIME_LIMIT, no_walk
 
 #: grids up to this many cells are searched (:func:`shortest_walk`, under a second); larger ones
 #: get :func:`straight_walk`, which is as short
@@ -114,8 +114,7 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         length = math.inf if path is None else lattice_distance(instance.start, instance.goal,
                                                                 instance.moves)
     if path is None:
-        return MethodOutput(INFEASIBLE, None, message="no eps_s-smooth walk from S to G"
-                            + (" around the no-fly zones" if instance.no_fly else ""))
+        return MethodOutput(INFEASIBLE, None, message=no_walk(instance, budget=False))
     if length > instance.eps_length + TOL:
         return MethodOutput(INFEASIBLE, None,
                             message=f"shortest eps_s-smooth walk has length {length:.6g} > eps_length")

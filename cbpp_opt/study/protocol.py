@@ -32,11 +32,11 @@ from typing import Any
 import pandas as pd
 
 from ..errors import InputError
-from ..instance import TOL, Instance, load_instance
+from ..instance import TOL, Instance
 from .config import Study
 from .report import feasible_runs, welch_p
-from .runner import (Run, how_to_run, instance_files, instance_hash, make_run, run_study,
-                     variant_key)
+from .runner import (Run, how_to_run, instance_files, instance_hash, load_study_instance, make_run,
+                     run_study, variant_key)
 from .store import read_results
 
 
@@ -127,7 +127,7 @@ def _cost_variant(base: Instance, row: pd.Series, tag: str) -> Instance | None:
 def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = None,
                        scheduler: str | None = None, progress: bool = True) -> tuple[Path, list[str]]:
     """Run (or resume) the protocol; returns results.csv and notes on skipped variants."""
-    bases = [load_instance(p) for p in instance_files(study.instances)]
+    bases = [load_study_instance(p) for p in instance_files(study.instances)]
     for b in bases:  # stage 3's budgets, checked before any stage runs
         for n_l in opts.n_l:
             b.eps_length_at(n_l)

@@ -33,7 +33,8 @@ cannot run on a variant at all (the restriction does not exist because ``eps_l``
 with the reason, ``run_study`` keeps it in ``skipped.json`` and the report lists it.
 
 Gap columns ([contract, section 3][contract-3]: an any-angle method can beat the lattice optimum, so
-a gap may be negative; it is never clipped):
+a gap may be negative; it is never clipped, only a gap within 1e-12 of 0 is 0, rounding:
+:func:`cbpp_opt.result.gap`, the one rule of every gap column):
 
 - ``optimum``: the proven optimum of the instance variant's lattice problem, when the exact solver
   proved it; ``gap = (optimum - coverage) / optimum`` and ``gap_kind = "proven"``.
@@ -51,6 +52,9 @@ a gap may be negative; it is never clipped):
   lattice walk is an any-angle path).
 - ``method_gap`` keeps [contract, section 5][contract-5]'s ``gap`` of the row itself (exact solvers:
   bound vs incumbent).
+- A row whose path is infeasible (a heuristic's ``not_found`` or ``time_limit`` path, shown so
+  that users see it) has no ``gap``: its coverage is not that of a solution, and can exceed every
+  bound. ``gap_kind`` still names the variant's reference for the method.
 """
 
 
@@ -151,6 +155,17 @@ def instance_files(specs: Iterable[str]) -> list[Path]:
     return files
 
 
+def load_study_instance(path: Path) -> Instance:
+    """One instance file of a study (:func:`load_instance`), its errors naming the file: a folder
+    of instances may hold many, and a field alone does not say which one is at fault."""
+    try:
+        return load_instance(path)
+    except InputError as exc:
+        if str(path) in exc.message:  # the reading's own errors quote the file already
+            raise
+        raise InputError(f"{path}: {exc.field}", exc.message) from None
+
+
 def instance_hash(inst: Instance) -> str:
     """The short content hash of an instance (column ``instance_hash``)."""
     return content_hash(inst)[:SHORT_HASH]
@@ -248,7 +263,7 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
             runs.append(run)
 
     for path in instance_files(study.instances):
-        base = load_instance(path)
+        base = load_study_instance(path)
         bhash = instance_hash(base)
         for inst, n_l, eps_s in _variants(base, study):
             vkey = variant_key(inst, bhash)
@@ -529,7 +544,8 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
                 else:
                     opt, kind = _reference(run, optimum, anyangle)
                 rec = dataclasses.replace(rec, optimum=opt if kind == "proven" else None,
-                                          gap_kind=kind or "", gap=gap(opt, rec.result.coverage))
+                                          gap_kind=kind or "",
+                                          gap=gap(opt, rec.result.coverage, rec.result.feasible))
                 store.append(rec)
                 bar.update(rec)
         return store.path
