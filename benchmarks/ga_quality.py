@@ -7,9 +7,10 @@ returns (0 when it returns none, which does not happen here). Prints, per method
 both mean coverages, their relative difference with its 95% confidence interval, Welch's t-test
 (``scipy.stats.ttest_ind`` with ``equal_var=False``) and whether the goal holds: the new mean not
 more than ``--tolerance`` (default 0.5%) below today's. ``--csv FILE`` writes every run's coverage.
+``--instances FILE ...`` runs on instance files instead (e.g. ``data/maps/lost-person-nofly.json``).
 
     python benchmarks/ga_quality.py [--seeds 30] [--methods abe nbe] [--scenarios NAME ...]
-                                    [--jobs 1] [--csv FILE]
+                                    [--instances FILE ...] [--jobs 1] [--csv FILE]
 """
 
 from __future__ import annotations
@@ -24,11 +25,13 @@ from scipy import stats
 
 import _ga_timing
 from cbpp_opt.datasets import paper_instances
+from cbpp_opt.instance import load_instance
 
 
 def _coverage(task) -> float:
     method, code, name, seed = task
-    inst = next(i for i in paper_instances() if i.name == name)
+    inst = (load_instance(name) if name.endswith(".json")
+            else next(i for i in paper_instances() if i.name == name))
     return _ga_timing.run(method, code, inst, seed)[1]
 
 
@@ -39,6 +42,7 @@ def main(argv=None) -> int:
     ap.add_argument("--tolerance", type=float, default=0.5, help="percent")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--scenarios", nargs="+", help="paper scenario names (default: all four)")
+    ap.add_argument("--instances", nargs="+", help="instance files instead of the paper scenarios")
     ap.add_argument("--csv", help="write method, code, scenario, seed, coverage of every run")
     args = ap.parse_args(argv)
     try:
@@ -47,7 +51,7 @@ def main(argv=None) -> int:
         print(f"ga_quality: the code before issue 22 is not available: {exc}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    names = args.scenarios or [i.name for i in paper_instances()]
+    names = args.instances or args.scenarios or [i.name for i in paper_instances()]
     tasks = [(m, code, n, s) for m in args.methods for n in names for code in ("today", "new")
              for s in range(args.seeds)]
     if args.jobs > 1:
