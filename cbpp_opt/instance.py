@@ -155,10 +155,11 @@ class Instance:
         Scaling by a power of two is exact in floating point, so every path's coverage is exactly
         ``2**k`` times its coverage on the instance, and the same paths are optimal. The exact
         solvers' and bounds' tolerances are absolute (about 1e-6: HiGHS's gaps, the branch and
-        bound's), and so are the heuristics' improvement thresholds (``lns``: 1e-9), eq. 12's
-        penalties and the annealing temperatures of ``anyangle``, all made for weights of order 1;
-        :func:`cbpp_opt.registry.solve` runs every method on this copy, so that weights of 1e-8
-        get proofs as sound, and searches as good, as weights of 1. The copy has no ``pattern``
+        bound's), and so are the thresholds of the scale-free searches (``lns``'s improvement
+        margin of 1e-9, ``anyangle``'s temperatures), all made for weights of order 1;
+        :func:`cbpp_opt.registry.solve` runs these methods on this copy
+        (:attr:`cbpp_opt.registry.MethodSpec.unit_weights`), so that weights of 1e-8 get proofs as
+        sound, and searches as good, as weights of 1. The copy has no ``pattern``
         (its weights are no longer the pattern's)."""
         top = float(self.weights.max()) if self.weights.size else 0.0
         if not 0.0 < top <= 0.5:
@@ -178,8 +179,8 @@ class Instance:
         the one statement of these refusals."""
         if self.d_min == 0:
             raise InputError("n_l", f"instance {self.name!r}: start and goal are the same cell (d_min "
-                                    "is 0), so (1 + N_l) d_min is 0 for every N_l; give it "
-                                    "eps_length for a round trip, not n_l")
+                                    "is 0), so (1 + N_l) d_min is 0 for every N_l; give it an "
+                                    "eps_length for a round trip")
         if math.isinf(self.d_min):
             raise InputError("n_l", f"instance {self.name!r}: the no-fly zones leave no walk from start "
                                     "to goal (d_min is infinite), so it has no budget (1 + N_l) d_min; "

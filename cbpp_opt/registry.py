@@ -72,6 +72,12 @@ class MethodSpec:
         The method's answer is an upper bound on the optimum of its problem, its path only an
         incumbent (``bound``, ``anyangle-bound``): a study's report lists it among each instance
         variant's references, not among the planners.
+    scale_free : bool
+        The method's answer does not depend on the unit of the weights, only its numerical
+        thresholds do (improvement margins, temperatures: ``lns``, ``refine``, ``anyangle``): like
+        every exact solver and bound, :func:`solve` runs it on the weights scaled to order 1
+        (:attr:`unit_weights`). False for the paper's heuristics, whose rules use the weights'
+        own scale (eq. 12's penalties against the coverage, eq. 19's pull, eq. 24's cost).
     """
 
     name: str
@@ -84,6 +90,14 @@ class MethodSpec:
     stochastic: bool = False  # uses the rng: a study runs it once per seed
     in_default_study: bool = True  # False: cbpp compare runs it only when named
     is_bound: bool = False  # its answer is a bound (its path only an incumbent): no planner
+    scale_free: bool = False  # its answer does not depend on the weights' unit: solved scaled
+
+    @property
+    def unit_weights(self) -> bool:
+        """Whether :func:`solve` runs the method on the weights scaled by a power of two to order 1
+        (:meth:`~cbpp_opt.instance.Instance.unit_scaled`): exact solvers, bounds and scale-free
+        methods, whose tolerances and thresholds are absolute, made for weights of order 1."""
+        return self.exact or self.is_bound or self.scale_free
 
     def load(self):
         """Import the method's module and check that it has ``Params`` and ``run``.
@@ -120,11 +134,11 @@ def register(spec: MethodSpec, *, replace: bool = False) -> MethodSpec:
     solved (:meth:`MethodSpec.load`), so registering stays cheap. A method module holds a frozen
     dataclass ``Params`` (every field with a default) and
     ``run(instance, params, rng, deadline) -> MethodOutput``; ``rng`` is the solve's
-    ``numpy.random.Generator`` and ``deadline`` its :class:`Deadline`. When the instance's largest
-    weight is 1/2 or less, ``run`` is given its copy with the weights times ``2**k`` (order 1, and
-    no ``pattern``: :meth:`~cbpp_opt.instance.Instance.unit_scaled`), as every method is: a bound
-    it returns is in those units, and is divided by ``2**k``; the path is scored on the instance
-    as given.
+    ``numpy.random.Generator`` and ``deadline`` its :class:`Deadline`. For a method that is exact,
+    a bound or ``scale_free`` (:attr:`MethodSpec.unit_weights`), when the instance's largest weight
+    is 1/2 or less, ``run`` is given its copy with the weights times ``2**k`` (order 1, and no
+    ``pattern``: :meth:`~cbpp_opt.instance.Instance.unit_scaled`): a bound it returns is in those
+    units, and is divided by ``2**k``; the path is scored on the instance as given.
 
     Parameters
     ----------
@@ -301,7 +315,7 @@ register(MethodSpec("milp", "cbpp_opt.methods.milp", "lattice", (4, 8), True,
                     in_default_study=False))
 register(MethodSpec("lns", "cbpp_opt.methods.lns", "lattice", (4, 8), False,
                     "large-neighbourhood search: windows of the walk re-optimised exactly (branch and bound, or a sub-MILP)",
-                    default_time_limit=15.0, stochastic=True))
+                    default_time_limit=15.0, stochastic=True, scale_free=True))
 register(MethodSpec("milp-casadi", "cbpp_opt.methods.milp_casadi", "lattice", (4, 8), True,
                     "exact state-graph MILP with subtour cuts (casadi Opti, highs/cbc); cross-check of milp",
                     in_default_study=False))
@@ -311,7 +325,7 @@ register(MethodSpec("bound", "cbpp_opt.methods.bound", "lattice", (4, 8), False,
 register(MethodSpec("refine", "cbpp_opt.methods.refine", "any-angle", (4, 8), False,
                     "continuous refinement of a base method's path (param base=nbe): IPOPT on a smooth "
                     "coverage surrogate under the exact length and smoothness constraints",
-                    default_time_limit=60.0, stochastic=True))
+                    default_time_limit=60.0, stochastic=True, scale_free=True))
 register(MethodSpec("exact", "cbpp_opt.methods.exact", "lattice", (4, 8), True,
                     "fast exact solver: beam/lns incumbent, Lagrangian arc fixing, layered branch and bound, "
                     "HiGHS on the reduced graph; proven optimum, bound and gap",
@@ -321,7 +335,7 @@ register(MethodSpec("anyangle-bound", "cbpp_opt.methods.anyangle_bound", "any-an
                     default_time_limit=10.0, in_default_study=False, is_bound=True))
 register(MethodSpec("anyangle", "cbpp_opt.methods.anyangle", "any-angle", (4, 8), False,
                     "any-angle planner: best of lns on the 8-move copy and nbe, continuous refinement (refine's NLP) and an exact polish of the best paths, then a dense search over polylines (simulated annealing scored by the evaluator)",
-                    default_time_limit=60.0, stochastic=True, in_default_study=False))
+                    default_time_limit=60.0, stochastic=True, in_default_study=False, scale_free=True))
 
 
 # --- parameters ---------------------------------------------------------------------------------
@@ -552,11 +566,10 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     recorded = {**dataclasses.asdict(p), "time_limit": limit}
     rng = np.random.default_rng(seed)
     deadline = Deadline(limit)
-    # every method works on weights scaled by a power of two to order 1: the exact solvers' and
-    # bounds' tolerances, the heuristics' improvement thresholds, penalties (eq. 12) and annealing
-    # temperatures are absolute, made for weights of order 1; the path is scored on the instance as
-    # given, the bound scaled back
-    solved, k = instance.unit_scaled()
+    # exact solvers, bounds and scale-free methods work on weights scaled by a power of two to
+    # order 1 (their tolerances and thresholds are absolute); the path is scored on the instance
+    # as given, the bound scaled back
+    solved, k = instance.unit_scaled() if spec.unit_weights else (instance, 0)
     try:
         out: MethodOutput = module.run(solved, p, rng, deadline)
     except InputError:
@@ -572,8 +585,8 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         out = dataclasses.replace(
             out, bound=None if out.bound is None else math.ldexp(out.bound, -k),
             message=(f"{out.message}; " if out.message else "")
-            + f"solved on the weights times 2^{k} (scaled to order 1, exactly), the figures of "
-              "this message and of the history in those units")
+            + f"solved on the weights times 2^{k} (scaled to order 1, exactly): the coverages and "
+              "bounds of this message and of the history are in those units")
     rise = out.rise
     if rise is None and out.path is not None:
         rise = 1.0  # non-generational methods: f_R = 1 (paper section 7.1)

@@ -61,8 +61,9 @@ EXACT_FRONT: frozenset[str] = frozenset({OPTIMAL, TIME_LIMIT})
 
 
 def no_walk(instance, budget: bool = True) -> str:
-    """How an ``infeasible`` lattice result words its proof, the same in every solver that gives
-    one (``exact``, ``milp``, ``milp-casadi``, ``shortest``): no eps_s-smooth walk from S to G,
+    """How an ``infeasible`` lattice result words the proof that no walk exists, the same in every
+    method that gives one (``exact``, ``milp``, ``milp-casadi``, ``shortest``, ``bound``; a
+    solver's own verdicts, e.g. HiGHS's status, are worded apart): no eps_s-smooth walk from S to G,
     ``within eps_length`` when the budget is part of the proof, ``around the no-fly zones`` on an
     instance with zones; when the zones leave no walk at all (``instance.d_min`` is infinite),
     that is the reason given.

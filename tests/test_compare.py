@@ -674,7 +674,8 @@ def test_an_infeasible_row_has_no_gap(tmp_path):
     bound = float(df[df["method"] == "anyangle-bound"]["bound"].iloc[0])
     assert not apf["feasible"] and apf["status"] == "not_found" and apf["coverage"] > bound
     assert math.isnan(apf["gap"]) and apf["gap_kind"] == "anyangle-bound"
-    assert (df[df["feasible"] & df["method"].isin(["shortest"])]["gap"].notna()).all()
+    ok = df[df["feasible"] & (df["method"] == "shortest")]
+    assert len(ok) == 1 and ok["gap"].notna().all()  # a feasible row keeps its gap
 
 
 def test_a_study_names_the_bad_instance_file_of_a_folder(tmp_path):

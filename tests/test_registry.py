@@ -400,15 +400,16 @@ def test_a_claim_that_does_not_hold_for_the_path_is_an_error(inst, ext_module, s
 def test_the_bound_tolerance_is_relative_to_the_instance_scale(inst, ext_module):
     """Weights of 1e-8 are held to what weights of 1 are: a bound at a tenth of the path's coverage
     is false however small the figures (an absolute slack of 1e-6 let it pass), a bound short by
-    the rounding of a sum is not."""
-    register(MethodSpec("liar", "cbpp_ext_test.liar", "lattice", (4,), False, "liar"))
+    the rounding of a sum is not. Registered as scale-free, the method is given the weights times
+    2^k and its bound is scaled back."""
+    register(MethodSpec("liar", "cbpp_ext_test.liar", "lattice", (4,), False, "liar", scale_free=True))
     tiny = make_instance(5, 5, weights=(inst.weights * 1e-8).tolist(), eps_length=12,
                          eps_smoothness=math.pi / 2)
     honest = solve(tiny, "liar", params={"status": "feasible", "reach": True})
     cov = honest.coverage
     assert 0 < cov < 1e-6
-    # the method solves the weights times 2^k (order 1) and its bound is scaled back: a bound of a
-    # tenth of its path's coverage there is a tenth here
+    # the method solves the weights times 2^k (order 1: it is scale-free) and its bound is scaled
+    # back: a bound of a tenth of its path's coverage there is a tenth here
     false = solve(tiny, "liar", params={"status": "feasible", "reach": True, "share": 0.1})
     assert false.status == "error" and "below its own path's coverage" in false.message
     rounded = solve(tiny, "liar", params={"status": "feasible", "reach": True,
@@ -417,23 +418,44 @@ def test_the_bound_tolerance_is_relative_to_the_instance_scale(inst, ext_module)
     assert "times 2^" in rounded.message
 
 
-@pytest.mark.parametrize("method", ["lns", "abe", "nbe", "apf", "dijkstra", "shortest"])
-def test_every_method_is_blind_to_the_unit_of_the_weights(method):
-    """The weights times 2^-23: the same path, its coverage exactly 2^-23 times. Every method
-    solves a copy scaled to order 1 (its thresholds, eq. 12's penalties and temperatures are
-    absolute); lns used to keep its start there and call it a proven local optimum."""
+def _plain_and_tiny():
     import numpy as np
+
+    from cbpp_opt.instance import instance_from_dict
 
     w = np.random.default_rng(5).random((9, 9))
     base = {"start": [0, 0], "goal": [8, 8], "fov": 3, "eps_length": 22.0,
             "eps_smoothness": math.pi / 2, "moves": 4}
-    from cbpp_opt.instance import instance_from_dict
+    return (instance_from_dict({**base, "name": "plain", "weights": w.tolist()}),
+            instance_from_dict({**base, "name": "tiny", "weights": np.ldexp(w, -23).tolist()}))
 
-    plain = instance_from_dict({**base, "name": "plain", "weights": w.tolist()})
-    tiny = instance_from_dict({**base, "name": "tiny", "weights": np.ldexp(w, -23).tolist()})
-    params = {"pop": 20, "g_max": 20} if method in ("abe", "nbe") else None
-    a = solve(plain, method, seed=3, time_limit=60, params=params)
-    b = solve(tiny, method, seed=3, time_limit=60, params=params)
+
+def test_a_scale_free_method_is_blind_to_the_unit_of_the_weights():
+    """The weights times 2^-23: lns (scale-free: only its thresholds are absolute) gives the same
+    path, its coverage exactly 2^-23 times; it used to keep its start there (56.98 of 69.21 on an
+    audit's instance) and call it a proven local optimum."""
+    plain, tiny = _plain_and_tiny()
+    assert registry.get("lns").unit_weights
+    a = solve(plain, "lns", seed=3, time_limit=60)
+    b = solve(tiny, "lns", seed=3, time_limit=60)
     assert a.feasible and b.feasible and a.path == b.path, (a.message, b.message)
-    assert b.coverage == math.ldexp(a.coverage, -23)
-    assert "times 2^23" in b.message
+    assert b.coverage == math.ldexp(a.coverage, -23) and "times 2^23" in b.message
+
+
+@pytest.mark.parametrize("method", ["abe", "nbe", "apf", "dijkstra"])
+def test_the_papers_heuristics_run_on_the_weights_as_given(method):
+    """eq. 12's penalties weigh against the coverage, eq. 19's pull and eq. 24's cost use the
+    weights themselves: the paper's heuristics are run on the instance as given, not scaled."""
+    import numpy as np
+
+    from cbpp_opt.evaluate import as_path, drop_repeats
+    from cbpp_opt.runtime import Deadline
+
+    _, tiny = _plain_and_tiny()
+    assert not registry.get(method).unit_weights
+    module = registry.get(method).load()
+    params = {"pop": 20, "g_max": 20} if method in ("abe", "nbe") else {}
+    r = solve(tiny, method, seed=3, params=params or None)
+    out = module.run(tiny, module.Params(**params), np.random.default_rng(3), Deadline(None))
+    assert np.array_equal(np.asarray(r.path, dtype=float), drop_repeats(as_path(out.path)))
+    assert not r.message or "times 2^" not in r.message

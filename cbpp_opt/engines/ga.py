@@ -91,10 +91,8 @@ class GAParams(CheckedParams):
                                              f"with K = {N_OPERATORS} operators"))
     alpha: float = param(0.9, Interval(0, 1, closed="right"))  #: adaptation rate alpha (eq. 14)
     beta: float = param(0.9, Interval(0, 1, closed="right"))  #: learning rate beta (eq. 15)
-    #: length penalty factor (eq. 12), per cell over ``eps_l`` against the coverage of the weights
-    #: as solved (scaled to order 1: :meth:`~cbpp_opt.instance.Instance.unit_scaled`)
-    C_l: float = param(1000.0, Interval(0))
-    C_s: float = param(1000.0, Interval(0))  #: smoothness penalty factor (eq. 12), likewise per radian
+    C_l: float = param(1000.0, Interval(0))  #: length penalty factor (eq. 12)
+    C_s: float = param(1000.0, Interval(0))  #: smoothness penalty factor (eq. 12)
     #: operator applications per generation; 0 means ``pop``
     n_offspring: int = param(0, Interval(0))
     tournament: int = param(2, Interval(1))  #: tournament size of parent selection
