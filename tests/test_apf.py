@@ -86,3 +86,15 @@ def test_apf_without_a_path_has_no_rise():
                                "no_fly": [[0, 1], [1, 1], [1, 0]]})
     r = solve(inst, "apf")
     assert r.status == status.NOT_FOUND and r.path is None and r.rise is None
+
+
+def test_a_radius_past_the_area_is_the_area_and_keeps_the_limit():
+    """A neighbourhood wider than the area holds no more cells: a radius of 3000 on 5x5 flies
+    the path of a radius of 4, and keeps a 1 s limit (it listed 18 million offsets a step and took
+    12.6 s)."""
+    from cbpp_opt.instance import load_instance
+    from cbpp_opt.registry import solve
+
+    inst = load_instance("data/suite/suite-bf-5x5-m4-s90-nl0.5.json")
+    wide = solve(inst, "apf", params={"radius": 3000}, time_limit=1)
+    assert wide.runtime_s < 1.5 and wide.path == solve(inst, "apf", params={"radius": 4}).path

@@ -705,3 +705,16 @@ def test_an_nl_sweep_over_a_round_trip_is_refused(tmp_path):
     with pytest.raises(InputError) as e:
         expand(make_study({"instances": [str(d)], "methods": ["shortest"], "n_l": [0.0, 0.5]}))
     assert e.value.field == "n_l" and "same cell" in e.value.message and "loop" in e.value.message
+
+
+def test_an_empty_sweep_and_a_heuristic_as_exact_are_refused(tmp_path):
+    """pop = [] ran the default pop; exact = "abe" ran abe once, unseeded and without its
+    params, in the prover's place: both are bad input now, named."""
+    d = tmp_path / "inst"
+    save_instance(make_instance(5, 5, name="a", eps_length=10), d / "a.json")
+    with pytest.raises(InputError) as e:
+        make_study({"instances": [str(d)], "methods": ["abe"], "params": {"abe": {"pop": []}}})
+    assert e.value.field == "config.params.abe.pop" and "empty list" in e.value.message
+    with pytest.raises(InputError) as e:
+        expand(make_study({"instances": [str(d)], "methods": ["abe"], "exact": "abe"}))
+    assert e.value.field == "exact" and "does not prove optima" in e.value.message

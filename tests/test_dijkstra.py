@@ -90,3 +90,17 @@ def test_dijkstra_stops_at_the_deadline_without_a_path():
     assert dijkstra.cheapest_path(inst, 4.0, Deadline(0)) is None
     r = solve(inst, "dijkstra", time_limit=1e-3)
     assert r.status == status.TIME_LIMIT and r.path is None
+
+
+def test_a_huge_K_is_refused_naming_it():
+    """K = 1e308 overflowed a walk's cost to inf, and the search said the no-fly zones (there were
+    none) left no path: K is at most 1e12."""
+    from cbpp_opt.errors import InputError
+    from cbpp_opt.instance import load_instance
+    from cbpp_opt.registry import solve
+
+    inst = load_instance("data/suite/suite-bf-5x5-m4-s90-nl0.5.json")
+    with pytest.raises(InputError) as e:
+        solve(inst, "dijkstra", params={"K": 1e308})
+    assert e.value.field == "param.K" and "1e12" in e.value.message
+    assert solve(inst, "dijkstra", params={"K": 1e12}).feasible

@@ -62,6 +62,7 @@ without a path (docs/decisions.md, "Results").
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -105,17 +106,25 @@ ZONE_TURNS = np.radians([0, 15, 30, 45, 60, 75, 90, 105, 120, 135, 150, 165, 180
 ZONE_HALVINGS = 4
 
 
+@functools.lru_cache(maxsize=8)
 def _half_offsets(radius: int) -> np.ndarray:
-    """One offset of each opposite pair ``(o, -o)`` of the neighbourhood square."""
-    r = range(-radius, radius + 1)
-    return np.array([(i, j) for j in r for i in r if (j > 0 or (j == 0 and i > 0))], dtype=np.int64)
+    """One offset of each opposite pair ``(o, -o)`` of the neighbourhood square (rows of ``j``,
+    then ``i``, as the paper's sums run), made once per radius."""
+    r = np.arange(-radius, radius + 1, dtype=np.int64)
+    i, j = np.meshgrid(r, r)
+    keep = (j > 0) | ((j == 0) & (i > 0))
+    out = np.stack([i[keep], j[keep]], axis=1)
+    out.setflags(write=False)
+    return out
 
 
 def priority_force(weights: np.ndarray, u: np.ndarray, radius: int) -> np.ndarray:
     """``F_pw(u)`` (eq. 16-19) with the ``k_p`` rule; ``weights[y][x]`` the current weights."""
     h, w = weights.shape
     c = np.floor(u + 0.5).astype(np.int64)
-    half = _half_offsets(radius)
+    # offsets beyond the area's extent reach no cell from any cell of it: a radius past it is the
+    # same neighbourhood (a radius of 3000 took 12.6 s a step to list)
+    half = _half_offsets(min(radius, max(w, h) - 1))
     total = np.zeros(2)
     f_max = 0.0
     sides = []

@@ -55,7 +55,9 @@ GATHER_MAX = 1 << 20
 class Params(CheckedParams):
     """``K``, the constant of eq. 24; 0 means ``fov + 1`` (the paper only asks ``K > l_w``)."""
 
-    K: float = param(0.0, Interval(0, text="must be > fov (or 0 for fov + 1)"))
+    #: at most 1e12: the costs of a walk stay finite (K = 1e308 overflowed them to inf, and the
+    #: search said the zones left no path)
+    K: float = param(0.0, Interval(0, 1e12, text="must be > fov (or 0 for fov + 1) and at most 1e12"))
 
 
 def direction_weights(instance: Instance) -> dict[str, np.ndarray]:

@@ -242,9 +242,12 @@ def _params(name: str, v: Any) -> dict:
         if not isinstance(m, str) or not isinstance(table, Mapping):
             raise InputError("config.params", "must be a table of method -> {param = value or "
                                               f"[values]}}, got {brief(m)} = {brief(table)}")
-        for k in table:
+        for k, val in table.items():
             if not isinstance(k, str):
                 raise InputError(f"config.params.{m}", f"parameter names must be strings, got {k!r}")
+            if isinstance(val, list) and not val:  # a sweep over nothing ran the default
+                raise InputError(f"config.params.{m}.{k}", "an empty list sweeps no value; give "
+                                                           "a value or a list of values")
     return {m: dict(t) for m, t in v.items()}
 
 

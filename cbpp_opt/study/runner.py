@@ -227,7 +227,10 @@ def exact_method(study: Study) -> str | None:
     names = {m.name for m in registered_methods()}
     if study.exact == "auto":
         return next((m for m in ("exact", "milp") if m in names), None)
-    get(study.exact)
+    if not get(study.exact).exact:  # a heuristic there ran once, unseeded, without its params
+        raise InputError("exact", f"{study.exact!r} does not prove optima; give a method that does "
+                                  f"({', '.join(m.name for m in registered_methods() if m.exact)}), "
+                                  "'auto' or 'none'")
     return study.exact
 
 
