@@ -1128,6 +1128,8 @@ def _sweep_cells(paths: Sequence[np.ndarray], width: int, height: int, fov: int)
         spans = spanning(sel, first)
         full_keys = np.concatenate([full_keys, filled])
     # (a batch all of whose cells span their columns, NBE's, keeps the cap it had before)
+    # (a pruned cell's cap is also PRUNE_MAX, for the cells too crowded to prune, which are over
+    # it whatever SWEEP_MAX_PIECES is; cells left to the old rules keep their own cap)
     over = count > (SPANNING_MAX_PIECES if spans.all() else np.where(spans, SWEEP_MAX_PIECES, min(SWEEP_MAX_PIECES, PRUNE_MAX)))
     geos = keys[:0]
     if over.any():

@@ -614,7 +614,7 @@ def _status_fault(instance: Instance, res: Result) -> str | None:
     The bound may fall short of the coverage by :data:`BOUND_TOL` times the largest of the bound,
     the coverage and the instance's largest weight: the rounding of sums of terms no larger than
     that weight, so relative to the instance's own scale (weights of 1e-8 are held to what weights
-    of 1 are: every method solves a copy scaled to order 1,
+    of 1 are: exact solvers, bounds and scale-free methods solve a copy scaled to order 1,
     :meth:`~cbpp_opt.instance.Instance.unit_scaled`, and scale their bounds back exactly). An
     infinite bound has no slack (``-inf`` is false for any path)."""
     if res.status in SOLUTION and not res.feasible:
