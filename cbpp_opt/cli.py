@@ -127,7 +127,7 @@ def _cmd_compare(args) -> int:
     if args.config:
         study = load_study(args.config, **overrides)
     else:
-        study = make_study({k: v for k, v in overrides.items() if v is not None})
+        study = make_study({k: v for k, v in overrides.items() if v is not None}, prefix="")
     with stdout_to_stderr():
         csv_path, report = _run_compare(study, args)
     print(f"results: {csv_path}\nreport:  {report}")

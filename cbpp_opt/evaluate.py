@@ -65,7 +65,7 @@ import shapely
 
 from .errors import InputError, brief
 from .geometry import POPCOUNT4, half_cells, sweep_reach
-from .instance import TOL, Instance
+from .instance import TOL, Instance, require_instance
 from .zones import paths_blocked
 
 
@@ -1495,6 +1495,7 @@ def evaluate(instance: Instance, path: Any, kernel: str = "auto") -> Metrics:
         ``path`` or ``path[i]`` when the path is not a sequence of finite points, or a point lies
         beyond :data:`MAX_COORD`.
     """
+    require_instance(instance)
     pts = drop_repeats(as_path(path))
     length, smooth = path_length(pts), path_smoothness(pts)
     H = swept_fraction(instance, pts, kernel)
@@ -1529,7 +1530,7 @@ def _measures(instance: Instance, points: np.ndarray) -> tuple[np.ndarray, np.nd
     return length, smooth, feasible_batch(instance, points, length, smooth)
 
 
-def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
+def lattice_batch(instance: Instance, points: Any, *, check: bool = True) -> BatchMetrics:
     """Score a population of unit-step lattice paths at once.
 
     Pure numpy: no Python loop over paths or cells.
@@ -1541,15 +1542,59 @@ def lattice_batch(instance: Instance, points: np.ndarray) -> BatchMetrics:
     points : numpy.ndarray
         Integer points, shape ``(P, N, 2)``: ``P`` paths of unit steps (axis or diagonal), each
         padded to ``N`` points by repeating its last one (:func:`pad_paths`).
+    check : bool, default True
+        Check ``points`` first (the caller's own kernels, whose points are unit steps by
+        construction, skip it).
 
     Returns
     -------
     BatchMetrics
         Arrays of shape ``(P,)``: coverage, length, smoothness, feasible.
+
+    Raises
+    ------
+    InputError
+        ``instance`` not an :class:`Instance`; ``points`` not of shape ``(P, N, 2)`` with
+        ``N >= 1``, not integers (``1.5`` was cut to ``1``), beyond :data:`MAX_COORD`, or with a
+        step longer than one cell along an axis (the lattice kernel scores unit steps only; use
+        :func:`evaluate_batch` for any path).
     """
+    if check:
+        require_instance(instance)
+        points = _lattice_points(points)
     points = np.asarray(points, dtype=np.int64)
     coverage = lattice_coverage(points, instance.weights, instance.fov)
     return BatchMetrics(coverage, *_measures(instance, points))
+
+
+def _lattice_points(points: Any) -> np.ndarray:
+    """``points`` as lattice_batch takes them, checked: (P, N, 2) integers of unit steps."""
+    try:
+        arr = np.asarray(points)
+    except (TypeError, ValueError):
+        arr = np.empty(0, dtype=object)  # ragged
+    if arr.dtype.kind not in "iuf" or arr.ndim != 3 or arr.shape[2] != 2 or arr.shape[1] == 0:
+        got = (f"an array of shape {arr.shape} and dtype {arr.dtype}"
+               if isinstance(points, np.ndarray) or arr.dtype.kind in "iuf" else brief(points))
+        raise InputError("points", "must be an array of integer points of shape (P, N, 2), N >= 1 "
+                                   f"(paths padded by pad_paths), got {got}")
+    if arr.dtype.kind == "f":
+        if not np.isfinite(arr).all() or (np.abs(arr) > MAX_COORD).any():
+            raise InputError("points", f"must be finite, within +-{MAX_COORD:.0e} cells")
+        if (arr != np.round(arr)).any():
+            p, n, _ = np.argwhere(arr != np.round(arr))[0]
+            raise InputError("points", f"must be integer points; path {p}, point {n} is "
+                                       f"{arr[p, n].tolist()} (evaluate_batch scores any path)")
+    elif (np.abs(arr) > MAX_COORD).any():
+        raise InputError("points", f"must lie within +-{MAX_COORD:.0e} cells")
+    arr = arr.astype(np.int64, copy=False)
+    far = np.abs(np.diff(arr, axis=1)).max(axis=2, initial=0) > 1
+    if far.any():
+        p, n = np.argwhere(far)[0]
+        raise InputError("points", f"must be unit steps (axis or diagonal); path {p} steps from "
+                                   f"{arr[p, n].tolist()} to {arr[p, n + 1].tolist()} "
+                                   "(evaluate_batch scores any path)")
+    return arr
 
 
 def _cleaned(paths: Sequence[Any]) -> list[np.ndarray]:
@@ -1592,6 +1637,12 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
         Arrays of shape ``(len(paths),)``: coverage, length, smoothness, feasible; equal to
         :func:`evaluate` path by path.
     """
+    require_instance(instance)
+    if isinstance(paths, np.ndarray) and paths.ndim == 3:
+        paths = list(paths)  # a (P, N, 2) array: P paths of N points
+    if not isinstance(paths, (list, tuple)):
+        raise InputError("paths", f"must be a list of paths (each a list of [x, y] points), got "
+                                  f"{brief(paths)}")
     if not len(paths):
         return BatchMetrics(*(np.zeros(0) for _ in range(3)), np.zeros(0, dtype=bool))
     cleaned = _cleaned(paths)
@@ -1601,7 +1652,7 @@ def evaluate_batch(instance: Instance, paths: Sequence[Any]) -> BatchMetrics:
     out = np.zeros((4, len(cleaned)))
     li = [i for i, p in enumerate(lat) if p is not None]
     if li:
-        bm = lattice_batch(instance, pad_paths([lat[i] for i in li]))
+        bm = lattice_batch(instance, pad_paths([lat[i] for i in li]), check=False)
         out[:, li] = [bm.coverage, bm.length, bm.smoothness, bm.feasible]
     gi = [i for i, p in enumerate(lat) if p is None]
     if gi:

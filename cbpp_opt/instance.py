@@ -192,8 +192,13 @@ class Instance:
         return {k: v for k, v in self.__dict__.items() if k not in ("blocked", "d_min")}
 
     def with_(self, **changes: Any) -> "Instance":
-        """A copy with some fields changed, validated again."""
+        """A copy with some fields changed, validated again. New ``weights`` replace the
+        instance's ``pattern`` (and a new ``pattern`` its weights): a file holds one of the two."""
         data = self.to_dict()
+        if "weights" in changes and "pattern" not in changes:
+            data.pop("pattern", None)
+        if "pattern" in changes and "weights" not in changes:
+            data.pop("weights", None)
         data.update(changes)
         return instance_from_dict(data)
 
@@ -212,6 +217,15 @@ class Instance:
         if self.geo is not None:
             d["geo"] = {"crs": self.geo["crs"], "transform": list(self.geo["transform"])}
         return d
+
+
+def require_instance(value: Any, field: str = "instance") -> "Instance":
+    """``value`` itself if it is an :class:`Instance`, else :class:`InputError` naming ``field``:
+    the one check of every entry point that takes an instance (``solve``, the evaluator)."""
+    if not isinstance(value, Instance):
+        raise InputError(field, "must be an Instance (cbpp_opt.load_instance or "
+                                f"instance_from_dict), got {type(value).__name__}")
+    return value
 
 
 def lattice_distance(a, b, moves: int) -> float:

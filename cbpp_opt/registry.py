@@ -23,17 +23,18 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
+import re
 import typing
 from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 
-from .errors import InputError, crash_text
+from .errors import InputError, brief, crash_text
 from .evaluate import infeasibility
-from .instance import Instance, lattice_distance
+from .instance import Instance, lattice_distance, require_instance
 from .result import Result, make_result
-from .status import ERROR, NO_PATH, SOLUTION, TIME_LIMIT
+from .status import ERROR, NO_PATH, SOLUTION, TIME_LIMIT, check as check_status
 # the run-time types, re-exported: a method may import them from here or from .runtime
 from .runtime import Deadline, DeadlineExpired, MethodOutput
 
@@ -124,7 +125,25 @@ class MethodSpec:
         return module
 
 
+def _check_time_limit(time_limit: Any) -> float | None:
+    """``time_limit``: None or a positive, finite number of seconds (Python or numpy)."""
+    if time_limit is None:
+        return None
+    if (isinstance(time_limit, (bool, np.bool_))
+            or not isinstance(time_limit, (int, float, np.integer, np.floating))):
+        raise InputError("time_limit", f"must be a positive number of seconds, got {time_limit!r}")
+    try:
+        v = float(time_limit)
+    except OverflowError:
+        v = math.inf
+    if not (v > 0 and math.isfinite(v)):
+        raise InputError("time_limit", f"must be a positive number of seconds, got {time_limit!r}")
+    return v
+
+
 _REGISTRY: dict[str, MethodSpec] = {}
+#: what a method name may be: it is written in CSV columns, file names and comma-separated lists
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
 
 
 def register(spec: MethodSpec, *, replace: bool = False) -> MethodSpec:
@@ -156,7 +175,12 @@ def register(spec: MethodSpec, *, replace: bool = False) -> MethodSpec:
     Raises
     ------
     InputError
-        When the name is taken by another method (and not ``replace``), or the spec is malformed.
+        When the name is taken by another method (and not ``replace``), or the spec is malformed
+        (field ``spec.<field>``): a name other than letters, digits and ``_ . + -``, a module
+        path that is not dotted identifiers, a problem other than ``"lattice"`` or
+        ``"any-angle"``, ``moves`` not a tuple of 4 and/or 8, a flag (``exact``, ``stochastic``,
+        ...) that is not a bool, a summary that is not a string, a default time limit that is
+        not a positive finite number of seconds.
 
     Notes
     -----
@@ -191,15 +215,28 @@ def register(spec: MethodSpec, *, replace: bool = False) -> MethodSpec:
     """
     if not isinstance(spec, MethodSpec):
         raise InputError("spec", f"expected a MethodSpec, got {type(spec).__name__}")
-    if not (isinstance(spec.name, str) and spec.name.strip()):
-        raise InputError("spec.name", f"must be a non-empty string, got {spec.name!r}")
+    if not (isinstance(spec.name, str) and _NAME.fullmatch(spec.name)):
+        raise InputError("spec.name", "must be letters, digits and _ . + - (it is written in "
+                                      "CSV columns, file names and --methods a,b lists), got "
+                                      f"{brief(spec.name)}")
     if not (isinstance(spec.module, str) and all(p.isidentifier() for p in spec.module.split("."))):
         raise InputError("spec.module", f"must be a dotted module path such as 'mypkg.mymethod', "
                                         f"got {spec.module!r}")
     if spec.problem not in ("lattice", "any-angle"):
         raise InputError("spec.problem", f"must be 'lattice' or 'any-angle', got {spec.problem!r}")
-    if not (spec.moves and set(spec.moves) <= {4, 8}):
+    if not (isinstance(spec.moves, tuple) and spec.moves and set(spec.moves) <= {4, 8}):
         raise InputError("spec.moves", f"must be a non-empty tuple of 4 and/or 8, got {spec.moves!r}")
+    for flag in ("exact", "stochastic", "in_default_study", "is_bound", "scale_free"):
+        if not isinstance(getattr(spec, flag), bool):
+            raise InputError(f"spec.{flag}", f"must be True or False, got {brief(getattr(spec, flag))}")
+    if not isinstance(spec.summary, str):
+        raise InputError("spec.summary", f"must be a string, got {brief(spec.summary)}")
+    try:
+        _check_time_limit(spec.default_time_limit)
+    except InputError as exc:
+        raise InputError("spec.default_time_limit", exc.message) from None
+    if spec.default_time_limit is None:
+        raise InputError("spec.default_time_limit", "must be a positive number of seconds, got None")
     old = _REGISTRY.get(spec.name)
     if old is not None and old != spec and not replace:
         raise InputError("spec.name", f"method {spec.name!r} is already registered (module "
@@ -470,22 +507,6 @@ def _check_seed(seed: Any) -> int | None:
     return int(seed)
 
 
-def _check_time_limit(time_limit: Any) -> float | None:
-    """``time_limit``: None or a positive, finite number of seconds (Python or numpy)."""
-    if time_limit is None:
-        return None
-    if (isinstance(time_limit, (bool, np.bool_))
-            or not isinstance(time_limit, (int, float, np.integer, np.floating))):
-        raise InputError("time_limit", f"must be a positive number of seconds, got {time_limit!r}")
-    try:
-        v = float(time_limit)
-    except OverflowError:
-        v = math.inf
-    if not (v > 0 and math.isfinite(v)):
-        raise InputError("time_limit", f"must be a positive number of seconds, got {time_limit!r}")
-    return v
-
-
 def _qualname(tp: type) -> str:
     return f"{tp.__module__}.{tp.__qualname__}"
 
@@ -532,7 +553,10 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     Notes
     -----
     The time limit holds in every phase of the method, set-up included; a phase that raises
-    :class:`DeadlineExpired` gives a ``time_limit`` result without a path.
+    :class:`DeadlineExpired` gives a ``time_limit`` result without a path. What a method returns
+    is checked before it is scored: anything but a well-formed :class:`MethodOutput` (a status
+    of :data:`cbpp_opt.status.ALL`, a path of finite ``[x, y]`` points, a numeric bound, ...) and
+    any claim its path does not bear out are an ``error`` result saying what it returned.
 
     Examples
     --------
@@ -544,9 +568,7 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     >>> r.status, r.coverage, r.feasible  # doctest: +SKIP
     ('feasible', 71.5, True)
     """
-    if not isinstance(instance, Instance):
-        raise InputError("instance", f"must be an Instance (cbpp_opt.load_instance or "
-                                     f"instance_from_dict), got {type(instance).__name__}")
+    require_instance(instance)
     spec = get(method)
     target, why = instance_for(spec, instance)
     if target is None:
@@ -581,6 +603,10 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
         return make_result(instance, method, ERROR, None, runtime_s=deadline.elapsed(), seed=seed,
                            params=recorded, message=crash_text(exc))
     runtime = deadline.elapsed()
+    malformed = _output_fault(out)
+    if malformed:  # a method's bug is an error result, never a traceback
+        return make_result(instance, method, ERROR, None, runtime_s=runtime, seed=seed,
+                           params=recorded, message=f"method {method!r} returned {malformed}")
     if k:
         out = dataclasses.replace(
             out, bound=None if out.bound is None else math.ldexp(out.bound, -k),
@@ -599,6 +625,43 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
                            params=recorded, message=f"method {method!r} returned {fault}"
                                                     + (f"; its message: {out.message}" if out.message else ""))
     return res
+
+
+def _real(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def _output_fault(out: Any) -> str | None:
+    """What makes a method's answer unreadable, or None: not a :class:`MethodOutput`, a status
+    that is none of :data:`cbpp_opt.status.ALL`, a path that is not a sequence of finite
+    ``[x, y]`` points, a bound that is not a number (a NaN bound claims nothing), a ``rise`` that
+    is not a number or infinite (NaN is eq. 13 over no generation), a history that is not a list
+    of dicts, a message that is not text."""
+    if not isinstance(out, MethodOutput):
+        return f"a {type(out).__name__}, not a MethodOutput"
+    try:
+        check_status(out.status)
+    except ValueError as exc:
+        return f"a bad status: {exc}"
+    if out.path is not None:
+        try:
+            pts = np.asarray(out.path, dtype=np.float64)
+        except (TypeError, ValueError):
+            return f"a path that is not a list of [x, y] points ({brief(out.path)})"
+        if pts.size and (pts.ndim != 2 or pts.shape[1] != 2):  # [] is no path, as None
+            return f"a path of shape {pts.shape}, not a list of [x, y] points"
+        if not np.isfinite(pts).all():
+            return "a path with a non-finite point"
+    if out.bound is not None and not (_real(out.bound) and not math.isnan(out.bound)):
+        return f"a bound that is not a number ({brief(out.bound)})"
+    if out.rise is not None and not (_real(out.rise) and not math.isinf(out.rise)):
+        return f"a rise f_R that is not a number ({brief(out.rise)})"  # NaN: no generation ran
+    if out.history is not None and not (isinstance(out.history, list)
+                                        and all(isinstance(h, dict) for h in out.history)):
+        return f"a history that is not a list of dicts ({brief(out.history)})"
+    if out.message is not None and not isinstance(out.message, str):
+        return f"a message that is not text ({brief(out.message)})"
+    return None
 
 
 #: relative slack of a bound below its own path's coverage (a solver's objective and the

@@ -62,11 +62,48 @@ def test_second_run_adds_no_rows_and_interrupted_study_resumes(instances, tmp_pa
     assert rows(path) == first
 
 
-def test_failing_run_gives_error_row_and_study_goes_on(instances, tmp_path):
-    s = study(instances, tmp_path / "o", params={"shortest": {"nonexistent": 1}})
-    path = run_study(s, jobs=1, progress=False)
-    rs = rows(path)
-    assert len(rs) == 4 and all(r["status"] == "error" and "nonexistent" in r["message"] for r in rs)
+def test_failing_run_gives_error_row_and_study_goes_on(instances, tmp_path, killer):
+    s = study(instances, tmp_path / "o", methods=["killer", "shortest"],
+              params={"killer": {"crash": True}})
+    rs = rows(run_study(s, jobs=1, progress=False))
+    crashed = [r for r in rs if r["method"] == "killer"]
+    assert len(rs) == 8 and len(crashed) == 4  # 2 instances x 2 N_l x (killer + shortest)
+    assert all(r["status"] == "error" and "RuntimeError: crashed on purpose" in r["message"]
+               for r in crashed)
+    assert all(r["status"] in ("feasible", "infeasible") for r in rs if r["method"] == "shortest")
+
+
+def test_bad_method_params_in_a_study_are_refused_before_any_run(instances, tmp_path):
+    """A parameter the method refuses is bad input (exit 2), named by its key in the study file,
+    at every point of a sweep; it gave an error row per run and exit 0."""
+    cases = [({"shortest": {"nonexistent": 1}}, "config.params.shortest.nonexistent", "unknown"),
+             ({"abe": {"pop": [10, 0]}}, "config.params.abe.pop", ">= 1, got 0"),
+             ({"abe": {"pop": 10, "g_max": "many"}}, "config.params.abe.g_max", "integer")]
+    for params, field, words in cases:
+        with pytest.raises(InputError) as e:
+            study(instances, tmp_path / "o", methods=["shortest", "abe"], params=params)
+        assert e.value.field == field and words in e.value.message, (params, e.value)
+    assert not (tmp_path / "o").exists()
+
+
+def test_params_of_a_method_the_study_does_not_run_are_refused(instances, tmp_path):
+    """[params.nbe] in a study without nbe was ignored, silently; the phase-0 methods take their
+    params (one value each: they run once per variant)."""
+    with pytest.raises(InputError) as e:
+        study(instances, tmp_path / "o", params={"nbe": {"pop": 10}})
+    assert e.value.field == "config.params.nbe" and "does not run 'nbe'" in e.value.message
+    with pytest.raises(InputError) as e:
+        study(instances, tmp_path / "o", exact="exact", params={"exact": {"fixing_rounds": [1, 2]}})
+    assert e.value.field == "config.params.exact.fixing_rounds" and "phase 0" in e.value.message
+    with pytest.raises(InputError) as e:  # exact = None: no phase 0
+        study(instances, tmp_path / "o", params={"exact": {"fixing_rounds": 1}})
+    assert e.value.field == "config.params.exact"
+
+
+def test_the_exact_solvers_params_reach_its_runs(instances, tmp_path):
+    s = study(instances, tmp_path / "o", exact="milp", params={"milp": {"mip_gap": 0.5}})
+    runs = [r for r in expand(s) if r.method == "milp"]
+    assert len(runs) == 4 and all(r.params == {"mip_gap": 0.5} for r in runs)
 
 
 def test_processes_give_the_same_rows_as_serial(instances, tmp_path):
@@ -395,9 +432,12 @@ class Params:
     die: bool = False  # SIGKILL its own process
     die_once: str = ""  # SIGKILL its own process unless this file exists (then create it)
     sleep: float = 0.0
+    crash: bool = False  # raise inside the method
 
 
 def run(instance, params, rng, deadline):
+    if params.crash:
+        raise RuntimeError("crashed on purpose")
     if params.die:
         os.kill(os.getpid(), signal.SIGKILL)
     if params.die_once and not Path(params.die_once).exists():
@@ -717,4 +757,99 @@ def test_an_empty_sweep_and_a_heuristic_as_exact_are_refused(tmp_path):
     assert e.value.field == "config.params.abe.pop" and "empty list" in e.value.message
     with pytest.raises(InputError) as e:
         expand(make_study({"instances": [str(d)], "methods": ["abe"], "exact": "abe"}))
-    assert e.value.field == "exact" and "does not prove optima" in e.value.message
+    assert e.value.field == "config.exact" and "does not prove optima" in e.value.message
+
+
+def test_the_paper_protocols_keys_are_checked_before_any_stage(instances, tmp_path):
+    """Under protocol = "paper" the top-level methods and sweeps were ignored, a parameter list
+    gave error rows, and bad [paper] options were tracebacks (some only after stages 1-2 ran)."""
+    base = {"instances": [str(instances)], "protocol": "paper", "out": str(tmp_path / "o")}
+    cases = [({"methods": ["abe"]}, "config.methods", "its own methods"),
+             ({"n_l": [0.2]}, "config.n_l", "[paper] table"),
+             ({"eps_s": [1.0]}, "config.eps_s", "[paper] table"),
+             ({"params": {"abe": {"pop": [6, 8]}}}, "config.params.abe.pop", "one configuration"),
+             ({"params": {"apf": {"C": 0.3}}}, "config.params.apf.C", "apf_C"),
+             ({"params": {"lns": {"rounds": 1}}}, "config.params.lns", "does not run 'lns'"),
+             ({"paper": {"n_l": 0.5, "eps_s": [5.0]}}, "config.paper.eps_s[0]", "[0, pi]"),
+             ({"paper": {"apf_C": "ab"}}, "config.paper.apf_C", "a number"),
+             ({"paper": {"apf_C": [0.2, 1.5]}}, "config.paper.apf_C[1]", "1.5"),
+             ({"paper": {"ga_params": 3}}, "config.paper.ga_params", "table"),
+             ({"paper": {"ga_params": {"apf": {"C": 0.1}}}}, "config.paper.ga_params.apf", "abe and nbe"),
+             ({"paper": {"ga_params": {"nbe": {"pop": [4, 6]}}}}, "config.paper.ga_params.nbe.pop", "not a list"),
+             ({"paper": {"ga_params": {"nbe": {"pop": 0}}}}, "config.paper.ga_params.nbe.pop", ">= 1"),
+             ({"paper": {"colour": 1}}, "config.paper.colour", "unknown key")]
+    for extra, field, words in cases:
+        with pytest.raises(InputError) as e:
+            make_study({**base, **extra})
+        assert e.value.field == field and words in e.value.message, (extra, e.value)
+    assert not (tmp_path / "o").exists()
+    ok = make_study({**base, "params": {"apf": {"radius": 2}, "abe": {"pop": 6}},
+                     "paper": {"n_l": 0.5, "ga_params": {"abe": {"g_max": 4}}}})
+    from cbpp_opt.study.protocol import protocol_options
+    assert protocol_options(ok.paper).n_l == (0.5,)
+
+
+def test_the_paper_protocol_passes_the_studys_params_to_every_stage(tmp_path, monkeypatch):
+    """[params.apf] and [params.dijkstra] reached no run of the protocol (only the GAs took the
+    study's params), and [paper] ga_params replaced a GA's whole table instead of its keys."""
+    from cbpp_opt.study import protocol
+
+    d = tmp_path / "inst"
+    save_instance(make_instance(5, 5, name="p", eps_length=10, eps_smoothness=math.pi / 2), d / "p.json")
+    s = make_study({"instances": [str(d)], "protocol": "paper", "seeds": 1, "exact": None,
+                    "out": str(tmp_path / "o"),
+                    "params": {"apf": {"radius": 2}, "dijkstra": {"K": 5.0},
+                               "abe": {"pop": 6, "g_max": 3}},
+                    "paper": {"apf_C": [0.0], "n_l": [0.4], "eps_s": [math.pi / 2],
+                              "ga_params": {"abe": {"g_max": 2}}}})
+    seen = []
+    real = protocol.run_study
+
+    def spy(study, runs, **kw):
+        seen.extend(runs)
+        return real(study, runs=runs, **kw)
+
+    monkeypatch.setattr(protocol, "run_study", spy)
+    protocol.run_paper_protocol(s, protocol.protocol_options(s.paper), jobs=1, progress=False)
+    by = {}
+    for r in seen:
+        by.setdefault(r.method, []).append(r.params)
+    assert by["apf"] == [{"radius": 2, "C": 0.0}]
+    assert by["dijkstra"] == [{"K": 5.0}]
+    assert by["abe"] and all(p == {"pop": 6, "g_max": 2} for p in by["abe"])
+
+
+def test_run_study_refuses_arguments_of_the_wrong_kind(instances, tmp_path):
+    s = study(instances, tmp_path / "o")
+    for kw, field in ((dict(jobs="2"), "jobs"), (dict(jobs=0), "jobs"), (dict(jobs=True), "jobs"),
+                      (dict(scheduler=5), "scheduler"), (dict(scheduler=" "), "scheduler"),
+                      (dict(runs=["a"]), "runs")):
+        with pytest.raises(InputError) as e:
+            run_study(s, progress=False, **kw)
+        assert e.value.field == field
+    with pytest.raises(InputError) as e:
+        run_study({"instances": [str(instances)]}, progress=False)
+    assert e.value.field == "study"
+    assert not (tmp_path / "o").exists()
+    import numpy as np
+    assert len(rows(run_study(s, jobs=np.int64(1), progress=False))) == 4
+
+
+def test_the_report_keeps_configurations_apart(instances, tmp_path):
+    """A parameter sweep, and a study run again in its folder with another configuration, pooled
+    in the report's tables under one method name; each configuration has its own label now."""
+    from cbpp_opt.study.report import method_summary, t_tests
+
+    out = tmp_path / "o"
+    s = study(instances, out, methods=["apf", "shortest"], n_l=[0.5],
+              params={"apf": {"C": [0.0, 0.6]}})
+    run_study(s, jobs=1, progress=False)
+    again = study(instances, out, methods=["apf", "shortest"], n_l=[0.5], params={"apf": {"radius": 2}})
+    csv_path = run_study(again, jobs=1, progress=False)
+    df = read_results(csv_path)
+    assert len(df) == 8  # 2 instances x (apf x 3 configurations + shortest)
+    labels = set(method_summary(df).reset_index()["method"])
+    assert labels == {"apf C=0, radius=3", "apf C=0.6, radius=3", "apf C=0.5, radius=2", "shortest"}
+    assert {"apf C=0.6, radius=3", "shortest"} <= set(t_tests(df)["method"]) | set(t_tests(df)["best"])
+    report = write_report(out, plots=False).read_text()
+    assert "apf C=0.5, radius=2" in report and "| apf |" not in report

@@ -850,3 +850,36 @@ def test_a_table_state_lost_to_another_thread_costs_nothing_but_time():
     expected = ev._Stencils(3).pieces(*seg)[1]
     assert len(got[0]) == len(expected[0]) > 0
     assert all(np.array_equal(a, b) for a, b in zip(got, expected))
+
+
+def test_the_batch_entry_points_refuse_what_they_cannot_score():
+    """evaluate_batch and lattice_batch given the wrong kinds raised TypeError, AttributeError or
+    ValueError, and lattice_batch cut 1.5 to 1 and scored a jump of 3 cells as a unit step."""
+    from cbpp_opt.evaluate import evaluate_batch, lattice_batch
+
+    inst = make_instance(6, 6, eps_length=20)
+    walk = [[0, 0], [1, 0], [2, 0], [2, 1]]
+    for paths in (5, "ab", {"a": 1}, (p for p in [walk])):
+        with pytest.raises(InputError) as e:
+            evaluate_batch(inst, paths)
+        assert e.value.field == "paths"
+    for bad in ("x", None, inst.to_dict()):
+        for call in (lambda: evaluate_batch(bad, [walk]), lambda: lattice_batch(bad, np.array([walk])),
+                     lambda: evaluate(bad, walk)):
+            with pytest.raises(InputError) as e:
+                call()
+            assert e.value.field == "instance"
+    as_array = evaluate_batch(inst, np.array([walk, walk]))  # a (P, N, 2) array is P paths
+    assert as_array.coverage.tolist() == [evaluate(inst, walk).coverage] * 2
+    for points, words in ((np.array([[[0, 0], [1.5, 0], [2, 0]]]), "integer points; path 0, point 1"),
+                          (np.array([[[0, 0], [3, 0]]]), "unit steps"),
+                          (np.array([[0, 0], [1, 0]]), "shape (P, N, 2)"),
+                          (np.zeros((1, 0, 2), dtype=int), "shape (P, N, 2)"),
+                          ("abc", "shape (P, N, 2)"),
+                          (np.array([[[0, 0], [np.nan, 0]]]), "finite")):
+        with pytest.raises(InputError) as e:
+            lattice_batch(inst, points)
+        assert e.value.field == "points" and words in e.value.message and "\n" not in e.value.message
+    ok = lattice_batch(inst, [walk])  # a list of integer points is fine
+    assert ok.coverage[0] == evaluate(inst, walk).coverage
+    assert lattice_batch(inst, np.array([walk], dtype=float)).coverage[0] == ok.coverage[0]

@@ -331,3 +331,21 @@ def test_content_hash_without_zones_is_that_of_before_and_sees_the_zones():
     assert content_hash(paper.with_(no_fly=[[6, 5], [5, 5]])) == content_hash(zoned)  # a set
     assert content_hash(paper.with_(no_fly=[[5, 5]])) != content_hash(zoned)
     assert content_hash(paper.with_(no_fly=[])) == content_hash(paper)
+
+
+def test_with_new_weights_replaces_the_pattern_and_back():
+    """with_(weights=...) on a pattern instance said "give exactly one of 'weights' and
+    'pattern'": new weights replace the pattern, a new pattern the weights."""
+    import numpy as np
+
+    from cbpp_opt.instance import instance_from_dict
+
+    pattern = {"kind": "squarel", "width": 6, "height": 5}
+    inst = instance_from_dict({"name": "p", "pattern": pattern, "start": [0, 0], "goal": [5, 4],
+                               "eps_length": 12, "eps_smoothness": 1.6})
+    w = np.arange(30, dtype=float).reshape(5, 6) / 30
+    mine = inst.with_(weights=w)
+    assert mine.pattern is None and np.array_equal(mine.weights, w)
+    back = mine.with_(pattern=pattern)
+    assert back.pattern is not None and np.array_equal(back.weights, inst.weights)
+    assert inst.with_(moves=8).pattern == inst.pattern  # other changes keep the pattern

@@ -258,3 +258,18 @@ def test_small_instance_falls_back_to_the_abe_start_when_unproven():
     r = solve(inst, "lns", seed=0, time_limit=30)
     assert r.feasible and "after an unproven descent" in r.message
     assert r.coverage >= 0.98 * 60.952
+
+
+def test_start_methods_are_checked_naming_the_parameter():
+    """An unknown start method raised InputError('method'), and an any-angle one ran to "no
+    feasible start walk found": both are the parameter's fault, named."""
+    from cbpp_opt.errors import InputError
+    from cbpp_opt.methods import lns
+    from cbpp_opt.registry import resolve_params
+
+    for text, words in (("abe,foo", "'foo': unknown method"), ("nbe", "any-angle"),
+                        ("lns", "cannot start itself"), (" , ", "at least one")):
+        with pytest.raises(InputError) as e:
+            resolve_params(lns.Params, {"start_methods": text})
+        assert e.value.field == "param.start_methods" and words in e.value.message
+    assert resolve_params(lns.Params, {"start_methods": "dijkstra, shortest"}).start_methods

@@ -168,3 +168,18 @@ def test_plot_paths_panels(inst):
     assert len(panels) == 3 and fig.get_suptitle() == "three"
     assert json.dumps(sorted(a.get_title().split(":")[0] for a in panels)) == \
         '["apf", "dijkstra", "shortest"]'
+
+
+def test_plot_path_refuses_axes_and_instances_of_the_wrong_kind(inst):
+    from cbpp_opt.errors import InputError
+    from cbpp_opt.study.plots import plot_path, plot_paths
+
+    walk = [list(inst.start), list(inst.goal)]
+    for call, field in ((lambda: plot_path(inst, walk, ax=5), "ax"),
+                        (lambda: plot_path(inst.to_dict(), walk), "instance"),
+                        (lambda: plot_paths(inst, walk[0][0]), "results"),
+                        (lambda: plot_paths(inst, [walk], ncols=0), "ncols"),
+                        (lambda: plot_paths("x", [walk]), "instance")):
+        with pytest.raises(InputError) as e:
+            call()
+        assert e.value.field == field

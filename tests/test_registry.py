@@ -162,6 +162,39 @@ def run(instance, params, rng, deadline):
 '''
 
 
+MALFORMED = '''
+"""A test method that returns what its parameter says, most of it malformed."""
+from dataclasses import dataclass
+
+from cbpp_opt.registry import MethodOutput
+
+
+@dataclass(frozen=True)
+class Params:
+    mode: str = "ok"
+
+
+def run(instance, params, rng, deadline):
+    s, g = list(instance.start), list(instance.goal)
+    walk = [s, [g[0], s[1]], g]
+    return {"ok": MethodOutput("feasible", walk),
+            "empty": MethodOutput("not_found", []),
+            "status": MethodOutput("great", walk),
+            "path": MethodOutput("feasible", "abc"),
+            "shape": MethodOutput("feasible", [[0, 0, 0], [1, 1, 1]]),
+            "nan_point": MethodOutput("feasible", [s, [float("nan"), 0.0], g]),
+            "bound": MethodOutput("feasible", walk, bound="x"),
+            "nan_bound": MethodOutput("feasible", walk, bound=float("nan")),
+            "rise": MethodOutput("feasible", walk, rise="zz"),
+            "inf_rise": MethodOutput("feasible", walk, rise=float("inf")),
+            "nan_rise": MethodOutput("feasible", walk, rise=float("nan")),
+            "history": MethodOutput("feasible", walk, history="zz"),
+            "message": MethodOutput("feasible", walk, message=3),
+            "dict": {"status": "feasible"},
+            "none": None}[params.mode]
+'''
+
+
 @pytest.fixture
 def ext_module(tmp_path, monkeypatch, clean_registry):
     """A package ``cbpp_ext_test`` with a method module, importable from tmp_path."""
@@ -172,6 +205,7 @@ def ext_module(tmp_path, monkeypatch, clean_registry):
     (pkg / "no_run.py").write_text("from dataclasses import dataclass\n\n"
                                    "@dataclass(frozen=True)\nclass Params:\n    pass\n")
     (pkg / "liar.py").write_text(textwrap.dedent(LIAR))
+    (pkg / "malformed.py").write_text(textwrap.dedent(MALFORMED))
     (pkg / "mutable.py").write_text("from dataclasses import dataclass\n\n"
                                     "@dataclass\nclass Params:\n    pass\n\n"
                                     "def run(instance, params, rng, deadline):\n    pass\n")
@@ -241,6 +275,19 @@ def test_bad_module_clear_error_on_load(inst, ext_module, module, needle):
     (dict(moves=()), "spec.moves"),
     (dict(module="not a module"), "spec.module"),
     (dict(name=""), "spec.name"),
+    (dict(name="a,b"), "spec.name"),  # --methods a,b would split it
+    (dict(name="x y"), "spec.name"),
+    (dict(moves=[4]), "spec.moves"),  # a frozen spec of a list cannot be hashed
+    (dict(exact="yes"), "spec.exact"),
+    (dict(stochastic=1), "spec.stochastic"),
+    (dict(in_default_study=None), "spec.in_default_study"),
+    (dict(is_bound="no"), "spec.is_bound"),
+    (dict(scale_free=0), "spec.scale_free"),
+    (dict(summary=3), "spec.summary"),
+    (dict(default_time_limit=float("nan")), "spec.default_time_limit"),
+    (dict(default_time_limit=0), "spec.default_time_limit"),
+    (dict(default_time_limit=None), "spec.default_time_limit"),
+    (dict(default_time_limit="60"), "spec.default_time_limit"),
 ])
 def test_bad_spec_rejected(clean_registry, change, field):
     with pytest.raises(InputError) as e:
@@ -459,3 +506,31 @@ def test_the_papers_heuristics_run_on_the_weights_as_given(method):
     out = module.run(tiny, module.Params(**params), np.random.default_rng(3), Deadline(None))
     assert np.array_equal(np.asarray(r.path, dtype=float), drop_repeats(as_path(out.path)))
     assert not r.message or "times 2^" not in r.message
+
+
+
+@pytest.mark.parametrize("mode,fault", [
+    ("status", "a bad status: status must be one of"),
+    ("path", "a path that is not a list of [x, y] points ('abc')"),
+    ("shape", "a path of shape (2, 3)"),
+    ("nan_point", "a path with a non-finite point"),
+    ("bound", "a bound that is not a number ('x')"),
+    ("nan_bound", "a bound that is not a number (nan)"),
+    ("rise", "a rise f_R that is not a number ('zz')"),
+    ("inf_rise", "a rise f_R that is not a number (inf)"),
+    ("history", "a history that is not a list of dicts"),
+    ("message", "a message that is not text (3)"),
+    ("dict", "a dict, not a MethodOutput"),
+    ("none", "a NoneType, not a MethodOutput"),
+])
+def test_a_malformed_output_is_an_error_result(inst, ext_module, tmp_path, mode, fault):
+    """What a registered method hands back is checked before it is scored: a malformed answer
+    escaped solve as a TypeError, ValueError or AttributeError; now it is an error result that
+    says what was returned."""
+    register(MethodSpec("malformed", "cbpp_ext_test.malformed", "any-angle", (4, 8), False))
+    r = solve(inst, "malformed", params={"mode": mode})
+    assert r.status == "error" and r.path is None and r.bound is None
+    assert r.message.startswith(f"method 'malformed' returned {fault}"), r.message
+    assert solve(inst, "malformed").status == "feasible"
+    assert solve(inst, "malformed", params={"mode": "empty"}).status == "not_found"
+    assert solve(inst, "malformed", params={"mode": "nan_rise"}).status == "feasible"

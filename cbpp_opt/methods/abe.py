@@ -560,7 +560,7 @@ class ABEProblem:
         pts = np.empty((len(codes), codes.shape[1], 2), dtype=np.int64)
         pts[:, 0] = self.ctx.start
         pts[:, 1:, 0], pts[:, 1:, 1] = x, y
-        bm = lattice_batch(self.instance, pts)
+        bm = lattice_batch(self.instance, pts, check=False)  # unit steps by construction
         inst, p = self.instance, self.params
         f = ga.penalised_fitness(bm.coverage, bm.length, bm.smoothness, inst.eps_length,
                                  inst.eps_smoothness, p.C_l, p.C_s)

@@ -99,6 +99,24 @@ LAMBDA = 1e-6
 _HEADING = {(int(dx), int(dy)): a for a, (dx, dy) in enumerate(DIRECTIONS)}
 
 
+def _start_methods(text) -> str | None:
+    """What is wrong with ``text`` as ``start_methods``: comma-separated registered lattice
+    methods other than ``lns`` (an any-angle path is no start walk; lns would start itself)."""
+    from ..registry import methods
+
+    names = [s.strip() for s in str(text).split(",") if s.strip()]
+    known = {m.name: m for m in methods()}
+    lattice = ", ".join(n for n, m in known.items() if m.problem == "lattice" and n != "lns")
+    if not names:
+        return f"must name at least one lattice method (of {lattice})"
+    for n in names:
+        if n not in known or known[n].problem != "lattice" or n == "lns":
+            why = ("unknown method" if n not in known else "lns cannot start itself" if n == "lns"
+                   else "an any-angle method's path is no lattice walk")
+            return f"{n!r}: {why}; give lattice methods (of {lattice})"
+    return None
+
+
 @dataclass(frozen=True)
 class Params(CheckedParams):
     """LNS parameters (not from the paper: the paper has no LNS).
@@ -122,7 +140,7 @@ class Params(CheckedParams):
     ``kick_steps``, ``kick_rounds``, ``kick_patience``: the kicks (0 patience: none).
     """
 
-    start_methods: str = "abe,dijkstra,shortest"
+    start_methods: str = param("abe,dijkstra,shortest", _start_methods)
     start_share: float = param(0.2, Interval(0, 1))
     abe_min_cells: int = param(400, Interval(0))
     window_min: int = param(12, Interval(1))

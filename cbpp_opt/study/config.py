@@ -9,6 +9,7 @@ paths in it are relative to the file.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import numbers
 import os
@@ -20,7 +21,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import InputError, brief, one_line
-from ..registry import get
+from ..registry import get, methods as registered_methods, resolve_params
 
 try:  # Python >= 3.11
     import tomllib
@@ -123,20 +124,20 @@ def load_study(path: str | os.PathLike, **overrides: Any) -> Study:
     except tomllib.TOMLDecodeError as exc:
         raise InputError("config", f"{str(p)!r} is not valid TOML: "
                                    f"{one_line(exc)}") from None
-    study = make_study(data, base=p.parent)
+    study = _fields(data, base=p.parent)
     given = {k: v for k, v in overrides.items() if v is not None}
-    return _override(study, given)
+    return check_study(_override(study, given))
 
 
 def _override(study: Study, given: dict) -> Study:
     """Command-line values win over the file's (they are relative to the working directory)."""
     if not given:
         return study
-    merged = make_study(given)
+    merged = _fields(given, prefix="")  # named as the options are
     return dataclasses.replace(study, **{k: getattr(merged, k) for k in given})
 
 
-def make_study(data: dict, base: Path | None = None) -> Study:
+def make_study(data: dict, base: Path | None = None, prefix: str = "config.") -> Study:
     """A :class:`Study` from a mapping of its fields (a TOML file's table, or the command line's
     values); every value's type and range is checked, a bad one is an :class:`InputError` naming
     the field; paths are relative to ``base`` (the study file's folder) when given.
@@ -148,6 +149,8 @@ def make_study(data: dict, base: Path | None = None) -> Study:
         the others keep their defaults.
     base : pathlib.Path, optional
         The folder that ``instances`` and ``out`` are relative to.
+    prefix : str, default "config."
+        What a bad field's name starts with (``""`` for the command line's options).
 
     Returns
     -------
@@ -156,8 +159,17 @@ def make_study(data: dict, base: Path | None = None) -> Study:
     Raises
     ------
     InputError
-        ``config.KEY`` for an unknown key or a bad value, ``method`` for an unknown method.
+        ``config.KEY`` for an unknown key or a bad value, ``method`` for an unknown method,
+        ``config.params.METHOD.PARAM`` for a parameter the method's ``Params`` refuses (each
+        point of a sweep is checked) or a table of a method the study does not run
+        (:func:`check_study` has the rules that hold between keys).
     """
+    return check_study(_fields(data, base, prefix))
+
+
+def _fields(data: Any, base: Path | None = None, prefix: str = "config.") -> Study:
+    """The :class:`Study` of ``data``, each field checked on its own; a bad one is named
+    ``prefix + key``."""
     if not isinstance(data, Mapping):
         raise InputError("config", f"must be a table of study keys, got {type(data).__name__}")
     names = {f.name for f in dataclasses.fields(Study)}
@@ -167,7 +179,7 @@ def make_study(data: dict, base: Path | None = None) -> Study:
     unknown = sorted(set(data) - names)
     if unknown:
         raise InputError(f"config.{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(names))})")
-    d = {k: _CHECKS[k](k, v) for k, v in data.items()}
+    d = {k: _CHECKS[k](prefix + k, v) for k, v in data.items()}
     if base is not None:  # paths in a study file are relative to the file
         if "instances" in data:
             d["instances"] = tuple(os.path.normpath(base / x) for x in d["instances"])
@@ -176,9 +188,175 @@ def make_study(data: dict, base: Path | None = None) -> Study:
     study = Study(**d)
     for m in study.methods:
         get(m)
-    for m in study.params:
-        get(m)
     return study
+
+
+#: the methods the paper protocol runs as planners (stages 1-4); the exact solver and the bounds
+#: run in phase 0 as in a plain study
+PAPER_METHODS = ("apf", "dijkstra", "shortest", "abe", "nbe")
+
+
+def study_methods(study: Study) -> tuple[str, ...]:
+    """The planners a plain study runs: its ``methods``, or every registered method whose
+    ``MethodSpec.in_default_study`` is true (the exact solver and the bounds run in phase 0
+    whatever the list)."""
+    return study.methods or tuple(m.name for m in registered_methods() if m.in_default_study)
+
+
+def exact_method(study: Study) -> str | None:
+    """The method that proves the study's optima: ``exact`` (or ``milp`` where ``exact`` is not
+    registered) for ``"auto"``, None for none, else the method named, which must be exact."""
+    if study.exact is None or study.exact == "none":
+        return None
+    names = {m.name for m in registered_methods()}
+    if study.exact == "auto":
+        return next((m for m in ("exact", "milp") if m in names), None)
+    if not get(study.exact).exact:  # a heuristic there ran once, unseeded, without its params
+        raise InputError("config.exact", f"{study.exact!r} does not prove optima; give a method "
+                                         "that does ("
+                                         f"{', '.join(m.name for m in registered_methods() if m.exact)}), "
+                                         "'auto' or 'none'")
+    return study.exact
+
+
+def phase0_methods(study: Study) -> set[str]:
+    """The methods that may run in phase 0 (once per variant, before the planners): the exact
+    solver, and with it ``bound`` and ``anyangle-bound`` when ``bounds`` is on, or the any-angle
+    bound when it is named."""
+    exact = exact_method(study)
+    out = {exact} if exact else set()
+    if exact and study.bounds:
+        out |= {"bound", "anyangle-bound"}
+    if "anyangle-bound" in study.methods:
+        out.add("anyangle-bound")
+    return out
+
+
+def param_grid(sweeps: Mapping[str, Any]) -> list[tuple[dict, dict]]:
+    """(all params, swept params) for every point of a method's parameter grid: a list is a sweep,
+    the grid their product."""
+    fixed = {k: v for k, v in sweeps.items() if not isinstance(v, list)}
+    swept = {k: v for k, v in sweeps.items() if isinstance(v, list)}
+    out = []
+    for combo in itertools.product(*swept.values()):
+        s = dict(zip(swept, combo))
+        out.append(({**fixed, **s}, s))
+    return out or [(fixed, {})]
+
+
+def _check_method_params(where: str, method: str, table: Mapping[str, Any]) -> None:
+    """Every point of ``method``'s parameter grid is one its ``Params`` accepts; a refusal names
+    ``where.PARAM`` (the study file's key)."""
+    cls = get(method).load().Params
+    for point, _ in param_grid(table):
+        try:
+            resolve_params(cls, point)
+        except InputError as exc:
+            name = exc.field.removeprefix("param.")
+            field_ = f"{where}.{name}" if name != "params" else where
+            raise InputError(field_, exc.message) from None
+
+
+def check_study(study: Study) -> Study:
+    """The rules between a study's keys, checked before anything runs (bad input, exit 2).
+
+    - Every parameter table belongs to a method the study runs (a planner, or a phase-0 method:
+      the exact solver, the bounds), and every point of its grid is one the method's ``Params``
+      accepts. A phase-0 method runs once per variant: its values are single values, not lists.
+    - Under ``protocol = "paper"`` the stages choose the methods and sweep the budgets:
+      ``methods``, ``n_l`` and ``eps_s`` belong in the ``[paper]`` table or nowhere, the planners'
+      parameters are single values (one configuration per method; APF's ``C`` is ``[paper]
+      apf_C``), and the ``[paper]`` options are checked with them
+      (:func:`protocol_options`).
+
+    Returns
+    -------
+    Study
+        ``study``, unchanged.
+    """
+    paper = study.protocol == "paper"
+    phase0 = phase0_methods(study)
+    if paper:
+        for key, why in (("methods", "the paper protocol runs its own methods ("
+                          f"{', '.join(PAPER_METHODS)}, and the exact solver and bounds in phase "
+                          "0); leave methods (and --methods) out"),
+                         ("n_l", "the paper protocol sweeps the budgets of its [paper] table: "
+                          "write n_l there"),
+                         ("eps_s", "the paper protocol sweeps the budgets of its [paper] table: "
+                          "write eps_s there")):
+            if getattr(study, key):
+                raise InputError(f"config.{key}", why)
+        protocol_options(study.paper)
+    planners = set(PAPER_METHODS) if paper else set(study_methods(study))
+    for m, table in study.params.items():
+        where = f"config.params.{m}"
+        if m not in planners | phase0:
+            runs = ", ".join(sorted(planners)) + (f"; phase 0: {', '.join(sorted(phase0))}"
+                                                  if phase0 else "")
+            raise InputError(where, f"the study does not run {m!r} (its methods: {runs}); add it "
+                                    "to methods or remove the table")
+        single = "the paper protocol runs one configuration of each method" if paper else (
+            f"{m!r} runs once per variant, in phase 0")
+        if paper or m not in planners:
+            for k, v in table.items():
+                if isinstance(v, list):
+                    raise InputError(f"{where}.{k}", f"{single}: give one value, not a list")
+        if paper and m == "apf" and "C" in table:
+            raise InputError(f"{where}.C", "the paper protocol sweeps C by [paper] apf_C")
+        _check_method_params(where, m, table)
+    return study
+
+
+@dataclass(frozen=True)
+class PaperProtocol:
+    """Options of the paper protocol (keys of the ``[paper]`` table of the study file)."""
+
+    apf_C: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 0.95)
+    n_l: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0)
+    eps_s: tuple[float, ...] = (math.pi / 4, math.pi / 2, math.pi)
+    ga_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def protocol_options(data: Any) -> PaperProtocol:
+    """The paper protocol's options from the ``[paper]`` table, each checked: ``apf_C`` values
+    APF's ``Params`` accepts for ``C``, ``n_l`` and ``eps_s`` as the study keys of those names,
+    ``ga_params`` tables of ``abe`` and ``nbe`` parameters (single values).
+
+    Raises
+    ------
+    InputError
+        ``config.paper.KEY`` (``config.paper.ga_params.METHOD.PARAM``) naming the bad value.
+    """
+    if not isinstance(data, Mapping):
+        raise InputError("config.paper", f"must be a table of protocol options, got {brief(data)}")
+    allowed = {"apf_C", "n_l", "eps_s", "ga_params"}
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise InputError(f"config.paper.{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    d: dict[str, Any] = {}
+    if "apf_C" in data:
+        d["apf_C"] = _reals("config.paper.apf_C", data["apf_C"], -math.inf, math.inf, "a number")
+        for i, c in enumerate(d["apf_C"]):  # APF's Params owns C's range
+            try:
+                _check_method_params("config.paper", "apf", {"C": c})
+            except InputError as exc:
+                raise InputError(f"config.paper.apf_C[{i}]", exc.message) from None
+    for key in ("n_l", "eps_s"):
+        if key in data:
+            d[key] = _CHECKS[key](f"config.paper.{key}", data[key])
+    if "ga_params" in data:
+        gp = _params("config.paper.ga_params", data["ga_params"])
+        for m, table in gp.items():
+            where = f"config.paper.ga_params.{m}"
+            if m not in ("abe", "nbe"):
+                raise InputError(where, "ga_params are the parameters of the GAs: abe and nbe")
+            for k, v in table.items():
+                if isinstance(v, list):
+                    raise InputError(f"{where}.{k}", "the paper protocol runs one configuration "
+                                                     "of each method: give one value, not a list")
+            _check_method_params(where, m, table)
+        d["ga_params"] = gp
+    return PaperProtocol(**d)
 
 
 # --- checks of the Study fields: each returns the value as the Study holds it ---------------------
@@ -219,7 +397,7 @@ def _strings(name: str, v: Any, allow_empty: bool) -> tuple[str, ...]:
                              f"must be a non-empty string, got {brief(x)}")
     if not items and not allow_empty:
         raise InputError(name, "must name at least one")
-    return tuple(x.strip() for x in items) if name == "methods" else items
+    return tuple(x.strip() for x in items) if name.endswith("methods") else items
 
 
 def _reals(name: str, v: Any, low: float, high: float, what: str) -> tuple[float, ...]:
@@ -237,17 +415,18 @@ def _time_limit(name: str, v: Any) -> float | None:
 
 def _params(name: str, v: Any) -> dict:
     if not isinstance(v, Mapping):
-        raise InputError("config.params", "must be a table of method -> {param = value or [values]}")
+        raise InputError(name, "must be a table of method -> {param = value or [values]}")
     for m, table in v.items():
         if not isinstance(m, str) or not isinstance(table, Mapping):
-            raise InputError("config.params", "must be a table of method -> {param = value or "
-                                              f"[values]}}, got {brief(m)} = {brief(table)}")
+            raise InputError(name, "must be a table of method -> {param = value or "
+                                   f"[values]}}, got {brief(m)} = {brief(table)}")
+        get(m)
         for k, val in table.items():
             if not isinstance(k, str):
-                raise InputError(f"config.params.{m}", f"parameter names must be strings, got {k!r}")
+                raise InputError(f"{name}.{m}", f"parameter names must be strings, got {k!r}")
             if isinstance(val, list) and not val:  # a sweep over nothing ran the default
-                raise InputError(f"config.params.{m}.{k}", "an empty list sweeps no value; give "
-                                                           "a value or a list of values")
+                raise InputError(f"{name}.{m}.{k}", "an empty list sweeps no value; give "
+                                                    "a value or a list of values")
     return {m: dict(t) for m, t in v.items()}
 
 
@@ -267,13 +446,13 @@ def _bool(name: str, v: Any) -> bool:
 
 def _protocol(name: str, v: Any) -> str:
     if v not in ("plain", "paper"):
-        raise InputError("config.protocol", f"must be 'plain' or 'paper', got {brief(v)}")
+        raise InputError(name, f"must be 'plain' or 'paper', got {brief(v)}")
     return v
 
 
 def _paper(name: str, v: Any) -> dict:
     if not isinstance(v, Mapping):
-        raise InputError("config.paper", f"must be a table of protocol options, got {brief(v)}")
+        raise InputError(name, f"must be a table of protocol options, got {brief(v)}")
     return dict(v)
 
 

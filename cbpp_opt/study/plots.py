@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.collections import PatchCollection
@@ -29,7 +30,7 @@ from matplotlib.ticker import MaxNLocator
 from ..atomicio import atomic_write
 from ..errors import InputError
 from ..evaluate import as_path, drop_repeats, evaluate, swept_region
-from ..instance import Instance, load_instance, read_json
+from ..instance import Instance, load_instance, read_json, require_instance
 from ..result import Result
 from ..status import EXACT_FRONT, OPTIMAL, TIME_LIMIT
 from .report import is_bound_method, problem_of
@@ -298,7 +299,11 @@ def plot_path(instance: Instance | str | os.PathLike, result: Any, ax=None, *,
     """
     if isinstance(instance, (str, os.PathLike)):
         instance = load_instance(instance)
+    require_instance(instance)
     rec = _as_record(result)
+    if ax is not None and not isinstance(ax, Axes):
+        raise InputError("ax", f"must be matplotlib Axes (e.g. from plt.subplots()) or None, got "
+                               f"{type(ax).__name__}")
     if ax is None:
         aspect = min(max(instance.height / instance.width, 0.3), 2.0)
         side = 4.4 if aspect <= 1 else 4.4 * 1.5 / aspect  # the axes' width, inches
@@ -327,8 +332,13 @@ def plot_paths(instance: Instance, results: Sequence[Any], title: str | None = N
     -------
     matplotlib.figure.Figure
     """
+    require_instance(instance)
+    if not isinstance(results, Sequence) or isinstance(results, str):
+        raise InputError("results", f"must be a list of results or paths, got {type(results).__name__}")
+    if isinstance(ncols, bool) or not isinstance(ncols, (int, np.integer)) or ncols < 1:
+        raise InputError("ncols", f"must be a positive integer, got {ncols!r}")
     n = max(len(results), 1)
-    ncols = max(1, min(ncols, n))
+    ncols = max(1, min(int(ncols), n))
     nrows = math.ceil(n / ncols)
     aspect = min(max(instance.height / instance.width, 0.4), 2.5)
     fig = Figure(figsize=(4.0 * ncols + 0.8, (3.4 * aspect + 1.3) * nrows + 0.5),

@@ -25,38 +25,16 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 
-from ..errors import InputError
 from ..instance import TOL, Instance
-from .config import Study
+from .config import PaperProtocol, Study, exact_method, protocol_options
 from .report import feasible_runs, welch_p
 from .runner import (Run, how_to_run, instance_files, instance_hash, load_study_instance, make_run,
                      run_study, variant_key)
 from .store import read_results
-
-
-@dataclass(frozen=True)
-class PaperProtocol:
-    """Options of the paper protocol (keys of the ``[paper]`` table of the study file)."""
-
-    apf_C: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 0.95)
-    n_l: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0)
-    eps_s: tuple[float, ...] = (math.pi / 4, math.pi / 2, math.pi)
-    ga_params: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-
-def protocol_options(data: dict) -> PaperProtocol:
-    allowed = {"apf_C", "n_l", "eps_s", "ga_params"}
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise InputError(f"config.paper.{unknown[0]}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
-    d = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-    return PaperProtocol(**d)
 
 
 def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, params=None,
@@ -90,7 +68,7 @@ def _runs_for(inst: Instance, methods: list[str], study: Study, tag: dict, param
 def _exact_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
     """The exact solver's run (phase 0) on ``inst``, where it runs as given (a proof about the
     4-move restriction is none about ``inst``: :func:`~cbpp_opt.study.runner.how_to_run`)."""
-    from .runner import exact_method, within_exact_size
+    from .runner import within_exact_size
     from ..registry import get
 
     ex = exact_method(study)
@@ -99,7 +77,7 @@ def _exact_run(inst: Instance, study: Study, base: str = "") -> list[Run]:
     base = base or instance_hash(inst)
     vkey = variant_key(inst, base)
     return [make_run(vkey, inst.to_dict(), ex, phase=0, time_limit=study.exact_time_limit,
-                     instance_hash=base)]
+                     params=study.params.get(ex), instance_hash=base)]
 
 
 def _anyangle_run(inst: Instance, study: Study, base: str = "", methods=("nbe",)) -> list[Run]:
@@ -113,7 +91,8 @@ def _anyangle_run(inst: Instance, study: Study, base: str = "", methods=("nbe",)
         return []
     base = base or instance_hash(inst)
     vkey = variant_key(inst, base)
-    return [make_run(vkey, inst.to_dict(), ANYANGLE_BOUND, phase=0, instance_hash=base)]
+    return [make_run(vkey, inst.to_dict(), ANYANGLE_BOUND, phase=0,
+                     params=study.params.get(ANYANGLE_BOUND), instance_hash=base)]
 
 
 def _cost_variant(base: Instance, row: pd.Series, tag: str) -> Instance | None:
@@ -133,8 +112,9 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
             b.eps_length_at(n_l)
     ga = [m for m in ("abe", "nbe") if m in _names()]
     notes: list[str] = []
-    ga_params = dict(study.params)
-    ga_params.update(opts.ga_params)
+    # [paper] ga_params win over the study's [params], key by key
+    ga_params = {m: {**study.params.get(m, {}), **opts.ga_params.get(m, {})}
+                 for m in set(study.params) | set(opts.ga_params)}
 
     def go(runs: list[Run]) -> pd.DataFrame:
         path = run_study(study, jobs=jobs, scheduler=scheduler, progress=progress, runs=runs)
@@ -155,9 +135,10 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
         if opts.apf_C and "apf" in _names():
             runs += _anyangle_run(b, study, h, methods=("apf",))  # APF flies any-angle paths
         for c in opts.apf_C:
-            runs += _runs_for(b, ["apf"], study, {"stage": 1, "C": c}, {"apf": {"C": c}},
-                              notes=notes, base=h)
-        runs += _runs_for(b, ["dijkstra", "shortest"], study, {"stage": 1}, notes=notes, base=h)
+            runs += _runs_for(b, ["apf"], study, {"stage": 1, "C": c},
+                              {"apf": {**study.params.get("apf", {}), "C": c}}, notes=notes, base=h)
+        runs += _runs_for(b, ["dijkstra", "shortest"], study, {"stage": 1}, study.params,
+                          notes=notes, base=h)
     df = go(runs)
 
     # stage 2: GAs at the on-line methods' costs

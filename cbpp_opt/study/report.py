@@ -9,6 +9,7 @@ reference of one kind (column ``gap_kind``), so no row or cell of a table mixes 
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -39,11 +40,50 @@ def _solved_as(df: pd.DataFrame) -> pd.Series:
     return df["solved_as"].map(lambda v: "" if pd.isna(v) else str(v))
 
 
+def _params_of(value) -> dict:
+    """A row's ``params`` (JSON text in results.csv) as a dict; {} when it has none."""
+    if isinstance(value, Mapping):
+        return dict(value)
+    if not isinstance(value, str) or not value.strip():
+        return {}
+    try:
+        got = json.loads(value)
+    except ValueError:
+        return {}
+    return got if isinstance(got, dict) else {}
+
+
+def _config_suffix(df: pd.DataFrame) -> pd.Series:
+    """``" k=v, ..."`` of the parameters (the time limit among them) whose values differ between
+    the rows of one method, else ``""``: a swept parameter, or the runs of an earlier
+    configuration kept in the same folder."""
+    out = pd.Series("", index=df.index, dtype=object)
+    if "params" not in df or df.empty:
+        return out
+    params = df["params"].map(_params_of)
+    for _, idx in df.groupby("method", sort=False).groups.items():
+        ps = params.loc[idx]
+        keys = sorted(set().union(*ps))
+        varying = [k for k in keys if len({json.dumps(p.get(k), sort_keys=True) for p in ps}) > 1]
+        if varying:
+            out.loc[idx] = ps.map(lambda p: " " + ", ".join(f"{k}={_shown(p.get(k))}"
+                                                            for k in varying))
+    return out
+
+
+def _shown(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else json.dumps(v) if not isinstance(v, str) else v
+
+
 def method_label(df: pd.DataFrame) -> pd.Series:
-    """The method of each row, with ``" (4-move restriction)"`` where it solved the 8-move
-    instance's 4-move restriction (column ``solved_as``), so that such runs get their own row."""
+    """The method of each row as the report's tables name it, so that runs that are not of one
+    configuration never pool: with ``" (4-move restriction)"`` where it solved the 8-move
+    instance's 4-move restriction (column ``solved_as``), and with the parameters whose values
+    differ between the method's rows (``"apf C=0.4"``: a swept parameter, or an earlier
+    configuration of the study run in the same folder, whose finished runs the folder keeps)."""
     how = _solved_as(df)
-    return df["method"].astype(str) + how.map(lambda h: f" ({h})" if h else "")
+    return (df["method"].astype(str) + how.map(lambda h: f" ({h})" if h else "")
+            + _config_suffix(df))
 
 
 def _spec(method: str):
@@ -125,7 +165,8 @@ def _best(rows: pd.DataFrame, value: str, lowest: bool = False) -> tuple[float, 
     if rows.empty:
         return math.nan, ""
     at = rows[value].idxmin() if lowest else rows[value].idxmax()
-    return float(rows.at[at, value]), str(method_label(rows.loc[[at]]).iloc[0])
+    label = rows.at[at, "_label"] if "_label" in rows else method_label(rows.loc[[at]]).iloc[0]
+    return float(rows.at[at, value]), str(label)
 
 
 def no_fly_cells(df: pd.DataFrame, instances: Mapping[str, Instance]) -> dict[str, int]:
@@ -159,7 +200,7 @@ def reference_table(df: pd.DataFrame, no_fly: Mapping[str, int] | None = None) -
     """
     if df.empty:
         return pd.DataFrame()
-    d = _with_variant(df).assign(_kind=_kinds(df))
+    d = _with_variant(df).assign(_kind=_kinds(df), _label=method_label(df))
     refs = d[d["phase"] == 0]
     plans = feasible_runs(planner_runs(d))
     problem = plans["method"].map(problem_of)
@@ -189,7 +230,8 @@ def reference_table(df: pd.DataFrame, no_fly: Mapping[str, int] | None = None) -
 def instance_table(df: pd.DataFrame) -> pd.DataFrame:
     """Mean coverage of the planners' feasible runs per instance variant and method (the
     variant's references: :func:`reference_table`)."""
-    d = feasible_runs(_with_variant(planner_runs(df)))
+    d = _with_variant(planner_runs(df))
+    d = feasible_runs(d.assign(method=method_label(d)))  # labels of all the planners' runs
     if d.empty:
         return pd.DataFrame()
     return d.pivot_table(index="variant", columns="method", values="coverage", aggfunc="mean")
@@ -198,7 +240,8 @@ def instance_table(df: pd.DataFrame) -> pd.DataFrame:
 def gap_table(df: pd.DataFrame) -> pd.DataFrame:
     """Mean gap of the planners' feasible runs per instance variant, gap kind and method: one row
     per variant and kind, so that no row mixes two references."""
-    d = feasible_runs(_with_variant(planner_runs(df)))
+    d = _with_variant(planner_runs(df))
+    d = feasible_runs(d.assign(method=method_label(d)))  # labels of all the planners' runs
     d = d[d["gap"].notna()].assign(gap_kind=_kinds(d))
     if d.empty:
         return pd.DataFrame()
@@ -227,6 +270,7 @@ def t_tests(df: pd.DataFrame, metrics=("coverage", "rise")) -> pd.DataFrame:
     no test is possible, e.g. two single values or a method without a feasible run).
     """
     d = _with_variant(planner_runs(df))
+    d = d.assign(method=method_label(d))
     ran = d.groupby("variant")["method"].agg(lambda m: sorted(set(m)))
     feas = feasible_runs(d)
     rows = []

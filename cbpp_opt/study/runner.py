@@ -62,7 +62,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import itertools
 import json
 import os
 import sys
@@ -70,13 +69,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
+import numpy as np
+
 from .. import __version__, status
 from ..errors import InputError, crash_text, warn
 from ..instance import Instance, instance_from_dict, load_instance
 from ..registry import (MethodSpec, four_move_restriction, get, instance_for,
                         methods as registered_methods, resolve_params, solve)
 from ..result import Result, gap, make_result
-from .config import Study
+from .config import Study, exact_method, param_grid, study_methods
 from .pool import DaskPool, make_pool
 from .store import SHORT_HASH, ResultsStore, RunRecord, content_hash, run_key, variant_of
 
@@ -210,30 +211,6 @@ def _variants(inst: Instance, study: Study) -> Iterator[tuple[Instance, float | 
             yield (inst.with_(**changes) if changes else inst), n_l, eps_s
 
 
-def _param_grid(sweeps: dict[str, Any]) -> list[tuple[dict, dict]]:
-    """(all params, swept params) for every point of a method's parameter grid."""
-    fixed = {k: v for k, v in sweeps.items() if not isinstance(v, list)}
-    swept = {k: v for k, v in sweeps.items() if isinstance(v, list)}
-    out = []
-    for combo in itertools.product(*swept.values()):
-        s = dict(zip(swept, combo))
-        out.append(({**fixed, **s}, s))
-    return out or [(fixed, {})]
-
-
-def exact_method(study: Study) -> str | None:
-    if study.exact is None or study.exact == "none":
-        return None
-    names = {m.name for m in registered_methods()}
-    if study.exact == "auto":
-        return next((m for m in ("exact", "milp") if m in names), None)
-    if not get(study.exact).exact:  # a heuristic there ran once, unseeded, without its params
-        raise InputError("exact", f"{study.exact!r} does not prove optima; give a method that does "
-                                  f"({', '.join(m.name for m in registered_methods() if m.exact)}), "
-                                  "'auto' or 'none'")
-    return study.exact
-
-
 def within_exact_size(inst: Instance, study: Study) -> bool:
     """Whether the study's exact solver runs on ``inst``: always, unless the study sets the
     optional size rule ``exact_max_cells`` and ``inst`` has more cells (the default rule is the
@@ -255,7 +232,7 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
     """Every run of the study, exact solves first, and every (method, variant) that cannot run."""
     exact = exact_method(study)
     # default: every method meant for studies (the exact one runs in phase 0 anyway)
-    names = list(study.methods) or [m.name for m in registered_methods() if m.in_default_study]
+    names = list(study_methods(study))
     runs: list[Run] = []
     skips: list[Skip] = []
     seen: set[str] = set()
@@ -284,12 +261,14 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
                 mode, why = how_to_run(get(prover), inst)
                 if mode == "":  # a bound on a restriction is no bound on the instance
                     add(make_run(vkey, idict, prover, phase=0, time_limit=study.exact_time_limit,
-                                 n_l=n_l, eps_s=eps_s, instance_hash=bhash))
+                                 params=study.params.get(prover), n_l=n_l, eps_s=eps_s,
+                                 instance_hash=bhash))
                 else:
                     skip(prover, f"{why or 'only on the 4-move restriction'}: no proven optimum "
                                  "or bound for this variant, so no gap")
             if anyangle_reference(study, names, inst):
-                add(make_run(vkey, idict, ANYANGLE_BOUND, phase=0, n_l=n_l, eps_s=eps_s,
+                add(make_run(vkey, idict, ANYANGLE_BOUND, phase=0,
+                             params=study.params.get(ANYANGLE_BOUND), n_l=n_l, eps_s=eps_s,
                              instance_hash=bhash))
             for name in names:
                 spec = get(name)
@@ -304,7 +283,7 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
                     skip(name, why)
                     continue
                 seeds = list(range(study.seeds)) if spec.stochastic else [None]
-                for params, swept in _param_grid(study.params.get(name, {})):
+                for params, swept in param_grid(study.params.get(name, {})):
                     for seed in seeds:
                         add(make_run(vkey, idict, name, seed=seed, params=params,
                                      time_limit=study.time_limit, n_l=n_l, eps_s=eps_s,
@@ -396,8 +375,14 @@ def execute(run: Run) -> RunRecord:
 def failed_record(run: Run, message: str, inst: Instance | None = None) -> RunRecord:
     """The ``error`` record of a run that gave no result (bad input, a worker process that died)."""
     inst = inst if inst is not None else instance_from_dict(run.instance)
+    try:  # recorded as a result records them (every value, the time limit), where they resolve
+        resolved = resolve(run.method, run.params, run.time_limit)
+        params = {**(run.params if resolved["params"] is None else resolved["params"]),
+                  "time_limit": resolved["time_limit"]}
+    except InputError:  # a method no longer registered
+        params = run.params
     return record_of(run, inst, make_result(inst, run.method, status.ERROR, None, seed=run.seed,
-                                            params=run.params, message=message))
+                                            params=params, message=message))
 
 
 def record_of(run: Run, inst: Instance, result: Result) -> RunRecord:
@@ -504,11 +489,22 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
     Raises
     ------
     InputError
-        When another study holds the folder's lock, or an instance of the study is bad.
+        When another study holds the folder's lock, an instance of the study is bad, or an
+        argument is of the wrong kind (``jobs`` not a positive integer, ...).
     """
+    if not isinstance(study, Study):
+        raise InputError("study", f"must be a Study (make_study or load_study), got "
+                                  f"{type(study).__name__}")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer))
+                             or jobs < 1):
+        raise InputError("jobs", f"must be a positive integer or None (all cores), got {jobs!r}")
+    if scheduler is not None and not (isinstance(scheduler, str) and scheduler.strip()):
+        raise InputError("scheduler", f"must be an address such as tcp://HOST:8786, got {scheduler!r}")
     if runs is None:
         runs, skips = plan(study)
     else:
+        if not (isinstance(runs, (list, tuple)) and all(isinstance(r, Run) for r in runs)):
+            raise InputError("runs", "must be a list of Run (make_run)")
         runs, skips = list({r.key: r for r in runs}.values()), []
     jobs = jobs or os.cpu_count() or 1
     with contextlib.ExitStack() as stack:
