@@ -42,15 +42,15 @@ class SolverError(CbppError):
 # --- one-line texts for messages: every error and warning of the project stays one readable line ---
 
 def brief(value: object, limit: int = 60) -> str:
-    """``repr(value)`` cut to ``limit`` characters, so that a message quoting a bad value stays one
-    readable line.
+    """``repr(value)`` on one line (runs of whitespace as one space) cut to ``limit`` characters,
+    so that a message quoting a bad value stays one readable line.
 
     Examples
     --------
     >>> brief("x" * 100, limit=10)
     "'xxxxxx..."
     """
-    text = repr(value)
+    text = " ".join(repr(value).split())  # an array's repr spans lines
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 

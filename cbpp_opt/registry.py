@@ -648,7 +648,7 @@ def _output_fault(out: Any) -> str | None:
             pts = np.asarray(out.path, dtype=np.float64)
         except (TypeError, ValueError):
             return f"a path that is not a list of [x, y] points ({brief(out.path)})"
-        if pts.size and (pts.ndim != 2 or pts.shape[1] != 2):  # [] is no path, as None
+        if pts.shape != (0,) and (pts.ndim != 2 or pts.shape[1] != 2):  # [] is no path, as None
             return f"a path of shape {pts.shape}, not a list of [x, y] points"
         if not np.isfinite(pts).all():
             return "a path with a non-finite point"

@@ -744,7 +744,7 @@ def test_an_nl_sweep_over_a_round_trip_is_refused(tmp_path):
     save_instance(make_instance(3, 3, name="loop", start=(1, 1), goal=(1, 1), eps_length=8), d / "loop.json")
     with pytest.raises(InputError) as e:
         expand(make_study({"instances": [str(d)], "methods": ["shortest"], "n_l": [0.0, 0.5]}))
-    assert e.value.field == "n_l" and "same cell" in e.value.message and "loop" in e.value.message
+    assert e.value.field.endswith("loop.json: n_l") and "same cell" in e.value.message
 
 
 def test_an_empty_sweep_and_a_heuristic_as_exact_are_refused(tmp_path):
@@ -853,3 +853,69 @@ def test_the_report_keeps_configurations_apart(instances, tmp_path):
     assert {"apf C=0.6, radius=3", "shortest"} <= set(t_tests(df)["method"]) | set(t_tests(df)["best"])
     report = write_report(out, plots=False).read_text()
     assert "apf C=0.5, radius=2" in report and "| apf |" not in report
+
+
+def test_phase0_tables_take_single_values_wherever_the_method_is_named(instances, tmp_path):
+    """exact, bound and anyangle-bound run in phase 0 only, also when named in methods or in the
+    default set: a list for them gave an error row per variant and exit 0."""
+    base = {"instances": [str(instances)], "out": str(tmp_path / "o")}
+    cases = [({"methods": ["shortest", "exact"], "exact": "exact"}, "exact", {"beam": [100, 200]}),
+             ({"exact": "exact"}, "exact", {"beam": [100, 200]}),  # the default set has exact
+             ({"methods": ["shortest", "anyangle-bound"]}, "anyangle-bound",
+              {"iterations": [5, 10]})]
+    for kw, m, table in cases:
+        with pytest.raises(InputError) as e:
+            make_study({**base, **kw, "params": {m: table}})
+        assert e.value.field == f"config.params.{m}.{next(iter(table))}", (kw, e.value)
+        assert "phase 0" in e.value.message
+
+
+def test_a_table_that_would_reach_no_run_is_refused(instances, tmp_path):
+    """anyangle-bound runs beside an any-angle planner (or when named); with only lattice
+    planners its table was accepted and ignored."""
+    with pytest.raises(InputError) as e:
+        study(instances, tmp_path / "o", exact="exact", methods=["shortest"],
+              params={"anyangle-bound": {"iterations": 5}})
+    assert e.value.field == "config.params.anyangle-bound"
+    ok = study(instances, tmp_path / "o", exact="exact", methods=["shortest", "apf"],
+               params={"anyangle-bound": {"iterations": 5}})
+    assert [r.params for r in expand(ok) if r.method == "anyangle-bound"] == [{"iterations": 5}] * 4
+    with pytest.raises(InputError) as e:
+        make_study({"instances": [str(instances)], "protocol": "paper",
+                    "params": {"lns": {"max_iters": 5}}})
+    assert "the paper protocol runs no other" in e.value.message and "methods" not in e.value.message.split(";")[-1]
+
+
+def test_unknown_methods_are_named_by_their_key(instances, tmp_path):
+    for data, field in (({"params": {"nosuch": {"a": 1}}}, "config.params.nosuch"),
+                        ({"exact": "nosuch"}, "config.exact"),
+                        ({"methods": ["shortest", "nosuch"]}, "config.methods[1]")):
+        with pytest.raises(InputError) as e:
+            make_study({"instances": [str(instances)], **data})
+        assert e.value.field == field and "unknown method 'nosuch'" in e.value.message
+
+
+def test_methods_on_the_command_line_narrow_the_files_tables(instances, tmp_path, capsys):
+    """--methods over a file with [params.abe]: the override was refused (the table's method was
+    not run); now the tables of the methods left out go unused, with a warning."""
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(f'instances = ["{instances}"]\nmethods = ["abe", "shortest"]\n'
+                   f'out = "{tmp_path / "o"}"\n[params.abe]\npop = 6\n[params.apf]\nC = 0.2\n')
+    with pytest.raises(InputError) as e:  # the file alone: apf is not run
+        load_study(cfg)
+    assert e.value.field == "config.params.apf"
+    s = load_study(cfg, methods=["shortest", "apf"])
+    assert set(s.params) == {"apf"} and s.methods == ("shortest", "apf")
+    assert "--methods leaves out abe" in capsys.readouterr().err
+
+
+def test_a_study_made_in_python_meets_the_same_rules(instances, tmp_path):
+    import dataclasses
+
+    s = study(instances, tmp_path / "o")
+    for bad, field in ((dataclasses.replace(s, params={"nbe": {"pop": 4}}), "config.params.nbe"),
+                       (dataclasses.replace(s, paper={"n_l": [0.2]}), "config.paper")):
+        with pytest.raises(InputError) as e:
+            run_study(bad, jobs=1, progress=False)
+        assert e.value.field == field
+    assert not (tmp_path / "o").exists()

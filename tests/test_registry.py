@@ -166,6 +166,8 @@ MALFORMED = '''
 """A test method that returns what its parameter says, most of it malformed."""
 from dataclasses import dataclass
 
+import numpy as np
+
 from cbpp_opt.registry import MethodOutput
 
 
@@ -182,6 +184,8 @@ def run(instance, params, rng, deadline):
             "status": MethodOutput("great", walk),
             "path": MethodOutput("feasible", "abc"),
             "shape": MethodOutput("feasible", [[0, 0, 0], [1, 1, 1]]),
+            "empty_point": MethodOutput("feasible", [[]]),
+            "array_bound": MethodOutput("feasible", walk, bound=np.ones((3, 3))),
             "nan_point": MethodOutput("feasible", [s, [float("nan"), 0.0], g]),
             "bound": MethodOutput("feasible", walk, bound="x"),
             "nan_bound": MethodOutput("feasible", walk, bound=float("nan")),
@@ -513,6 +517,8 @@ def test_the_papers_heuristics_run_on_the_weights_as_given(method):
     ("status", "a bad status: status must be one of"),
     ("path", "a path that is not a list of [x, y] points ('abc')"),
     ("shape", "a path of shape (2, 3)"),
+    ("empty_point", "a path of shape (1, 0)"),
+    ("array_bound", "a bound that is not a number (array([[1., 1., 1.], [1., 1., 1.],"),
     ("nan_point", "a path with a non-finite point"),
     ("bound", "a bound that is not a number ('x')"),
     ("nan_bound", "a bound that is not a number (nan)"),
@@ -531,6 +537,7 @@ def test_a_malformed_output_is_an_error_result(inst, ext_module, tmp_path, mode,
     r = solve(inst, "malformed", params={"mode": mode})
     assert r.status == "error" and r.path is None and r.bound is None
     assert r.message.startswith(f"method 'malformed' returned {fault}"), r.message
+    assert "\n" not in r.message
     assert solve(inst, "malformed").status == "feasible"
     assert solve(inst, "malformed", params={"mode": "empty"}).status == "not_found"
     assert solve(inst, "malformed", params={"mode": "nan_rise"}).status == "feasible"

@@ -376,3 +376,37 @@ def test_skipped_file_goes_through_the_store(tmp_path):
         runner.save_skipped(st, [skip])  # closed: no lock, no writing
     (out / runner.SKIPPED_FILE).write_text("[{")
     assert runner.read_skipped(out) == []
+
+
+def test_a_resumed_study_gives_its_stored_rows_the_gaps_of_todays_rules(tmp_path):
+    """A row keeps the gap it was stored with: one stored under an older rule (an infeasible
+    path's gap, since made empty) or against an older reference kept it on every resume. Each
+    run of the study now derives every stored row's gap again from the stored references, the
+    rows' histories kept."""
+    import dataclasses
+
+    from cbpp_opt.study.store import read_histories
+    from helpers import make_instance
+
+    d = tmp_path / "inst"
+    save_instance(make_instance(5, 5, name="g", eps_length=9, eps_smoothness=1.6), d / "g.json")
+    s = make_study({"instances": [str(d)], "methods": ["abe", "shortest"], "seeds": 1,
+                    "exact": "exact", "out": str(tmp_path / "o"),
+                    "params": {"abe": {"pop": 6, "g_max": 3}}})
+    before = read_results(run_study(s, jobs=1, progress=False))
+    hist = read_histories(tmp_path / "o")
+    assert hist and before["gap"].notna().all()
+    with ResultsStore(tmp_path / "o") as st:  # rows as an older rule or reference left them
+        stale = [dataclasses.replace(r, gap=0.5, gap_kind="bound", optimum=None)
+                 for r in st.records if r.result.method == "abe"]
+        assert st.update_rows(stale) == 1
+    mid = read_results(tmp_path / "o" / "results.csv")
+    assert (mid.loc[mid["method"] == "abe", "gap"] == 0.5).all()
+    after = read_results(run_study(s, jobs=1, progress=False))  # nothing left to run
+    cols = ["method", "gap", "gap_kind", "optimum"]
+    key = ["method"]
+    assert (after[cols].sort_values(key).reset_index(drop=True)
+            .equals(before[cols].sort_values(key).reset_index(drop=True)))
+    assert read_histories(tmp_path / "o") == hist
+    with ResultsStore(tmp_path / "o") as st:
+        assert runner.refresh_gaps(st) == 0  # nothing changes twice

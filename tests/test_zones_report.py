@@ -159,13 +159,13 @@ def test_n_l_sweep_of_an_instance_with_no_walk_is_refused_before_anything_runs(t
                         "n_l": [0.5], "out": str(tmp_path / "o")})
     with pytest.raises(InputError) as err:
         run_study(study, jobs=1, progress=False)
-    assert err.value.field == "n_l" and "'walled'" in err.value.message
+    assert err.value.field.endswith("walled.json: n_l") and "'walled'" in err.value.message
     paper = make_study({"instances": [str(tmp_path / "inst")], "seeds": 1, "exact": "milp",
                         "out": str(tmp_path / "p"), "protocol": "paper"})
     with pytest.raises(InputError) as err:
         run_paper_protocol(paper, protocol_options({"apf_C": [0.0], "n_l": [0.4]}), jobs=1,
                            progress=False)
-    assert err.value.field == "n_l" and "'walled'" in err.value.message
+    assert err.value.field.endswith("walled.json: n_l") and "'walled'" in err.value.message
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").rglob("*.csv"))
     assert not (tmp_path / "p").exists() or not any((tmp_path / "p").rglob("*.csv"))
     # without the sweep, the same instance is studied: shortest proves there is no path

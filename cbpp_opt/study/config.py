@@ -20,7 +20,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import InputError, brief, one_line
+from ..errors import InputError, brief, one_line, warn
 from ..registry import get, methods as registered_methods, resolve_params
 
 try:  # Python >= 3.11
@@ -126,7 +126,17 @@ def load_study(path: str | os.PathLike, **overrides: Any) -> Study:
                                    f"{one_line(exc)}") from None
     study = _fields(data, base=p.parent)
     given = {k: v for k, v in overrides.items() if v is not None}
-    return check_study(_override(study, given))
+    study = _override(study, given)
+    if "methods" in given and study.protocol != "paper":
+        # --methods narrows the file's study: the tables of the methods it leaves out go unused
+        keep = planners_of(study) | phase0_methods(study)
+        unused = sorted(set(study.params) - keep)
+        if unused:
+            warn(f"--methods leaves out {', '.join(unused)}: the study file's "
+                 f"{', '.join(f'[params.{m}]' for m in unused)} not used")
+            study = dataclasses.replace(study, params={m: t for m, t in study.params.items()
+                                                       if m in keep})
+    return check_study(study)
 
 
 def _override(study: Study, given: dict) -> Study:
@@ -186,14 +196,28 @@ def _fields(data: Any, base: Path | None = None, prefix: str = "config.") -> Stu
         if "out" in data:
             d["out"] = os.path.normpath(base / d["out"])
     study = Study(**d)
-    for m in study.methods:
-        get(m)
+    for i, m in enumerate(study.methods):
+        _known(f"{prefix}methods[{i}]", m)
+    if study.exact not in (None, "none", "auto"):
+        _known(f"{prefix}exact", study.exact)
     return study
 
 
-#: the methods the paper protocol runs as planners (stages 1-4); the exact solver and the bounds
-#: run in phase 0 as in a plain study
-PAPER_METHODS = ("apf", "dijkstra", "shortest", "abe", "nbe")
+def _known(field_: str, method: str) -> None:
+    """``method`` is registered, else the registry's refusal named ``field_``."""
+    try:
+        get(method)
+    except InputError as exc:
+        raise InputError(field_, exc.message) from None
+
+
+#: the paper protocol's on-line methods (stage 1) and its GAs (stages 2-4): its planners; the
+#: exact solver and the any-angle bound run in phase 0 as in a plain study
+PAPER_ONLINE = ("apf", "dijkstra", "shortest")
+PAPER_GAS = ("abe", "nbe")
+PAPER_METHODS = PAPER_ONLINE + PAPER_GAS
+#: the any-angle bound's method name (phase 0 runs it beside the any-angle planners)
+ANYANGLE_BOUND = "anyangle-bound"
 
 
 def study_methods(study: Study) -> tuple[str, ...]:
@@ -219,16 +243,35 @@ def exact_method(study: Study) -> str | None:
     return study.exact
 
 
+def phase0_only(study: Study) -> set[str]:
+    """The methods a study runs in phase 0 only (once per variant, before the planners), whatever
+    its ``methods`` says: its exact solver, ``bound`` and ``anyangle-bound``."""
+    return {m for m in (exact_method(study), "bound", ANYANGLE_BOUND) if m}
+
+
+def planners_of(study: Study) -> set[str]:
+    """The planners a study runs (phase 1): the paper protocol's, or :func:`study_methods` but
+    the phase-0 ones."""
+    if study.protocol == "paper":
+        return set(PAPER_METHODS)
+    return set(study_methods(study)) - phase0_only(study)
+
+
 def phase0_methods(study: Study) -> set[str]:
-    """The methods that may run in phase 0 (once per variant, before the planners): the exact
-    solver, and with it ``bound`` and ``anyangle-bound`` when ``bounds`` is on, or the any-angle
-    bound when it is named."""
+    """The methods that run in phase 0 on some variant: the exact solver; ``bound`` on the
+    variants beyond ``exact_max_cells`` (a plain study with ``bounds`` and a size rule);
+    ``anyangle-bound`` when named, or beside an exact solver with ``bounds`` on when an any-angle
+    planner runs (:func:`cbpp_opt.study.runner.anyangle_reference`, per variant)."""
     exact = exact_method(study)
     out = {exact} if exact else set()
-    if exact and study.bounds:
-        out |= {"bound", "anyangle-bound"}
-    if "anyangle-bound" in study.methods:
-        out.add("anyangle-bound")
+    if (exact and study.bounds and study.exact_max_cells is not None
+            and study.protocol != "paper"):
+        out.add("bound")
+    names = {m.name for m in registered_methods()}
+    anyangle_planner = any(get(m).problem == "any-angle" for m in planners_of(study) if m in names)
+    if ANYANGLE_BOUND in names and (ANYANGLE_BOUND in study.methods
+                                    or (exact and study.bounds and anyangle_planner)):
+        out.add(ANYANGLE_BOUND)
     return out
 
 
@@ -275,6 +318,9 @@ def check_study(study: Study) -> Study:
         ``study``, unchanged.
     """
     paper = study.protocol == "paper"
+    if study.paper and not paper:
+        raise InputError("config.paper", "options of the paper protocol: give protocol = "
+                                         "\"paper\" too, or remove the table")
     phase0 = phase0_methods(study)
     if paper:
         for key, why in (("methods", "the paper protocol runs its own methods ("
@@ -287,14 +333,15 @@ def check_study(study: Study) -> Study:
             if getattr(study, key):
                 raise InputError(f"config.{key}", why)
         protocol_options(study.paper)
-    planners = set(PAPER_METHODS) if paper else set(study_methods(study))
+    planners = planners_of(study)
     for m, table in study.params.items():
         where = f"config.params.{m}"
         if m not in planners | phase0:
             runs = ", ".join(sorted(planners)) + (f"; phase 0: {', '.join(sorted(phase0))}"
                                                   if phase0 else "")
-            raise InputError(where, f"the study does not run {m!r} (its methods: {runs}); add it "
-                                    "to methods or remove the table")
+            how = ("the paper protocol runs no other" if paper
+                   else "add it to methods (or --methods) or remove the table")
+            raise InputError(where, f"the study does not run {m!r} (its methods: {runs}); {how}")
         single = "the paper protocol runs one configuration of each method" if paper else (
             f"{m!r} runs once per variant, in phase 0")
         if paper or m not in planners:
@@ -348,8 +395,9 @@ def protocol_options(data: Any) -> PaperProtocol:
         gp = _params("config.paper.ga_params", data["ga_params"])
         for m, table in gp.items():
             where = f"config.paper.ga_params.{m}"
-            if m not in ("abe", "nbe"):
-                raise InputError(where, "ga_params are the parameters of the GAs: abe and nbe")
+            if m not in PAPER_GAS:
+                raise InputError(where, "ga_params are the parameters of the GAs: "
+                                        f"{' and '.join(PAPER_GAS)}")
             for k, v in table.items():
                 if isinstance(v, list):
                     raise InputError(f"{where}.{k}", "the paper protocol runs one configuration "
@@ -420,7 +468,7 @@ def _params(name: str, v: Any) -> dict:
         if not isinstance(m, str) or not isinstance(table, Mapping):
             raise InputError(name, "must be a table of method -> {param = value or "
                                    f"[values]}}, got {brief(m)} = {brief(table)}")
-        get(m)
+        _known(f"{name}.{m}", m)
         for k, val in table.items():
             if not isinstance(k, str):
                 raise InputError(f"{name}.{m}", f"parameter names must be strings, got {k!r}")

@@ -33,7 +33,7 @@ from ..evaluate import as_path, drop_repeats, evaluate, swept_region
 from ..instance import Instance, load_instance, read_json, require_instance
 from ..result import Result
 from ..status import EXACT_FRONT, OPTIMAL, TIME_LIMIT
-from .report import is_bound_method, problem_of
+from .report import is_bound_method, method_label, problem_of
 from .store import read_instances
 
 #: colours of :func:`plot_path`
@@ -400,6 +400,7 @@ def best_paths(df: pd.DataFrame, out: Path) -> list[Path]:
 def pareto_figures(df: pd.DataFrame) -> dict[str, Figure]:
     """Exact front (coverage vs eps_l, one curve per eps_s) with each heuristic's (f_l, f_c) points."""
     ex = df[(df["phase"] == 0) & df["status"].isin(EXACT_FRONT)]
+    labelled = df.assign(_label=method_label(df))  # configurations apart, as in the tables
     figs: dict[str, Figure] = {}
     for name, g in ex.groupby("instance"):
         if g["eps_length"].nunique() < 2:
@@ -416,8 +417,9 @@ def pareto_figures(df: pd.DataFrame) -> dict[str, Figure]:
                 ax.plot(open_["eps_length"], open_["coverage"], "x", color=line.get_color(), ms=6)
                 ax.vlines(open_["eps_length"], open_["coverage"], open_["bound"],
                           color=line.get_color(), lw=3, alpha=0.4)
-        h = df[(df["instance"] == name) & (df["phase"] == 1) & df["feasible"]]
-        for m, hm in h.groupby("method"):
+        h = labelled[(labelled["instance"] == name) & (labelled["phase"] == 1)
+                     & labelled["feasible"]]
+        for m, hm in h.groupby("_label"):
             ax.plot(hm["length"], hm["coverage"], ".", alpha=0.6, label=m)
         ax.set_xlabel("length f_l (exact: budget eps_l)")
         ax.set_ylabel("coverage f_c")
@@ -434,15 +436,17 @@ def pareto(df: pd.DataFrame, out: Path) -> list[Path]:
 
 
 def convergence_figures(df: pd.DataFrame, histories: dict) -> dict[str, Figure]:
-    """Mean best fitness F(g) over seeds, per generational method and instance."""
+    """Mean best fitness F(g) over seeds, per generational method (each configuration apart:
+    :func:`~cbpp_opt.study.report.method_label`) and instance."""
     if not histories:
         return {}
-    d = df[df["key"].isin(histories)]
+    d = df.assign(_label=method_label(df))  # configurations apart, as in the tables
+    d = d[d["key"].isin(histories)]
     figs: dict[str, Figure] = {}
     for name, g in d.groupby("instance"):
         fig = Figure(figsize=(5.5, 3.6), layout="constrained")
         ax = fig.add_subplot()
-        for m, gm in g.groupby("method"):
+        for m, gm in g.groupby("_label"):
             curves = []
             for key in gm["key"]:
                 hist = histories[key]

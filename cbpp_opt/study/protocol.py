@@ -30,10 +30,11 @@ from pathlib import Path
 import pandas as pd
 
 from ..instance import TOL, Instance
-from .config import PaperProtocol, Study, exact_method, protocol_options
+from .config import (ANYANGLE_BOUND, PAPER_GAS, PAPER_ONLINE, PaperProtocol, Study, exact_method,
+                     protocol_options)
 from .report import feasible_runs, welch_p
 from .runner import (Run, how_to_run, instance_files, instance_hash, load_study_instance, make_run,
-                     run_study, variant_key)
+                     naming_file, run_study, variant_key)
 from .store import read_results
 
 
@@ -85,7 +86,7 @@ def _anyangle_run(inst: Instance, study: Study, base: str = "", methods=("nbe",)
     run, so that their rows get ``gap_kind = "anyangle-bound"`` (their problem is the any-angle
     one; the lattice optimum is no bound on it), by the rule of
     :func:`~cbpp_opt.study.runner.anyangle_reference`."""
-    from .runner import ANYANGLE_BOUND, anyangle_reference
+    from .runner import anyangle_reference
 
     if not anyangle_reference(study, list(methods), inst):
         return []
@@ -106,11 +107,13 @@ def _cost_variant(base: Instance, row: pd.Series, tag: str) -> Instance | None:
 def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = None,
                        scheduler: str | None = None, progress: bool = True) -> tuple[Path, list[str]]:
     """Run (or resume) the protocol; returns results.csv and notes on skipped variants."""
-    bases = [load_study_instance(p) for p in instance_files(study.instances)]
-    for b in bases:  # stage 3's budgets, checked before any stage runs
-        for n_l in opts.n_l:
-            b.eps_length_at(n_l)
-    ga = [m for m in ("abe", "nbe") if m in _names()]
+    files = instance_files(study.instances)
+    bases = [load_study_instance(p) for p in files]
+    for path, b in zip(files, bases):  # stage 3's budgets, checked before any stage runs
+        with naming_file(path):
+            for n_l in opts.n_l:
+                b.eps_length_at(n_l)
+    ga = [m for m in PAPER_GAS if m in _names()]
     notes: list[str] = []
     # [paper] ga_params win over the study's [params], key by key
     ga_params = {m: {**study.params.get(m, {}), **opts.ga_params.get(m, {})}
@@ -137,8 +140,8 @@ def run_paper_protocol(study: Study, opts: PaperProtocol, jobs: int | None = Non
         for c in opts.apf_C:
             runs += _runs_for(b, ["apf"], study, {"stage": 1, "C": c},
                               {"apf": {**study.params.get("apf", {}), "C": c}}, notes=notes, base=h)
-        runs += _runs_for(b, ["dijkstra", "shortest"], study, {"stage": 1}, study.params,
-                          notes=notes, base=h)
+        runs += _runs_for(b, [m for m in PAPER_ONLINE if m != "apf"], study, {"stage": 1},
+                          study.params, notes=notes, base=h)
     df = go(runs)
 
     # stage 2: GAs at the on-line methods' costs

@@ -77,7 +77,8 @@ from ..instance import Instance, instance_from_dict, load_instance
 from ..registry import (MethodSpec, four_move_restriction, get, instance_for,
                         methods as registered_methods, resolve_params, solve)
 from ..result import Result, gap, make_result
-from .config import Study, exact_method, param_grid, study_methods
+from .config import (ANYANGLE_BOUND, Study, check_study, exact_method, param_grid, phase0_only,
+                     study_methods)
 from .pool import DaskPool, make_pool
 from .store import SHORT_HASH, ResultsStore, RunRecord, content_hash, run_key, variant_of
 
@@ -86,7 +87,6 @@ RESTRICTION_4 = "4-move restriction"
 #: the skipped (method, instance variant) pairs of a study, beside results.csv
 SKIPPED_FILE = "skipped.json"
 #: the method whose bound is the reference of the any-angle rows (``gap_kind`` of the same name)
-ANYANGLE_BOUND = "anyangle-bound"
 
 
 # --- expansion ----------------------------------------------------------------------------------
@@ -156,15 +156,23 @@ def instance_files(specs: Iterable[str]) -> list[Path]:
     return files
 
 
-def load_study_instance(path: Path) -> Instance:
-    """One instance file of a study (:func:`load_instance`), its errors naming the file: a folder
-    of instances may hold many, and a field alone does not say which one is at fault."""
+@contextlib.contextmanager
+def naming_file(path: Path) -> Iterator[None]:
+    """Errors of the instance file ``path`` (reading it, its ``n_l`` budgets) named by the file:
+    a folder of instances may hold many, and a field alone does not say which one is at fault."""
     try:
-        return load_instance(path)
+        yield
     except InputError as exc:
-        if str(path) in exc.message:  # the reading's own errors quote the file already
+        if str(path) in exc.message or str(path) in exc.field:  # quoted already
             raise
         raise InputError(f"{path}: {exc.field}", exc.message) from None
+
+
+def load_study_instance(path: Path) -> Instance:
+    """One instance file of a study (:func:`load_instance`), its errors naming the file
+    (:func:`naming_file`)."""
+    with naming_file(path):
+        return load_instance(path)
 
 
 def instance_hash(inst: Instance) -> str:
@@ -233,6 +241,7 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
     exact = exact_method(study)
     # default: every method meant for studies (the exact one runs in phase 0 anyway)
     names = list(study_methods(study))
+    phase0 = phase0_only(study)
     runs: list[Run] = []
     skips: list[Skip] = []
     seen: set[str] = set()
@@ -245,7 +254,9 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
     for path in instance_files(study.instances):
         base = load_study_instance(path)
         bhash = instance_hash(base)
-        for inst, n_l, eps_s in _variants(base, study):
+        with naming_file(path):  # an n_l the instance refuses
+            variants = list(_variants(base, study))
+        for inst, n_l, eps_s in variants:
             vkey = variant_key(inst, bhash)
             idict = inst.to_dict()
 
@@ -272,10 +283,8 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
                              instance_hash=bhash))
             for name in names:
                 spec = get(name)
-                if name == ANYANGLE_BOUND:  # phase 0 runs it
-                    continue
-                if name in (exact, "bound"):  # phase 0 runs them, on the variants they suit
-                    if name != prover:
+                if name in phase0:  # phase 0 runs them (above), on the variants they suit
+                    if name not in (prover, ANYANGLE_BOUND):
                         skip(name, _not_prover(name, exact, inst, study))
                     continue
                 mode, why = how_to_run(spec, inst)
@@ -443,20 +452,64 @@ def _anyangle_of(rec: RunRecord) -> tuple[float | None, str | None]:
     return None, None
 
 
-def _reference(run: Run, optimum: dict, anyangle: dict) -> tuple[float | None, str | None]:
+def _reference(method: str, variant: str, optimum: dict,
+               anyangle: dict) -> tuple[float | None, str | None]:
     """What a phase-1 row's gap refers to: the any-angle bound for an any-angle method (the lattice
     optimum is no bound on its problem), else the lattice optimum or bound, or the any-angle bound
     when the variant has neither."""
     try:
-        problem = get(run.method).problem
+        problem = get(method).problem
     except InputError:  # a method no longer registered: an error row anyway
         problem = "lattice"
     if problem == "any-angle":
-        return anyangle.get(run.variant, (None, None))
-    opt, kind = optimum.get(run.variant, (None, None))
+        return anyangle.get(variant, (None, None))
+    opt, kind = optimum.get(variant, (None, None))
     if opt is None:
-        return anyangle.get(run.variant, (None, None))
+        return anyangle.get(variant, (None, None))
     return opt, kind
+
+
+References = dict[str, tuple[float | None, str | None]]
+
+
+def _references(records: Iterable[RunRecord]) -> tuple[References, References]:
+    """The references of each instance variant, from its stored phase-0 records: the lattice
+    optimum or bound, and the any-angle bound."""
+    optimum: References = {}  # of the lattice problem
+    anyangle: References = {}  # of the any-angle problem
+    for stored in records:
+        if stored.phase == 0:
+            vkey = variant_of(stored.key)
+            if vkey is None:
+                continue
+            if stored.result.method == ANYANGLE_BOUND:
+                anyangle[vkey] = _anyangle_of(stored)
+            else:
+                optimum[vkey] = _optimum_of(stored)
+    return optimum, anyangle
+
+
+def with_gap(rec: RunRecord, variant: str, optimum: References, anyangle: References) -> RunRecord:
+    """``rec`` with its study columns ``optimum``, ``gap_kind`` and ``gap`` by the rules of today:
+    a phase-0 record against its own optimum or bound, a phase-1 record against its variant's
+    reference (:func:`_reference`); the gap is :func:`cbpp_opt.result.gap`'s."""
+    if rec.phase == 0:
+        opt, kind = _anyangle_of(rec) if rec.result.method == ANYANGLE_BOUND else _optimum_of(rec)
+    else:
+        opt, kind = _reference(rec.result.method, variant, optimum, anyangle)
+    return dataclasses.replace(rec, optimum=opt if kind == "proven" else None, gap_kind=kind or "",
+                               gap=gap(opt, rec.result.coverage, rec.result.feasible))
+
+
+def refresh_gaps(store: ResultsStore) -> int:
+    """Give every stored record the gap of today's rules and references (:func:`with_gap`): a
+    record stored before a rule changed, or before its variant's phase-0 run was made again
+    (another time limit), kept the gap it was stored with. Returns how many rows changed."""
+    records = store.records
+    optimum, anyangle = _references(records)
+    fresh = [with_gap(r, v, optimum, anyangle) for r in records
+             if (v := variant_of(r.key)) is not None]
+    return store.update_rows(fresh)
 
 
 def run_study(study: Study, jobs: int | None = None, scheduler: str | None = None,
@@ -500,6 +553,7 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
         raise InputError("jobs", f"must be a positive integer or None (all cores), got {jobs!r}")
     if scheduler is not None and not (isinstance(scheduler, str) and scheduler.strip()):
         raise InputError("scheduler", f"must be an address such as tcp://HOST:8786, got {scheduler!r}")
+    check_study(study)  # a Study made in Python, not by make_study, meets the same rules
     if runs is None:
         runs, skips = plan(study)
     else:
@@ -519,34 +573,17 @@ def run_study(study: Study, jobs: int | None = None, scheduler: str | None = Non
         bar = stack.enter_context(contextlib.closing(_progress(len(runs), len(runs) - len(todo),
                                                                progress)))
         for phase in (0, 1):
-            optimum: dict[str, tuple[float | None, str | None]] = {}  # of the lattice problem
-            anyangle: dict[str, tuple[float | None, str | None]] = {}  # of the any-angle problem
-            if phase == 1:
-                for stored in store.records:
-                    if stored.phase == 0:
-                        vkey = variant_of(stored.key)
-                        if vkey is None:
-                            continue
-                        if stored.result.method == ANYANGLE_BOUND:
-                            anyangle[vkey] = _anyangle_of(stored)
-                        else:
-                            optimum[vkey] = _optimum_of(stored)
             batch = [r for r in todo if r.phase == phase]
             if not batch:
                 continue
+            # phase 1: the references of the phase-0 records stored (this run's and earlier ones)
+            optimum, anyangle = _references(store.records) if phase == 1 else ({}, {})
             by_key = {r.key: r for r in batch}
             records = stack.enter_context(contextlib.closing(pool.map(batch)))
             for rec in records:
-                run = by_key[rec.key]
-                if phase == 0:
-                    opt, kind = (_anyangle_of(rec) if run.method == ANYANGLE_BOUND else _optimum_of(rec))
-                else:
-                    opt, kind = _reference(run, optimum, anyangle)
-                rec = dataclasses.replace(rec, optimum=opt if kind == "proven" else None,
-                                          gap_kind=kind or "",
-                                          gap=gap(opt, rec.result.coverage, rec.result.feasible))
-                store.append(rec)
+                store.append(with_gap(rec, by_key[rec.key].variant, optimum, anyangle))
                 bar.update(rec)
+        refresh_gaps(store)  # the rows stored by an earlier run, by today's rules and references
         return store.path
 
 

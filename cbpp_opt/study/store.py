@@ -595,6 +595,27 @@ class ResultsStore:
         else:  # a replaced older row stays in the file until it is rewritten (at close; the
             self._append_csv(clean)  # reader keeps the last row of a run)
 
+    def update_rows(self, records: list[RunRecord]) -> int:
+        """Replace the rows of runs already stored (same keys) whose cells changed, their histories
+        kept: one transaction, then one export of results.csv. Returns how many rows changed.
+        Records of keys not stored are ignored."""
+        changed = [(r.key, r.csv_row()) for r in records if r.key in self._rows]
+        changed = [(k, row) for k, row in changed if row != self._rows[k]]
+        if not changed:
+            return 0
+        db = self._need_open()
+        try:
+            with db:
+                db.execute("BEGIN IMMEDIATE")
+                db.executemany("UPDATE runs SET row = ? WHERE key = ?",
+                               [(json.dumps(row), k) for k, row in changed])
+        except sqlite3.Error as exc:
+            raise _disk_error(exc, self.out / DB_NAME) from None
+        for k, row in changed:
+            self._rows[k] = row
+        self._export_csv()
+        return len(changed)
+
     def _append_csv(self, clean: dict) -> None:
         try:
             if self._csv is None:
