@@ -844,8 +844,9 @@ def add_parsers(subparsers) -> None:
                    help="the instance the result solved")
     p.add_argument("--format", required=True, choices=FORMATS)
     p.add_argument("--altitude", type=float, default=None, metavar="M",
-                   help="flight height in metres above the launch point S (plan, waypoints, kml, "
-                        f"gpx; default {DEFAULT_ALTITUDE:g})")
+                   help="flight height in metres above the launch point S (plan, waypoints, kml; "
+                        "gpx names it in the route's desc, having no relative elevation; "
+                        f"default {DEFAULT_ALTITUDE:g})")
     p.add_argument("--out", default=None, metavar="FILE")
     p.set_defaults(handler=cmd_export)
 

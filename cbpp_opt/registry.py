@@ -316,9 +316,9 @@ def min_leg_refusal(spec: MethodSpec, instance: Instance) -> str:
     """
     if spec.problem != "lattice" or spec.is_bound or instance.min_leg <= 1.0:
         return ""
-    return (f"method {spec.name!r} solves the lattice problem, whose walks have legs of 1 cell; "
-            f"it does not model min_leg = {instance.min_leg:.6g} > 1 (use an any-angle method, "
-            f"or min_leg <= 1)")
+    return (f"method {spec.name!r} solves the lattice problem, whose walks may turn after any "
+            f"unit step (a leg of 1 cell); it does not model min_leg = {instance.min_leg:.6g} > 1 "
+            f"(use an any-angle method, or min_leg <= 1)")
 
 
 def four_move_restriction(instance: Instance) -> tuple[Instance | None, str]:

@@ -2,6 +2,7 @@
 
 - :class:`Deadline` (and :class:`DeadlineExpired`): the wall-clock budget of one solve;
 - :class:`MethodOutput`: what a method's ``run`` hands back to :func:`cbpp_opt.registry.solve`;
+- :func:`keep_interrupts`: a Ctrl-C or SIGTERM that a C solver swallows is raised again after it;
 - :class:`CheckedParams`, :func:`param` and :class:`Interval`: a method's frozen ``Params``
   dataclass states each field's constraint beside the field (cf. scikit-learn's
   ``utils/_param_validation.py``), and one ``__post_init__`` checks them when the parameters are
@@ -14,12 +15,16 @@ re-exports them (``from cbpp_opt.registry import MethodOutput`` keeps working).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import numbers
+import os
+import signal
+import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Iterator
 
 from .errors import InputError
 
@@ -35,6 +40,48 @@ class MethodOutput:
     rise: float | None = None  # f_R (paper eq. 13) for generational methods
     history: list[dict] | None = None  # per-generation records
     message: str | None = None
+
+
+@contextlib.contextmanager
+def keep_interrupts() -> Iterator[None]:
+    """Around a C solver that swallows interrupts (casadi's IPOPT interface reads a Ctrl-C with
+    ``PyOS_InterruptOccurred``, which clears it before Python's handler sees it, and turns it into
+    a warning; a SIGTERM's KeyboardInterrupt it catches likewise): a SIGINT or SIGTERM that
+    arrives meanwhile is raised again as KeyboardInterrupt when the solver returns, so that
+    ``cbpp`` stops (exit 130) and a study keeps its finished runs. The signals are seen through
+    a wakeup file descriptor of its own (:func:`signal.set_wakeup_fd`, written by Python's C-level
+    handler whatever the solver does), whose bytes are passed on to the one it replaces (the
+    command line's SIGTERM watchdog). Main thread only; elsewhere it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    r, w = os.pipe()
+    os.set_blocking(r, False)
+    os.set_blocking(w, False)
+    try:
+        outer = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+    except (ValueError, OSError):
+        os.close(r)
+        os.close(w)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.set_wakeup_fd(outer, warn_on_full_buffer=False)
+        try:
+            data = os.read(r, 1024)
+        except OSError:  # nothing arrived
+            data = b""
+        os.close(r)
+        os.close(w)
+        if outer >= 0 and data:
+            try:
+                os.write(outer, data)
+            except OSError:
+                pass
+        if {signal.SIGINT, signal.SIGTERM} & set(data):  # also over the solver's own error
+            raise KeyboardInterrupt  # noqa: B012 - the interrupt is what happened
 
 
 class DeadlineExpired(Exception):

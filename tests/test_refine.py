@@ -189,3 +189,43 @@ def test_polish_takes_a_feasible_path_with_nearly_repeated_points():
     P = _tight_arc_path()
     path, cov, _ = polish(inst, P, Deadline(5), 2.0, np.random.default_rng(0))
     assert evaluate(inst, path).feasible and cov >= evaluate(inst, P).coverage - 1e-12
+
+
+def test_an_interrupt_during_ipopt_is_not_swallowed():
+    """casadi's IPOPT interface reads a Ctrl-C itself (PyOS_InterruptOccurred clears it before
+    Python's handler runs) and turns it into a warning: `cbpp solve --method anyangle` went on to
+    its time limit and exited 0 after Ctrl-C or SIGTERM, 3 times in 4. keep_interrupts raises it
+    again when the solver returns."""
+    import os
+    import signal
+    import threading
+    import time
+
+    import casadi as ca
+
+    from cbpp_opt.runtime import keep_interrupts
+
+    opti = ca.Opti()
+    x = opti.variable(20000)
+    opti.minimize(ca.sumsqr(ca.sin(x) * ca.cos(3 * x) - 0.3) + ca.sum1(ca.exp(-x ** 2)))
+    opti.solver("ipopt", {"print_time": False, "error_on_fail": False},
+                {"print_level": 0, "sb": "yes", "max_iter": 100000, "max_wall_time": 20.0,
+                 "tol": 1e-14, "hessian_approximation": "limited-memory"})
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        old = signal.signal(signal.SIGTERM, signal.default_int_handler)  # as cbpp's handler
+        timer = threading.Timer(0.5, os.kill, (os.getpid(), sig))
+        t0 = time.perf_counter()
+        try:
+            timer.start()
+            with pytest.raises(KeyboardInterrupt):
+                with keep_interrupts():
+                    try:
+                        opti.solve_limited()
+                    except RuntimeError:  # as refine does: the last iterate is used
+                        pass
+        finally:
+            timer.cancel()
+            signal.signal(signal.SIGTERM, old)
+        assert time.perf_counter() - t0 < 10.0  # the solve stopped at the signal, not at 20 s
+    with keep_interrupts():  # no signal: nothing raised
+        pass

@@ -30,7 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..instance import TOL, Instance
-from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, keep_interrupts, param
 from ..status import ERROR, INFEASIBLE, OPTIMAL, TIME_LIMIT
 from ..engines.lattice_model import (StateGraph, coverage, euler_trail, project_states,
                                      trail_path)
@@ -151,7 +151,8 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
             opts["highs"] = {"time_limit": float(seconds), "mip_rel_gap": 0.0, "threads": 1,
                              "log_to_console": False, "output_flag": False}
         opti.solver(params.plugin, opts)
-        sol = opti.solve_limited()
+        with keep_interrupts():  # casadi turns a Ctrl-C into a warning
+            sol = opti.solve_limited()
         stats = opti.stats()
         status = str(stats.get("return_status", ""))
         if "nfeasible" in status:

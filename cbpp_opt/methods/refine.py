@@ -69,7 +69,7 @@ from ..errors import InputError
 from ..evaluate import (as_path, evaluate, is_feasible, legs, merge_short_legs,
                         path_length, path_smoothness)
 from ..instance import Instance
-from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, param
+from ..runtime import CheckedParams, Deadline, Interval, MethodOutput, keep_interrupts, param
 from ..status import FEASIBLE, NOT_FOUND, PROVEN, TIME_LIMIT
 from ..zones import segments_blocked
 
@@ -452,7 +452,8 @@ def _solve_stage(instance: Instance, x0: np.ndarray, params: Params, beta: float
                  "max_wall_time": max(float(seconds) - (time.perf_counter() - t0), 1e-3), "tol": 1e-6,
                  "constr_viol_tol": 1e-9, "hessian_approximation": "limited-memory"})
     try:
-        sol = opti.solve_limited()
+        with keep_interrupts():  # casadi turns a Ctrl-C into a warning
+            sol = opti.solve_limited()
         x = np.asarray(sol.value(X), dtype=np.float64).reshape(n, 2)
     except RuntimeError:
         try:  # IPOPT's last iterate
