@@ -45,18 +45,25 @@ class MethodOutput:
 @contextlib.contextmanager
 def keep_interrupts() -> Iterator[None]:
     """Around a C solver that swallows interrupts (casadi's IPOPT interface reads a Ctrl-C with
-    ``PyOS_InterruptOccurred``, which clears it before Python's handler sees it, and turns it into
-    a warning; a SIGTERM's KeyboardInterrupt it catches likewise): a SIGINT or SIGTERM that
-    arrives meanwhile is raised again as KeyboardInterrupt when the solver returns, so that
-    ``cbpp`` stops (exit 130) and a study keeps its finished runs. The signals are seen through
-    a wakeup file descriptor of its own (:func:`signal.set_wakeup_fd`, written by Python's C-level
-    handler whatever the solver does), whose bytes are passed on to the one it replaces (the
-    command line's SIGTERM watchdog). Main thread only; elsewhere it does nothing."""
+    ``PyOS_InterruptOccurred``, which clears it before Python's handler runs, and turns it into a
+    warning; a SIGTERM's KeyboardInterrupt it catches likewise): the SIGINT or SIGTERM that
+    arrived meanwhile is handed, when the solver returns, to the Python handler in place (Python's
+    own and the command line's raise KeyboardInterrupt, so that ``cbpp`` stops with exit 130 and
+    a study keeps its finished runs; an embedding program's own handler does what it does).
+
+    The signals are seen through a wakeup file descriptor of its own (:func:`signal.set_wakeup_fd`,
+    written by Python's C-level handler whatever the solver does), relayed at once by a thread to
+    the descriptor it replaces (the command line's SIGTERM watchdog forces the exit of a solver
+    that does not return). Python's own C-level handlers are installed again afterwards: CBC
+    (``milp-casadi``'s ``plugin = "cbc"``) sets its own for SIGINT and leaves it, so that no
+    Ctrl-C reached Python again in that process. IPOPT listens to Ctrl-C only: a SIGTERM is handed to it as a SIGINT
+    too (when Ctrl-C has Python's own handler, which raises KeyboardInterrupt), so that it stops
+    at once rather than at its iteration or time limit. Main thread only; elsewhere it does
+    nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     r, w = os.pipe()
-    os.set_blocking(r, False)
     os.set_blocking(w, False)
     try:
         outer = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
@@ -65,23 +72,52 @@ def keep_interrupts() -> Iterator[None]:
         os.close(w)
         yield
         return
+    seen = bytearray()
+    ctrl_c = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+    def relay() -> None:
+        while True:
+            try:
+                data = os.read(r, 64)
+            except OSError:
+                return
+            if not data:  # w closed: the solve is over
+                return
+            if signal.SIGTERM in data and signal.SIGINT not in seen and ctrl_c:
+                # the solver listens to Ctrl-C only (IPOPT runs on past a SIGTERM): hand it one
+                os.kill(os.getpid(), signal.SIGINT)
+            seen.extend(data)
+            if outer >= 0:
+                try:
+                    os.write(outer, data)
+                except OSError:
+                    pass
+
+    thread = threading.Thread(target=relay, daemon=True, name="cbpp-keep-interrupts")
+    thread.start()
+    closing = False
     try:
         yield
+    except GeneratorExit:  # closed unresumed (an interrupt ended the with statement's exit)
+        closing = True
+        raise
     finally:
-        signal.set_wakeup_fd(outer, warn_on_full_buffer=False)
-        try:
-            data = os.read(r, 1024)
-        except OSError:  # nothing arrived
-            data = b""
-        os.close(r)
+        try:  # (run late, by the generator's close, the outer descriptor may be gone)
+            signal.set_wakeup_fd(outer, warn_on_full_buffer=False)
+        except (ValueError, OSError):
+            signal.set_wakeup_fd(-1)
+        for signum in (signal.SIGINT, signal.SIGTERM):  # a solver's own C handler left behind
+            handler = signal.getsignal(signum)          # (CBC's takes Ctrl-C for good): Python's
+            if handler is not None:                     # again
+                signal.signal(signum, handler)
         os.close(w)
-        if outer >= 0 and data:
-            try:
-                os.write(outer, data)
-            except OSError:
-                pass
-        if {signal.SIGINT, signal.SIGTERM} & set(data):  # also over the solver's own error
-            raise KeyboardInterrupt  # noqa: B012 - the interrupt is what happened
+        thread.join(1.0)
+        os.close(r)
+        for signum in dict.fromkeys(seen) if not closing else ():  # each once, in order
+            if signum in (signal.SIGINT, signal.SIGTERM):
+                handler = signal.getsignal(signum)
+                if callable(handler):  # over the solver's own error, if it raised one
+                    handler(signum, None)
 
 
 class DeadlineExpired(Exception):

@@ -3,6 +3,7 @@ half-written)."""
 
 import json
 import shutil
+import signal
 import subprocess
 import sys
 
@@ -428,3 +429,23 @@ def test_methods_text_says_bound_for_bound_methods(capsys):
     kinds = {line.split()[0]: line.split(",")[1].split()[0] for line in out.splitlines()}
     assert code == 0 and kinds["bound"] == "bound" and kinds["anyangle-bound"] == "bound"
     assert kinds["exact"] == "exact" and kinds["shortest"] == "heuristic"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupt_stops_refine_inside_ipopt(sig):
+    """Ctrl-C or SIGTERM during refine's IPOPT stages: casadi swallowed it (a warning), the run
+    went on to its time limit and exited 0; now it exits 130 at once. (About half the signals
+    land in IPOPT here, the others in the model's build, where Python stops it as before; the
+    time limit, 40 s, is far beyond the wait.)"""
+    import time
+
+    p = subprocess.Popen([_exe(), "solve", str(INST), "--method", "refine", "--seed", "1",
+                          "--time-limit", "40", "--param", "base=shortest", "--param", "starts=40",
+                          "--param", "max_iter=3000"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)  # shortest takes milliseconds: refine's IPOPT stages are running (40 starts)
+    t0 = time.perf_counter()
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and err.strip().endswith("cbpp: interrupted"), err
+    assert time.perf_counter() - t0 < 15 and out == ""

@@ -56,3 +56,19 @@ def test_casadi_constant_rows(kw):
     a, b = solve(inst, "milp", time_limit=30), solve(inst, "milp-casadi", time_limit=30)
     assert a.status == b.status == "optimal", b.message
     assert b.coverage == pytest.approx(a.coverage, abs=1e-9) and b.bound == pytest.approx(a.coverage)
+
+
+def test_ctrl_c_reaches_python_after_a_cbc_solve():
+    """CBC installs its own SIGINT handler and leaves it: after one `plugin = "cbc"` solve no
+    Ctrl-C reached Python again in the process (a study or a notebook went deaf to it). The
+    solve's keep_interrupts installs Python's handlers again."""
+    import os
+    import signal
+    import time
+
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    r = solve(make_case(CASES[3]), "milp-casadi", params={"plugin": "cbc"})
+    assert r.status == "optimal"
+    with pytest.raises(KeyboardInterrupt):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(2.0)  # Python's handler raises at once; CBC's would let this sleep run out

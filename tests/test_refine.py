@@ -205,13 +205,13 @@ def test_an_interrupt_during_ipopt_is_not_swallowed():
 
     from cbpp_opt.runtime import keep_interrupts
 
-    opti = ca.Opti()
-    x = opti.variable(20000)
-    opti.minimize(ca.sumsqr(ca.sin(x) * ca.cos(3 * x) - 0.3) + ca.sum1(ca.exp(-x ** 2)))
-    opti.solver("ipopt", {"print_time": False, "error_on_fail": False},
-                {"print_level": 0, "sb": "yes", "max_iter": 100000, "max_wall_time": 20.0,
-                 "tol": 1e-14, "hessian_approximation": "limited-memory"})
     for sig in (signal.SIGINT, signal.SIGTERM):
+        opti = ca.Opti()  # a fresh problem each time (an interrupted Opti may not solve again)
+        x = opti.variable(20000)
+        opti.minimize(ca.sumsqr(ca.sin(x) * ca.cos(3 * x) - 0.3) + ca.sum1(ca.exp(-x ** 2)))
+        opti.solver("ipopt", {"print_time": False, "error_on_fail": False},
+                    {"print_level": 0, "sb": "yes", "max_iter": 100000, "max_wall_time": 20.0,
+                     "tol": 1e-14, "hessian_approximation": "limited-memory"})
         old = signal.signal(signal.SIGTERM, signal.default_int_handler)  # as cbpp's handler
         timer = threading.Timer(0.5, os.kill, (os.getpid(), sig))
         t0 = time.perf_counter()
@@ -229,3 +229,61 @@ def test_an_interrupt_during_ipopt_is_not_swallowed():
         assert time.perf_counter() - t0 < 10.0  # the solve stopped at the signal, not at 20 s
     with keep_interrupts():  # no signal: nothing raised
         pass
+
+
+def test_every_casadi_solve_runs_inside_keep_interrupts(monkeypatch):
+    """The wiring of the fix above: refine's IPOPT stages and milp-casadi's solves each run
+    inside keep_interrupts (removing it from either module fails this)."""
+    import contextlib
+
+    from cbpp_opt.methods import milp_casadi, refine
+
+    entered = []
+
+    @contextlib.contextmanager
+    def recorder():
+        entered.append(1)
+        yield
+
+    inst = make_instance(5, 5, eps_length=10, eps_smoothness=math.pi / 2)
+    for module, method, kw in ((refine, "refine", {"params": {"base": "shortest", "rounds": 1}}),
+                               (milp_casadi, "milp-casadi", {})):
+        entered.clear()
+        monkeypatch.setattr(module, "keep_interrupts", recorder)
+        r = solve(inst, method, time_limit=20, **kw)
+        assert r.status in ("optimal", "feasible") and entered, method
+
+
+def test_keep_interrupts_relays_every_signal_to_the_outer_wakeup_fd_at_once():
+    """cbpp's SIGTERM watchdog reads the wakeup descriptor keep_interrupts replaces: a signal must
+    reach it while the solver runs (it forces the exit of a solver that does not return), not
+    after. The outer descriptor is restored afterwards."""
+    import os
+    import signal
+    import time
+
+    from cbpp_opt.runtime import keep_interrupts
+
+    r, w = os.pipe()
+    os.set_blocking(r, False)
+    os.set_blocking(w, False)
+    old_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+    old_handler = signal.signal(signal.SIGUSR1, lambda signum, frame: None)
+    try:
+        with keep_interrupts():
+            os.kill(os.getpid(), signal.SIGUSR1)
+            deadline = time.monotonic() + 5
+            got = b""
+            while signal.SIGUSR1 not in got and time.monotonic() < deadline:
+                time.sleep(0.01)
+                try:
+                    got += os.read(r, 64)
+                except BlockingIOError:
+                    pass
+            assert signal.SIGUSR1 in got  # relayed while inside
+        assert signal.set_wakeup_fd(w, warn_on_full_buffer=False) == w  # restored
+    finally:
+        signal.signal(signal.SIGUSR1, old_handler)
+        signal.set_wakeup_fd(old_fd)
+        os.close(r)
+        os.close(w)

@@ -410,3 +410,25 @@ def test_a_resumed_study_gives_its_stored_rows_the_gaps_of_todays_rules(tmp_path
     assert read_histories(tmp_path / "o") == hist
     with ResultsStore(tmp_path / "o") as st:
         assert runner.refresh_gaps(st) == 0  # nothing changes twice
+
+
+@pytest.mark.parametrize("order", ["proof first", "bound first"])
+def test_the_best_stored_reference_of_a_variant_counts_whatever_the_order(tmp_path, order):
+    """Two phase-0 records of one variant (the exact solver's proof, and a bound run of another
+    size rule): the last one stored was every row's reference, so a later bound run (or a time
+    limit without a bound) took the proven gaps of the rows stored before; the proven optimum
+    now counts, in either order."""
+    from helpers import make_instance
+
+    d = tmp_path / "inst"
+    save_instance(make_instance(5, 5, name="g", eps_length=9, eps_smoothness=1.6), d / "g.json")
+    base = {"instances": [str(d)], "methods": ["shortest", "dijkstra"], "exact": "exact",
+            "out": str(tmp_path / "o")}
+    proof, bound = make_study(base), make_study({**base, "exact_max_cells": 1})
+    for s in ([proof, bound] if order == "proof first" else [bound, proof]):
+        df = read_results(run_study(s, jobs=1, progress=False))
+    assert set(df.loc[df["phase"] == 0, "method"]) == {"exact", "bound"}
+    planners = df[df["phase"] == 1]
+    optimum = float(df.loc[df["method"] == "exact", "coverage"].iloc[0])
+    assert (planners["gap_kind"] == "proven").all() and (planners["optimum"] == optimum).all()
+    assert len(planners) == 2  # shortest and dijkstra once: the same runs in both studies

@@ -339,9 +339,8 @@ def check_study(study: Study) -> Study:
         if m not in planners | phase0:
             runs = ", ".join(sorted(planners)) + (f"; phase 0: {', '.join(sorted(phase0))}"
                                                   if phase0 else "")
-            how = ("the paper protocol runs no other" if paper
-                   else "add it to methods (or --methods) or remove the table")
-            raise InputError(where, f"the study does not run {m!r} (its methods: {runs}); {how}")
+            raise InputError(where, f"the study does not run {m!r} (its methods: {runs}); "
+                                    f"{_how_to_run(m, study)}")
         single = "the paper protocol runs one configuration of each method" if paper else (
             f"{m!r} runs once per variant, in phase 0")
         if paper or m not in planners:
@@ -352,6 +351,21 @@ def check_study(study: Study) -> Study:
             raise InputError(f"{where}.C", "the paper protocol sweeps C by [paper] apf_C")
         _check_method_params(where, m, table)
     return study
+
+
+def _how_to_run(method: str, study: Study) -> str:
+    """What would make ``study`` run ``method`` (the end of the refusal of its table)."""
+    if method == "bound":
+        return ("bound runs in phase 0 only, on the variants beyond exact_max_cells (set it, with "
+                "an exact solver and bounds = true)")
+    if method == ANYANGLE_BOUND:
+        return ("anyangle-bound runs in phase 0 only, beside an any-angle planner (with an exact "
+                "solver and bounds = true) or when named in methods")
+    if study.protocol == "paper":
+        return "the paper protocol runs no other"
+    if method == study.exact or (study.exact == "auto" and method in ("exact", "milp")):
+        return f"the study's exact solver is {exact_method(study)!r}"
+    return "add it to methods (or --methods) or remove the table"
 
 
 @dataclass(frozen=True)

@@ -86,7 +86,6 @@ from .store import SHORT_HASH, ResultsStore, RunRecord, content_hash, run_key, v
 RESTRICTION_4 = "4-move restriction"
 #: the skipped (method, instance variant) pairs of a study, beside results.csv
 SKIPPED_FILE = "skipped.json"
-#: the method whose bound is the reference of the any-angle rows (``gap_kind`` of the same name)
 
 
 # --- expansion ----------------------------------------------------------------------------------
@@ -472,9 +471,22 @@ def _reference(method: str, variant: str, optimum: dict,
 References = dict[str, tuple[float | None, str | None]]
 
 
+def _better(new: tuple[float | None, str | None], old: tuple[float | None, str | None] | None) -> bool:
+    """Whether reference ``new`` beats ``old`` for one variant: every stored phase-0 record of a
+    variant (its content, budgets included, is in the key) proves its reference, so the best one
+    counts: a proven optimum over any bound, else the smallest bound; none never replaces one."""
+    if new[0] is None:
+        return False
+    if old is None or old[0] is None:
+        return True
+    rank_new, rank_old = new[1] != "proven", old[1] != "proven"
+    return (rank_new, new[0]) < (rank_old, old[0])
+
+
 def _references(records: Iterable[RunRecord]) -> tuple[References, References]:
-    """The references of each instance variant, from its stored phase-0 records: the lattice
-    optimum or bound, and the any-angle bound."""
+    """The best reference of each instance variant (:func:`_better`) over its stored phase-0
+    records, whatever their order or configuration (an exact run of another time limit, a
+    ``bound`` run of another size rule): the lattice optimum or bound, and the any-angle bound."""
     optimum: References = {}  # of the lattice problem
     anyangle: References = {}  # of the any-angle problem
     for stored in records:
@@ -482,10 +494,10 @@ def _references(records: Iterable[RunRecord]) -> tuple[References, References]:
             vkey = variant_of(stored.key)
             if vkey is None:
                 continue
-            if stored.result.method == ANYANGLE_BOUND:
-                anyangle[vkey] = _anyangle_of(stored)
-            else:
-                optimum[vkey] = _optimum_of(stored)
+            refs, ref = ((anyangle, _anyangle_of(stored)) if stored.result.method == ANYANGLE_BOUND
+                         else (optimum, _optimum_of(stored)))
+            if _better(ref, refs.get(vkey)):
+                refs[vkey] = ref
     return optimum, anyangle
 
 
