@@ -19,6 +19,7 @@ from . import __version__
 from .console import check_writable_file, stdout_to_stderr, write_output_file
 from .errors import InputError
 from .evaluate import as_path, evaluate, infeasibility
+from .runtime import interrupting
 from .instance import load_instance, read_json
 from . import export as _export, maps as _maps
 from .registry import get, methods, solve
@@ -170,6 +171,7 @@ def _cmd_methods(args) -> int:
     return 0
 
 
+@interrupting
 def _interrupt(signum, frame):
     """SIGTERM handled as Ctrl-C: the study ends its workers and keeps its finished runs."""
     raise KeyboardInterrupt

@@ -42,24 +42,37 @@ class MethodOutput:
     message: str | None = None
 
 
+#: signal handlers known to raise KeyboardInterrupt: Python's own, and those marked
+#: :func:`interrupting` (the command line's SIGTERM handler)
+INTERRUPTING: set[Callable] = {signal.default_int_handler}
+
+
+def interrupting(handler: Callable) -> Callable:
+    """Mark a signal handler as one that raises KeyboardInterrupt (:func:`keep_interrupts` may then
+    hand its signal to a solver as a Ctrl-C)."""
+    INTERRUPTING.add(handler)
+    return handler
+
+
 @contextlib.contextmanager
 def keep_interrupts() -> Iterator[None]:
     """Around a C solver that swallows interrupts (casadi's IPOPT interface reads a Ctrl-C with
     ``PyOS_InterruptOccurred``, which clears it before Python's handler runs, and turns it into a
-    warning; a SIGTERM's KeyboardInterrupt it catches likewise): the SIGINT or SIGTERM that
-    arrived meanwhile is handed, when the solver returns, to the Python handler in place (Python's
-    own and the command line's raise KeyboardInterrupt, so that ``cbpp`` stops with exit 130 and
-    a study keeps its finished runs; an embedding program's own handler does what it does).
+    warning; a SIGTERM's KeyboardInterrupt it catches likewise): each SIGINT or SIGTERM that
+    arrived meanwhile is handed, when the solver returns, to the Python handler in place. Python's
+    own and the command line's raise KeyboardInterrupt, so that ``cbpp`` stops with exit 130 and a
+    study keeps its finished runs; an embedding program's own handler does what it does (a
+    SIGTERM's handler may so run twice: once inside the solver, once here).
 
     The signals are seen through a wakeup file descriptor of its own (:func:`signal.set_wakeup_fd`,
     written by Python's C-level handler whatever the solver does), relayed at once by a thread to
     the descriptor it replaces (the command line's SIGTERM watchdog forces the exit of a solver
-    that does not return). Python's own C-level handlers are installed again afterwards: CBC
-    (``milp-casadi``'s ``plugin = "cbc"``) sets its own for SIGINT and leaves it, so that no
-    Ctrl-C reached Python again in that process. IPOPT listens to Ctrl-C only: a SIGTERM is handed to it as a SIGINT
-    too (when Ctrl-C has Python's own handler, which raises KeyboardInterrupt), so that it stops
-    at once rather than at its iteration or time limit. Main thread only; elsewhere it does
-    nothing."""
+    that does not return). IPOPT listens to Ctrl-C only: when both signals have handlers that raise
+    KeyboardInterrupt (:data:`INTERRUPTING`), a SIGTERM is handed to it as a SIGINT as well, so
+    that it stops at once rather than at its iteration or time limit (that SIGINT is not handed
+    on again). Python's own C-level handlers are installed again afterwards: CBC (``milp-casadi``'s
+    ``plugin = "cbc"``) sets its own for SIGINT and leaves it, so that no Ctrl-C reached Python
+    again in that process. Main thread only; elsewhere it does nothing."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -73,7 +86,9 @@ def keep_interrupts() -> Iterator[None]:
         yield
         return
     seen = bytearray()
-    ctrl_c = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    sent: list[int] = []  # the SIGINTs the relay sent for a SIGTERM
+    pass_term = (signal.getsignal(signal.SIGINT) in INTERRUPTING
+                 and signal.getsignal(signal.SIGTERM) in INTERRUPTING)
 
     def relay() -> None:
         while True:
@@ -83,8 +98,8 @@ def keep_interrupts() -> Iterator[None]:
                 return
             if not data:  # w closed: the solve is over
                 return
-            if signal.SIGTERM in data and signal.SIGINT not in seen and ctrl_c:
-                # the solver listens to Ctrl-C only (IPOPT runs on past a SIGTERM): hand it one
+            if signal.SIGTERM in data and pass_term and not sent:
+                sent.append(signal.SIGINT)  # the solver listens to Ctrl-C only: hand it one
                 os.kill(os.getpid(), signal.SIGINT)
             seen.extend(data)
             if outer >= 0:
@@ -94,30 +109,37 @@ def keep_interrupts() -> Iterator[None]:
                     pass
 
     thread = threading.Thread(target=relay, daemon=True, name="cbpp-keep-interrupts")
-    thread.start()
     closing = False
     try:
+        thread.start()
         yield
     except GeneratorExit:  # closed unresumed (an interrupt ended the with statement's exit)
         closing = True
         raise
     finally:
-        try:  # (run late, by the generator's close, the outer descriptor may be gone)
-            signal.set_wakeup_fd(outer, warn_on_full_buffer=False)
-        except (ValueError, OSError):
-            signal.set_wakeup_fd(-1)
+        try:  # the descriptors first: a handler that runs below cannot leak them
+            try:  # (run late, by the generator's close, the outer descriptor may be gone)
+                signal.set_wakeup_fd(outer, warn_on_full_buffer=False)
+            except (ValueError, OSError):
+                signal.set_wakeup_fd(-1)
+        finally:
+            os.close(w)
+            if thread.ident is not None:
+                thread.join(1.0)
+            os.close(r)
         for signum in (signal.SIGINT, signal.SIGTERM):  # a solver's own C handler left behind
             handler = signal.getsignal(signum)          # (CBC's takes Ctrl-C for good): Python's
             if handler is not None:                     # again
                 signal.signal(signum, handler)
-        os.close(w)
-        thread.join(1.0)
-        os.close(r)
-        for signum in dict.fromkeys(seen) if not closing else ():  # each once, in order
-            if signum in (signal.SIGINT, signal.SIGTERM):
-                handler = signal.getsignal(signum)
-                if callable(handler):  # over the solver's own error, if it raised one
-                    handler(signum, None)
+        if not closing:
+            signals = list(dict.fromkeys(seen))  # each once, in the order they came
+            if sent and seen.count(signal.SIGINT) <= len(sent):
+                signals = [x for x in signals if x != signal.SIGINT]  # only the relay's own
+            for signum in signals:
+                if signum in (signal.SIGINT, signal.SIGTERM):
+                    handler = signal.getsignal(signum)
+                    if callable(handler):  # over the solver's own error, if it raised one
+                        handler(signum, None)
 
 
 class DeadlineExpired(Exception):

@@ -72,3 +72,17 @@ def test_ctrl_c_reaches_python_after_a_cbc_solve():
     with pytest.raises(KeyboardInterrupt):
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(2.0)  # Python's handler raises at once; CBC's would let this sleep run out
+
+
+def test_cbc_keeps_the_time_limit():
+    """CBC was given no time limit: lost-person.json with a 30 s limit still ran at 70 s. Its
+    `seconds` is the time left now (the model's build and the evaluator come on top)."""
+    import time
+
+    from helpers import ROOT
+    from cbpp_opt.instance import load_instance
+
+    inst = load_instance(ROOT / "data" / "maps" / "lost-person.json")
+    t0 = time.perf_counter()
+    r = solve(inst, "milp-casadi", params={"plugin": "cbc"}, time_limit=4.0)
+    assert time.perf_counter() - t0 < 20 and r.status in ("time_limit", "optimal", "feasible")

@@ -287,3 +287,35 @@ def test_keep_interrupts_relays_every_signal_to_the_outer_wakeup_fd_at_once():
         signal.set_wakeup_fd(old_fd)
         os.close(r)
         os.close(w)
+
+
+def test_keep_interrupts_leaves_an_embedding_programs_handler_its_own():
+    """A program whose SIGTERM handler sets a flag got a KeyboardInterrupt (the SIGINT handed to
+    IPOPT for a SIGTERM): that hand-over is only for handlers that raise KeyboardInterrupt."""
+    import os
+    import signal
+    import time
+
+    from cbpp_opt.runtime import keep_interrupts
+
+    got = []
+    old = signal.signal(signal.SIGTERM, lambda signum, frame: got.append(signum))
+    try:
+        with keep_interrupts():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.3)
+        time.sleep(0.3)  # a stray SIGINT would raise here
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert got and set(got) == {signal.SIGTERM}
+
+
+def test_the_best_of_several_references_counts():
+    from cbpp_opt.study.runner import _better
+
+    assert _better((5.0, "proven"), (4.0, "bound"))  # a proof over any bound
+    assert not _better((4.0, "bound"), (5.0, "proven"))
+    assert _better((6.0, "bound"), (7.0, "bound")) and not _better((7.0, "bound"), (6.0, "bound"))
+    assert _better((5.0 + 1e-12, "proven"), (5.0, "proven"))  # a path's coverage, the larger
+    assert not _better((None, None), (7.0, "bound")) and _better((7.0, "bound"), (None, None))
+    assert _better((7.0, "anyangle-bound"), None)

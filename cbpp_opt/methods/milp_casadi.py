@@ -95,6 +95,14 @@ def start_component(sg: StateGraph, mult: np.ndarray) -> np.ndarray:
     return out
 
 
+def _cbc_interrupted(opti, params: Params) -> None:
+    """KeyboardInterrupt when CBC stopped on a Ctrl-C: CBC sets its own SIGINT handler for the
+    solve, so Python's never runs, and CBC ends "stopped by event handler" (its only event is the
+    signal), which was an ``error`` result and the study went on."""
+    if params.plugin == "cbc" and "event handler" in str(opti.stats().get("return_status", "")):
+        raise KeyboardInterrupt
+
+
 def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOutput:
     import casadi as ca
 
@@ -150,9 +158,16 @@ def run(instance: Instance, params: Params, rng, deadline: Deadline) -> MethodOu
         if params.plugin == "highs":
             opts["highs"] = {"time_limit": float(seconds), "mip_rel_gap": 0.0, "threads": 1,
                              "log_to_console": False, "output_flag": False}
+        else:  # cbc: its "seconds" (it had no limit: lost-person.json ran on past 70 s of 30)
+            opts["cbc"] = {"seconds": float(seconds)}
         opti.solver(params.plugin, opts)
         with keep_interrupts():  # casadi turns a Ctrl-C into a warning
-            sol = opti.solve_limited()
+            try:
+                sol = opti.solve_limited()
+            except RuntimeError:
+                _cbc_interrupted(opti, params)
+                raise
+        _cbc_interrupted(opti, params)
         stats = opti.stats()
         status = str(stats.get("return_status", ""))
         if "nfeasible" in status:

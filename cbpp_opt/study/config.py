@@ -355,14 +355,14 @@ def check_study(study: Study) -> Study:
 
 def _how_to_run(method: str, study: Study) -> str:
     """What would make ``study`` run ``method`` (the end of the refusal of its table)."""
+    if study.protocol == "paper" and method != ANYANGLE_BOUND:
+        return "the paper protocol runs no other"
     if method == "bound":
         return ("bound runs in phase 0 only, on the variants beyond exact_max_cells (set it, with "
                 "an exact solver and bounds = true)")
     if method == ANYANGLE_BOUND:
         return ("anyangle-bound runs in phase 0 only, beside an any-angle planner (with an exact "
                 "solver and bounds = true) or when named in methods")
-    if study.protocol == "paper":
-        return "the paper protocol runs no other"
     if method == study.exact or (study.exact == "auto" and method in ("exact", "milp")):
         return f"the study's exact solver is {exact_method(study)!r}"
     return "add it to methods (or --methods) or remove the table"

@@ -474,13 +474,15 @@ References = dict[str, tuple[float | None, str | None]]
 def _better(new: tuple[float | None, str | None], old: tuple[float | None, str | None] | None) -> bool:
     """Whether reference ``new`` beats ``old`` for one variant: every stored phase-0 record of a
     variant (its content, budgets included, is in the key) proves its reference, so the best one
-    counts: a proven optimum over any bound, else the smallest bound; none never replaces one."""
+    counts: a proven optimum over any bound, the smallest bound among bounds; of two optima (equal
+    but for rounding) the larger, a feasible path's coverage; none never replaces one."""
     if new[0] is None:
         return False
     if old is None or old[0] is None:
         return True
-    rank_new, rank_old = new[1] != "proven", old[1] != "proven"
-    return (rank_new, new[0]) < (rank_old, old[0])
+    if (new[1] == "proven") != (old[1] == "proven"):
+        return new[1] == "proven"
+    return new[0] > old[0] if new[1] == "proven" else new[0] < old[0]
 
 
 def _references(records: Iterable[RunRecord]) -> tuple[References, References]:
