@@ -1578,15 +1578,13 @@ def _lattice_points(points: Any) -> np.ndarray:
                if isinstance(points, np.ndarray) or arr.dtype.kind in "iuf" else brief(points))
         raise InputError("points", "must be an array of integer points of shape (P, N, 2), N >= 1 "
                                    f"(paths padded by pad_paths), got {got}")
-    if arr.dtype.kind == "f":
-        if not np.isfinite(arr).all() or (np.abs(arr) > MAX_COORD).any():
-            raise InputError("points", f"must be finite, within +-{MAX_COORD:.0e} cells")
-        if (arr != np.round(arr)).any():
-            p, n, _ = np.argwhere(arr != np.round(arr))[0]
-            raise InputError("points", f"must be integer points; path {p}, point {n} is "
-                                       f"{arr[p, n].tolist()} (evaluate_batch scores any path)")
-    elif (np.abs(arr) > MAX_COORD).any():
-        raise InputError("points", f"must lie within +-{MAX_COORD:.0e} cells")
+    nonfinite, far = _point_faults(arr.reshape(-1, 2).astype(np.float64, copy=False))
+    if nonfinite.any() or far.any():  # as_path's checks
+        raise InputError("points", f"must be finite, within +-{MAX_COORD:.0e} cells")
+    if arr.dtype.kind == "f" and (arr != np.round(arr)).any():
+        p, n, _ = np.argwhere(arr != np.round(arr))[0]
+        raise InputError("points", f"must be integer points; path {p}, point {n} is "
+                                   f"{arr[p, n].tolist()} (evaluate_batch scores any path)")
     arr = arr.astype(np.int64, copy=False)
     far = np.abs(np.diff(arr, axis=1)).max(axis=2, initial=0) > 1
     if far.any():

@@ -36,7 +36,7 @@ from .instance import Instance, lattice_distance, require_instance
 from .result import Result, make_result
 from .status import ERROR, NO_PATH, SOLUTION, TIME_LIMIT, check as check_status
 # the run-time types, re-exported: a method may import them from here or from .runtime
-from .runtime import Deadline, DeadlineExpired, MethodOutput
+from .runtime import Deadline, DeadlineExpired, MethodOutput, is_real
 
 __all__ = ["Deadline", "DeadlineExpired", "MethodOutput", "MethodSpec", "RunFn",
            "four_move_restriction", "get", "instance_for", "methods", "min_leg_refusal",
@@ -627,10 +627,6 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     return res
 
 
-def _real(v: Any) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
-
-
 def _output_fault(out: Any) -> str | None:
     """What makes a method's answer unreadable, or None: not a :class:`MethodOutput`, a status
     that is none of :data:`cbpp_opt.status.ALL`, a path that is not a sequence of finite
@@ -652,9 +648,9 @@ def _output_fault(out: Any) -> str | None:
             return f"a path of shape {pts.shape}, not a list of [x, y] points"
         if not np.isfinite(pts).all():
             return "a path with a non-finite point"
-    if out.bound is not None and not (_real(out.bound) and not math.isnan(out.bound)):
+    if out.bound is not None and not (is_real(out.bound) and not math.isnan(out.bound)):
         return f"a bound that is not a number ({brief(out.bound)})"
-    if out.rise is not None and not (_real(out.rise) and not math.isinf(out.rise)):
+    if out.rise is not None and not (is_real(out.rise) and not math.isinf(out.rise)):
         return f"a rise f_R that is not a number ({brief(out.rise)})"  # NaN: no generation ran
     if out.history is not None and not (isinstance(out.history, list)
                                         and all(isinstance(h, dict) for h in out.history)):

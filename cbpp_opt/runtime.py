@@ -42,6 +42,12 @@ class MethodOutput:
     message: str | None = None
 
 
+def is_real(value: Any) -> bool:
+    """A real number (Python's or numpy's, finite or not), not a bool: the one test of "is a
+    number" of parameters, study keys and methods' answers."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
 #: signal handlers known to raise KeyboardInterrupt: Python's own, and those marked
 #: :func:`interrupting` (the command line's SIGTERM handler)
 INTERRUPTING: set[Callable] = {signal.default_int_handler}
@@ -238,7 +244,7 @@ class Interval:
         return "must be a finite number"
 
     def __call__(self, value: Any) -> str | None:
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        if not is_real(value):
             return f"expected a number, got {value!r}"
         lo_in, hi_in = self.closed in ("both", "left"), self.closed in ("both", "right")
         if not math.isfinite(value):  # inf and nan: no parameter takes them

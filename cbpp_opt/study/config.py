@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import InputError, brief, one_line, warn
 from ..registry import get, methods as registered_methods, resolve_params
+from ..runtime import is_real
 
 try:  # Python >= 3.11
     import tomllib
@@ -427,10 +428,6 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
 
 
-def _is_real(v: Any) -> bool:
-    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
-
-
 def _int(name: str, v: Any, low: int) -> int:
     if not _is_int(v):
         raise InputError(name, f"must be an integer, got {brief(v)}")
@@ -440,7 +437,7 @@ def _int(name: str, v: Any, low: int) -> int:
 
 
 def _seconds(name: str, v: Any) -> float:
-    if not _is_real(v) or not (math.isfinite(float(v)) and float(v) > 0):
+    if not is_real(v) or not (math.isfinite(float(v)) and float(v) > 0):
         raise InputError(name, f"must be a positive number of seconds, got {brief(v)}")
     return float(v)
 
@@ -465,7 +462,7 @@ def _strings(name: str, v: Any, allow_empty: bool) -> tuple[str, ...]:
 def _reals(name: str, v: Any, low: float, high: float, what: str) -> tuple[float, ...]:
     items = tuple(v) if isinstance(v, (list, tuple, np.ndarray)) else (v,)
     for i, x in enumerate(items):
-        if not _is_real(x) or not (math.isfinite(float(x)) and low <= float(x) <= high):
+        if not is_real(x) or not (math.isfinite(float(x)) and low <= float(x) <= high):
             where = f"{name}[{i}]" if isinstance(v, (list, tuple, np.ndarray)) else name
             raise InputError(where, f"must be {what}, got {brief(x)}")
     return tuple(float(x) for x in items)
