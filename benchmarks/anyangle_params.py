@@ -3,14 +3,17 @@ setting finds more, on this machine now.
 
     python benchmarks/anyangle_params.py --param dense_share=0.7,0.85 [--seeds 3]
                                          [--time-limit 20] [--instances A,B] [--grids]
+                                         [--alternate]
 
-For every instance and seed, ``anyangle`` runs with each value in turn (the first value first),
+For every instance and seed, ``anyangle`` runs with each value in turn (the first value first;
+with ``--alternate`` the last first on odd seeds, so that neither setting always runs first),
 with the time limit given; the table gives each run's coverage (the evaluator's; every path is
 asserted feasible) and, per later value, the median of its paired differences to the first and how
 many of the pairs it is ahead in. Instances: the four paper scenarios, or with ``--grids`` the
 30x30 Back and Forth and Squarel instances of ``benchmarks/anyangle.py`` (``N_l = 0.5``). The
 figures of docs/figures.md ("Against the annealing, six seeds") on ``dense_share`` and
-``dense_vertices`` come from this script.
+``dense_vertices``, and those of "Merging the batch's moves" on ``dense_merge``, come from this
+script.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=20.0)
     ap.add_argument("--instances", default="", help="comma-separated instance names (default all)")
     ap.add_argument("--grids", action="store_true", help="the two 30x30 instances instead")
+    ap.add_argument("--alternate", action="store_true", help="reverse the order on odd seeds")
     a = ap.parse_args(argv)
     key, _, values = a.param.partition("=")
     vals = [v for v in values.split(",") if v]
@@ -47,7 +51,7 @@ def main(argv=None) -> int:
     for inst in insts:
         cov = {v: [] for v in vals}
         for seed in range(a.seeds):
-            for v in vals:
+            for v in (vals[::-1] if a.alternate and seed % 2 else vals):
                 r = solve(inst, "anyangle", seed=seed, time_limit=a.time_limit, params={key: v})
                 assert r.feasible, (inst.name, seed, v)
                 cov[v].append(r.coverage)

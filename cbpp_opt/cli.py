@@ -16,7 +16,8 @@ import signal
 import sys
 
 from . import __version__
-from .console import check_writable_file, stdout_to_stderr, write_output_file
+from .console import (check_writable_file, drop_stdout, stdout_to_stderr, write_output_file,
+                      write_stdout)
 from .errors import InputError
 from .evaluate import as_path, evaluate, infeasibility
 from .runtime import interrupting
@@ -87,15 +88,15 @@ def _cmd_solve(args) -> int:
     instance = load_instance(args.instance)
     get(args.method)
     params = dict(args.param)
-    if args.out:
+    if args.out is not None:
         check_writable_file(args.out)
     with stdout_to_stderr():
         result = solve(instance, args.method, seed=args.seed, time_limit=args.time_limit,
                        params=params)
     text = result.to_json()
-    if args.out:
+    if args.out is not None:
         write_output_file(args.out, text + "\n")
-    print(text)
+    write_stdout(text + "\n")
     return 0
 
 
@@ -103,7 +104,7 @@ def _cmd_evaluate(args) -> int:
     instance = load_instance(args.instance)
     pts = as_path(read_json(args.path, "path"))
     metrics = evaluate(instance, pts)
-    print(json.dumps(metrics.to_dict()))
+    write_stdout(json.dumps(metrics.to_dict()) + "\n")
     if not metrics.feasible:  # stdout stays the contract's four fields; why, on stderr
         print(f"cbpp: infeasible: {'; '.join(w for _, w in infeasibility(instance, pts))}",
               file=sys.stderr)
@@ -131,7 +132,7 @@ def _cmd_compare(args) -> int:
         study = make_study({k: v for k, v in overrides.items() if v is not None}, prefix="")
     with stdout_to_stderr():
         csv_path, report = _run_compare(study, args)
-    print(f"results: {csv_path}\nreport:  {report}")
+    write_stdout(f"results: {csv_path}\nreport:  {report}\n")
     return 0
 
 
@@ -162,12 +163,14 @@ def _cmd_methods(args) -> int:
              "summary": m.summary}
             for m in methods()]
     if args.json:
-        print(json.dumps(rows))
+        write_stdout(json.dumps(rows) + "\n")
         return 0
     width = max(len(r["name"]) for r in rows)
+    lines = []
     for r in rows:  # a bound method is neither exact nor a heuristic planner
         kind = f"{r['problem']}, {'exact' if r['exact'] else 'bound' if r['bound'] else 'heuristic'}"
-        print(f"{r['name']:<{width}}  {kind:<24}  {r['summary']}")
+        lines.append(f"{r['name']:<{width}}  {kind:<24}  {r['summary']}\n")
+    write_stdout("".join(lines))
     return 0
 
 
@@ -237,12 +240,7 @@ def _sigterm_as_interrupt():
 def _stdout_gone() -> int:
     """Standard output was closed by its reader (``| head``): no traceback, and none again when
     Python flushes stdout at exit."""
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-    except (OSError, ValueError, AttributeError):
-        pass
+    drop_stdout()
     return 141  # as a command killed by SIGPIPE
 
 

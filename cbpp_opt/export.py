@@ -41,8 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from .console import check_writable_file, write_output_file
-from .errors import InputError
+from .console import check_writable_file, write_output_file, write_stdout
+from . import status
+from .errors import InputError, brief
 from .evaluate import as_path, evaluate, infeasibility, legs
 from .instance import Instance, load_instance, parse_crs, read_json
 from .result import Result
@@ -51,6 +52,9 @@ MISSION_FORMATS = ("plan", "waypoints", "kml", "gpx")
 FORMATS = ("geojson", "csv") + MISSION_FORMATS
 #: the flight height in metres above the launch point S ([contract, section 9][contract-9])
 DEFAULT_ALTITUDE = 50.0
+#: the highest flight height accepted (metres above S): above any aircraft's ceiling, and well
+#: within MAVLink's float32 (1e308 became inf there)
+MAX_ALTITUDE = 100_000.0
 #: MAVLink: MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL (altitude above mean sea level) and
 #: MAV_FRAME_GLOBAL_RELATIVE_ALT (altitude above home)
 MAV_CMD_NAV_WAYPOINT = 16
@@ -134,6 +138,10 @@ def _lonlat(world: np.ndarray, instance: Instance) -> np.ndarray:
         raise InputError("instance.geo", f"the path's world coordinates have no longitude and "
                                          f"latitude in {instance.geo['crs']!r} (outside the CRS's "
                                          "area of use?)")
+    # longitudes in [-180, 180] (GPX, RFC 7946 and MAVLink allow no other): a geographic CRS's
+    # transform can reach past 180 (a grid across the antimeridian); the others are kept exactly
+    wrap = np.abs(out[:, 0]) > 180
+    out[wrap, 0] = (out[wrap, 0] + 180.0) % 360.0 - 180.0
     return out
 
 
@@ -178,15 +186,31 @@ def _record(result: Any) -> dict:
     else:
         raise InputError("result", f"must be a Result or a result JSON object, got "
                                    f"{type(result).__name__}")
+    for key in ("status", "method", "instance"):  # text the exports write (XML, JSON)
+        v = rec.get(key)
+        if v is not None and not (isinstance(v, str) and v.isprintable()):
+            raise InputError(f"result.{key}", f"must be a name (printable text), got {brief(v)}")
+    st = rec.get("status")
+    if st is not None and st not in status.ALL:
+        raise InputError("result.status", f"must be one of {', '.join(status.ORDER)}, got {st!r}")
     if rec.get("path") is None:
         raise InputError("result.path", f"the result has no path to export (status "
-                                        f"{rec.get('status') or 'unknown'!s})")
+                                        f"{st or 'unknown'!s})")
+    if st in status.NO_PATH:  # (contract, section 5)
+        raise InputError("result.status", f"a result of status {st!r} has no path: a path beside "
+                                          "it is no flight")
     rec["path"] = as_path(rec["path"], "result.path")
     for key in ("coverage", "length"):
         v = rec.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
             raise InputError(f"result.{key}", f"must be a number or null, got {v!r}")
     return rec
+
+
+def _of(rec: dict) -> str:
+    """Which instance the result says it solved, for a message."""
+    name = rec.get("instance")
+    return " (the result names no instance)" if name is None else f" (the result is of {name!r})"
 
 
 def _check_fits(pts: np.ndarray, instance: Instance, rec: dict) -> None:
@@ -197,16 +221,15 @@ def _check_fits(pts: np.ndarray, instance: Instance, rec: dict) -> None:
     if off.size:
         i = int(off[0])
         raise InputError(f"result.path[{i}]", f"{pts[i].tolist()} is outside the {w}x{h} area of "
-                                              f"instance {instance.name!r} (the result is of "
-                                              f"{rec.get('instance')!r}): is it the instance this "
-                                              "result solved?")
+                                              f"instance {instance.name!r}{_of(rec)}: is it the "
+                                              "instance this result solved?")
 
 
 def _check_solves(pts: np.ndarray, instance: Instance, rec: dict) -> None:
     """A path that does not run from S to G, or is infeasible on the instance (its budgets, its
     no-fly zones: the evaluator's one rule, :func:`cbpp_opt.evaluate.infeasibility`), is not a
     flight of this instance: refuse it."""
-    of = f"instance {instance.name!r} (the result is of {rec.get('instance')!r})"
+    of = f"instance {instance.name!r}{_of(rec)}"
     failed = dict(infeasibility(instance, pts))
     for name, word, role, p, q in (("start", "starts", "S", pts[0], instance.start),
                                    ("goal", "ends", "G", pts[-1], instance.goal)):
@@ -225,6 +248,10 @@ def _checked(result: Any, instance: Instance) -> dict:
     instance ([contract, section 5][contract-5]): a result file's own figures (hand-edited, or of
     an older evaluator) never reach an export."""
     rec = _record(result)
+    if rec.get("instance") is not None and rec["instance"] != instance.name:
+        raise InputError("result.instance", f"the result is of instance {rec['instance']!r}, not "
+                                            f"{instance.name!r}: give the instance it solved "
+                                            "(a path that fits another map is no flight of it)")
     _check_fits(rec["path"], instance, rec)
     m = evaluate(instance, rec["path"])
     if not m.feasible:  # the evaluator's one rule; _check_solves words what fails
@@ -358,8 +385,8 @@ def _positive(value: Any, field: str, what: str) -> float:
 
 
 def check_altitude(altitude: Any) -> float:
-    """The flight height in metres above S: a positive finite number, else an :class:`InputError`
-    naming ``altitude``.
+    """The flight height in metres above S: a positive number of at most :data:`MAX_ALTITUDE`,
+    else an :class:`InputError` naming ``altitude``.
 
     Parameters
     ----------
@@ -371,7 +398,11 @@ def check_altitude(altitude: Any) -> float:
     float
         The height in metres.
     """
-    return _positive(altitude, "altitude", "metres above the launch point S")
+    alt = _positive(altitude, "altitude", "metres above the launch point S")
+    if alt > MAX_ALTITUDE:
+        raise InputError("altitude", f"must be at most {MAX_ALTITUDE:g} metres above the launch "
+                                     f"point S, got {altitude!r}")
+    return alt
 
 
 def mission_points(result: Any, instance: Instance) -> np.ndarray:
@@ -538,8 +569,15 @@ def to_plan(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE)
             "rallyPoints": {"points": [], "version": 2}, "version": 1}
 
 
+def _decimal(v: Any) -> str:
+    """A number as the text formats write it: the shortest digits that read back to the same
+    float, without an exponent (``0.00004``, not ``4e-05``: GPX's ``xsd:decimal`` and strict
+    readers of KML and WPL take no exponent)."""
+    return np.format_float_positional(float(v), unique=True, trim="0")
+
+
 def _field(v: Any) -> str:
-    return str(v) if isinstance(v, int) else repr(float(v))
+    return str(v) if isinstance(v, int) else _decimal(v)
 
 
 def to_waypoints(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) -> str:
@@ -633,8 +671,8 @@ def to_kml(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
         _sub(pm, "name", name)
         geom = _sub(pm, kind)
         _sub(geom, "altitudeMode", "relativeToGround")
-        _sub(geom, "coordinates", " ".join(f"{lon!r},{lat!r},{alt!r}" for lon, lat in
-                                            points.tolist()))
+        _sub(geom, "coordinates", " ".join(f"{_decimal(lon)},{_decimal(lat)},{_decimal(alt)}"
+                                            for lon, lat in points.tolist()))
 
     placemark("path", "LineString", ll if len(ll) > 1 else np.vstack([ll, ll]))
     placemark("S", "Point", ll[:1])
@@ -674,7 +712,7 @@ def to_gpx(result: Any, instance: Instance, altitude: float = DEFAULT_ALTITUDE) 
     _sub(rte, "desc", description)
     n = len(ll)
     for i, (lon, lat) in enumerate(ll.tolist()):
-        pt = _sub(rte, "rtept", lat=repr(lat), lon=repr(lon))
+        pt = _sub(rte, "rtept", lat=_decimal(lat), lon=_decimal(lon))
         _sub(pt, "name", "S" if i == 0 else "G" if i == n - 1 else f"WP{i}")
     return _xml(gpx)
 
@@ -854,17 +892,17 @@ def add_parsers(subparsers) -> None:
 def cmd_export(args: argparse.Namespace) -> int:
     """``cbpp export``: the document on stdout, or at ``--out`` (written atomically; nothing written
     on error)."""
-    if args.out:
+    if args.out is not None:
         check_writable_file(args.out)
     instance = load_instance(args.instance)
     data = read_json(args.result, "result")
     if not isinstance(data, Mapping):
         raise InputError("result", f"{args.result!r} is not a result JSON object")
     text = export_text(data, instance, args.format, args.altitude)
-    if args.out:
+    if args.out is not None:
         write_output_file(args.out, text)
     else:
-        print(text, end="")
+        write_stdout(text)
     return 0
 
 

@@ -506,8 +506,8 @@ def instance_from_dict(data: Any, default_name: str = "instance") -> Instance:
     if unknown:
         raise InputError(unknown[0], f"unknown key (allowed: {', '.join(sorted(INSTANCE_KEYS))})")
     name = data.get("name", default_name)
-    if not isinstance(name, str) or not name.strip():
-        raise InputError("name", f"must be a non-empty string, got {name!r}")
+    if not isinstance(name, str) or not name.strip() or not name.isprintable():
+        raise InputError("name", f"must be a non-empty string of printable characters, got {name!r}")
     fov = _integer(data.get("fov", 3), "fov")
     if fov < 1 or fov % 2 == 0:
         raise InputError("fov", f"must be an odd integer >= 1, got {fov}")

@@ -64,7 +64,7 @@ from typing import Any
 
 import numpy as np
 
-from .console import check_writable_file, write_output_file
+from .console import check_writable_file, write_output_file, write_stdout
 from .errors import InputError, one_line
 from .instance import MAX_CELLS, Instance, eps_length_for, instance_from_dict
 
@@ -663,7 +663,7 @@ def cmd_instance(args: argparse.Namespace) -> int:
             if value is None:
                 raise InputError(key, "is required with --altitude, --camera-fov and --cell-size")
         export.camera_footprint(args.altitude, args.camera_fov)
-    if args.out:
+    if args.out is not None:
         check_writable_file(args.out)
     inst = instance_from_raster(
         args.raster, start=args.start, goal=args.goal, start_world=args.start_world,
@@ -679,14 +679,17 @@ def cmd_instance(args: argparse.Namespace) -> int:
               f"{' x '.join(f'{v:.6g}' for v in info['cell_size_m'])} m: fov {info['fov']} "
               f"({info['fov'] * side:.6g} m)", file=sys.stderr)
     text = json.dumps(inst.to_dict(), indent=1) + "\n"
-    if args.out:
+    if args.out is not None:
         write_output_file(args.out, text)
     else:
-        print(text, end="")
+        write_stdout(text)
     if args.no_fly is not None:  # stdout is the instance's when there is no --out
         n = len(inst.to_dict()["no_fly"])
-        print(f"no-fly: {n} of {inst.width * inst.height} cells ({args.no_fly})",
-              file=sys.stdout if args.out else sys.stderr)
+        line = f"no-fly: {n} of {inst.width * inst.height} cells ({args.no_fly})"
+        if args.out is not None:
+            write_stdout(line + "\n")
+        else:
+            print(line, file=sys.stderr)
     return 0
 
 

@@ -31,7 +31,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .errors import InputError, brief, crash_text
-from .evaluate import infeasibility
+from .evaluate import as_path, infeasibility
 from .instance import Instance, lattice_distance, require_instance
 from .result import Result, make_result
 from .status import ERROR, NO_PATH, SOLUTION, TIME_LIMIT, check as check_status
@@ -627,10 +627,16 @@ def solve(instance: Instance, method: str, *, seed: int | None = None,
     return res
 
 
+def _no_points(path: Any) -> bool:
+    """A method's path of no points (``[]``, ``()`` or an empty array): no path, as None."""
+    return (isinstance(path, (list, tuple)) and len(path) == 0) or (
+        isinstance(path, np.ndarray) and path.size == 0 and path.ndim == 1)
+
+
 def _output_fault(out: Any) -> str | None:
     """What makes a method's answer unreadable, or None: not a :class:`MethodOutput`, a status
-    that is none of :data:`cbpp_opt.status.ALL`, a path that is not a sequence of finite
-    ``[x, y]`` points, a bound that is not a number (a NaN bound claims nothing), a ``rise`` that
+    that is none of :data:`cbpp_opt.status.ALL`, a path that :func:`~cbpp_opt.evaluate.as_path`
+    refuses (not a sequence of finite ``[x, y]`` points within its coordinate limit), a bound that is not a number (a NaN bound claims nothing), a ``rise`` that
     is not a number or infinite (NaN is eq. 13 over no generation), a history that is not a list
     of dicts, a message that is not text."""
     if not isinstance(out, MethodOutput):
@@ -639,15 +645,11 @@ def _output_fault(out: Any) -> str | None:
         check_status(out.status)
     except ValueError as exc:
         return f"a bad status: {exc}"
-    if out.path is not None:
+    if out.path is not None and not _no_points(out.path):  # [] is no path, as None
         try:
-            pts = np.asarray(out.path, dtype=np.float64)
-        except (TypeError, ValueError):
-            return f"a path that is not a list of [x, y] points ({brief(out.path)})"
-        if pts.shape != (0,) and (pts.ndim != 2 or pts.shape[1] != 2):  # [] is no path, as None
-            return f"a path of shape {pts.shape}, not a list of [x, y] points"
-        if not np.isfinite(pts).all():
-            return "a path with a non-finite point"
+            as_path(out.path)  # the one check of a path's points, as for a path given as input
+        except InputError as exc:
+            return f"a path that is not a list of [x, y] points ({exc.field}: {exc.message})"
     if out.bound is not None and not (is_real(out.bound) and not math.isnan(out.bound)):
         return f"a bound that is not a number ({brief(out.bound)})"
     if out.rise is not None and not (is_real(out.rise) and not math.isinf(out.rise)):

@@ -144,3 +144,119 @@ def test_dense_paths_keep_the_shortest_leg(inst, start, min_leg):
     assert legs.min() >= min_leg - 1e-9, legs.min()
     free, _, _ = _run(inst, start, 0, 120)  # without it, the search does make shorter legs
     assert np.hypot(*np.diff(simplify(np.asarray(free)), axis=0).T).min() < 0.5
+
+
+def _pairs(seed=0, trials=400, spread=1.2):
+    """Pairs of neighbours (:func:`_propose`) of random winding polylines of 40 points on a 16 x 16
+    grid (many come back near where they were, so index-apart changes often share cells), as
+    ``(P, Q1, Q2, c1, c2, apart)``: ``apart`` when no vertex's turn depends on both changes."""
+    from cbpp_opt.methods.anyangle import _change
+
+    rng = np.random.default_rng(seed)
+    hi = np.array([15.0, 15.0])
+    out = []
+    for _ in range(trials):
+        walk = np.cumsum(rng.normal(0, spread, (40, 2)), axis=0) + 7.5
+        P = np.clip(walk, 0, hi)
+        P[0], P[-1] = 0, 15
+        Q1, Q2 = (_propose(P, rng, 0.3, 60, np.zeros(2), hi) for _ in range(2))
+        c1, c2 = _change(P, Q1, 1.5), _change(P, Q2, 1.5)
+        if c1 is not None and c2 is not None:
+            out.append((P, Q1, Q2, c1, c2, c2[0] >= c1[1] + 2 or c1[0] >= c2[1] + 2))
+    return out
+
+
+@pytest.mark.parametrize("spread", [1.2, 3.0])
+def test_commuting_changes_add_exactly(spread):
+    """The rule of the merge (:func:`anyangle._commute`): two changes apart on the path and with
+    no cell swept by both give, made together, the path's coverage plus both gains and its length
+    plus both differences (the evaluator's figures, to rounding); changes apart on the path whose
+    legs share cells do not, so the cell rule is needed (a merge without it would mispredict).
+    Legs of 1.2 and 3 cells (``spread``): a deleted point of a long leg lies far from its
+    neighbours, whose box alone would miss the cells it swept."""
+    from cbpp_opt.evaluate import evaluate_batch
+    from cbpp_opt.methods.anyangle import _apply, _commute
+
+    inst = make_instance(16, 16, pattern="squarel", eps_length=400)
+    commuting = shared = missed = near = 0
+    for P, Q1, Q2, c1, c2, apart in _pairs(spread=spread):
+        if not apart:  # a turn depends on both (or they overlap): never merged
+            near += 1
+            assert not _commute(c1, c2) and not _commute(c2, c1)
+            continue
+        R = _apply(P, [c1, c2])
+        assert len(R) == len(Q1) + len(Q2) - len(P)
+        bm = evaluate_batch(inst, [P, Q1, Q2, R])
+        cov, length = bm.coverage, bm.length
+        adds = abs(cov[3] - (cov[1] + cov[2] - cov[0])) <= 1e-9
+        if _commute(c1, c2):
+            commuting += 1
+            assert adds, (cov, c1, c2)
+            assert length[3] == pytest.approx(length[1] + length[2] - length[0], abs=1e-9)
+        else:
+            shared += 1
+            missed += not adds
+    assert commuting >= 50 and shared >= 50 and missed >= 10 and near >= 5, (commuting, shared, missed, near)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_merge_changes_the_search_and_keeps_its_guarantees(seed):
+    """With merging (the default) the search takes other paths than without; both return a
+    feasible path no worse than the start, within the vertex cap, the same for the same seed."""
+    from cbpp_opt.datasets import paper_instances
+
+    inst = paper_instances()[0]
+    start = solve(inst, "shortest").path
+    on = dense(inst, start, Deadline(None), rng=np.random.default_rng(seed), iterations=80, max_vertices=30)
+    again = dense(inst, start, Deadline(None), rng=np.random.default_rng(seed), iterations=80, max_vertices=30)
+    off = dense(inst, start, Deadline(None), rng=np.random.default_rng(seed), iterations=80,
+                max_vertices=30, merge=False)
+    assert on == again and on[0] != off[0]
+    for p, c, _ in (on, off):
+        m = evaluate(inst, p)
+        assert m.feasible and m.coverage == pytest.approx(c, abs=1e-9) and len(p) <= 30
+        assert c >= evaluate(inst, start).coverage - 1e-12
+
+
+def test_a_change_claims_the_cells_of_the_legs_it_removes():
+    """Deleting the tip of a spike removes legs far from the chord that replaces them: the cells
+    those legs swept belong to the change too. A move near the tip, far along the path, then does
+    not commute with the deletion (their gains do not add)."""
+    from cbpp_opt.evaluate import evaluate_batch
+    from cbpp_opt.methods.anyangle import _apply, _change, _commute
+
+    inst = make_instance(16, 16, pattern="squarel", eps_length=400, goal=(15, 15))
+    P = np.array([[0, 0], [2, 2], [4, 2], [8, 14], [12, 2], [14, 2], [14, 10], [9, 12], [6, 12],
+                  [6, 15], [15, 15]], dtype=float)
+    Q1 = np.delete(P, 3, axis=0)
+    Q2 = P.copy()
+    Q2[7] = [9.0, 12.6]
+    c1, c2 = _change(P, Q1, 1.5), _change(P, Q2, 1.5)
+    assert c1[:2] == (3, 4) and c2[:2] == (7, 8)
+    assert not _commute(c1, c2) and not _commute(c2, c1)
+    cov = evaluate_batch(inst, [P, Q1, Q2, _apply(P, [c1, c2])]).coverage
+    assert abs(cov[3] - (cov[1] + cov[2] - cov[0])) > 1e-3
+
+
+def test_a_merge_the_evaluator_does_not_confirm_is_dropped(monkeypatch):
+    """The safety net: with a commute rule that is wrong on purpose (points apart suffices, so
+    changes whose legs share cells are merged and their predicted gains miss), the evaluator
+    rejects such merges and the search goes on from the candidate taken alone; every path
+    returned is still feasible and worth what it says. With the true rule none is rejected."""
+    from cbpp_opt.datasets import paper_instances
+
+    inst = paper_instances()[0]
+    start = solve(inst, "shortest").path
+    kw = dict(iterations=120, max_vertices=40)
+    real = {}
+    dense(inst, start, Deadline(None), rng=np.random.default_rng(0), stats=real, **kw)
+    assert real["merges"] >= 20 and real["confirmed"] == real["merges"] and real["rejected"] == 0, real
+    assert real["moves"] >= 2 * real["merges"]
+    monkeypatch.setattr(anyangle, "_commute",
+                        lambda u, v: u[0] >= v[1] + 2 or v[0] >= u[1] + 2)
+    for seed in range(3):
+        wrong = {}
+        p, c, _ = dense(inst, start, Deadline(None), rng=np.random.default_rng(seed), stats=wrong, **kw)
+        m = evaluate(inst, p)
+        assert m.feasible and m.coverage == pytest.approx(c, abs=1e-9)
+        assert wrong["rejected"] >= 1 and wrong["confirmed"] + wrong["rejected"] == wrong["merges"], wrong

@@ -48,3 +48,118 @@ def test_the_mode_is_what_the_umask_gives(tmp_path, mask):
     finally:
         os.umask(saved)
     assert (tmp_path / "f").stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_a_replaced_file_keeps_its_permissions(tmp_path):
+    f = tmp_path / "secret.csv"
+    f.write_text("old\n")
+    f.chmod(0o600)
+    atomic_write(f, "new\n")
+    assert f.read_text() == "new\n" and (f.stat().st_mode & 0o777) == 0o600
+
+
+def test_a_symbolic_link_stays_and_its_file_is_replaced(tmp_path):
+    target = tmp_path / "real" / "mission.plan"
+    target.parent.mkdir()
+    target.write_text("old")
+    link = tmp_path / "latest.plan"
+    link.symlink_to(target)
+    atomic_write(link, "new")
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert target.read_text() == "new"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["mission.plan"]
+
+
+def test_a_named_pipe_is_written_into_not_replaced(tmp_path):
+    """A FIFO (``--out >(cmd)``, a pipe to another program) was replaced by a regular file and
+    its reader got nothing."""
+    import stat
+    import threading
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()), daemon=True)
+    reader.start()
+    atomic_write(fifo, "through the pipe\n")
+    reader.join(timeout=30)
+    assert got == [b"through the pipe\n"] and stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert [p.name for p in tmp_path.iterdir()] == ["pipe"]
+
+
+def test_a_device_is_written_into_not_replaced(tmp_path):
+    """``--out /dev/full`` run as root replaced the device with a regular file (an audit lost the
+    machine's /dev/full so). A device node of our own (the same as /dev/full: 1, 7) is written
+    into: its 'disk full' is the error, and the node stays."""
+    import stat
+
+    node = tmp_path / "full"
+    try:
+        os.mknod(node, 0o666 | stat.S_IFCHR, os.makedev(1, 7))
+    except (PermissionError, OSError) as exc:
+        pytest.skip(f"cannot make a device node here: {exc}")
+    with pytest.raises(OSError) as e:
+        atomic_write(node, "x" * 10)
+    assert e.value.errno == 28 and stat.S_ISCHR(os.stat(node).st_mode)
+    assert [p.name for p in tmp_path.iterdir()] == ["full"]
+
+
+def test_a_descriptor_path_writes_through_the_descriptor(tmp_path):
+    """``/dev/fd/N`` (``/dev/stdout`` is ``/dev/fd/1``) names a file the process has open: it is
+    written at the descriptor's offset, the file neither replaced nor cut. It was replaced (what
+    the shell's ``>> log`` held was lost, and what the command printed after went to the old,
+    unlinked file)."""
+    log = tmp_path / "log.txt"
+    log.write_text("kept\n")
+    inode = log.stat().st_ino
+    fd = os.open(log, os.O_WRONLY | os.O_APPEND)
+    try:
+        atomic_write(f"/dev/fd/{fd}", "through the descriptor\n")
+        os.write(fd, b"after\n")
+    finally:
+        os.close(fd)
+    assert log.read_text() == "kept\nthrough the descriptor\nafter\n" and log.stat().st_ino == inode
+
+
+def test_stdout_as_out_keeps_what_the_shell_opened(tmp_path):
+    """``cbpp solve ... --out /dev/stdout >> log``: the log keeps its lines, and gets the result
+    twice (the --out copy and stdout's own), in order."""
+    import subprocess
+    import sys
+
+    log = tmp_path / "log.txt"
+    log.write_text("earlier line\n")
+    code = ("import sys\n"
+            "from cbpp_opt.cli import main\n"
+            "print('printed first')\n"
+            "sys.exit(main(['solve', sys.argv[1], '--method', 'shortest', '--out', '/dev/stdout']))\n")
+    inst = os.path.join(os.path.dirname(__file__), "..", "data", "paper", "paper-sq-11x11.json")
+    with open(log, "a") as out:
+        p = subprocess.run([sys.executable, "-c", code, inst], stdout=out, stderr=subprocess.PIPE,
+                           text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    lines = log.read_text().splitlines()
+    assert lines[:2] == ["earlier line", "printed first"] and len(lines) == 4
+    assert lines[2] == lines[3] and lines[2].startswith('{"instance": "paper-sq-11x11"')
+
+
+def test_the_out_check_knows_descriptors_streams_and_links(tmp_path):
+    """``--out`` is checked before any work for what writing it means (``atomicio.target``): a
+    descriptor open for reading only is refused; a link's own folder is not where its file is
+    replaced, the link's end is checked."""
+    from cbpp_opt.console import check_writable_file
+    from cbpp_opt.errors import InputError
+
+    r = os.open(tmp_path, os.O_RDONLY)
+    try:
+        with pytest.raises(InputError) as e:
+            check_writable_file(f"/dev/fd/{r}")
+        assert "open for reading only" in e.value.message
+    finally:
+        os.close(r)
+    (tmp_path / "plain").write_text("x")
+    link = tmp_path / "link.json"
+    link.symlink_to(tmp_path / "plain" / "under.json")  # its end lies under a regular file
+    with pytest.raises(InputError) as e:
+        check_writable_file(str(link))
+    assert "is not a folder" in e.value.message and "plain" in e.value.message

@@ -220,6 +220,49 @@ def _exe():
     return shutil.which("cbpp") or str(__import__("pathlib").Path(sys.executable).with_name("cbpp"))
 
 
+@pytest.mark.skipif(not __import__("os").path.exists("/dev/full"), reason="no /dev/full")
+@pytest.mark.parametrize("argv", [["methods"], ["methods", "--json"],
+                                  ["solve", str(INST), "--method", "shortest"]])
+def test_a_full_stdout_is_one_line_and_exit_2(argv):
+    """``> /dev/full`` (a full disk): one line naming stdout, exit 2, no traceback (the output
+    was a traceback of OSError, exit 1)."""
+    with open("/dev/full", "w") as full:
+        p = subprocess.run([_exe(), *argv], stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+    assert p.stderr.strip().splitlines() == ["cbpp: error: stdout: cannot write the output: No space "
+                                             "left on device"]
+
+
+def test_a_short_write_on_stdout_is_not_a_cut_document():
+    """A full disk behind stdout can take part of a write and then nothing (a tmpfs did): Python's
+    buffered stdout then lost the rest without a word, and the command exited 0 with a cut
+    document. ``console.write_stdout`` writes until every byte is out, or says it could not."""
+    code = ("import os, sys\n"
+            "from cbpp_opt import console\n"
+            "real, calls = os.write, []\n"
+            "def short(fd, b):\n"
+            "    if fd != 1:\n"
+            "        return real(fd, b)\n"
+            "    calls.append(1)\n"
+            "    return real(fd, bytes(b)[:4]) if len(calls) == 1 else 0\n"
+            "os.write = short\n"
+            "try:\n"
+            "    console.write_stdout('0123456789')\n"
+            "except Exception as exc:\n"
+            "    print(type(exc).__name__, exc, file=sys.stderr)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.stdout == "0123"
+    assert p.stderr.strip() == "InputError stdout: cannot write the output: No space left on device"
+
+
+@pytest.mark.parametrize("command", [["solve", str(INST), "--method", "shortest"],
+                                     ["export", str(INST), "--instance", str(INST), "--format", "csv"]])
+def test_an_empty_out_is_refused(capsys, command):
+    """``--out ''`` printed to stdout as if no --out were given."""
+    code, out, err = run(capsys, *command, "--out", "")
+    assert code == 2 and out == "" and err.strip() == "cbpp: error: out: must be a file path, got ''"
+
+
 @pytest.mark.parametrize("argv,codes", [(["methods"], {141}), (["methods", "--json"], {141}),
                                         (["--help"], {0, 141})])  # argparse ignores the error
 def test_closed_stdout_gives_no_traceback(argv, codes):

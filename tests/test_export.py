@@ -328,8 +328,18 @@ def test_cbpp_export_refuses_a_result_of_another_instance(capsys, tmp_path, fmt)
     code, out, err = run(capsys, "export", tmp_path / "r.json", "--instance",
                          MAPS / "lost-person.json", "--format", fmt, "--out", out_file)
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
-    assert "result.path: starts at [0, 0], but S of instance 'lost-person'" in err
-    assert "'paper-sq-11x11'" in err
+    assert ("result.instance: the result is of instance 'paper-sq-11x11', not 'lost-person'"
+            in err), err
+    assert not out_file.exists()
+    # a result that names no instance: its path is checked on the instance given
+    data = json.loads((tmp_path / "r.json").read_text())
+    del data["instance"]
+    (tmp_path / "r.json").write_text(json.dumps(data))
+    code, out, err = run(capsys, "export", tmp_path / "r.json", "--instance",
+                         MAPS / "lost-person.json", "--format", fmt, "--out", out_file)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert ("result.path: starts at [0, 0], but S of instance 'lost-person' (the result names "
+            "no instance)") in err, err
     assert not out_file.exists()
 
 
@@ -589,7 +599,7 @@ def test_a_zone_that_encloses_the_start_is_cut_into_hole_free_polygons(tif, ring
 # --- altitude and geo -----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("fmt", ["plan", "waypoints", "kml", "gpx"])
-@pytest.mark.parametrize("altitude", [0, -5.0, math.nan, math.inf, "50", True])
+@pytest.mark.parametrize("altitude", [0, -5.0, math.nan, math.inf, "50", True, 1e5 + 1, 1e308])
 def test_bad_altitude_is_refused(inst, mission, fmt, altitude):
     with pytest.raises(InputError) as e:
         export_fn(fmt)(mission[0], inst, altitude)
@@ -750,3 +760,82 @@ def test_exports_recompute_the_figures_of_the_result_file(inst):
     props = to_geojson(forged, inst)["features"][0]["properties"]
     assert props["coverage"] == r.coverage and props["length_cells"] == r.length
     assert f"coverage {r.coverage:.6g}" in to_kml(forged, inst)
+
+
+def test_the_highest_altitude_accepted(inst, mission):
+    """1e5 m is accepted (MAX_ALTITUDE), and every format writes it as it is."""
+    r = mission[0]
+    assert to_plan(r, inst, 1e5)["mission"]["items"][0]["Altitude"] == 1e5
+    assert "\t100000.0\t" in to_waypoints(r, inst, 1e5)
+
+
+def _geographic(tmp_path, transform, name="geo"):
+    """An instance in EPSG:4326 with the given transform (degrees)."""
+    from rasterio.transform import Affine
+
+    tif = write_tif(tmp_path / f"{name}.tif", np.random.default_rng(5).random((4, 6)),
+                    transform=Affine(*transform), crs="EPSG:4326")
+    return instance_from_raster(tif, start=(0, 0), goal=(5, 3), n_l=1.0, name=name)
+
+
+def test_longitudes_past_180_are_written_within_180(capsys, tmp_path):
+    """A geographic grid whose transform runs past 180 degrees east (170.5 + 1 per cell): every
+    format writes the longitude in [-180, 180], GPX read back by gpxpy, WPL by pymavlink."""
+    import gpxpy
+    from pymavlink import mavwp
+
+    inst = _geographic(tmp_path, [3.0, 0, 170.0, 0, -1.0, 60.0])
+    r = solve(inst, "shortest")
+    raw = world_points(r.path, inst)[:, 0]
+    assert raw.max() > 180  # the transform's own figures
+    want = np.where(raw > 180, raw - 360, raw)
+    assert np.array_equal(lonlat_points(r.path, inst)[:, 0], want)
+    ll = mission_points(r, inst)
+    assert (np.abs(ll[:, 0]) <= 180).all() and (ll[:, 0] < 0).any()
+    g = gpxpy.parse(to_gpx(r, inst))
+    assert all(-180 <= p.longitude <= 180 for p in g.routes[0].points)
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(cli_export(capsys, tmp_path, r, inst, "waypoints")))
+    assert all(-180 <= loader.wp(i).y <= 180 for i in range(loader.count()))
+    gj = to_geojson(r, inst)
+    assert all(-180 <= f["geometry"]["coordinates"][0] <= 180 for f in gj["features"][1:])
+
+
+def test_coordinates_near_zero_have_no_exponent(tmp_path):
+    """Within 1e-4 degrees of the equator and the prime meridian repr writes ``4e-05``, which
+    GPX's xsd:decimal has no room for: every text format writes plain decimals, read back exactly."""
+    import gpxpy
+    import xml.etree.ElementTree as ElementTree
+
+    inst = _geographic(tmp_path, [1e-5, 0, -2.5e-5, 0, -1e-5, 3.5e-5], name="zero")
+    r = solve(inst, "shortest")
+    ll = mission_points(r, inst)
+    assert (np.abs(ll) < 1e-4).all()
+    texts = {fmt: export_fn(fmt)(r, inst) for fmt in ("waypoints", "kml", "gpx")}
+    for fmt, text in texts.items():
+        assert "e-" not in text.split("<desc>")[0] and "e-0" not in text, (fmt, text)
+    pts = gpxpy.parse(texts["gpx"]).routes[0].points
+    assert [[p.longitude, p.latitude] for p in pts] == ll.tolist()
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    coords = ElementTree.fromstring(texts["kml"]).find(".//k:LineString/k:coordinates", ns).text
+    assert [[float(v) for v in c.split(",")[:2]] for c in coords.split()] == ll.tolist()
+
+
+@pytest.mark.parametrize("fmt", EVERY_FORMAT)
+@pytest.mark.parametrize("mutate,field,needle", [
+    ({"status": "error"}, "result.status", "a result of status 'error' has no path"),
+    ({"status": "infeasible"}, "result.status", "a result of status 'infeasible' has no path"),
+    ({"status": "bogus"}, "result.status", "must be one of optimal, feasible"),
+    ({"status": ["x"]}, "result.status", "must be a name"),
+    ({"method": 7}, "result.method", "must be a name"),
+    ({"method": "ab\u0001c"}, "result.method", "must be a name"),
+    ({"instance": "elsewhere"}, "result.instance", "the result is of instance 'elsewhere', not 'm'"),
+])
+def test_a_result_s_own_fields_are_checked(inst, mission, fmt, mutate, field, needle):
+    """A result whose status carries no path (contract, section 5), that is no status, whose
+    method is no printable name (a control character made the KML and GPX ill-formed XML), or that
+    names another instance, is refused, naming the field."""
+    rec = {**mission[0].to_dict(), **mutate}
+    with pytest.raises(InputError) as e:
+        export_fn(fmt)(rec, inst)
+    assert e.value.field == field and needle in e.value.message, e.value

@@ -56,6 +56,8 @@ def test_good_instance_and_defaults():
     (bad(eps_smoothness=-0.1), "eps_smoothness"),
     (bad(eps_smoothness=4.0), "eps_smoothness"),
     (bad(name=""), "name"),
+    (bad(name="lost\x01person"), "name"),  # a control character (ill-formed XML in KML, GPX)
+    (bad(name="a\tb"), "name"),
     (bad(eps_length=True), "eps_length"),
 ])
 def test_rejections_name_the_field(data, field):

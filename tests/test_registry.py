@@ -187,6 +187,9 @@ def run(instance, params, rng, deadline):
             "empty_point": MethodOutput("feasible", [[]]),
             "array_bound": MethodOutput("feasible", walk, bound=np.ones((3, 3))),
             "nan_point": MethodOutput("feasible", [s, [float("nan"), 0.0], g]),
+            "far_point": MethodOutput("feasible", [s, [1e300, 0.0], g]),
+            "array_path": MethodOutput("feasible", np.zeros((2, 3))),
+            "empty_array": MethodOutput("not_found", np.zeros(0)),
             "bound": MethodOutput("feasible", walk, bound="x"),
             "nan_bound": MethodOutput("feasible", walk, bound=float("nan")),
             "rise": MethodOutput("feasible", walk, rise="zz"),
@@ -515,11 +518,13 @@ def test_the_papers_heuristics_run_on_the_weights_as_given(method):
 
 @pytest.mark.parametrize("mode,fault", [
     ("status", "a bad status: status must be one of"),
-    ("path", "a path that is not a list of [x, y] points ('abc')"),
-    ("shape", "a path of shape (2, 3)"),
-    ("empty_point", "a path of shape (1, 0)"),
+    ("path", "a path that is not a list of [x, y] points (path: must be a non-empty list"),
+    ("shape", "a path that is not a list of [x, y] points (path[0]: must be a pair of numbers"),
+    ("empty_point", "a path that is not a list of [x, y] points (path[0]: must be a pair"),
+    ("far_point", "a path that is not a list of [x, y] points (path[1]: coordinates must lie within"),
+    ("array_path", "a path that is not a list of [x, y] points (path: must have shape (n, 2)"),
     ("array_bound", "a bound that is not a number (array([[1., 1., 1.], [1., 1., 1.],"),
-    ("nan_point", "a path with a non-finite point"),
+    ("nan_point", "a path that is not a list of [x, y] points (path[1]: coordinates must be finite"),
     ("bound", "a bound that is not a number ('x')"),
     ("nan_bound", "a bound that is not a number (nan)"),
     ("rise", "a rise f_R that is not a number ('zz')"),
@@ -531,8 +536,9 @@ def test_the_papers_heuristics_run_on_the_weights_as_given(method):
 ])
 def test_a_malformed_output_is_an_error_result(inst, ext_module, tmp_path, mode, fault):
     """What a registered method hands back is checked before it is scored: a malformed answer
-    escaped solve as a TypeError, ValueError or AttributeError; now it is an error result that
-    says what was returned."""
+    escaped solve as a TypeError, ValueError or AttributeError (a point beyond the coordinate
+    limit as an InputError naming ``path[1]``, as if the caller's input were at fault); now it is
+    an error result that says what was returned."""
     register(MethodSpec("malformed", "cbpp_ext_test.malformed", "any-angle", (4, 8), False))
     r = solve(inst, "malformed", params={"mode": mode})
     assert r.status == "error" and r.path is None and r.bound is None
@@ -540,4 +546,5 @@ def test_a_malformed_output_is_an_error_result(inst, ext_module, tmp_path, mode,
     assert "\n" not in r.message
     assert solve(inst, "malformed").status == "feasible"
     assert solve(inst, "malformed", params={"mode": "empty"}).status == "not_found"
+    assert solve(inst, "malformed", params={"mode": "empty_array"}).status == "not_found"
     assert solve(inst, "malformed", params={"mode": "nan_rise"}).status == "feasible"

@@ -173,3 +173,26 @@ def test_n_l_sweep_of_an_instance_with_no_walk_is_refused_before_anything_runs(t
                                 "seeds": 1, "out": str(tmp_path / "q")}), jobs=1, progress=False)
     rows = read_results(csv)
     assert set(rows[rows["method"] == "shortest"]["status"]) == {"infeasible"}
+
+
+def test_report_says_when_a_variant_has_no_feasible_path(tmp_path):
+    """A wall of zones between S and G: the exact solver, ``anyangle-bound`` and ``shortest``
+    prove that no path exists. The report said so nowhere (empty references, runs counted with
+    nothing else); its references give kind ``infeasible`` with the prover, the per-method table
+    counts the proofs."""
+    wall = [(3, y) for y in range(6)]
+    save_instance(_instance("walled", wall), tmp_path / "inst" / "walled.json")
+    save_instance(_instance("open"), tmp_path / "inst" / "open.json")
+    study = _study(tmp_path / "inst", tmp_path / "o", ["shortest", "anyangle-bound"])
+    df = read_results(run_study(study, jobs=1, progress=False))
+    refs = reference_table(df)
+    assert refs.loc["walled", ["lattice_kind", "lattice_by", "anyangle_kind", "anyangle_by"]].tolist() == [
+        "infeasible", "exact", "infeasible", "anyangle-bound"]
+    assert math.isnan(refs.loc["walled", "lattice_reference"]) and math.isnan(refs.loc["walled", "anyangle_bound"])
+    assert refs.loc["open", ["lattice_kind", "anyangle_kind"]].tolist() == ["proven", "bound"]
+    text = write_report(tmp_path / "o", plots=False).read_text()
+    assert "| walled" in text and "infeasible" in text.split("## Per method")[0].split("walled")[1]
+    from cbpp_opt.study.report import method_summary
+
+    summary = method_summary(df)
+    assert summary.loc[("shortest", ""), "infeasible"] == 1 and summary.loc[("exact", ""), "infeasible"] == 1

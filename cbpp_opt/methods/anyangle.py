@@ -150,6 +150,8 @@ class Params(CheckedParams):
     #: most points of a dense path, S and G included
     dense_vertices: int = param(60, Interval(2))
     dense_batch: int = param(16, Interval(1))  #: neighbours the dense search scores per iteration
+    #: make the batch's other passing moves that commute with the one taken (:func:`dense`)
+    dense_merge: bool = True
     #: first temperature of the dense search (coverage units, of the weights as solved: scaled to
     #: order 1, :meth:`~cbpp_opt.instance.Instance.unit_scaled`); it falls to 1/50 of it
     dense_temperature: float = param(0.05, Interval(0, closed="neither"))
@@ -423,10 +425,53 @@ def _propose(P: np.ndarray, rng: np.random.Generator, sigma: float, max_vertices
     return np.insert(P, j + 1, np.clip(pts, lo, hi), axis=0)
 
 
+def _change(P: np.ndarray, Q: np.ndarray, half: float):
+    """Where the neighbour ``Q`` of the path ``P`` differs from it, or None if it does not:
+    ``(s, e, new, lo, hi)``, ``P[s:e]`` replaced by the points ``new`` (``s = e``: an insertion),
+    and the cells (``[lo, hi]``, inclusive, per axis) that the legs it changes can sweep, old and
+    new: the box of their end points widened by the half field of view ``half``, the cells it
+    meets (whole cells, so the box may hold more cells than the legs reach, never fewer)."""
+    n, m = len(P), len(Q)
+    k = min(n, m)
+    same = (P[:k] == Q[:k]).all(axis=1)
+    a = k if same.all() else int(np.argmin(same))
+    same = (P[::-1][:k] == Q[::-1][:k]).all(axis=1)
+    b = min(k if same.all() else int(np.argmin(same)), k - a)
+    if a == n == m:
+        return None
+    pts = np.concatenate([P[max(a - 1, 0): min(n - b + 1, n)], Q[max(a - 1, 0): min(m - b + 1, m)]])
+    lo = np.floor(pts.min(axis=0) - half + 0.5).astype(np.int64)
+    hi = np.floor(pts.max(axis=0) + half + 0.5).astype(np.int64)
+    return a, n - b, Q[a: m - b], lo, hi
+
+
+def _commute(u, v) -> bool:
+    """Whether two changes of one path (:func:`_change`) commute exactly: their points are at
+    least two apart (no vertex's turn and no leg depends on both), and the cells their legs can
+    sweep are disjoint. A cell's ``H`` depends only on the hexagons of the legs that reach it
+    ([contract, section 2][contract-2]), so the coverage of the path with both changes is the
+    path's plus both gains, its length the path's plus both differences, and every condition of
+    feasibility but the length (and ``min_leg``, whose legs may join runs of both) holds for it
+    where it holds for each."""
+    _, _, _, lo1, hi1 = u
+    _, _, _, lo2, hi2 = v
+    # (disjoint cells imply points apart: each box holds the unchanged points next to its change,
+    # so changes closer on the path share a point, and the cell it lies in)
+    return bool((hi1 < lo2).any() or (hi2 < lo1).any())
+
+
+def _apply(P: np.ndarray, changes) -> np.ndarray:
+    """``P`` with every change of ``changes`` (pairwise commuting, :func:`_commute`) made."""
+    for s, e, new, _, _ in sorted(changes, key=lambda c: -c[0]):  # from the end: indices hold
+        P = np.concatenate([P[:s], new, P[e:]])
+    return P
+
+
 def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = None,
           rng: np.random.Generator | None = None, max_vertices: int = 60, batch: int = 16,
           temperature: tuple[float, float] = (0.05, 0.001), step: tuple[float, float] = (0.3, 0.02),
-          iterations: int | None = None, first: bool = False):
+          iterations: int | None = None, first: bool = False, merge: bool = True,
+          stats: dict | None = None):
     """Simulated annealing over dense polylines, scored by the evaluator itself.
 
     The square field of view sweeps more per unit of length on a diagonal leg (about 1.4 times an
@@ -436,7 +481,20 @@ def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = 
     scores them in one call (:class:`ChunkScorer`), and takes the best feasible one (more coverage,
     then less length) by the Metropolis rule: always if it covers at least as much, else with
     probability ``exp(delta / T)``. Feasibility (the area, the budget, the smoothness limit, the
-    zones) is the evaluator's alone. The temperature ``T`` and the move size fall geometrically
+    zones) is the evaluator's alone.
+
+    With ``merge``, the other candidates that pass are not all lost: each that commutes with the
+    one taken and with every other kept (:func:`_commute`: apart on the path, and no cell swept by
+    both) is made too, as long as the summed length stays within the budget, as a sequential
+    annealing would have taken them one after the other (their gains add exactly). The merged path
+    is scored with the next batch; it is kept only if the evaluator finds it feasible and worth
+    the predicted coverage (else the search goes on from the candidate taken alone). Measured on
+    the paper scenarios (8 s from ``refine``'s path, 32 paired runs): a merge in 68-90% of the
+    iterations, of 2.3-2.7 moves on average, none of 22,902 merges rejected by the evaluator,
+    coverage +0.08 on average, ahead in 26 of 32 (p = 0.0001): docs/figures.md ("Merging the
+    batch's moves").
+
+    The temperature ``T`` and the move size fall geometrically
     from the first to the second value of ``temperature`` and ``step`` over the run: over
     ``iterations`` if given, else over ``seconds``.
 
@@ -461,6 +519,14 @@ def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = 
     iterations : int, optional
         Most iterations; with it the schedule, and so the result, depends on the seed alone
         (given time enough), not on the machine's speed.
+    first : bool
+        Take the first candidate that passes, not the best.
+    merge : bool
+        Make the other passing candidates that commute with it too (above).
+    stats : dict, optional
+        Filled with the merges' counts: ``merges`` (merged paths made), ``moves`` (the moves
+        they made), ``confirmed`` and ``rejected`` (by the evaluator; a merge the time limit
+        left unscored is neither).
 
     Returns
     -------
@@ -496,9 +562,17 @@ def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = 
         raise ValueError("dense needs a feasible path")
     score = ChunkScorer(instance, deadline, stop, time.perf_counter() - t)
     cur_cov = best_cov = m.coverage
+    cur_len = m.length
     best = cur
+    half = instance.fov / 2.0
     lo, hi = np.zeros(2), np.array([instance.width - 1.0, instance.height - 1.0])
     it = 0
+    pending = None  # a merged path not scored yet: (its predicted coverage, the state to go back to)
+    counts = {"merges": 0, "moves": 0, "confirmed": 0, "rejected": 0}
+
+    def confirmed(ok0, cov0, pred):  # the evaluator's figures of a merged path match the prediction
+        return bool(ok0) and abs(cov0 - pred) <= 1e-9 * max(1.0, abs(pred))
+
     while deadline.elapsed() < stop and (iterations is None or it < iterations):
         if iterations is not None:
             frac = it / iterations
@@ -507,22 +581,68 @@ def dense(instance: Instance, path, deadline: Deadline, seconds: float | None = 
         T = temperature[0] * (temperature[1] / temperature[0]) ** frac
         sigma = step[0] * (step[1] / step[0]) ** frac
         cands = [_propose(cur, rng, sigma, max_vertices, lo, hi) for _ in range(batch)]
-        scored = score(cands)
+        scored = score(([cur] if pending is not None else []) + cands)
         if scored is None:
             break
         it += 1
         ok, cov, length = scored
+        if pending is not None:  # the merged path first: kept if the evaluator confirms it
+            pred, back = pending
+            pending = None
+            if not confirmed(ok[0], cov[0], pred):
+                counts["rejected"] += 1
+                cur, cur_cov, cur_len = back  # (this batch was of its neighbours: dropped)
+                continue
+            counts["confirmed"] += 1
+            cur_cov, cur_len = float(cov[0]), float(length[0])
+            if cur_cov > best_cov + 1e-12:
+                best, best_cov = cur, cur_cov
+            ok, cov, length = ok[1:], cov[1:], length[1:]
         # each candidate gets its own Metropolis draw; of those that pass, the best is taken
-        # (``first``: the first one, as if they were scored one at a time), and the rest of the
-        # batch is dropped (they were neighbours of the path it replaces)
+        # (``first``: the first one, as if they were scored one at a time); with ``merge`` those
+        # that commute with it are made too, the rest of the batch is dropped (they were
+        # neighbours of the path it replaces)
         delta = np.where(ok, cov, -np.inf) - cur_cov
         draws = rng.random(len(delta))
         passed = ok & ((delta >= 0) | (draws < np.exp(np.minimum(delta, 0) / T)))
-        if passed.any():
-            k = int(np.argmax(passed)) if first else int(np.argmax(np.where(passed, cov, -np.inf)))
-            cur, cur_cov = cands[k], float(cov[k])
+        if not passed.any():
+            continue
+        order = np.flatnonzero(passed)
+        if not first:
+            order = order[np.argsort(-cov[order], kind="stable")]
+        k = int(order[0])
+        taken = [_change(cur, cands[k], half)] if merge and len(order) > 1 else [None]
+        if taken[0] is not None:
+            gain, total, points = float(cov[k]) - cur_cov, float(length[k]), len(cands[k])
+            for j in order[1:].tolist():
+                c = _change(cur, cands[j], half)
+                extra, more = float(length[j]) - cur_len, len(cands[j]) - len(cur)
+                if (c is not None and total + extra <= instance.eps_length
+                        and points + more <= max(max_vertices, len(cur))
+                        and all(_commute(c, d) for d in taken)):
+                    taken.append(c)
+                    gain += float(cov[j]) - cur_cov
+                    total += extra
+                    points += more
+        if len(taken) > 1:
+            counts["merges"] += 1
+            counts["moves"] += len(taken)
+            pending = (cur_cov + gain, (cands[k], float(cov[k]), float(length[k])))
+            if float(cov[k]) > best_cov + 1e-12:
+                best, best_cov = cands[k], float(cov[k])
+            cur, cur_cov, cur_len = _apply(cur, taken), cur_cov + gain, total
+        else:
+            cur, cur_cov, cur_len = cands[k], float(cov[k]), float(length[k])
             if cur_cov > best_cov + 1e-12:
                 best, best_cov = cur, cur_cov
+    scored = score([cur]) if pending is not None else None  # the last merged path, if time is left
+    if scored is not None:
+        good = confirmed(scored[0][0], scored[1][0], pending[0])
+        counts["confirmed" if good else "rejected"] += 1
+        if good and scored[1][0] > best_cov + 1e-12:
+            best, best_cov = cur, float(scored[1][0])
+    if stats is not None:
+        stats.update(counts)
     return best.tolist(), best_cov, it
 
 
@@ -710,14 +830,16 @@ def run(instance: Instance, params: Params, rng: np.random.Generator, deadline: 
                 break
             seconds = span * params.dense_probe if len(starts) > 1 and deadline.seconds is not None else None
             dp, dc, its = dense(instance, path, deadline, seconds, rng, params.dense_vertices,
-                                params.dense_batch, iterations=params.dense_iterations or None, **schedule)
+                                params.dense_batch, iterations=params.dense_iterations or None,
+                                merge=params.dense_merge, **schedule)
             probes.append((dc, dp, f"dense {source}", cov, its))
         if len(probes) > 1 and not done():
             dc, dp, source, cov, its0 = max(probes, key=lambda t: t[0])
             mid = dict(temperature=(t_first / math.sqrt(50), t_first / 50),
                        step=(s_first / math.sqrt(15), s_first / 15))
             dp, dc, its = dense(instance, dp, deadline, None, rng, params.dense_vertices,
-                                params.dense_batch, iterations=params.dense_iterations or None, **mid)
+                                params.dense_batch, iterations=params.dense_iterations or None,
+                                merge=params.dense_merge, **mid)
             probes.append((dc, dp, source, cov, its0 + its))
         for dc, dp, source, cov, its in probes:
             history.append({"stage": source, "coverage": dc, "iterations": its, "vertices": len(dp),

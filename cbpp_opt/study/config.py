@@ -13,7 +13,7 @@ import itertools
 import math
 import numbers
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -262,18 +262,34 @@ def phase0_methods(study: Study) -> set[str]:
     """The methods that run in phase 0 on some variant: the exact solver; ``bound`` on the
     variants beyond ``exact_max_cells`` (a plain study with ``bounds`` and a size rule);
     ``anyangle-bound`` when named, or beside an exact solver with ``bounds`` on when an any-angle
-    planner runs (:func:`cbpp_opt.study.runner.anyangle_reference`, per variant)."""
+    planner runs (:func:`anyangle_reference`)."""
     exact = exact_method(study)
     out = {exact} if exact else set()
     if (exact and study.bounds and study.exact_max_cells is not None
             and study.protocol != "paper"):
         out.add("bound")
-    names = {m.name for m in registered_methods()}
-    anyangle_planner = any(get(m).problem == "any-angle" for m in planners_of(study) if m in names)
-    if ANYANGLE_BOUND in names and (ANYANGLE_BOUND in study.methods
-                                    or (exact and study.bounds and anyangle_planner)):
+    if anyangle_reference(study, [*study.methods, *planners_of(study)]):
         out.add(ANYANGLE_BOUND)
     return out
+
+
+def anyangle_reference(study: Study, names: Iterable[str],
+                       runs: Callable[[Any], bool] | None = None) -> bool:
+    """Whether phase 0 runs ``anyangle-bound`` beside the methods ``names`` (of the study, or of
+    one variant): it is named, or (as ``bound``, beside an exact solver) ``bounds`` is on, the
+    study has an exact solver and some any-angle method of ``names`` runs (``runs(spec)``, for a
+    variant: whether the method runs on it; default: it is named). The one statement of the rule,
+    for the study's checks and for the runner's phase 0."""
+    names = list(names)
+    known = {m.name for m in registered_methods()}
+    if ANYANGLE_BOUND not in known:
+        return False
+    if ANYANGLE_BOUND in names:
+        return True
+    if not study.bounds or exact_method(study) is None:
+        return False
+    return any(get(n).problem == "any-angle" and (runs is None or runs(get(n)))
+               for n in names if n in known and n != ANYANGLE_BOUND)
 
 
 def param_grid(sweeps: Mapping[str, Any]) -> list[tuple[dict, dict]]:

@@ -20,6 +20,7 @@ import pandas as pd
 from .. import status
 from ..atomicio import atomic_write
 from ..instance import Instance
+from .config import ANYANGLE_BOUND
 from .runner import read_skipped
 from .store import read_histories, read_instances, read_results, variant_of
 
@@ -126,8 +127,10 @@ def _kinds(df: pd.DataFrame) -> pd.Series:
 
 def method_summary(df: pd.DataFrame) -> pd.DataFrame:
     """Per planner (and per way of solving, see :func:`method_label`) and gap kind: the problem it
-    solves, runs, feasibility rate, runs that found no feasible path (``not_found``) and runs that
-    failed (``errors``: a crash or a solver failure) over all runs; mean/std/min of coverage and
+    solves, runs, feasibility rate, runs that found no feasible path (``not_found``), runs that
+    proved that none exists (``infeasible``: an instance whose zones leave no path, [contract,
+    section 8][contract-8]) and runs that failed (``errors``: a crash or a solver failure) over
+    all runs; mean/std/min of coverage and
     gap and the means of the rest over the feasible runs.
 
     A method whose runs have gaps of two kinds (e.g. ``proven`` on the variants the exact solver
@@ -149,6 +152,7 @@ def method_summary(df: pd.DataFrame) -> pd.DataFrame:
         "feasible_rate": every["feasible"].mean(), "runtime_s_mean": every["runtime_s"].mean(),
         "rise_mean": g["rise"].mean(),
         "not_found": every["status"].apply(lambda s: int(s.eq(status.NOT_FOUND).sum())),
+        "infeasible": every["status"].apply(lambda s: int(s.eq(status.INFEASIBLE).sum())),
         "errors": every["status"].apply(lambda s: int(s.isin(status.FAILED).sum())),
     })
     return out
@@ -191,10 +195,12 @@ def reference_table(df: pd.DataFrame, no_fly: Mapping[str, int] | None = None) -
     - ``no_fly``, only when ``no_fly`` (variant -> count, :func:`no_fly_cells`) is not empty: the
       variant's number of no-fly cells;
     - ``lattice_reference``, ``lattice_kind`` and ``lattice_by``: the proven optimum of the lattice
-      problem (kind ``proven``), else the exact solver's or the ``bound`` method's upper bound on
-      it (kind ``bound``), from the study's phase 0;
-    - ``anyangle_bound`` and ``anyangle_by``: the proven upper bound on the any-angle optimum
-      (``anyangle-bound``);
+      problem (kind ``proven``), else the proof that it has no feasible path (kind ``infeasible``,
+      no reference: [contract, section 8][contract-8]), else the exact solver's or the ``bound``
+      method's upper bound on it (kind ``bound``), from the study's phase 0;
+    - ``anyangle_bound``, ``anyangle_kind`` and ``anyangle_by``: the proven upper bound on the
+      any-angle optimum (``anyangle-bound``, kind ``bound``), or its proof that no any-angle path
+      exists (kind ``infeasible``);
     - ``best_lattice`` / ``best_anyangle`` and their ``_by``: the highest coverage of a feasible
       run of a lattice / any-angle planner (a bound method's incumbent is no planner's path).
     """
@@ -208,20 +214,29 @@ def reference_table(df: pd.DataFrame, no_fly: Mapping[str, int] | None = None) -
     for variant in sorted(d["variant"].unique()):
         r = refs[refs["variant"] == variant]
         proven, bounded = r[r["_kind"] == "proven"], r[r["_kind"] == "bound"]
+        # a proof that no feasible path exists (contract, section 8): the problem's answer
+        none = r[r["status"] == status.INFEASIBLE]
+        no_lattice = none[none["method"].map(problem_of) == "lattice"]
+        no_anyangle = none[none["method"] == ANYANGLE_BOUND]
         if not proven.empty:
             lattice, by = _best(proven, "optimum", lowest=True)
             kind = "proven"
+        elif not no_lattice.empty:
+            lattice, by, kind = math.nan, str(no_lattice["_label"].iloc[0]), "infeasible"
         else:
             lattice, by = _best(bounded, "bound", lowest=True)
             kind = "bound" if by else ""
         anyangle, any_by = _best(r[r["_kind"] == "anyangle-bound"], "bound", lowest=True)
+        any_kind = "bound" if any_by else ""
+        if not any_by and not no_anyangle.empty:
+            any_by, any_kind = str(no_anyangle["_label"].iloc[0]), "infeasible"
         mine = plans["variant"] == variant
         best_l, best_l_by = _best(plans[mine & (problem == "lattice")], "coverage")
         best_a, best_a_by = _best(plans[mine & (problem == "any-angle")], "coverage")
         zones = {"no_fly": no_fly.get(variant, math.nan)} if no_fly else {}
         rows.append({"variant": variant, **zones, "lattice_reference": lattice,
                      "lattice_kind": kind, "lattice_by": by, "anyangle_bound": anyangle,
-                     "anyangle_by": any_by,
+                     "anyangle_kind": any_kind, "anyangle_by": any_by,
                      "best_lattice": best_l, "best_lattice_by": best_l_by,
                      "best_anyangle": best_a, "best_anyangle_by": best_a_by})
     return pd.DataFrame(rows).set_index("variant")
@@ -367,8 +382,8 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
              ". Every figure is the evaluator's, "
              "recomputed from the path (docs/contract.md, section 2). Coverage, gap, length, smoothness and rise "
              "statistics are over the feasible runs; `runs`, `feasible_rate`, `not_found` (a "
-             "heuristic ended without a feasible path) and `errors` (a crash or a solver failure) "
-             "over all. A method marked `(4-move restriction)` is a 4-move method that solved an "
+             "heuristic ended without a feasible path), `infeasible` (a proof that no feasible "
+             "path exists) and `errors` (a crash or a solver failure) over all. A method marked `(4-move restriction)` is a 4-move method that solved an "
              "8-move instance's 4-move restriction (column `solved_as` of results.csv); its walk is "
              "scored on the 8-move instance as given, and its gap is against the 8-move optimum. "
              "Column `problem` says which problem each method solves (docs/contract.md, section 3). For a "
@@ -387,7 +402,11 @@ def write_report(out: str | Path, title: str = "cbpp compare", notes: str = "",
               "hatched in the path figures. " if no_fly else "") +
              "`lattice_reference`: the proven optimum of the lattice problem (`lattice_kind = "
              "proven`) or an upper bound on it (`bound`), found by `lattice_by`; "
-             "`anyangle_bound`: the proven upper bound on the any-angle optimum; `best_lattice`, "
+             "`lattice_kind = infeasible`: `lattice_by` proved that no feasible lattice path "
+             "exists (no reference, no gap); "
+             "`anyangle_bound`: the proven upper bound on the any-angle optimum "
+             "(`anyangle_kind = bound`), or `anyangle_kind = infeasible`: no any-angle path "
+             "exists either; `best_lattice`, "
              "`best_anyangle`: the highest coverage of a feasible run of a lattice and of an "
              "any-angle planner, with its method. The methods whose answer is a bound "
              "(`MethodSpec.is_bound`) are here only, not in the planners' tables below: their "

@@ -74,9 +74,9 @@ import numpy as np
 from .. import __version__, status
 from ..errors import InputError, crash_text, warn
 from ..instance import Instance, instance_from_dict, load_instance
-from ..registry import (MethodSpec, four_move_restriction, get, instance_for,
-                        methods as registered_methods, resolve_params, solve)
+from ..registry import MethodSpec, four_move_restriction, get, instance_for, resolve_params, solve
 from ..result import Result, gap, make_result
+from . import config
 from .config import (ANYANGLE_BOUND, Study, check_study, exact_method, param_grid, phase0_only,
                      study_methods)
 from .pool import DaskPool, make_pool
@@ -300,18 +300,9 @@ def plan(study: Study) -> tuple[list[Run], list[Skip]]:
 
 
 def anyangle_reference(study: Study, names: list[str], inst: Instance) -> bool:
-    """Whether phase 0 runs ``anyangle-bound`` on this variant: it is named, or (as ``bound``,
-    beside an exact solver) ``bounds`` is on, the study has an exact solver and some any-angle
-    method of the study runs on the variant."""
-    known = {m.name for m in registered_methods()}
-    if ANYANGLE_BOUND not in known:
-        return False
-    if ANYANGLE_BOUND in names:
-        return True
-    if not study.bounds or exact_method(study) is None:
-        return False
-    return any(get(n).problem == "any-angle" and how_to_run(get(n), inst)[0] is not None
-               for n in names if n in known and n != ANYANGLE_BOUND)
+    """Whether phase 0 runs ``anyangle-bound`` on this variant (the rule of
+    :func:`cbpp_opt.study.config.anyangle_reference`, with the methods that run on it)."""
+    return config.anyangle_reference(study, names, lambda spec: how_to_run(spec, inst)[0] is not None)
 
 
 def _not_prover(name: str, exact: str | None, inst: Instance, study: Study) -> str:
