@@ -15,13 +15,14 @@ points at (:func:`target`). """
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import io
 import os
 import re
 import secrets
 import stat
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO, Union
 
@@ -101,6 +102,36 @@ def atomic_write(path: str | os.PathLike, content: Content) -> Path:
 #: a path that names an open file descriptor of this process
 _DESCRIPTOR = re.compile(r"/(?:dev|proc/self|proc/\d+)/fd/(\d+)")
 
+#: the descriptors a program was given when it started (:func:`given_descriptors`), or None
+#: (the Python API: every open descriptor may be named)
+_GIVEN: frozenset[int] | None = None
+
+
+@contextlib.contextmanager
+def given_descriptors() -> Iterator[None]:
+    """Within it, ``/dev/fd/N`` names only a descriptor open when it began, one the shell gave the
+    program (the command line runs in it), never one the program opened for itself later (its
+    signal pipe, a study's database or lock), which would swallow the output."""
+    global _GIVEN
+    try:
+        listed = [int(n) for n in os.listdir("/dev/fd") if n.isdigit()]
+    except OSError:
+        listed = None
+    given = set()
+    for fd in listed or ():  # (the listing's own descriptor is closed again by now)
+        try:
+            os.fstat(fd)
+        except OSError:
+            continue
+        given.add(fd)
+    before = _GIVEN
+    if listed is not None:
+        _GIVEN = frozenset(given)
+    try:
+        yield
+    finally:
+        _GIVEN = before
+
 
 def target(path: str | os.PathLike) -> tuple[str, Any]:
     """What writing ``path`` means (the one statement, for :func:`atomic_write` and the command
@@ -108,23 +139,34 @@ def target(path: str | os.PathLike) -> tuple[str, Any]:
     the way, names this process's open file descriptor ``n`` (``/dev/stdout``, ``/dev/fd/3``,
     ``/proc/self/fd/1``: the file the shell opened, written at its offset, as a redirection does);
     ``("stream", path)`` for an existing device, named pipe or socket (written into); else
-    ``("file", path)``, the regular file to replace (a symbolic link's end: the link stays)."""
+    ``("file", path)``, the regular file to replace (a symbolic link's end: the link stays).
+
+    Raises
+    ------
+    OSError
+        ``EBADF`` for a descriptor that is not open, or that the program opened for itself
+        (:func:`given_descriptors`); ``ELOOP`` for symbolic links in a loop."""
     p = Path(path)
     for _ in range(40):  # the links on the way (as the kernel's limit of 40)
         m = _DESCRIPTOR.fullmatch(os.path.abspath(p))
         if m and (m.group(0).startswith(("/dev/", "/proc/self/")) or
                   m.group(0).startswith(f"/proc/{os.getpid()}/")):
+            fd = int(m.group(1))
             try:
-                os.fstat(int(m.group(1)))
-                return "descriptor", int(m.group(1))
+                os.fstat(fd)
             except OSError:
-                break  # not open here: the path as it is
+                raise OSError(errno.EBADF, f"descriptor {fd} is not open") from None
+            if _GIVEN is not None and fd not in _GIVEN:
+                raise OSError(errno.EBADF, f"descriptor {fd} is not open")
+            return "descriptor", fd
         if not p.is_symlink():
             break
         p = Path(os.path.join(os.path.dirname(os.path.abspath(p)), os.readlink(p)))
     try:
         st = os.stat(path)
-    except OSError:
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:  # links in a loop: nothing to write (it replaced a link)
+            raise OSError(errno.ELOOP, os.strerror(errno.ELOOP)) from None
         st = None
     if st is not None and not stat.S_ISREG(st.st_mode) and not stat.S_ISDIR(st.st_mode):
         return "stream", Path(path)

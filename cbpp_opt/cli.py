@@ -22,7 +22,7 @@ from .errors import InputError
 from .evaluate import as_path, evaluate, infeasibility
 from .runtime import interrupting
 from .instance import load_instance, read_json
-from . import export as _export, maps as _maps
+from . import atomicio, export as _export, maps as _maps
 from .registry import get, methods, solve
 
 
@@ -245,8 +245,8 @@ def _stdout_gone() -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        with _sigterm_as_interrupt():
+    try:  # (the descriptors given, before the program opens its own: --out /dev/fd/N)
+        with atomicio.given_descriptors(), _sigterm_as_interrupt():
             args = _parser().parse_args(argv)
             code = args.handler(args)
             sys.stdout.flush()

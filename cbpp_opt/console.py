@@ -51,7 +51,10 @@ def check_writable_file(path: str, field: str = "out") -> None:
     """
     if not str(path):
         raise InputError(field, "must be a file path, got ''")
-    kind, where = target(path)
+    try:
+        kind, where = target(path)
+    except OSError as exc:
+        raise InputError(field, f"cannot write {path!r}: {exc.strerror or exc}") from None
     if kind == "descriptor":  # /dev/stdout, /dev/fd/N: open here; for writing?
         if fcntl is not None and fcntl.fcntl(where, fcntl.F_GETFL) & os.O_ACCMODE == os.O_RDONLY:
             raise InputError(field, f"cannot write {path!r}: descriptor {where} is open for reading only")

@@ -47,6 +47,7 @@ from .errors import InputError, brief
 from .evaluate import as_path, evaluate, infeasibility, legs
 from .instance import Instance, load_instance, parse_crs, read_json
 from .result import Result
+from .runtime import is_name
 
 MISSION_FORMATS = ("plan", "waypoints", "kml", "gpx")
 FORMATS = ("geojson", "csv") + MISSION_FORMATS
@@ -188,8 +189,9 @@ def _record(result: Any) -> dict:
                                    f"{type(result).__name__}")
     for key in ("status", "method", "instance"):  # text the exports write (XML, JSON)
         v = rec.get(key)
-        if v is not None and not (isinstance(v, str) and v.isprintable()):
-            raise InputError(f"result.{key}", f"must be a name (printable text), got {brief(v)}")
+        if v is not None and not is_name(v):
+            raise InputError(f"result.{key}", f"must be a name (text without control "
+                                              f"characters), got {brief(v)}")
     st = rec.get("status")
     if st is not None and st not in status.ALL:
         raise InputError("result.status", f"must be one of {', '.join(status.ORDER)}, got {st!r}")
@@ -499,8 +501,13 @@ def _geofence(instance: Instance) -> dict:
     A plan's polygon has no holes. A zone's holes that the path cannot reach (S is not in them) are
     filled: the zone's outline is its polygon. A zone that encloses S (the flight stays inside one
     of its holes) is cut into hole-free pieces instead (:func:`hole_free`, its other holes filled),
-    each its own exclusion polygon: their union is the zone, and S is in none of them."""
-    from shapely.geometry import Point, Polygon
+    each its own exclusion polygon: their union is the zone, and S is in none of them.
+
+    A polygon that crosses the antimeridian is cut there into one polygon on each side (its
+    longitudes written within [-180, 180], each vertex on its own, made a polygon that spans the
+    globe's width the other way: the fence excluded everything but the zone)."""
+    from shapely.affinity import translate
+    from shapely.geometry import Point, Polygon, box
     from shapely.geometry.polygon import orient
 
     polygons = []
@@ -510,9 +517,20 @@ def _geofence(instance: Instance) -> dict:
         pieces = hole_free(Polygon(zone.exterior, around)) if around else [Polygon(zone.exterior)]
         for piece in pieces:
             ll = lonlat_points(np.asarray(piece.exterior.coords), instance)
-            ring = orient(Polygon(ll), sign=-1.0).exterior.coords[:-1]
-            polygons.append({"inclusion": False, "polygon": [[lat, lon] for lon, lat in ring],
-                             "version": 1})
+            ll[:, 0] = np.unwrap(ll[:, 0], period=360.0)  # the ring whole, across 180 if it is
+            ring = Polygon(ll)
+            parts = [ring]
+            if ll[:, 0].min() < -180.0 or ll[:, 0].max() > 180.0:
+                parts = []
+                for shift in (-360.0, 0.0, 360.0):  # the parts west of -180, within, east of 180
+                    part = ring.intersection(box(-180.0 - shift, -90.0, 180.0 - shift, 90.0))
+                    parts += [translate(g, xoff=shift) for g in getattr(part, "geoms", [part])
+                              if g.geom_type == "Polygon" and g.area > 0]
+            for g in parts:
+                g = orient(g, sign=-1.0)
+                polygons.append({"inclusion": False,
+                                 "polygon": [[lat, lon] for lon, lat in g.exterior.coords[:-1]],
+                                 "version": 1})
     return {"circles": [], "polygons": polygons, "version": 2}
 
 

@@ -49,6 +49,7 @@ import numpy as np
 from .atomicio import atomic_write
 from .errors import InputError, brief, one_line
 from .patterns import PATTERN_KINDS, pattern_weights
+from .runtime import is_name
 
 TOL = 1e-9
 INSTANCE_KEYS = {"name", "weights", "pattern", "start", "goal", "fov", "eps_length",
@@ -506,8 +507,9 @@ def instance_from_dict(data: Any, default_name: str = "instance") -> Instance:
     if unknown:
         raise InputError(unknown[0], f"unknown key (allowed: {', '.join(sorted(INSTANCE_KEYS))})")
     name = data.get("name", default_name)
-    if not isinstance(name, str) or not name.strip() or not name.isprintable():
-        raise InputError("name", f"must be a non-empty string of printable characters, got {name!r}")
+    if not is_name(name) or not name.strip():
+        raise InputError("name", f"must be a non-empty string without control characters, "
+                                 f"got {name!r}")
     fov = _integer(data.get("fov", 3), "fov")
     if fov < 1 or fov % 2 == 0:
         raise InputError("fov", f"must be an odd integer >= 1, got {fov}")

@@ -23,6 +23,7 @@ import os
 import signal
 import threading
 import time
+import unicodedata
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator
 
@@ -46,6 +47,15 @@ def is_real(value: Any) -> bool:
     """A real number (Python's or numpy's, finite or not), not a bool: the one test of "is a
     number" of parameters, study keys and methods' answers."""
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def is_name(value: Any) -> bool:
+    """Text that every output can carry as it is (a name: an instance's, a method's, a status):
+    a string without control characters (tabs and line breaks included), surrogates or the
+    non-characters U+FFFE and U+FFFF, none of which XML 1.0 (KML, GPX) or one CSV cell takes.
+    Other characters, no-break and other spaces included, are names' own."""
+    return isinstance(value, str) and not any(
+        unicodedata.category(c) in ("Cc", "Cs") or c in "\ufffe\uffff" for c in value)
 
 
 #: signal handlers known to raise KeyboardInterrupt: Python's own, and those marked

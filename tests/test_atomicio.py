@@ -1,6 +1,7 @@
 """The one file writer: whole or untouched, with the umask's mode
 ([contract, section 6][contract-6])."""
 
+import errno
 import gzip
 import os
 
@@ -163,3 +164,58 @@ def test_the_out_check_knows_descriptors_streams_and_links(tmp_path):
     with pytest.raises(InputError) as e:
         check_writable_file(str(link))
     assert "is not a folder" in e.value.message and "plain" in e.value.message
+
+
+def test_a_descriptor_the_program_opened_itself_is_no_output():
+    """``--out /dev/fd/4`` named the command line's own signal pipe: the result went into it,
+    exit 0, nothing written anywhere. Only a descriptor the program was given counts; one it
+    opened itself, or one not open, is refused naming ``out``, before any work."""
+    import subprocess
+    import sys
+
+    inst = os.path.join(os.path.dirname(__file__), "..", "data", "paper", "paper-sq-11x11.json")
+    for fd in (3, 4, 9):  # (close_fds: the program is given 0-2 only)
+        p = subprocess.run([sys.executable, "-m", "cbpp_opt.cli", "solve", inst, "--method",
+                            "shortest", "--out", f"/dev/fd/{fd}"], capture_output=True,
+                           text=True, timeout=120)
+        assert p.returncode == 2 and p.stdout == "", p.stderr
+        assert p.stderr.strip() == (f"cbpp: error: out: cannot write '/dev/fd/{fd}': "
+                                    f"descriptor {fd} is not open")
+
+
+def test_the_given_descriptors_rule_is_the_writers_too(tmp_path):
+    from cbpp_opt import atomicio
+
+    before = os.open(tmp_path / "given", os.O_WRONLY | os.O_CREAT)
+    try:
+        with atomicio.given_descriptors():
+            mine = os.open(tmp_path / "mine", os.O_WRONLY | os.O_CREAT)
+            try:
+                with pytest.raises(OSError) as e:
+                    atomic_write(f"/dev/fd/{mine}", "x")
+                assert e.value.errno == errno.EBADF
+                atomic_write(f"/dev/fd/{before}", "given\n")
+            finally:
+                os.close(mine)
+        assert atomicio._GIVEN is None  # the Python API names any open descriptor again
+    finally:
+        os.close(before)
+    assert (tmp_path / "given").read_text() == "given\n" and (tmp_path / "mine").read_text() == ""
+
+
+def test_links_in_a_loop_are_refused_and_kept(tmp_path):
+    """``ln -s loop loop; --out loop``: the link was replaced by a regular file (a shell's
+    redirection fails: too many levels of symbolic links). Refused, the link kept."""
+    import subprocess
+    import sys
+
+    loop = tmp_path / "loop"
+    loop.symlink_to("loop")
+    with pytest.raises(OSError) as e:
+        atomic_write(loop, "x")
+    assert e.value.errno == errno.ELOOP and os.readlink(loop) == "loop"
+    inst = os.path.join(os.path.dirname(__file__), "..", "data", "paper", "paper-sq-11x11.json")
+    p = subprocess.run([sys.executable, "-m", "cbpp_opt.cli", "solve", inst, "--method",
+                        "shortest", "--out", str(loop)], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2 and p.stdout == "" and "levels of symbolic links" in p.stderr
+    assert p.stderr.count("\n") == 1 and os.readlink(loop) == "loop"

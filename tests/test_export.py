@@ -801,6 +801,27 @@ def test_longitudes_past_180_are_written_within_180(capsys, tmp_path):
     assert all(-180 <= f["geometry"]["coordinates"][0] <= 180 for f in gj["features"][1:])
 
 
+def test_a_zone_across_the_antimeridian_is_fenced_on_both_sides():
+    """A zone cell over longitudes 179.5-180.5: its vertices, each written within [-180, 180],
+    made a fence polygon from -179.5 round to 179.5, 359 degrees wide, which excluded the whole
+    globe but the zone. It is cut at 180 into two exclusion polygons, the zone's two halves."""
+    from shapely.geometry import Polygon
+
+    d = {"name": "am", "weights": [[1.0] * 6] * 4, "start": [0, 0], "goal": [5, 0], "fov": 1,
+         "eps_length": 20.0, "eps_smoothness": 3.14159, "no_fly": [[3, 2]],
+         "geo": {"crs": "EPSG:4326", "transform": [1.0, 0, 176.5, 0, -1.0, 10.0]}}
+    inst = instance_from_dict(d)
+    fence = to_plan(solve(inst, "shortest"), inst)["geoFence"]["polygons"]
+    assert len(fence) == 2 and not any(f["inclusion"] for f in fence)
+    polys = [Polygon([(lon, lat) for lat, lon in f["polygon"]]) for f in fence]
+    assert all(not p.exterior.is_ccw for p in polys)  # clockwise, as the plan format has them
+    assert all(-180 <= lon <= 180 for f in fence for _, lon in f["polygon"])
+    assert sorted(round(p.area, 12) for p in polys) == [0.5, 0.5]  # the cell's two halves
+    inside = [sum(p.contains(Point(lon, 8.5)) for p in polys) for lon in (179.75, -179.75, 0.0,
+                                                                          178.0, -178.0)]
+    assert inside == [1, 1, 0, 0, 0]
+
+
 def test_coordinates_near_zero_have_no_exponent(tmp_path):
     """Within 1e-4 degrees of the equator and the prime meridian repr writes ``4e-05``, which
     GPX's xsd:decimal has no room for: every text format writes plain decimals, read back exactly."""
@@ -829,6 +850,8 @@ def test_coordinates_near_zero_have_no_exponent(tmp_path):
     ({"status": ["x"]}, "result.status", "must be a name"),
     ({"method": 7}, "result.method", "must be a name"),
     ({"method": "ab\u0001c"}, "result.method", "must be a name"),
+    ({"method": "two\nlines"}, "result.method", "must be a name"),
+    ({"method": "ab\ufffe"}, "result.method", "must be a name"),
     ({"instance": "elsewhere"}, "result.instance", "the result is of instance 'elsewhere', not 'm'"),
 ])
 def test_a_result_s_own_fields_are_checked(inst, mission, fmt, mutate, field, needle):
@@ -839,3 +862,15 @@ def test_a_result_s_own_fields_are_checked(inst, mission, fmt, mutate, field, ne
     with pytest.raises(InputError) as e:
         export_fn(fmt)(rec, inst)
     assert e.value.field == field and needle in e.value.message, e.value
+
+
+def test_names_with_other_spaces_and_scripts_are_exported(inst, mission):
+    """Only control characters are refused: a no-break space or another script is a name's own
+    (``str.isprintable`` refused both), and the XML formats read back with them."""
+    import gpxpy
+    import xml.etree.ElementTree as ElementTree
+
+    rec = {**mission[0].to_dict(), "method": "abe\u00a0v2 \u00e9t\u00e9 \u822a\u7ebf"}
+    kml = to_kml(rec, inst)
+    assert rec["method"] in ElementTree.tostring(ElementTree.fromstring(kml), encoding="unicode")
+    assert len(gpxpy.parse(to_gpx(rec, inst)).routes[0].points) >= 2

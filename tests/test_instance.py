@@ -58,6 +58,8 @@ def test_good_instance_and_defaults():
     (bad(name=""), "name"),
     (bad(name="lost\x01person"), "name"),  # a control character (ill-formed XML in KML, GPX)
     (bad(name="a\tb"), "name"),
+    (bad(name="lost\nperson"), "name"),
+    (bad(name="lost\ufffeperson"), "name"),
     (bad(eps_length=True), "eps_length"),
 ])
 def test_rejections_name_the_field(data, field):
@@ -351,3 +353,10 @@ def test_with_new_weights_replaces_the_pattern_and_back():
     back = mine.with_(pattern=pattern)
     assert back.pattern is not None and np.array_equal(back.weights, inst.weights)
     assert inst.with_(moves=8).pattern == inst.pattern  # other changes keep the pattern
+
+
+def test_a_name_may_have_any_space_or_script():
+    """Only control characters are refused in a name (``str.isprintable`` refused a no-break
+    space): the name is kept as it is."""
+    name = "lost\u00a0person \u00e9t\u00e9 \u822a\u7ebf"
+    assert instance_from_dict({**bad(), "name": name}).name == name

@@ -349,14 +349,23 @@ def test_full_disk_is_an_input_error_naming_out(inst_dir, tmp_path):
         pytest.skip("no /dev/full")
     out = tmp_path / "o"
     s = study(inst_dir, out)
-    with ResultsStore(out) as st:
-        (out / "results.csv").unlink()
-        (out / "results.csv").symlink_to("/dev/full")  # every write: ENOSPC
-        row = runner.execute(runner.expand(s)[0])
-        with pytest.raises(InputError) as e:
-            st.append(row)
-        assert e.value.field == "out" and "results.csv" in str(e.value)
-        assert len(st.records) == 1  # the database has the run all the same
+    with pytest.raises(InputError) as at_close:
+        with ResultsStore(out) as st:
+            (out / "results.csv").unlink()
+            (out / "results.csv").symlink_to("/dev/full")  # every write into it: ENOSPC
+            row = runner.execute(runner.expand(s)[0])
+            with pytest.raises(InputError) as e:
+                st.append(row)
+            assert e.value.field == "out" and "results.csv" in str(e.value)
+            assert len(st.records) == 1  # the database has the run all the same
+    # the disk is still full when the store closes: the exports fail the same way, and the
+    # database is closed and the lock released all the same
+    assert at_close.value.field == "out" and "results.csv" in str(at_close.value)
+    assert os.path.samefile(out / "results.csv", "/dev/full")  # the device is written into, kept
+    (out / "results.csv").unlink()
+    with ResultsStore(out) as again:
+        assert len(again.records) == 1
+    assert len(rows(out / "results.csv")) == 1
 
 
 def test_out_under_a_regular_file_is_an_input_error(tmp_path):
