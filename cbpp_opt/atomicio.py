@@ -16,6 +16,7 @@ points at (:func:`target`). """
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import errno
 import io
 import os
@@ -103,8 +104,8 @@ def atomic_write(path: str | os.PathLike, content: Content) -> Path:
 _DESCRIPTOR = re.compile(r"/(?:dev|proc/self|proc/\d+)/fd/(\d+)")
 
 #: the descriptors a program was given when it started (:func:`given_descriptors`), or None
-#: (the Python API: every open descriptor may be named)
-_GIVEN: frozenset[int] | None = None
+#: (the Python API: every open descriptor may be named); per thread and task
+_GIVEN: contextvars.ContextVar[frozenset[int] | None] = contextvars.ContextVar("given", default=None)
 
 
 @contextlib.contextmanager
@@ -112,7 +113,6 @@ def given_descriptors() -> Iterator[None]:
     """Within it, ``/dev/fd/N`` names only a descriptor open when it began, one the shell gave the
     program (the command line runs in it), never one the program opened for itself later (its
     signal pipe, a study's database or lock), which would swallow the output."""
-    global _GIVEN
     try:
         listed = [int(n) for n in os.listdir("/dev/fd") if n.isdigit()]
     except OSError:
@@ -124,13 +124,11 @@ def given_descriptors() -> Iterator[None]:
         except OSError:
             continue
         given.add(fd)
-    before = _GIVEN
-    if listed is not None:
-        _GIVEN = frozenset(given)
+    token = _GIVEN.set(frozenset(given) if listed is not None else _GIVEN.get())
     try:
         yield
     finally:
-        _GIVEN = before
+        _GIVEN.reset(token)
 
 
 def target(path: str | os.PathLike) -> tuple[str, Any]:
@@ -156,8 +154,9 @@ def target(path: str | os.PathLike) -> tuple[str, Any]:
                 os.fstat(fd)
             except OSError:
                 raise OSError(errno.EBADF, f"descriptor {fd} is not open") from None
-            if _GIVEN is not None and fd not in _GIVEN:
-                raise OSError(errno.EBADF, f"descriptor {fd} is not open")
+            given = _GIVEN.get()
+            if given is not None and fd not in given:
+                raise OSError(errno.EBADF, f"descriptor {fd} was not given to the program")
             return "descriptor", fd
         if not p.is_symlink():
             break

@@ -503,9 +503,15 @@ def _geofence(instance: Instance) -> dict:
     of its holes) is cut into hole-free pieces instead (:func:`hole_free`, its other holes filled),
     each its own exclusion polygon: their union is the zone, and S is in none of them.
 
-    A polygon that crosses the antimeridian is cut there into one polygon on each side (its
+    A polygon that crosses the antimeridian is cut there into pieces on either side (its
     longitudes written within [-180, 180], each vertex on its own, made a polygon that spans the
-    globe's width the other way: the fence excluded everything but the zone)."""
+    globe's width the other way: the fence excluded everything but the zone). A zone round a
+    pole is refused (``instance.no_fly``): a polygon of latitudes and longitudes cannot enclose it.
+
+    Raises
+    ------
+    InputError
+        ``instance.no_fly``, for a zone that encloses a pole."""
     from shapely.affinity import translate
     from shapely.geometry import Point, Polygon, box
     from shapely.geometry.polygon import orient
@@ -518,6 +524,9 @@ def _geofence(instance: Instance) -> dict:
         for piece in pieces:
             ll = lonlat_points(np.asarray(piece.exterior.coords), instance)
             ll[:, 0] = np.unwrap(ll[:, 0], period=360.0)  # the ring whole, across 180 if it is
+            if abs(ll[-1, 0] - ll[0, 0]) > 1e-9:  # its longitudes go round: it holds a pole
+                raise InputError("instance.no_fly", "a zone encloses a pole, which a plan's "
+                                                    "fence polygon cannot draw")
             ring = Polygon(ll)
             parts = [ring]
             if ll[:, 0].min() < -180.0 or ll[:, 0].max() > 180.0:

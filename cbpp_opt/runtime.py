@@ -51,9 +51,11 @@ def is_real(value: Any) -> bool:
 
 def is_name(value: Any) -> bool:
     """Text that every output can carry as it is (a name: an instance's, a method's, a status):
-    a string without control characters (tabs and line breaks included), surrogates or the
-    non-characters U+FFFE and U+FFFF, none of which XML 1.0 (KML, GPX) or one CSV cell takes.
-    Other characters, no-break and other spaces included, are names' own."""
+    a string without control characters (Unicode's Cc, tab, newline and carriage return
+    included: a name is one line), surrogates or the non-characters U+FFFE and U+FFFF (XML 1.0,
+    that KML and GPX are, refuses the C0 codes, surrogates and those two; the C1 codes it allows
+    are refused here as well). Other characters, no-break and other spaces included, are names'
+    own."""
     return isinstance(value, str) and not any(
         unicodedata.category(c) in ("Cc", "Cs") or c in "\ufffe\uffff" for c in value)
 

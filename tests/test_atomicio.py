@@ -174,13 +174,15 @@ def test_a_descriptor_the_program_opened_itself_is_no_output():
     import sys
 
     inst = os.path.join(os.path.dirname(__file__), "..", "data", "paper", "paper-sq-11x11.json")
-    for fd in (3, 4, 9):  # (close_fds: the program is given 0-2 only)
+    # (close_fds: the program is given 0-2 only; 3 and 4 are its signal pipe, 9 is not open)
+    for fd, why in ((3, "was not given to the program"), (4, "was not given to the program"),
+                    (9, "is not open")):
         p = subprocess.run([sys.executable, "-m", "cbpp_opt.cli", "solve", inst, "--method",
                             "shortest", "--out", f"/dev/fd/{fd}"], capture_output=True,
                            text=True, timeout=120)
         assert p.returncode == 2 and p.stdout == "", p.stderr
         assert p.stderr.strip() == (f"cbpp: error: out: cannot write '/dev/fd/{fd}': "
-                                    f"descriptor {fd} is not open")
+                                    f"descriptor {fd} {why}")
 
 
 def test_the_given_descriptors_rule_is_the_writers_too(tmp_path):
@@ -197,7 +199,7 @@ def test_the_given_descriptors_rule_is_the_writers_too(tmp_path):
                 atomic_write(f"/dev/fd/{before}", "given\n")
             finally:
                 os.close(mine)
-        assert atomicio._GIVEN is None  # the Python API names any open descriptor again
+        assert atomicio._GIVEN.get() is None  # the Python API names any open descriptor again
     finally:
         os.close(before)
     assert (tmp_path / "given").read_text() == "given\n" and (tmp_path / "mine").read_text() == ""
@@ -219,3 +221,31 @@ def test_links_in_a_loop_are_refused_and_kept(tmp_path):
                         "shortest", "--out", str(loop)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and p.stdout == "" and "levels of symbolic links" in p.stderr
     assert p.stderr.count("\n") == 1 and os.readlink(loop) == "loop"
+
+
+def test_the_given_descriptors_are_the_running_command_s_alone(tmp_path):
+    """A command line running in one thread does not restrict the Python API in another (the
+    rule was one module global: refused there, and never cleared when two runs overlapped)."""
+    import threading
+
+    from cbpp_opt import atomicio
+
+    started, done, seen = threading.Event(), threading.Event(), []
+
+    def command():
+        with atomicio.given_descriptors():
+            started.set()
+            done.wait(30)
+
+    t = threading.Thread(target=command)
+    t.start()
+    started.wait(30)
+    fd = os.open(tmp_path / "api", os.O_WRONLY | os.O_CREAT)
+    try:
+        atomic_write(f"/dev/fd/{fd}", "api\n")  # opened after the command began: still the API's
+        seen.append(atomicio._GIVEN.get())
+    finally:
+        os.close(fd)
+        done.set()
+        t.join(30)
+    assert seen == [None] and (tmp_path / "api").read_text() == "api\n"

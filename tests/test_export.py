@@ -822,6 +822,21 @@ def test_a_zone_across_the_antimeridian_is_fenced_on_both_sides():
     assert inside == [1, 1, 0, 0, 0]
 
 
+def test_a_zone_round_a_pole_is_refused_by_the_plan():
+    """A zone over the North Pole (polar stereographic grid): its ring's longitudes go round and
+    never close, and the fence got no polygon at all, without a word. The plan refuses it, naming
+    the field; the formats without a fence still export the flight."""
+    d = {"name": "pole", "weights": [[1.0] * 6] * 4, "start": [0, 0], "goal": [5, 0], "fov": 1,
+         "eps_length": 20.0, "eps_smoothness": 3.14159, "no_fly": [[2, 1], [3, 1], [2, 2], [3, 2]],
+         "geo": {"crs": "EPSG:3413", "transform": [1000.0, 0, -3000.0, 0, -1000.0, 2000.0]}}
+    inst = instance_from_dict(d)
+    r = solve(inst, "shortest")
+    with pytest.raises(InputError) as e:
+        to_plan(r, inst)
+    assert e.value.field == "instance.no_fly" and "pole" in e.value.message
+    assert len(to_gpx(r, inst)) > 0
+
+
 def test_coordinates_near_zero_have_no_exponent(tmp_path):
     """Within 1e-4 degrees of the equator and the prime meridian repr writes ``4e-05``, which
     GPX's xsd:decimal has no room for: every text format writes plain decimals, read back exactly."""
