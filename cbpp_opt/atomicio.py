@@ -182,12 +182,14 @@ def _write_descriptor(fd: int, content: Content) -> None:
             stream.flush()
         except (AttributeError, ValueError, OSError):
             pass
-    if callable(content):
-        buf = io.BytesIO()
-        content(buf)
-        data = buf.getvalue()
-    else:
-        data = content.encode("utf-8") if isinstance(content, str) else content
+    buf = io.BytesIO()
+    _write(buf, content)
+    write_all(fd, buf.getvalue())
+
+
+def write_all(fd: int, data: bytes) -> None:
+    """Every byte of ``data`` to the descriptor ``fd`` (``os.write`` until all are out: a pipe or
+    a disk may take part of a write; one that takes none is a full disk, ``ENOSPC``)."""
     view = memoryview(data)
     while view:
         n = os.write(fd, view)
@@ -204,4 +206,4 @@ def _write(fh: BinaryIO, content: Content) -> None:
     fh.flush()
 
 
-__all__ = ["atomic_write", "target", "Content"]
+__all__ = ["atomic_write", "target", "write_all", "Content"]

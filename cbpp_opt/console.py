@@ -4,7 +4,6 @@ refused before any work or written whole ([contract, section 6][contract-6])."""
 from __future__ import annotations
 
 import contextlib
-import errno
 import os
 import sys
 
@@ -13,7 +12,7 @@ try:
 except ImportError:  # (not on Windows: a descriptor's mode is then not checked)
     fcntl = None
 
-from .atomicio import atomic_write, target
+from .atomicio import atomic_write, target, write_all
 from .errors import InputError
 
 
@@ -103,13 +102,8 @@ def write_stdout(text: str) -> None:
         sys.stdout.write(text)
         sys.stdout.flush()
         return
-    view = memoryview(data)
     try:
-        while view:
-            n = os.write(fd, view)
-            if n <= 0:
-                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-            view = view[n:]
+        write_all(fd, data)
     except BrokenPipeError:
         raise
     except OSError as exc:
